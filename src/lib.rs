@@ -1,0 +1,8 @@
+//! `ins-health`: onboard health estimator for inertial navigation systems.
+//!
+//! Implements S. M. Gladkin's interval identification of the gyro-drift model on top of
+//! the Kalman filter of the Schuler-loop error model (see `README.md` and the module
+//! docs for the paper's equations).
+
+pub mod params;
+pub mod units;
