@@ -4,5 +4,8 @@
 //! the Kalman filter of the Schuler-loop error model (see `README.md` and the module
 //! docs for the paper's equations).
 
+pub mod bank;
+pub mod kalman;
+pub mod model;
 pub mod params;
 pub mod units;

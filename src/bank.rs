@@ -1,0 +1,555 @@
+//! The paper's modules M5-M6: on-line interval identification of the gyro-drift model
+//! `(tau_w, sigma_w)` by a bank of fixed-parameter Kalman cells.
+//!
+//! The paper adds correction matrices `dA(tau)`, `dG(tau, sigma)` to the a-priori model
+//! (eq. 11) and identifies them from the observations. Here the interval box
+//! `[tau_min, tau_max] x [sigma_min, sigma_max]` is covered by a log-spaced grid of
+//! cells, each an ordinary M1-M4 filter ([`crate::kalman::Cell`]) with its own fixed
+//! model, plus one cell with the nominal model. Per aid sample every cell yields the
+//! innovation log-likelihood `l = -1/2 (ln 2 pi S + nu^2 / S)`, accumulated as
+//!
+//! - `L_c += l` (cumulative: identification, GLR against the nominal cell), and
+//! - `L_f = lambda L_f + l`, `lambda = exp(-dt / T_f)` (forgetting: mixture weights
+//!   that follow a drift model that changes in flight).
+//!
+//! The output state is the mixture `x = sum w x_c`, `P = sum w (P_c + dx dx^T)` with
+//! `w_c ~ exp(L_f,c - max L_f)`. The identified parameters are the peak of `L_c`,
+//! refined by a separable 3-point parabola in `(ln tau, ln sigma)`, and the 95 %
+//! identified interval is the bounding box of the cells with
+//! `2 (max L_c - L_c) <= chi2_2(0.95)`, padded by one cell. The interval corrections of
+//! the paper are `d_tau = tau_hat - tau_m`, `d_sigma = sigma_hat - sigma_m`.
+//!
+//! Why a grid and not a gradient method: the likelihood surface has a long ridge
+//! (`q = 2 sigma^2 / tau` is identified within an hour, `tau` and `sigma` separately
+//! only over tens of hours), and a grid gives the interval directly and cannot diverge.
+
+use nalgebra::{Matrix4, Vector4};
+
+use crate::kalman::{Cell, Innovation, KalmanError, StepKey};
+use crate::model::{DA, DELTA, DV, DW, Discrete, GyroModel, LoopModel, Scaling};
+
+/// Number of discretisations kept (one per distinct dt seen recently).
+const CACHE_SLOTS: usize = 8;
+
+/// Observations beyond this magnitude (m/s) cannot be velocity errors of an INS.
+pub const MAX_OBSERVATION: f64 = 1e4;
+
+/// Configuration of a bank (SI).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BankConfig {
+    /// Shared loop model (g, R, accelerometer).
+    pub model: LoopModel,
+    /// The a-priori gyro model (the nominal cell).
+    pub nominal: GyroModel,
+    /// Grid of correlation times, s, increasing.
+    pub taus: Vec<f64>,
+    /// Grid of drift standard deviations, rad/s, increasing.
+    pub sigmas: Vec<f64>,
+    /// Initial velocity error SD, m/s.
+    pub initial_velocity_sigma: f64,
+    /// Initial tilt SD, rad.
+    pub initial_tilt_sigma: f64,
+    /// Forgetting time constant T_f, s.
+    pub forgetting_time: f64,
+    /// Interval threshold on `2 (max L_c - L_c)`.
+    pub interval_chi2: f64,
+    /// Relative per-step change under which a cell freezes its gain.
+    pub gain_freeze_tolerance: f64,
+    /// Mixture weights below this are dropped.
+    pub weight_floor: f64,
+}
+
+/// `n` log-spaced values from `lo` to `hi` inclusive.
+pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    let (a, b) = (lo.ln(), hi.ln());
+    (0..n)
+        .map(|i| match i {
+            0 => lo,
+            i if i + 1 == n => hi,
+            i => (a + (b - a) * i as f64 / (n - 1) as f64).exp(),
+        })
+        .collect()
+}
+
+/// The outcome of one aid sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BankStep {
+    /// All cells updated. `selected` is the innovation of the cell with the largest
+    /// forgetting likelihood before the step.
+    Updated {
+        /// Innovation of the selected cell.
+        selected: Innovation,
+    },
+    /// The selected cell's normalised innovation exceeded the gate: every cell was
+    /// predicted and none updated.
+    Gated {
+        /// Innovation of the selected cell.
+        selected: Innovation,
+    },
+}
+
+/// Identified gyro-drift model and its 95 % interval (SI).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Identification {
+    /// Identified correlation time, s.
+    pub tau: f64,
+    /// Interval on tau, s.
+    pub tau_lo: f64,
+    /// Interval on tau, s.
+    pub tau_hi: f64,
+    /// Identified drift SD, rad/s.
+    pub sigma: f64,
+    /// Interval on sigma, rad/s.
+    pub sigma_lo: f64,
+    /// Interval on sigma, rad/s.
+    pub sigma_hi: f64,
+    /// Identified q = 2 sigma^2 / tau, rad^2/s^3.
+    pub q: f64,
+    /// Interval on q over the cells of the region, rad^2/s^3.
+    pub q_lo: f64,
+    /// Interval on q, rad^2/s^3.
+    pub q_hi: f64,
+    /// Correction to the nominal tau, `tau_hat - tau_m`, s.
+    pub d_tau: f64,
+    /// Correction to the nominal sigma, `sigma_hat - sigma_m`, rad/s.
+    pub d_sigma: f64,
+    /// The best cell lies on the boundary of the box.
+    pub at_edge: bool,
+    /// The identified region touches the boundary of the box: the interval is open
+    /// on that side.
+    pub region_at_edge: bool,
+}
+
+#[derive(Debug, Clone)]
+struct CacheSlot {
+    dt_ns: i64,
+    /// One per tau row, then the nominal tau.
+    rows: Vec<Discrete>,
+    /// Forgetting factor exp(-dt / T_f).
+    lambda: f64,
+}
+
+/// The identification bank of one channel.
+#[derive(Debug, Clone)]
+pub struct Bank {
+    cfg: BankConfig,
+    /// Grid cells row-major over (tau, sigma), then the nominal cell.
+    cells: Vec<Cell>,
+    /// Discretisation row of each cell.
+    row: Vec<u16>,
+    /// Cumulative log-likelihood L_c.
+    lc: Vec<f64>,
+    /// Forgetting log-likelihood L_f.
+    lf: Vec<f64>,
+    /// Index of the cell with the largest L_f.
+    best_f: usize,
+    cache: Vec<CacheSlot>,
+    steps: u64,
+}
+
+impl Bank {
+    /// A bank at the initial state.
+    pub fn new(cfg: BankConfig) -> Self {
+        let n_grid = cfg.taus.len() * cfg.sigmas.len();
+        let mut cells = Vec::with_capacity(n_grid + 1);
+        let mut row = Vec::with_capacity(n_grid + 1);
+        let d = Scaling::D;
+        let p0 = |sigma: f64| {
+            Matrix4::from_diagonal(&Vector4::new(
+                (cfg.initial_velocity_sigma * d[DV]).powi(2),
+                (cfg.initial_tilt_sigma * d[DELTA]).powi(2),
+                (cfg.model.accel_sigma * d[DA]).powi(2),
+                (sigma * d[DW]).powi(2),
+            ))
+        };
+        for (i, _) in cfg.taus.iter().enumerate() {
+            for &sigma in &cfg.sigmas {
+                cells.push(Cell::new(
+                    Vector4::zeros(),
+                    p0(sigma),
+                    sigma * d[DW],
+                    cfg.gain_freeze_tolerance,
+                ));
+                row.push(i as u16);
+            }
+        }
+        cells.push(Cell::new(
+            Vector4::zeros(),
+            p0(cfg.nominal.sigma),
+            cfg.nominal.sigma * d[DW],
+            cfg.gain_freeze_tolerance,
+        ));
+        row.push(cfg.taus.len() as u16);
+        let n = cells.len();
+        Self {
+            cfg,
+            cells,
+            row,
+            lc: vec![0.0; n],
+            lf: vec![0.0; n],
+            best_f: n - 1,
+            cache: Vec::with_capacity(CACHE_SLOTS),
+            steps: 0,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &BankConfig {
+        &self.cfg
+    }
+
+    /// Number of cells, the nominal one included.
+    pub fn len(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// Always false: a bank has at least its nominal cell.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Index of the nominal cell.
+    pub fn nominal_index(&self) -> usize {
+        self.cells.len() - 1
+    }
+
+    /// Number of aid samples processed.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Cells currently running on a frozen gain.
+    pub fn frozen_cells(&self) -> usize {
+        self.cells.iter().filter(|c| c.is_frozen()).count()
+    }
+
+    fn slot(&mut self, dt_ns: i64) -> usize {
+        if let Some(i) = self.cache.iter().position(|s| s.dt_ns == dt_ns) {
+            return i;
+        }
+        let dt = crate::units::ns_to_s(dt_ns);
+        let model = self.cfg.model;
+        let rows = self
+            .cfg
+            .taus
+            .iter()
+            .chain(std::iter::once(&self.cfg.nominal.tau))
+            .map(|&tau| model.discretize(tau, dt))
+            .collect();
+        let slot = CacheSlot {
+            dt_ns,
+            rows,
+            lambda: (-dt / self.cfg.forgetting_time).exp(),
+        };
+        if self.cache.len() < CACHE_SLOTS {
+            self.cache.push(slot);
+            self.cache.len() - 1
+        } else {
+            // Replace the slot used longest ago: slots are kept most-recent-first.
+            self.cache.pop();
+            self.cache.insert(0, slot);
+            0
+        }
+    }
+
+    /// One aid sample: predict every cell over `dt_ns`, gate on the selected cell,
+    /// update every cell with `z` (m/s) and noise variance `r` ((m/s)^2), accumulate
+    /// the likelihoods.
+    ///
+    /// # Errors
+    /// [`KalmanError::NonFinite`] for a non-finite or absurd `z` or `r`, or a step that
+    /// is not positive; nothing is changed then. [`KalmanError::NotPositiveDefinite`]
+    /// if a cell's innovation variance is not positive (every cell is left at its
+    /// prior, as for a missing observation).
+    pub fn step(
+        &mut self,
+        dt_ns: i64,
+        z: f64,
+        r: f64,
+        gate: f64,
+    ) -> Result<BankStep, KalmanError> {
+        if !z.is_finite() || z.abs() > MAX_OBSERVATION || !r.is_finite() || !(r > 0.0) || dt_ns < 0 {
+            return Err(KalmanError::NonFinite { z, r });
+        }
+        let slot_i = self.slot(dt_ns);
+        let key = StepKey {
+            dt_ns,
+            r_bits: r.to_bits(),
+        };
+        {
+            let slot = &self.cache[slot_i];
+            for (cell, &row) in self.cells.iter_mut().zip(&self.row) {
+                cell.predict(&slot.rows[row as usize], key, r);
+            }
+        }
+        let selected = self.cells[self.best_f].innovation(z);
+        if !(selected.normalised().abs() <= gate) {
+            self.cells.iter_mut().for_each(Cell::skip_update);
+            return Ok(BankStep::Gated { selected });
+        }
+        let lambda = self.cache[slot_i].lambda;
+        let mut best_f = 0;
+        let mut best_lf = f64::NEG_INFINITY;
+        for (i, cell) in self.cells.iter_mut().enumerate() {
+            let (_, l) = match cell.update(z) {
+                Ok(v) => v,
+                Err(e) => {
+                    self.cells.iter_mut().for_each(Cell::skip_update);
+                    return Err(e);
+                }
+            };
+            self.lc[i] += l;
+            let lf = lambda * self.lf[i] + l;
+            self.lf[i] = lf;
+            if lf > best_lf {
+                best_lf = lf;
+                best_f = i;
+            }
+        }
+        self.best_f = best_f;
+        self.steps += 1;
+        Ok(BankStep::Updated { selected })
+    }
+
+    /// Index of the cell with the largest forgetting likelihood (the selected cell).
+    pub fn selected_index(&self) -> usize {
+        self.best_f
+    }
+
+    /// Mixture weights over the cells: `w_c ~ exp(L_f,c - max L_f)`, small ones dropped.
+    /// Returns `(index, weight)` pairs summing to 1.
+    pub fn weights(&self) -> Vec<(usize, f64)> {
+        let max = self.lf[self.best_f];
+        let floor = self.cfg.weight_floor.ln();
+        let mut w: Vec<(usize, f64)> = self
+            .lf
+            .iter()
+            .enumerate()
+            .filter_map(|(i, &l)| {
+                let d = l - max;
+                (d >= floor).then(|| (i, d.exp()))
+            })
+            .collect();
+        let sum: f64 = w.iter().map(|p| p.1).sum();
+        w.iter_mut().for_each(|p| p.1 /= sum);
+        w
+    }
+
+    /// Mixture state and covariance, SI.
+    pub fn mixture(&self) -> (Vector4<f64>, Matrix4<f64>) {
+        let w = self.weights();
+        let x: Vector4<f64> = w.iter().map(|&(i, wi)| self.cells[i].x() * wi).sum();
+        let p: Matrix4<f64> = w
+            .iter()
+            .map(|&(i, wi)| {
+                let dx = self.cells[i].x() - x;
+                (self.cells[i].p() + dx * dx.transpose()) * wi
+            })
+            .sum();
+        let p = (p + p.transpose()) * 0.5;
+        (Scaling::state_to_si(&x), Scaling::cov_to_si(&p))
+    }
+
+    /// State and covariance of one cell, SI.
+    pub fn cell_estimate(&self, i: usize) -> (Vector4<f64>, Matrix4<f64>) {
+        let c = &self.cells[i];
+        (Scaling::state_to_si(c.x()), Scaling::cov_to_si(c.p()))
+    }
+
+    /// The GLR statistic of the nominal model: `2 (max L_c - L_nominal)`.
+    pub fn glr(&self) -> f64 {
+        let max = self.lc.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        2.0 * (max - self.lc[self.nominal_index()])
+    }
+
+    /// Cumulative log-likelihoods of the grid cells, row-major (tau, sigma), relative
+    /// to their maximum.
+    pub fn grid_log_likelihood(&self) -> Vec<f64> {
+        let n = self.nominal_index();
+        let max = self.lc[..n].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        self.lc[..n].iter().map(|l| l - max).collect()
+    }
+
+    /// Subtracts the maxima from `L_c` and `L_f`, which leaves every difference (and so
+    /// every output) unchanged and keeps the sums in range over long flights.
+    pub fn renormalise(&mut self) {
+        for l in [&mut self.lc, &mut self.lf] {
+            let max = l.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            if max.is_finite() {
+                l.iter_mut().for_each(|v| *v -= max);
+            }
+        }
+    }
+
+    /// M6: the identified model and its interval from the cumulative likelihood.
+    pub fn identify(&self) -> Identification {
+        let (nt, ns) = (self.cfg.taus.len(), self.cfg.sigmas.len());
+        let l = &self.lc[..nt * ns];
+        let at = |i: usize, j: usize| l[i * ns + j];
+        let (mut bi, mut bj, mut best) = (0, 0, f64::NEG_INFINITY);
+        for i in 0..nt {
+            for j in 0..ns {
+                if at(i, j) > best {
+                    (bi, bj, best) = (i, j, at(i, j));
+                }
+            }
+        }
+        let tau = parabolic_peak(&self.cfg.taus, bi, |k| at(k, bj));
+        let sigma = parabolic_peak(&self.cfg.sigmas, bj, |k| at(bi, k));
+        // Region: cells within the chi-square threshold, dilated by one cell.
+        let inside: Vec<bool> = l
+            .iter()
+            .map(|&v| 2.0 * (best - v) <= self.cfg.interval_chi2)
+            .collect();
+        let (mut i_lo, mut i_hi, mut j_lo, mut j_hi) = (bi, bi, bj, bj);
+        let (mut q_lo, mut q_hi) = (f64::INFINITY, 0.0_f64);
+        for i in 0..nt {
+            for j in 0..ns {
+                let near = (i.saturating_sub(1)..=(i + 1).min(nt - 1)).any(|a| {
+                    (j.saturating_sub(1)..=(j + 1).min(ns - 1)).any(|b| inside[a * ns + b])
+                });
+                if !near {
+                    continue;
+                }
+                i_lo = i_lo.min(i);
+                i_hi = i_hi.max(i);
+                j_lo = j_lo.min(j);
+                j_hi = j_hi.max(j);
+                let q = GyroModel {
+                    tau: self.cfg.taus[i],
+                    sigma: self.cfg.sigmas[j],
+                }
+                .q();
+                q_lo = q_lo.min(q);
+                q_hi = q_hi.max(q);
+            }
+        }
+        let q = GyroModel { tau, sigma }.q();
+        Identification {
+            tau,
+            tau_lo: self.cfg.taus[i_lo].min(tau),
+            tau_hi: self.cfg.taus[i_hi].max(tau),
+            sigma,
+            sigma_lo: self.cfg.sigmas[j_lo].min(sigma),
+            sigma_hi: self.cfg.sigmas[j_hi].max(sigma),
+            q,
+            q_lo: q_lo.min(q),
+            q_hi: q_hi.max(q),
+            d_tau: tau - self.cfg.nominal.tau,
+            d_sigma: sigma - self.cfg.nominal.sigma,
+            at_edge: bi == 0 || bi == nt - 1 || bj == 0 || bj == ns - 1,
+            region_at_edge: i_lo == 0 || i_hi == nt - 1 || j_lo == 0 || j_hi == ns - 1,
+        }
+    }
+}
+
+/// Peak of a log-spaced 1-D profile: a parabola through the best point and its two
+/// neighbours in the log of the grid value; the grid value itself at an edge.
+fn parabolic_peak(grid: &[f64], k: usize, value: impl Fn(usize) -> f64) -> f64 {
+    if k == 0 || k + 1 >= grid.len() {
+        return grid[k];
+    }
+    let (lm, l0, lp) = (value(k - 1), value(k), value(k + 1));
+    let (um, u0, up) = (grid[k - 1].ln(), grid[k].ln(), grid[k + 1].ln());
+    let curvature = lm - 2.0 * l0 + lp;
+    if !(curvature < 0.0) {
+        return grid[k];
+    }
+    // Uniform spacing in ln: offset in units of the half-step.
+    let h = 0.5 * (up - um);
+    let offset = (0.5 * h * (lm - lp) / curvature).clamp(-0.5 * (u0 - um), 0.5 * (up - u0));
+    (u0 + offset).exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::units::{DEG_PER_HOUR, MILLI_G};
+
+    pub(crate) fn paper_config(nominal: GyroModel) -> BankConfig {
+        BankConfig {
+            model: LoopModel {
+                gravity: 9.80665,
+                earth_radius: 6.371e6,
+                accel_sigma: 0.1 * MILLI_G,
+                accel_tau: 1200.0,
+            },
+            nominal,
+            taus: log_grid(60.0, 36000.0, 13),
+            sigmas: log_grid(0.001 * DEG_PER_HOUR, 10.0 * DEG_PER_HOUR, 17),
+            initial_velocity_sigma: 0.3,
+            initial_tilt_sigma: 3e-4,
+            forgetting_time: 3600.0,
+            interval_chi2: 5.99,
+            gain_freeze_tolerance: 1e-9,
+            weight_floor: 1e-12,
+        }
+    }
+
+    #[test]
+    fn log_grid_hits_its_ends_and_is_geometric() {
+        let g = log_grid(60.0, 36000.0, 13);
+        assert_eq!(g.len(), 13);
+        assert_eq!(g[0], 60.0);
+        assert_eq!(g[12], 36000.0);
+        let r = g[1] / g[0];
+        for w in g.windows(2) {
+            assert!((w[1] / w[0] - r).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn parabola_finds_the_peak_of_a_quadratic_in_log() {
+        let grid = log_grid(1.0, 1e4, 9);
+        let peak: f64 = 37.0;
+        let f = |k: usize| -(grid[k].ln() - peak.ln()).powi(2);
+        let k = (0..9).max_by(|&a, &b| f(a).total_cmp(&f(b))).unwrap();
+        let got = parabolic_peak(&grid, k, f);
+        assert!((got / peak - 1.0).abs() < 1e-12, "{got}");
+        assert_eq!(parabolic_peak(&grid, 0, f), 1.0);
+    }
+
+    #[test]
+    fn bank_has_the_grid_plus_the_nominal_cell() {
+        let bank = Bank::new(paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        }));
+        assert_eq!(bank.len(), 13 * 17 + 1);
+        let w = bank.weights();
+        let sum: f64 = w.iter().map(|p| p.1).sum();
+        assert!((sum - 1.0).abs() < 1e-12);
+        assert_eq!(bank.glr(), 0.0);
+    }
+
+    #[test]
+    fn bad_observations_change_nothing() {
+        let mut bank = Bank::new(paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        }));
+        bank.step(100_000_000, 0.01, 0.01, 6.0).unwrap();
+        let before = bank.mixture();
+        for (z, r) in [(f64::NAN, 0.01), (0.0, f64::INFINITY), (1e300, 0.01), (0.0, -1.0), (0.0, 0.0)] {
+            assert!(bank.step(100_000_000, z, r, 6.0).is_err());
+        }
+        assert_eq!(bank.mixture(), before);
+        assert_eq!(bank.steps(), 1);
+    }
+
+    #[test]
+    fn an_outlier_is_gated_and_only_predicted() {
+        let mut bank = Bank::new(paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        }));
+        for _ in 0..100 {
+            bank.step(100_000_000, 0.0, 0.01, 6.0).unwrap();
+        }
+        let glr = bank.glr();
+        let step = bank.step(100_000_000, 100.0, 0.01, 6.0).unwrap();
+        assert!(matches!(step, BankStep::Gated { selected } if selected.normalised() > 6.0));
+        assert_eq!(bank.glr(), glr);
+        assert_eq!(bank.steps(), 100);
+    }
+}
