@@ -25,8 +25,8 @@
 
 use nalgebra::{Matrix4, Vector4};
 
-use crate::kalman::{Cell, Innovation, KalmanError, StepKey};
-use crate::model::{DA, DELTA, DV, DW, Discrete, GyroModel, LoopModel, Scaling};
+use crate::kalman::{Innovation, KalmanError, StepKey, Track, initial_covariance, propagate_state};
+use crate::model::{DV, DW, Discrete, GyroModel, LoopModel, Scaling};
 
 /// Number of discretisations kept (one per distinct dt seen recently).
 const CACHE_SLOTS: usize = 8;
@@ -71,21 +71,27 @@ pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
         .collect()
 }
 
+/// Most channels one bank carries on one set of covariance tracks.
+pub const MAX_COLUMNS: usize = 2;
+
 /// The outcome of one aid sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum BankStep {
-    /// All cells updated. `selected` is the innovation of the cell with the largest
-    /// forgetting likelihood before the step.
+    /// Every cell updated. `selected[c]` is the innovation of column c's selected cell
+    /// (largest forgetting likelihood before the step).
     Updated {
-        /// Innovation of the selected cell.
-        selected: Innovation,
+        /// Per column.
+        selected: [Innovation; MAX_COLUMNS],
     },
-    /// The selected cell's normalised innovation exceeded the gate: every cell was
+    /// The selected cells' normalised innovations exceeded the gate: every cell was
     /// predicted and none updated.
     Gated {
-        /// Innovation of the selected cell.
-        selected: Innovation,
+        /// Per column.
+        selected: [Innovation; MAX_COLUMNS],
     },
+    /// The columns disagree on the gate: nothing was changed; [`Bank::split`] the bank
+    /// and step each column on its own.
+    NeedsSplit,
 }
 
 /// Identified gyro-drift model and its 95 % interval (SI).
@@ -129,68 +135,101 @@ struct CacheSlot {
     lambda: f64,
 }
 
-/// The identification bank of one channel.
+/// The identification bank of one channel, or of several channels that share it.
+///
+/// The covariance recursion of a cell does not depend on the data, only on the steps
+/// and the observation noise. Channels observed at the same stamps with the same noise
+/// (east and north from one aid) therefore share each cell's covariance track and keep
+/// their own states and likelihoods: a bank with `columns` states per cell. When the
+/// channels stop agreeing (different noise, a sample gated on one channel only), the
+/// owner splits the bank into one bank per column and carries on; results are the
+/// same either way, to the last bit.
 #[derive(Debug, Clone)]
 pub struct Bank {
     cfg: BankConfig,
-    /// Grid cells row-major over (tau, sigma), then the nominal cell.
-    cells: Vec<Cell>,
+    columns: usize,
+    /// Covariance tracks: grid cells row-major over (tau, sigma), then the nominal cell.
+    tracks: Vec<Track>,
+    /// State of each cell, per column (internal units).
+    x: Vec<[Vector4<f64>; MAX_COLUMNS]>,
     /// Discretisation row of each cell.
     row: Vec<u16>,
-    /// Cumulative log-likelihood L_c.
-    lc: Vec<f64>,
-    /// Forgetting log-likelihood L_f.
-    lf: Vec<f64>,
-    /// Index of the cell with the largest L_f.
-    best_f: usize,
+    /// Cumulative log-likelihood L_c per cell, per column.
+    lc: Vec<[f64; MAX_COLUMNS]>,
+    /// Forgetting log-likelihood L_f per cell, per column.
+    lf: Vec<[f64; MAX_COLUMNS]>,
+    /// Per column, the cell with the largest L_f.
+    best_f: [usize; MAX_COLUMNS],
     cache: Vec<CacheSlot>,
     steps: u64,
 }
 
 impl Bank {
-    /// A bank at the initial state.
+    /// A one-channel bank at the initial state.
     pub fn new(cfg: BankConfig) -> Self {
-        let n_grid = cfg.taus.len() * cfg.sigmas.len();
-        let mut cells = Vec::with_capacity(n_grid + 1);
-        let mut row = Vec::with_capacity(n_grid + 1);
-        let d = Scaling::D;
+        Self::with_columns(cfg, 1)
+    }
+
+    /// A bank for `columns` channels (1 or [`MAX_COLUMNS`]; clamped) sharing
+    /// covariance tracks.
+    pub fn with_columns(cfg: BankConfig, columns: usize) -> Self {
+        let columns = columns.clamp(1, MAX_COLUMNS);
+        let n = cfg.taus.len() * cfg.sigmas.len() + 1;
+        let mut tracks = Vec::with_capacity(n);
+        let mut row = Vec::with_capacity(n);
         let p0 = |sigma: f64| {
-            Matrix4::from_diagonal(&Vector4::new(
-                (cfg.initial_velocity_sigma * d[DV]).powi(2),
-                (cfg.initial_tilt_sigma * d[DELTA]).powi(2),
-                (cfg.model.accel_sigma * d[DA]).powi(2),
-                (sigma * d[DW]).powi(2),
-            ))
+            initial_covariance(
+                &cfg.model,
+                cfg.initial_velocity_sigma,
+                cfg.initial_tilt_sigma,
+                sigma,
+            )
         };
-        for (i, _) in cfg.taus.iter().enumerate() {
-            for &sigma in &cfg.sigmas {
-                cells.push(Cell::new(
-                    Vector4::zeros(),
-                    p0(sigma),
-                    sigma * d[DW],
-                    cfg.gain_freeze_tolerance,
-                ));
-                row.push(i as u16);
-            }
+        let cells = cfg
+            .taus
+            .iter()
+            .enumerate()
+            .flat_map(|(i, _)| cfg.sigmas.iter().map(move |&s| (i, s)))
+            .chain(std::iter::once((cfg.taus.len(), cfg.nominal.sigma)));
+        for (i, sigma) in cells {
+            tracks.push(Track::new(
+                p0(sigma),
+                sigma * Scaling::D[DW],
+                cfg.gain_freeze_tolerance,
+            ));
+            row.push(i as u16);
         }
-        cells.push(Cell::new(
-            Vector4::zeros(),
-            p0(cfg.nominal.sigma),
-            cfg.nominal.sigma * d[DW],
-            cfg.gain_freeze_tolerance,
-        ));
-        row.push(cfg.taus.len() as u16);
-        let n = cells.len();
         Self {
             cfg,
-            cells,
+            columns,
+            tracks,
+            x: vec![[Vector4::zeros(); MAX_COLUMNS]; n],
             row,
-            lc: vec![0.0; n],
-            lf: vec![0.0; n],
-            best_f: n - 1,
+            lc: vec![[0.0; MAX_COLUMNS]; n],
+            lf: vec![[0.0; MAX_COLUMNS]; n],
+            best_f: [n - 1; MAX_COLUMNS],
             cache: Vec::with_capacity(CACHE_SLOTS),
             steps: 0,
         }
+    }
+
+    /// One single-column bank per column, each exactly the bank that column would
+    /// have had on its own.
+    pub fn split(&self) -> Vec<Bank> {
+        (0..self.columns)
+            .map(|c| Bank {
+                cfg: self.cfg.clone(),
+                columns: 1,
+                tracks: self.tracks.clone(),
+                x: self.x.iter().map(|x| [x[c], Vector4::zeros()]).collect(),
+                row: self.row.clone(),
+                lc: self.lc.iter().map(|l| [l[c], 0.0]).collect(),
+                lf: self.lf.iter().map(|l| [l[c], 0.0]).collect(),
+                best_f: [self.best_f[c], 0],
+                cache: self.cache.clone(),
+                steps: self.steps,
+            })
+            .collect()
     }
 
     /// The configuration.
@@ -198,9 +237,14 @@ impl Bank {
         &self.cfg
     }
 
+    /// Channels carried.
+    pub fn columns(&self) -> usize {
+        self.columns
+    }
+
     /// Number of cells, the nominal one included.
     pub fn len(&self) -> usize {
-        self.cells.len()
+        self.tracks.len()
     }
 
     /// Always false: a bank has at least its nominal cell.
@@ -210,7 +254,7 @@ impl Bank {
 
     /// Index of the nominal cell.
     pub fn nominal_index(&self) -> usize {
-        self.cells.len() - 1
+        self.tracks.len() - 1
     }
 
     /// Number of aid samples processed.
@@ -220,7 +264,7 @@ impl Bank {
 
     /// Cells currently running on a frozen gain.
     pub fn frozen_cells(&self) -> usize {
-        self.cells.iter().filter(|c| c.is_frozen()).count()
+        self.tracks.iter().filter(|c| c.is_frozen()).count()
     }
 
     fn slot(&mut self, dt_ns: i64) -> usize {
@@ -252,81 +296,120 @@ impl Bank {
         }
     }
 
-    /// One aid sample: predict every cell over `dt_ns`, gate on the selected cell,
-    /// update every cell with `z` (m/s) and noise variance `r` ((m/s)^2), accumulate
-    /// the likelihoods.
+    /// One aid sample: predict every cell over `dt_ns`, gate each column on its
+    /// selected cell, update every cell with `z[c]` (m/s) and the common noise
+    /// variance `r` ((m/s)^2), accumulate the likelihoods.
     ///
     /// # Errors
-    /// [`KalmanError::NonFinite`] for a non-finite or absurd `z` or `r`, or a step that
-    /// is not positive; nothing is changed then. [`KalmanError::NotPositiveDefinite`]
-    /// if a cell's innovation variance is not positive (every cell is left at its
-    /// prior, as for a missing observation).
+    /// [`KalmanError::NonFinite`] for a non-finite or absurd `z` or `r`, a negative
+    /// step, or fewer observations than columns; nothing is changed then.
+    /// [`KalmanError::NotPositiveDefinite`] if a cell's innovation variance is not
+    /// positive (not reachable with `r > 0`: `S >= r`).
     pub fn step(
         &mut self,
         dt_ns: i64,
-        z: f64,
+        z: &[f64],
         r: f64,
         gate: f64,
     ) -> Result<BankStep, KalmanError> {
-        if !z.is_finite() || z.abs() > MAX_OBSERVATION || !r.is_finite() || !(r > 0.0) || dt_ns < 0 {
-            return Err(KalmanError::NonFinite { z, r });
+        let cols = self.columns;
+        let bad_z = z.len() < cols || z[..cols].iter().any(|v| !v.is_finite() || v.abs() > MAX_OBSERVATION);
+        if bad_z || !r.is_finite() || !(r > 0.0) || dt_ns < 0 {
+            return Err(KalmanError::NonFinite {
+                z: z.iter().copied().find(|v| !v.is_finite()).unwrap_or(f64::NAN),
+                r,
+            });
         }
         let slot_i = self.slot(dt_ns);
         let key = StepKey {
             dt_ns,
             r_bits: r.to_bits(),
         };
-        {
-            let slot = &self.cache[slot_i];
-            for (cell, &row) in self.cells.iter_mut().zip(&self.row) {
-                cell.predict(&slot.rows[row as usize], key, r);
-            }
+        let slot = &self.cache[slot_i];
+        // Gate: each column on its selected cell, before anything changes.
+        let mut selected = [Innovation { nu: 0.0, s: 1.0 }; MAX_COLUMNS];
+        let mut pass = [true; MAX_COLUMNS];
+        for c in 0..cols {
+            let i = self.best_f[c];
+            let d = &slot.rows[self.row[i] as usize];
+            let x = propagate_state(&d.phi, &self.x[i][c]);
+            selected[c] = Innovation {
+                nu: z[c] - x[DV],
+                s: self.tracks[i].peek_s(d, key, r),
+            };
+            pass[c] = selected[c].normalised().abs() <= gate;
         }
-        let selected = self.cells[self.best_f].innovation(z);
-        if !(selected.normalised().abs() <= gate) {
-            self.cells.iter_mut().for_each(Cell::skip_update);
+        if pass[..cols].iter().any(|&p| p != pass[0]) {
+            return Ok(BankStep::NeedsSplit);
+        }
+        if !pass[0] {
+            for (i, track) in self.tracks.iter_mut().enumerate() {
+                let d = &slot.rows[self.row[i] as usize];
+                track.predict(d, key, r);
+                track.skip_update();
+                for x in &mut self.x[i][..cols] {
+                    *x = propagate_state(&d.phi, x);
+                }
+            }
             return Ok(BankStep::Gated { selected });
         }
-        let lambda = self.cache[slot_i].lambda;
-        let mut best_f = 0;
-        let mut best_lf = f64::NEG_INFINITY;
-        for (i, cell) in self.cells.iter_mut().enumerate() {
-            let (_, l) = match cell.update(z) {
-                Ok(v) => v,
+        let lambda = slot.lambda;
+        let mut best = [(0usize, f64::NEG_INFINITY); MAX_COLUMNS];
+        let mut failure = None;
+        for (i, track) in self.tracks.iter_mut().enumerate() {
+            let d = &slot.rows[self.row[i] as usize];
+            track.predict(d, key, r);
+            let gain = match track.update() {
+                Ok(g) => g,
                 Err(e) => {
-                    self.cells.iter_mut().for_each(Cell::skip_update);
-                    return Err(e);
+                    failure = Some(e);
+                    for x in &mut self.x[i][..cols] {
+                        *x = propagate_state(&d.phi, x);
+                    }
+                    continue;
                 }
             };
-            self.lc[i] += l;
-            let lf = lambda * self.lf[i] + l;
-            self.lf[i] = lf;
-            if lf > best_lf {
-                best_lf = lf;
-                best_f = i;
+            let (xs, lc, lf) = (&mut self.x[i], &mut self.lc[i], &mut self.lf[i]);
+            for c in 0..cols {
+                let x = propagate_state(&d.phi, &xs[c]);
+                let nu = z[c] - x[DV];
+                xs[c] = x + gain.k * nu;
+                let l = gain.log_likelihood(nu);
+                lc[c] += l;
+                let f = lambda * lf[c] + l;
+                lf[c] = f;
+                if f > best[c].1 {
+                    best[c] = (i, f);
+                }
             }
         }
-        self.best_f = best_f;
+        for c in 0..cols {
+            self.best_f[c] = best[c].0;
+        }
         self.steps += 1;
-        Ok(BankStep::Updated { selected })
+        match failure {
+            Some(e) => Err(e),
+            None => Ok(BankStep::Updated { selected }),
+        }
     }
 
-    /// Index of the cell with the largest forgetting likelihood (the selected cell).
-    pub fn selected_index(&self) -> usize {
-        self.best_f
+    /// Index of column `c`'s cell with the largest forgetting likelihood (the
+    /// selected cell).
+    pub fn selected_index(&self, c: usize) -> usize {
+        self.best_f[c]
     }
 
-    /// Mixture weights over the cells: `w_c ~ exp(L_f,c - max L_f)`, small ones dropped.
-    /// Returns `(index, weight)` pairs summing to 1.
-    pub fn weights(&self) -> Vec<(usize, f64)> {
-        let max = self.lf[self.best_f];
+    /// Mixture weights of column `c`: `w_c ~ exp(L_f,c - max L_f)`, small ones
+    /// dropped. Returns `(index, weight)` pairs summing to 1.
+    pub fn weights(&self, c: usize) -> Vec<(usize, f64)> {
+        let max = self.lf[self.best_f[c]][c];
         let floor = self.cfg.weight_floor.ln();
         let mut w: Vec<(usize, f64)> = self
             .lf
             .iter()
             .enumerate()
-            .filter_map(|(i, &l)| {
-                let d = l - max;
+            .filter_map(|(i, l)| {
+                let d = l[c] - max;
                 (d >= floor).then(|| (i, d.exp()))
             })
             .collect();
@@ -335,56 +418,71 @@ impl Bank {
         w
     }
 
-    /// Mixture state and covariance, SI.
-    pub fn mixture(&self) -> (Vector4<f64>, Matrix4<f64>) {
-        let w = self.weights();
-        let x: Vector4<f64> = w.iter().map(|&(i, wi)| self.cells[i].x() * wi).sum();
-        let p: Matrix4<f64> = w
-            .iter()
-            .map(|&(i, wi)| {
-                let dx = self.cells[i].x() - x;
-                (self.cells[i].p() + dx * dx.transpose()) * wi
-            })
-            .sum();
-        let p = (p + p.transpose()) * 0.5;
+    /// Mixture state and covariance of column `c`, SI:
+    /// `x = sum w x_c`, `P = sum w (P_c + (x_c - x)(x_c - x)^T)`.
+    pub fn mixture(&self, c: usize) -> (Vector4<f64>, Matrix4<f64>) {
+        let w = self.weights(c);
+        let x: Vector4<f64> = w.iter().map(|&(i, wi)| self.x[i][c] * wi).sum();
+        // Upper triangle only, mirrored: exactly symmetric and half the work.
+        let mut p = Matrix4::zeros();
+        for &(i, wi) in &w {
+            let dx = self.x[i][c] - x;
+            let pc = self.tracks[i].p();
+            for a in 0..4 {
+                for b in a..4 {
+                    p[(a, b)] += wi * (pc[(a, b)] + dx[a] * dx[b]);
+                }
+            }
+        }
+        for a in 0..4 {
+            for b in 0..a {
+                p[(a, b)] = p[(b, a)];
+            }
+        }
         (Scaling::state_to_si(&x), Scaling::cov_to_si(&p))
     }
 
-    /// State and covariance of one cell, SI.
-    pub fn cell_estimate(&self, i: usize) -> (Vector4<f64>, Matrix4<f64>) {
-        let c = &self.cells[i];
-        (Scaling::state_to_si(c.x()), Scaling::cov_to_si(c.p()))
+    /// State and covariance of cell `i`, column `c`, SI.
+    pub fn cell_estimate(&self, i: usize, c: usize) -> (Vector4<f64>, Matrix4<f64>) {
+        (
+            Scaling::state_to_si(&self.x[i][c]),
+            Scaling::cov_to_si(self.tracks[i].p()),
+        )
     }
 
-    /// The GLR statistic of the nominal model: `2 (max L_c - L_nominal)`.
-    pub fn glr(&self) -> f64 {
-        let max = self.lc.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        2.0 * (max - self.lc[self.nominal_index()])
+    /// The GLR statistic of the nominal model for column `c`:
+    /// `2 (max L_c - L_nominal)`.
+    pub fn glr(&self, c: usize) -> f64 {
+        let max = self.lc.iter().map(|l| l[c]).fold(f64::NEG_INFINITY, f64::max);
+        2.0 * (max - self.lc[self.nominal_index()][c])
     }
 
-    /// Cumulative log-likelihoods of the grid cells, row-major (tau, sigma), relative
-    /// to their maximum.
-    pub fn grid_log_likelihood(&self) -> Vec<f64> {
+    /// Cumulative log-likelihoods of the grid cells of column `c`, row-major
+    /// (tau, sigma), relative to their maximum.
+    pub fn grid_log_likelihood(&self, c: usize) -> Vec<f64> {
         let n = self.nominal_index();
-        let max = self.lc[..n].iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        self.lc[..n].iter().map(|l| l - max).collect()
+        let max = self.lc[..n].iter().map(|l| l[c]).fold(f64::NEG_INFINITY, f64::max);
+        self.lc[..n].iter().map(|l| l[c] - max).collect()
     }
 
     /// Subtracts the maxima from `L_c` and `L_f`, which leaves every difference (and so
     /// every output) unchanged and keeps the sums in range over long flights.
     pub fn renormalise(&mut self) {
         for l in [&mut self.lc, &mut self.lf] {
-            let max = l.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            if max.is_finite() {
-                l.iter_mut().for_each(|v| *v -= max);
+            for c in 0..self.columns {
+                let max = l.iter().map(|v| v[c]).fold(f64::NEG_INFINITY, f64::max);
+                if max.is_finite() {
+                    l.iter_mut().for_each(|v| v[c] -= max);
+                }
             }
         }
     }
 
-    /// M6: the identified model and its interval from the cumulative likelihood.
-    pub fn identify(&self) -> Identification {
+    /// M6: the identified model of column `c` and its interval from the cumulative
+    /// likelihood.
+    pub fn identify(&self, c: usize) -> Identification {
         let (nt, ns) = (self.cfg.taus.len(), self.cfg.sigmas.len());
-        let l = &self.lc[..nt * ns];
+        let l: Vec<f64> = self.lc[..nt * ns].iter().map(|v| v[c]).collect();
         let at = |i: usize, j: usize| l[i * ns + j];
         let (mut bi, mut bj, mut best) = (0, 0, f64::NEG_INFINITY);
         for i in 0..nt {
@@ -516,10 +614,10 @@ mod tests {
             sigma: 0.01 * DEG_PER_HOUR,
         }));
         assert_eq!(bank.len(), 13 * 17 + 1);
-        let w = bank.weights();
+        let w = bank.weights(0);
         let sum: f64 = w.iter().map(|p| p.1).sum();
         assert!((sum - 1.0).abs() < 1e-12);
-        assert_eq!(bank.glr(), 0.0);
+        assert_eq!(bank.glr(0), 0.0);
     }
 
     #[test]
@@ -528,12 +626,12 @@ mod tests {
             tau: 360.0,
             sigma: 0.01 * DEG_PER_HOUR,
         }));
-        bank.step(100_000_000, 0.01, 0.01, 6.0).unwrap();
-        let before = bank.mixture();
+        bank.step(100_000_000, &[0.01], 0.01, 6.0).unwrap();
+        let before = bank.mixture(0);
         for (z, r) in [(f64::NAN, 0.01), (0.0, f64::INFINITY), (1e300, 0.01), (0.0, -1.0), (0.0, 0.0)] {
-            assert!(bank.step(100_000_000, z, r, 6.0).is_err());
+            assert!(bank.step(100_000_000, &[z], r, 6.0).is_err());
         }
-        assert_eq!(bank.mixture(), before);
+        assert_eq!(bank.mixture(0), before);
         assert_eq!(bank.steps(), 1);
     }
 
@@ -544,12 +642,78 @@ mod tests {
             sigma: 0.01 * DEG_PER_HOUR,
         }));
         for _ in 0..100 {
-            bank.step(100_000_000, 0.0, 0.01, 6.0).unwrap();
+            bank.step(100_000_000, &[0.0], 0.01, 6.0).unwrap();
         }
-        let glr = bank.glr();
-        let step = bank.step(100_000_000, 100.0, 0.01, 6.0).unwrap();
-        assert!(matches!(step, BankStep::Gated { selected } if selected.normalised() > 6.0));
-        assert_eq!(bank.glr(), glr);
+        let glr = bank.glr(0);
+        let step = bank.step(100_000_000, &[100.0], 0.01, 6.0).unwrap();
+        assert!(matches!(step, BankStep::Gated { selected } if selected[0].normalised() > 6.0));
+        assert_eq!(bank.glr(0), glr);
         assert_eq!(bank.steps(), 100);
+    }
+}
+
+#[cfg(test)]
+mod shared_tests {
+    use super::tests::paper_config;
+    use super::*;
+    use crate::units::DEG_PER_HOUR;
+
+    /// Two channels on shared tracks give bit-identical results to two banks of one
+    /// channel each, and so does a bank split half-way.
+    #[test]
+    fn shared_split_and_single_banks_agree_bitwise() {
+        let cfg = paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        });
+        let mut shared = Bank::with_columns(cfg.clone(), 2);
+        let mut singles = [Bank::new(cfg.clone()), Bank::new(cfg)];
+        let mut split: Option<Vec<Bank>> = None;
+        // No gating here: the point is equivalence, not outliers.
+        const GATE: f64 = 1e9;
+        let mut z = [0.0_f64; 2];
+        for k in 0..3000 {
+            let t = k as f64 * 0.1;
+            z = [0.99 * z[0] + 0.02 * (t * 0.3).sin(), 0.98 * z[1] + 0.03 * (t * 0.17).cos()];
+            let dt = if k % 500 == 7 { 200_000_000 } else { 100_000_000 };
+            for (c, b) in singles.iter_mut().enumerate() {
+                b.step(dt, &z[c..], 0.01, GATE).unwrap();
+            }
+            if k == 1500 {
+                split = Some(shared.split());
+            }
+            match &mut split {
+                None => assert!(matches!(
+                    shared.step(dt, &z, 0.01, GATE).unwrap(),
+                    BankStep::Updated { .. }
+                )),
+                Some(bs) => {
+                    for (c, b) in bs.iter_mut().enumerate() {
+                        b.step(dt, &z[c..], 0.01, GATE).unwrap();
+                    }
+                }
+            }
+        }
+        let bs = split.unwrap();
+        for c in 0..2 {
+            assert_eq!(bs[c].mixture(0), singles[c].mixture(0));
+            assert_eq!(bs[c].glr(0), singles[c].glr(0));
+            assert_eq!(bs[c].identify(0), singles[c].identify(0));
+        }
+    }
+
+    #[test]
+    fn disagreeing_gates_ask_for_a_split_and_change_nothing() {
+        let cfg = paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        });
+        let mut bank = Bank::with_columns(cfg, 2);
+        for _ in 0..50 {
+            bank.step(100_000_000, &[0.0, 0.0], 0.01, 6.0).unwrap();
+        }
+        let before = (bank.mixture(0), bank.mixture(1), bank.steps());
+        assert_eq!(bank.step(100_000_000, &[0.0, 50.0], 0.01, 6.0).unwrap(), BankStep::NeedsSplit);
+        assert_eq!((bank.mixture(0), bank.mixture(1), bank.steps()), before);
     }
 }

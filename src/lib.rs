@@ -5,7 +5,11 @@
 //! docs for the paper's equations).
 
 pub mod bank;
+pub mod estimator;
+pub mod evaluate;
+pub mod health;
 pub mod kalman;
 pub mod model;
 pub mod params;
+pub mod sim;
 pub mod units;

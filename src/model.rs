@@ -79,7 +79,7 @@ impl Scaling {
 }
 
 /// The parts of the model every cell of a channel shares (SI).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct LoopModel {
     /// Gravity g, m/s^2.
     pub gravity: f64,
@@ -92,7 +92,7 @@ pub struct LoopModel {
 }
 
 /// Gyro-drift model of one cell (eq. 7), SI.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct GyroModel {
     /// Correlation time tau_w, s.
     pub tau: f64,
@@ -175,8 +175,16 @@ impl LoopModel {
         let mut ggt_gyro = Matrix4::zeros();
         // Unit sigma in internal units is 1 deg/h, so G G^T = 2 / tau_w (deg/h)^2 / s.
         ggt_gyro[(DW, DW)] = 2.0 / tau_w;
-        let (phi, qd_accel) = van_loan(&a, &ggt_accel, dt);
+        let (mut phi, qd_accel) = van_loan(&a, &ggt_accel, dt);
         let (_, qd_gyro_unit) = van_loan(&a, &ggt_gyro, dt);
+        // The sensor-error rows are exactly exp(-dt / tau) on the diagonal and zero
+        // elsewhere; the cells' structured products rely on it, so make it exact.
+        for j in 0..N {
+            phi[(DA, j)] = 0.0;
+            phi[(DW, j)] = 0.0;
+        }
+        phi[(DA, DA)] = (-dt / self.accel_tau).exp();
+        phi[(DW, DW)] = (-dt / tau_w).exp();
         Discrete {
             phi,
             qd_accel,
