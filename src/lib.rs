@@ -4,5 +4,7 @@
 //! the Kalman filter of the Schuler-loop error model (see `README.md` and the module
 //! docs for the paper's equations).
 
+pub mod bag;
+pub mod msgs;
 pub mod params;
 pub mod units;

@@ -1,0 +1,479 @@
+//! Tests of the message module: CDR round trips and known bytes, struct/.msg agreement,
+//! schema text, type hashes.
+
+use ::std::fmt::Debug;
+
+use proptest::prelude::*;
+
+use super::introspect::{Shape, shape_of};
+use super::*;
+
+/// The shape a `.msg` definition implies, built from the parsed definitions.
+fn expected_shape(type_name: &str) -> Shape {
+    let full = normalize_type_name(type_name);
+    let text = definition(&full).unwrap_or_else(|| panic!("no definition for {full}"));
+    let mut fields = Vec::new();
+    for field in parse_msg(&full, text).expect("parse") {
+        if field.constant.is_some() {
+            continue;
+        }
+        let (base, suffix) = split_array(&field.type_str);
+        let elem = match resolve_nested(base, &full) {
+            Some(nested) => expected_shape(&nested),
+            None => match base.split("<=").next().unwrap_or(base) {
+                "bool" => Shape::Bool,
+                "byte" | "uint8" | "char" => Shape::U8,
+                "int8" => Shape::I8,
+                "uint16" => Shape::U16,
+                "int16" => Shape::I16,
+                "uint32" => Shape::U32,
+                "int32" => Shape::I32,
+                "uint64" => Shape::U64,
+                "int64" => Shape::I64,
+                "float32" => Shape::F32,
+                "float64" => Shape::F64,
+                "string" => Shape::Str,
+                other => panic!("unexpected primitive {other}"),
+            },
+        };
+        let inner = suffix.trim_start_matches('[').trim_end_matches(']');
+        let shape = if suffix.is_empty() {
+            elem
+        } else if inner.is_empty() || inner.starts_with("<=") {
+            Shape::Seq(Some(Box::new(elem)))
+        } else {
+            Shape::Array(inner.parse().expect("array length"), Box::new(elem))
+        };
+        fields.push((field.name, shape));
+    }
+    let short = full.rsplit('/').next().unwrap_or(&full).to_string();
+    Shape::Struct(short, fields)
+}
+
+fn check<T: RosMsg + PartialEq + Debug>(value: &T) {
+    // struct == .msg (names, order, types)
+    let actual = shape_of(value).expect("shape");
+    assert_eq!(actual, expected_shape(T::TYPE_NAME), "{}", T::TYPE_NAME);
+    // CDR round trip
+    let bytes = encode_cdr(value).expect("encode");
+    assert_eq!(&bytes[..4], &CDR_LE_HEADER);
+    let back: T = decode_cdr(&bytes).expect("decode");
+    assert_eq!(&back, value, "{}", T::TYPE_NAME);
+    // every strict prefix is an error, never a panic (except where the tail was padding)
+    for cut in 0..bytes.len() {
+        let _ = decode_cdr::<T>(&bytes[..cut]);
+    }
+    // schema text and hash build
+    let schema = schema_text(T::TYPE_NAME).expect("schema");
+    assert!(schema.starts_with(T::DEFINITION));
+    let hash = type_hash(T::TYPE_NAME).expect("hash");
+    assert!(hash.starts_with("RIHS01_") && hash.len() == 71);
+}
+
+fn header() -> Header {
+    Header {
+        stamp: Time {
+            sec: 1_700_000_000,
+            nanosec: 123_456_789,
+        },
+        frame_id: "enu".into(),
+    }
+}
+
+fn cov36() -> [f64; 36] {
+    ::std::array::from_fn(|i| i as f64 * 0.5 - 3.0)
+}
+
+fn sample_health() -> InsHealth {
+    InsHealth {
+        header: header(),
+        level: InsHealth::WARN,
+        message: "east: drift model mismatch".into(),
+        channels: vec![
+            ChannelHealth {
+                axis: "east".into(),
+                state: [0.1, 1e-5, 2e-4, 3e-7],
+                covariance: ::std::array::from_fn(|i| i as f64),
+                tau_w: 3600.0,
+                tau_w_lo: 1800.0,
+                tau_w_hi: 7200.0,
+                sigma_w: 4.8e-8,
+                sigma_w_lo: 2e-8,
+                sigma_w_hi: 9e-8,
+                tau_w_nominal: 3600.0,
+                sigma_w_nominal: 4.8e-8,
+                d_tau_w: 0.0,
+                d_sigma_w: 0.0,
+                q_w: 1.28e-18,
+                q_w_lo: 1e-19,
+                q_w_hi: 1e-17,
+                glr: 12.5,
+                glr_threshold: 10.0,
+                nis_block: 1.1,
+                nis_threshold: 2.0,
+                innovation: 0.02,
+                innovation_sigma: 0.05,
+                model_mismatch: true,
+                output_inconsistent: false,
+                param_at_edge: true,
+                stale: false,
+                level: InsHealth::WARN,
+                message: "GLR above threshold".into(),
+            },
+            ChannelHealth {
+                axis: "north".into(),
+                ..ChannelHealth::default()
+            },
+        ],
+        inputs: InputCounters {
+            ins: InputCount {
+                accepted: 1000,
+                non_finite: 1,
+                duplicate: 2,
+                backwards: 3,
+                out_of_buffer: 4,
+                ins_gap: 5,
+                outlier: 6,
+                overflow: 7,
+                decode_error: 8,
+            },
+            aid: InputCount {
+                accepted: 100,
+                ..InputCount::default()
+            },
+            resets: 1,
+            gaps: 2,
+        },
+    }
+}
+
+#[test]
+fn every_type_matches_its_msg_and_round_trips() {
+    let h = header();
+    let twist = Twist {
+        linear: Vector3 {
+            x: 1.0,
+            y: -2.0,
+            z: 3.5,
+        },
+        angular: Vector3 {
+            x: 0.1,
+            y: 0.2,
+            z: 0.3,
+        },
+    };
+    let twc = TwistWithCovariance {
+        twist,
+        covariance: cov36(),
+    };
+    let pwc = PoseWithCovariance {
+        pose: Pose {
+            position: Point {
+                x: 1.0,
+                y: 2.0,
+                z: 3.0,
+            },
+            orientation: Quaternion::default(),
+        },
+        covariance: cov36(),
+    };
+    check(&h.stamp);
+    check(&h);
+    check(&twist.linear);
+    check(&pwc.pose.position);
+    check(&pwc.pose.orientation);
+    check(&pwc.pose);
+    check(&pwc);
+    check(&twist);
+    check(&TwistStamped {
+        header: h.clone(),
+        twist,
+    });
+    check(&twc);
+    check(&TwistWithCovarianceStamped {
+        header: h.clone(),
+        twist: twc,
+    });
+    check(&Vector3Stamped {
+        header: h.clone(),
+        vector: twist.angular,
+    });
+    check(&Odometry {
+        header: h.clone(),
+        child_frame_id: "base_link".into(),
+        pose: pwc,
+        twist: twc,
+    });
+    let kv = KeyValue {
+        key: "tau_w".into(),
+        value: "3600".into(),
+    };
+    check(&kv);
+    let status = DiagnosticStatus {
+        level: DiagnosticStatus::ERROR,
+        name: "ins_health: east".into(),
+        message: "drift".into(),
+        hardware_id: "ins0".into(),
+        values: vec![kv],
+    };
+    check(&status);
+    check(&DiagnosticArray {
+        header: h.clone(),
+        status: vec![status],
+    });
+    let health = sample_health();
+    check(&health.channels[0]);
+    check(&health.inputs.ins);
+    check(&health.inputs);
+    check(&health);
+    let truth = SimTruth {
+        header: h,
+        channels: vec![ChannelTruth {
+            axis: "east".into(),
+            state: [1.0, 2.0, 3.0, 4.0],
+            tau_w: 3600.0,
+            sigma_w: 1e-7,
+        }],
+    };
+    check(&truth.channels[0]);
+    check(&truth);
+}
+
+#[test]
+fn known_types_cover_every_struct_and_msg_file() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/msg/msg");
+    let mut files: Vec<String> = ::std::fs::read_dir(dir)
+        .expect("msg/msg")
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".msg"))
+        .collect();
+    files.sort();
+    for file in &files {
+        let stem = file.trim_end_matches(".msg");
+        let name = format!("ins_health_msgs/msg/{stem}");
+        let text = ::std::fs::read_to_string(format!("{dir}/{file}")).expect("read");
+        assert_eq!(definition(&name), Some(text.as_str()), "{name}");
+    }
+    assert_eq!(files.len(), 6);
+}
+
+#[test]
+fn twist_stamped_known_bytes() {
+    let msg = TwistStamped {
+        header: Header {
+            stamp: Time { sec: 1, nanosec: 2 },
+            frame_id: "map".into(),
+        },
+        twist: Twist {
+            linear: Vector3 {
+                x: 1.0,
+                y: 2.0,
+                z: 3.0,
+            },
+            angular: Vector3::default(),
+        },
+    };
+    let mut expected: Vec<u8> = vec![0, 1, 0, 0]; // CDR_LE encapsulation
+    expected.extend_from_slice(&[1, 0, 0, 0]); // sec (offset 0)
+    expected.extend_from_slice(&[2, 0, 0, 0]); // nanosec (4)
+    expected.extend_from_slice(&[4, 0, 0, 0]); // frame_id length incl. NUL (8)
+    expected.extend_from_slice(b"map\0"); // (12..16)
+    // offset 16 is 8-aligned: no padding before the first double
+    for v in [1.0f64, 2.0, 3.0, 0.0, 0.0, 0.0] {
+        expected.extend_from_slice(&v.to_le_bytes());
+    }
+    assert_eq!(encode_cdr(&msg).expect("encode"), expected);
+
+    // frame_id "ab": 3 bytes + NUL → offset 15, pad 1 to 16? no: 12+3=15, pad to 16.
+    let msg2 = TwistStamped {
+        header: Header {
+            frame_id: "ab".into(),
+            ..msg.header.clone()
+        },
+        ..msg.clone()
+    };
+    let bytes = encode_cdr(&msg2).expect("encode");
+    assert_eq!(&bytes[4 + 12..4 + 15], b"ab\0");
+    assert_eq!(bytes[4 + 15], 0, "padding to 8-byte alignment");
+    assert_eq!(&bytes[4 + 16..4 + 24], &1.0f64.to_le_bytes());
+
+    // frame_id "abcd": 12+4+5=21 → padded to 24
+    let msg3 = TwistStamped {
+        header: Header {
+            frame_id: "abcd".into(),
+            ..msg.header.clone()
+        },
+        ..msg.clone()
+    };
+    let bytes = encode_cdr(&msg3).expect("encode");
+    assert_eq!(bytes.len(), 4 + 24 + 48);
+    assert_eq!(&bytes[4 + 24..4 + 32], &1.0f64.to_le_bytes());
+    assert_eq!(decode_cdr::<TwistStamped>(&bytes).expect("decode"), msg3);
+
+    // the same message in big-endian CDR decodes too
+    let mut be: Vec<u8> = vec![0, 0, 0, 0];
+    be.extend_from_slice(&1i32.to_be_bytes());
+    be.extend_from_slice(&2u32.to_be_bytes());
+    be.extend_from_slice(&4u32.to_be_bytes());
+    be.extend_from_slice(b"map\0");
+    for v in [1.0f64, 2.0, 3.0, 0.0, 0.0, 0.0] {
+        be.extend_from_slice(&v.to_be_bytes());
+    }
+    assert_eq!(decode_cdr::<TwistStamped>(&be).expect("decode BE"), msg);
+}
+
+#[test]
+fn fixed_arrays_have_no_length_prefix() {
+    let twc = TwistWithCovariance {
+        twist: Twist::default(),
+        covariance: cov36(),
+    };
+    let bytes = encode_cdr(&twc).expect("encode");
+    assert_eq!(bytes.len(), 4 + 6 * 8 + 36 * 8);
+    let ch = ChannelTruth {
+        axis: String::new(), // 4 (len) + 1 (NUL) = 5, pad to 8
+        state: [1.0; 4],
+        tau_w: 2.0,
+        sigma_w: 3.0,
+    };
+    let bytes = encode_cdr(&ch).expect("encode");
+    assert_eq!(bytes.len(), 4 + 8 + 4 * 8 + 16);
+    assert_eq!(&bytes[4 + 8..4 + 16], &1.0f64.to_le_bytes());
+}
+
+#[test]
+fn bad_headers_are_typed_errors() {
+    assert!(matches!(
+        decode_cdr::<Time>(&[0, 1]),
+        Err(CdrError::TooShort { len: 2 })
+    ));
+    assert!(matches!(
+        decode_cdr::<Time>(&[0, 3, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8]),
+        Err(CdrError::UnsupportedEncapsulation { id: 3 })
+    ));
+    assert!(matches!(
+        decode_cdr::<Time>(&[0, 1, 0, 0, 1, 2]),
+        Err(CdrError::Decode { .. })
+    ));
+    // bool other than 0/1
+    let mut bytes = encode_cdr(&sample_health().channels[0]).expect("encode");
+    let pos = bytes.len() - 4 - 1 - 4 - 1 - 20 - 4; // not exact: just corrupt many bytes
+    for b in bytes.iter_mut().skip(pos) {
+        *b = 0xff;
+    }
+    assert!(decode_cdr::<ChannelHealth>(&bytes).is_err());
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+    #[test]
+    fn arbitrary_bytes_never_panic(body in proptest::collection::vec(any::<u8>(), 0..400), le in any::<bool>()) {
+        let mut bytes = vec![0, u8::from(le), 0, 0];
+        bytes.extend_from_slice(&body);
+        let _ = decode_cdr::<InsHealth>(&bytes);
+        let _ = decode_cdr::<SimTruth>(&bytes);
+        let _ = decode_cdr::<Odometry>(&bytes);
+        let _ = decode_cdr::<DiagnosticArray>(&bytes);
+        let _ = decode_cdr::<TwistWithCovarianceStamped>(&bytes);
+        let _ = decode_cdr::<Vector3Stamped>(&bytes);
+        let _ = decode_cdr::<TwistStamped>(&bytes);
+    }
+
+    #[test]
+    fn corrupted_health_never_panics(idx in 0usize..600, val in any::<u8>()) {
+        let mut bytes = encode_cdr(&sample_health()).expect("encode");
+        let n = bytes.len();
+        bytes[idx % n] = val;
+        let _ = decode_cdr::<InsHealth>(&bytes);
+    }
+}
+
+#[test]
+fn schema_text_format() {
+    let text = schema_text("nav_msgs/msg/Odometry").expect("schema");
+    let sep = "=".repeat(80);
+    let msg_lines: Vec<&str> = text.lines().filter(|l| l.starts_with("MSG: ")).collect();
+    assert_eq!(
+        msg_lines,
+        [
+            "MSG: std_msgs/Header",
+            "MSG: builtin_interfaces/Time",
+            "MSG: geometry_msgs/PoseWithCovariance",
+            "MSG: geometry_msgs/Pose",
+            "MSG: geometry_msgs/Point",
+            "MSG: geometry_msgs/Quaternion",
+            "MSG: geometry_msgs/TwistWithCovariance",
+            "MSG: geometry_msgs/Twist",
+            "MSG: geometry_msgs/Vector3",
+        ]
+    );
+    // every MSG: line follows a line of exactly 80 '=' that follows a blank line
+    let lines: Vec<&str> = text.lines().collect();
+    for (i, l) in lines.iter().enumerate() {
+        if l.starts_with("MSG: ") {
+            assert_eq!(lines[i - 1], sep);
+            assert_eq!(lines[i - 2], "");
+        }
+        if l.starts_with('=') {
+            assert_eq!(*l, sep);
+        }
+    }
+    assert!(text.starts_with(ODOMETRY_DEF_START));
+    // round trip through the splitter
+    let parts = split_schema_text("nav_msgs/msg/Odometry", &text);
+    assert_eq!(parts.len(), 10);
+    for (name, def) in &parts {
+        assert_eq!(Some(def.as_str()), definition(name), "{name}");
+    }
+
+    // a custom type: InsHealth → Header, Time, ChannelHealth, InputCounters, InputCount
+    let text = schema_text("ins_health_msgs/msg/InsHealth").expect("schema");
+    let msg_lines: Vec<&str> = text.lines().filter(|l| l.starts_with("MSG: ")).collect();
+    assert_eq!(
+        msg_lines,
+        [
+            "MSG: std_msgs/Header",
+            "MSG: builtin_interfaces/Time",
+            "MSG: ins_health_msgs/ChannelHealth",
+            "MSG: ins_health_msgs/InputCounters",
+            "MSG: ins_health_msgs/InputCount",
+        ]
+    );
+    assert!(matches!(
+        schema_text("foo_msgs/msg/Nope"),
+        Err(SchemaError::UnknownType { .. })
+    ));
+}
+
+const ODOMETRY_DEF_START: &str = "std_msgs/Header header\nstring child_frame_id\n";
+
+#[test]
+fn parse_msg_constants_defaults_and_bounds() {
+    let fields = parse_msg(
+        "t/msg/T",
+        "# c\nuint8 OK=0 # ok\nstring S=\"a # b\"\nstring<=22 s \"x\"\nfloat64[3] v [1, 2, 3]\nint32 x # y\n",
+    )
+    .expect("parse");
+    assert_eq!(fields.len(), 5);
+    assert_eq!(fields[0].constant.as_deref(), Some("0"));
+    assert_eq!(fields[1].constant.as_deref(), Some("\"a # b\""));
+    assert_eq!(fields[2].default.as_deref(), Some("\"x\""));
+    assert_eq!(fields[3].default.as_deref(), Some("[1, 2, 3]"));
+    assert_eq!(fields[4].default, None);
+    assert!(parse_msg("t/msg/T", "justonetoken\n").is_err());
+}
+
+#[test]
+fn type_hash_matches_values_rosbag2_recorded() {
+    // Hashes recorded by rosbag2 (in the fixture bags) for simple, self-contained types.
+    let write_split = "string closed_file\nstring opened_file\n";
+    let h = type_hash_with("rosbag2_interfaces/msg/WriteSplitEvent", &|_| {
+        Some(write_split.to_string())
+    })
+    .expect("hash");
+    assert_eq!(
+        h,
+        "RIHS01_5ef58f7106a5cff8f5a794028c18117ee21015850ddcc567df449f41932960f8"
+    );
+}
