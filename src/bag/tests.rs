@@ -178,6 +178,20 @@ fn metadata_yaml_format() {
     ] {
         assert!(text.contains(needle), "missing {needle:?} in\n{text}");
     }
+    let parsed = BagMetadata::parse(&text).expect("parse");
+    assert!(
+        parsed.topics[0].offered_qos_text.contains("keep_last"),
+        "v9 QoS list is read back: {:?}",
+        parsed.topics[0].offered_qos_text
+    );
+    let fixture = std::fs::read_to_string(fixtures().join("cdr_test/metadata.yaml")).expect("read");
+    let parsed = BagMetadata::parse(&fixture).expect("parse fixture");
+    assert_eq!(parsed.version, 7);
+    assert!(
+        parsed.topics[0]
+            .offered_qos_text
+            .starts_with("- history: 3\n")
+    );
     assert_eq!(
         summary.metadata.duration_ns,
         199 * 10_000_000 + 1,
