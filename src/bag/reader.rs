@@ -383,6 +383,7 @@ impl BagReader {
                 opcode,
                 what,
             };
+            check_lengths(opcode, body).map_err(corrupt)?;
             match opcode {
                 OP_HEADER => match mcap::parse_record(opcode, body) {
                     Ok(Record::Header(h)) => {
@@ -533,6 +534,7 @@ impl BagReader {
         topics: &mut BTreeMap<String, TopicSummary>,
         pending: &mut Vec<BagMessage>,
     ) -> Result<(), String> {
+        check_lengths(opcode, body)?;
         let rec = mcap::parse_record(opcode, body).map_err(|e| e.to_string())?;
         match rec {
             Record::Schema { header, data } => {
@@ -728,5 +730,81 @@ impl BagReader {
     #[must_use]
     pub fn embedded_metadata(&self) -> &[String] {
         &self.embedded_metadata
+    }
+}
+
+/// Checks that every length-prefixed string (and string map) in the fixed part of a record
+/// fits in the record, before the record is handed to the mcap crate's parser (which would
+/// otherwise reserve memory for a corrupt length).
+fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), String> {
+    struct Cur<'a> {
+        body: &'a [u8],
+        pos: usize,
+    }
+    impl Cur<'_> {
+        fn skip(&mut self, n: usize) -> Result<(), String> {
+            if self.body.len() - self.pos < n {
+                return Err(format!(
+                    "field at record byte {} needs {n} bytes, {} left",
+                    self.pos,
+                    self.body.len() - self.pos
+                ));
+            }
+            self.pos += n;
+            Ok(())
+        }
+        fn u32(&mut self) -> Result<usize, String> {
+            let at = self.pos;
+            self.skip(4)?;
+            let mut b = [0u8; 4];
+            b.copy_from_slice(&self.body[at..at + 4]);
+            usize::try_from(u32::from_le_bytes(b)).map_err(|e| e.to_string())
+        }
+        fn string(&mut self) -> Result<(), String> {
+            let n = self.u32()?;
+            self.skip(n)
+        }
+        fn map(&mut self) -> Result<(), String> {
+            let n = self.u32()?;
+            let end = self.pos.checked_add(n).ok_or("map length overflows")?;
+            if end > self.body.len() {
+                return Err(format!("map of {n} bytes runs past the record end"));
+            }
+            while self.pos < end {
+                self.string()?;
+                self.string()?;
+            }
+            if self.pos != end {
+                return Err("map entries run past the map length".into());
+            }
+            Ok(())
+        }
+    }
+    let mut c = Cur { body, pos: 0 };
+    match opcode {
+        OP_HEADER => {
+            c.string()?;
+            c.string()
+        }
+        OP_SCHEMA => {
+            c.skip(2)?;
+            c.string()?;
+            c.string()
+        }
+        OP_CHANNEL => {
+            c.skip(4)?;
+            c.string()?;
+            c.string()?;
+            c.map()
+        }
+        OP_CHUNK => {
+            c.skip(8 + 8 + 8 + 4)?;
+            c.string()
+        }
+        OP_METADATA => {
+            c.string()?;
+            c.map()
+        }
+        _ => Ok(()),
     }
 }

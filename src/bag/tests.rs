@@ -501,6 +501,27 @@ fn corrupt_files_are_typed_errors() {
     );
 }
 
+#[test]
+fn corrupt_string_lengths_are_rejected_before_parsing() {
+    let path = tmp("len_src.mcap");
+    write_sample(&path, Compression::None, Layout::Bare);
+    let mut bytes = std::fs::read(&path).expect("read");
+    // header record: opcode at 8, body at 17; profile string length at 17..21
+    assert_eq!(bytes[8], 0x01);
+    bytes[17..21].copy_from_slice(&0xFFFF_FFF0u32.to_le_bytes());
+    let bad = tmp("len_bad.mcap");
+    std::fs::write(&bad, &bytes).expect("write");
+    match BagReader::open(&bad) {
+        Err(BagError::Corrupt {
+            offset: 8,
+            record: 0,
+            opcode: 0x01,
+            ..
+        }) => {}
+        other => panic!("unexpected {other:?}"),
+    }
+}
+
 fn u64_at(bytes: &[u8], at: usize) -> u64 {
     let mut b = [0u8; 8];
     b.copy_from_slice(&bytes[at..at + 8]);
