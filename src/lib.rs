@@ -4,12 +4,14 @@
 //! the Kalman filter of the Schuler-loop error model (see `README.md` and the module
 //! docs for the paper's equations).
 
+pub mod bag;
 pub mod bank;
 pub mod estimator;
 pub mod evaluate;
 pub mod health;
 pub mod kalman;
 pub mod model;
+pub mod msgs;
 pub mod params;
 pub mod sim;
 pub mod units;
