@@ -113,9 +113,7 @@ fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode, Box<dyn std::error::Error>>
         s
     };
     let probe = make(a.seed);
-    let mut check = Params::default();
-    check.estimator = probe.params.clone();
-    check.validate()?;
+    probe.params.validate()?;
     let runs = evaluate::monte_carlo(make, a.seed, a.runs);
     let summary = evaluate::summarise(&runs);
     if a.json {
