@@ -29,7 +29,7 @@
     forgetting_time: 3600.0          # time constant of the forgetting log-likelihood weighting the mixture, s
     identify_period: 10.0            # period of the identification (peak interpolation, interval), s
     interval_chi2: 5.99              # chi-square threshold of the identified interval, - (2 dof; 5.99 is 95%)
-    glr_threshold: 13.8              # GLR threshold of the model-mismatch flag 2 (max L_c - L_nominal), -
+    glr_threshold: 30.0              # GLR threshold of the model-mismatch flag 2 (max L_c - L_nominal), - (monitored continuously: 30 keeps an 8 h flight with a correct model below ~1e-3 false alarms)
 
     # --- block-NIS consistency test -------------------------------------------------
     nis_block_length: 10.0           # length of one NIS block, s

@@ -746,3 +746,51 @@ mod shared_tests {
         assert_eq!((bank.mixture(0), bank.mixture(1), bank.steps()), before);
     }
 }
+
+#[cfg(test)]
+mod properties {
+    use super::tests::paper_config;
+    use super::*;
+    use crate::units::DEG_PER_HOUR;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+
+        /// For any finite observations: the mixture weights sum to 1, the mixture
+        /// covariance is symmetric positive definite, the identified interval holds the
+        /// point estimate, and q lies in its interval.
+        #[test]
+        fn bank_outputs_are_coherent(
+            zs in proptest::collection::vec((-5.0f64..5.0, -5.0f64..5.0), 1..120),
+            dt_ms in 20u32..5_000,
+            gate in 1.0f64..100.0,
+        ) {
+            let mut bank = Bank::with_columns(
+                paper_config(GyroModel { tau: 360.0, sigma: 0.01 * DEG_PER_HOUR }),
+                2,
+            );
+            for (a, b) in zs {
+                let step = bank.step(i64::from(dt_ms) * 1_000_000, &[a, b], 0.01, gate).unwrap();
+                if step == BankStep::NeedsSplit {
+                    let bs = bank.split();
+                    prop_assert_eq!(bs.len(), 2);
+                    bank = bs.into_iter().next().unwrap();
+                }
+            }
+            for c in 0..bank.columns() {
+                let sum: f64 = bank.weights(c).iter().map(|w| w.1).sum();
+                prop_assert!((sum - 1.0).abs() < 1e-12);
+                let (x, p) = bank.mixture(c);
+                prop_assert!(x.iter().all(|v| v.is_finite()));
+                prop_assert_eq!(p, p.transpose());
+                prop_assert!(p.cholesky().is_some());
+                let id = bank.identify(c);
+                prop_assert!(id.tau_lo <= id.tau && id.tau <= id.tau_hi);
+                prop_assert!(id.sigma_lo <= id.sigma && id.sigma <= id.sigma_hi);
+                prop_assert!(id.q_lo <= id.q && id.q <= id.q_hi);
+                prop_assert!(bank.glr(c) >= 0.0);
+            }
+        }
+    }
+}

@@ -112,6 +112,8 @@ pub struct ChannelRun {
     pub nis_raises: u64,
     /// Largest GLR statistic seen.
     pub glr_max: f64,
+    /// When it was largest, s.
+    pub glr_max_at: f64,
 }
 
 /// One simulated flight.
@@ -230,7 +232,10 @@ pub fn run(scenario: &Scenario) -> Run {
                     let (x, pp) = bank.estimate();
                     o.filters[f].record(t, &tr, &x, &pp, nees_due);
                 }
-                o.glr_max = o.glr_max.max(c.glr);
+                if c.glr > o.glr_max {
+                    o.glr_max = c.glr;
+                    o.glr_max_at = t;
+                }
                 if c.flags.model_mismatch && o.mismatch_at.is_none() {
                     o.mismatch_at = Some(t);
                 }
@@ -368,11 +373,17 @@ pub struct Summary {
     pub mismatch_time_median: Option<f64>,
     /// Largest time to the mismatch flag, s.
     pub mismatch_time_max: Option<f64>,
+    /// Runs in which the overall mismatch flag (either channel) rose.
+    pub runs_flagged: usize,
+    /// Time to the overall mismatch flag: median over the flagged runs, s.
+    pub run_mismatch_time_median: Option<f64>,
+    /// Largest time to the overall mismatch flag, s.
+    pub run_mismatch_time_max: Option<f64>,
     /// Largest GLR statistic over all channel-runs.
     pub glr_max: f64,
     /// Time to the first block-NIS flag: median, s.
     pub nis_time_median: Option<f64>,
-    /// Block-NIS raises per channel-hour.
+    /// Block-NIS raises per flight hour, both channels counted.
     pub nis_raises_per_hour: f64,
     /// Wall time per run, mean, s.
     pub wall_per_run: f64,
@@ -442,11 +453,20 @@ pub fn summarise(runs: &[Run]) -> Summary {
         })
         .collect();
     let times: Vec<f64> = channel_runs.iter().filter_map(|c| c.mismatch_at).collect();
+    let run_times: Vec<f64> = runs
+        .iter()
+        .filter_map(|r| {
+            r.channels
+                .iter()
+                .filter_map(|c| c.mismatch_at)
+                .reduce(f64::min)
+        })
+        .collect();
     let nis_times: Vec<f64> = channel_runs
         .iter()
         .filter_map(|c| c.nis_raised_at)
         .collect();
-    let channel_hours = channel_runs.len() as f64 * hours;
+    let flight_hours = n as f64 * hours;
     Summary {
         runs: n,
         hours,
@@ -457,10 +477,13 @@ pub fn summarise(runs: &[Run]) -> Summary {
         channel_runs: channel_runs.len(),
         mismatch_time_median: (!times.is_empty()).then(|| spread(times.clone()).median),
         mismatch_time_max: times.iter().copied().reduce(f64::max),
+        runs_flagged: run_times.len(),
+        run_mismatch_time_median: (!run_times.is_empty()).then(|| spread(run_times.clone()).median),
+        run_mismatch_time_max: run_times.iter().copied().reduce(f64::max),
         glr_max: channel_runs.iter().map(|c| c.glr_max).fold(0.0, f64::max),
         nis_time_median: (!nis_times.is_empty()).then(|| spread(nis_times).median),
         nis_raises_per_hour: channel_runs.iter().map(|c| c.nis_raises).sum::<u64>() as f64
-            / channel_hours.max(1e-9),
+            / flight_hours.max(1e-9),
         wall_per_run: runs.iter().map(|r| r.wall_s).sum::<f64>() / n.max(1) as f64,
     }
 }
@@ -516,6 +539,14 @@ impl std::fmt::Display for Summary {
         let t = |v: Option<f64>| v.map_or("-".into(), |v| format!("{v:.0} s"));
         writeln!(
             f,
+            "model mismatch flagged in {}/{} runs (either channel; median {}, max {})",
+            self.runs_flagged,
+            self.runs,
+            t(self.run_mismatch_time_median),
+            t(self.run_mismatch_time_max),
+        )?;
+        writeln!(
+            f,
             "model mismatch flagged in {}/{} channel-runs (median {}, max {}); largest GLR {:.2}",
             self.mismatch_flagged,
             self.channel_runs,
@@ -525,7 +556,7 @@ impl std::fmt::Display for Summary {
         )?;
         writeln!(
             f,
-            "block NIS: first raise median {}; {:.4} raises per channel-hour",
+            "block NIS: first raise median {}; {:.4} raises per flight hour (both channels)",
             t(self.nis_time_median),
             self.nis_raises_per_hour
         )?;

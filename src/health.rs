@@ -3,7 +3,7 @@
 //!
 //! | flag | test | level |
 //! |---|---|---|
-//! | model mismatch (latched) | GLR `2 (max L_c - L_nominal) > 13.8` | WARN: the INS's drift is not its nominal model; the bank has adapted, a plain filter on the nominal model would diverge |
+//! | model mismatch (latched) | GLR `2 (max L_c - L_nominal) > 30` | WARN: the INS's drift is not its nominal model; the bank has adapted, a plain filter on the nominal model would diverge |
 //! | output inconsistent | block NIS of the selected cell with hysteresis | ERROR: the estimator's own innovations are not explained by any model in the box |
 //! | parameter at edge | best cell on the box boundary for longer than `edge_persistence` | WARN: the true parameter may lie outside the box |
 //! | stale | no aid update for longer than `aid_timeout` of message time | STALE |
@@ -306,7 +306,7 @@ mod tests {
         let mut m = Monitor::new(cfg());
         m.on_update(0, Some(0.0), 1.0);
         assert!(!m.flags().model_mismatch);
-        m.on_update(S, Some(0.0), 14.0);
+        m.on_update(S, Some(0.0), 30.5);
         assert!(m.flags().model_mismatch);
         assert_eq!(m.mismatch_since_ns(), Some(S));
         m.on_update(2 * S, Some(0.0), 0.0);

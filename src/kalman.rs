@@ -677,3 +677,56 @@ mod tests {
         assert!(dp < 1e-4, "dp {dp}");
     }
 }
+
+#[cfg(test)]
+mod properties {
+    use super::*;
+    use crate::model::LoopModel;
+    use proptest::prelude::*;
+
+    fn paper_loop() -> LoopModel {
+        LoopModel {
+            gravity: 9.80665,
+            earth_radius: 6.371e6,
+            accel_sigma: 1e-4 * 9.80665,
+            accel_tau: 1200.0,
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+
+        /// For any finite observations, steps and noise levels (and missing samples),
+        /// the covariance stays finite, exactly symmetric and positive definite.
+        #[test]
+        fn covariance_stays_symmetric_positive_definite(
+            tau in 10.0f64..100_000.0,
+            sigma in 1e-4f64..100.0,
+            steps in proptest::collection::vec(
+                (1u32..50_000, -1e3f64..1e3, 1e-6f64..10.0, any::<bool>()),
+                1..200,
+            ),
+        ) {
+            let m = paper_loop();
+            let p0 = initial_covariance(&m, 0.3, 3e-4, sigma * crate::units::DEG_PER_HOUR);
+            let mut cell = Cell::new(Vector4::zeros(), p0, sigma, 1e-9);
+            for (dt_ms, z, r, skip) in steps {
+                let dt_ns = i64::from(dt_ms) * 1_000_000;
+                let d = m.discretize(tau, f64::from(dt_ms) * 1e-3);
+                cell.predict(&d, StepKey { dt_ns, r_bits: r.to_bits() }, r);
+                if skip {
+                    cell.skip_update();
+                } else {
+                    let (inn, ll) = cell.update(z).unwrap();
+                    prop_assert!(inn.s >= r && ll.is_finite());
+                }
+                let p = cell.p();
+                prop_assert!(p.iter().all(|v| v.is_finite()));
+                prop_assert_eq!(*p, p.transpose());
+                let chol = p.cholesky();
+                prop_assert!(chol.is_some(), "not positive definite: {}", p);
+                prop_assert!(cell.x().iter().all(|v| v.is_finite()));
+            }
+        }
+    }
+}

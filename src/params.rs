@@ -99,6 +99,12 @@ pub struct EstimatorParams {
     /// Chi-square threshold of the identified interval (2 dof; 5.99 is 95%).
     pub interval_chi2: f64,
     /// GLR threshold of the model-mismatch flag: 2 (max L_c - L_nominal).
+    ///
+    /// Not chi2_2 at a fixed sample (13.8 at 1e-3): the statistic is watched at every
+    /// sample for hours, and the chance that it ever crosses a level grows with the
+    /// flight's length (measured: 2 of 88 eight-hour channel-runs with a correct model
+    /// crossed 13.8, the highest at 21.3). 30 keeps that below about 1e-3 per 8 h flight
+    /// and delays the detection of the paper's mismatch by about 10 s.
     pub glr_threshold: f64,
     /// Length of one block of the block-NIS test, s.
     pub nis_block_length: f64,
@@ -187,7 +193,7 @@ impl Default for EstimatorParams {
             forgetting_time: 3600.0,
             identify_period: 10.0,
             interval_chi2: 5.99,
-            glr_threshold: 13.8,
+            glr_threshold: 30.0,
             nis_block_length: 10.0,
             nis_blocks: 6,
             nis_raise_threshold: 27.86,
