@@ -23,6 +23,21 @@ enum Command {
     ///
     /// Example: ins-health evaluate --scenario paper --hours 8 --runs 10
     Evaluate(EvaluateArgs),
+    /// Print every parameter: a complete ROS 2 parameters file with the defaults, or
+    /// the Markdown table of the README.
+    ///
+    /// Example: ins-health params > my_ins.yaml
+    Params(ParamsArgs),
+}
+
+#[derive(Debug, Args)]
+struct ParamsArgs {
+    /// Print the Markdown table instead of YAML.
+    #[arg(long)]
+    markdown: bool,
+    /// Start from this parameters file instead of the defaults (YAML output only).
+    #[arg(long)]
+    params_file: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -72,6 +87,18 @@ struct EvaluateArgs {
 pub fn run(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
     match cli.command {
         Command::Evaluate(a) => evaluate_cmd(a),
+        Command::Params(a) => {
+            if a.markdown {
+                print!("{}", ins_health::params::parameter_markdown());
+            } else {
+                let p = match &a.params_file {
+                    Some(f) => Params::from_yaml_file(f, "ins_health")?,
+                    None => Params::default(),
+                };
+                print!("{}", p.to_ros_yaml());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 

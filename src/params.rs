@@ -1576,3 +1576,25 @@ impl Params {
         out
     }
 }
+
+/// The parameter table as Markdown (the README's, kept equal by a test).
+pub fn parameter_markdown() -> String {
+    let mut out =
+        String::from("| key | unit | default | other unit | meaning |\n|---|---|---|---|---|\n");
+    for p in parameter_table() {
+        let alt = match (&p.alt_key, p.alt_unit) {
+            (Some(k), Some(u)) => format!("`{k}` ({u})"),
+            _ => String::new(),
+        };
+        let unit = if p.unit.is_empty() { "-" } else { p.unit };
+        out.push_str(&format!(
+            "| `{}` | {} | `{}` | {} | {} |\n",
+            p.key,
+            unit,
+            p.default,
+            alt,
+            p.doc.replace('|', "\\|")
+        ));
+    }
+    out
+}

@@ -115,6 +115,17 @@ fn matched_nominal_model_never_flags_in_176_hours() {
         "block NIS {} per channel-hour",
         s.nis_raises_per_hour
     );
+    // Consistency with a correct model: 0.27 % of Gaussian samples lie outside 3 sigma;
+    // the errors are slow, so a 176 h set still scatters around that (0.45 % here).
     let est = filter(&s, "estimator");
-    assert!(est.outside_all <= 0.005);
+    assert!(
+        est.outside_all <= 0.01,
+        "outside 3 sigma {}",
+        est.outside_all
+    );
+    assert!(
+        est.nees_in_band >= 0.85,
+        "NEES in band {}",
+        est.nees_in_band
+    );
 }
