@@ -313,10 +313,16 @@ impl Bank {
         gate: f64,
     ) -> Result<BankStep, KalmanError> {
         let cols = self.columns;
-        let bad_z = z.len() < cols || z[..cols].iter().any(|v| !v.is_finite() || v.abs() > MAX_OBSERVATION);
-        if bad_z || !r.is_finite() || !(r > 0.0) || dt_ns < 0 {
+        let bad_z = z.len() < cols
+            || z[..cols]
+                .iter()
+                .any(|v| !v.is_finite() || v.abs() > MAX_OBSERVATION);
+        if bad_z || !r.is_finite() || r.is_nan() || r <= 0.0 || dt_ns < 0 {
             return Err(KalmanError::NonFinite {
-                z: z.iter().copied().find(|v| !v.is_finite()).unwrap_or(f64::NAN),
+                z: z.iter()
+                    .copied()
+                    .find(|v| !v.is_finite())
+                    .unwrap_or(f64::NAN),
                 r,
             });
         }
@@ -383,8 +389,8 @@ impl Bank {
                 }
             }
         }
-        for c in 0..cols {
-            self.best_f[c] = best[c].0;
+        for (f, b) in self.best_f.iter_mut().zip(&best).take(cols) {
+            *f = b.0;
         }
         self.steps += 1;
         match failure {
@@ -453,7 +459,11 @@ impl Bank {
     /// The GLR statistic of the nominal model for column `c`:
     /// `2 (max L_c - L_nominal)`.
     pub fn glr(&self, c: usize) -> f64 {
-        let max = self.lc.iter().map(|l| l[c]).fold(f64::NEG_INFINITY, f64::max);
+        let max = self
+            .lc
+            .iter()
+            .map(|l| l[c])
+            .fold(f64::NEG_INFINITY, f64::max);
         2.0 * (max - self.lc[self.nominal_index()][c])
     }
 
@@ -461,7 +471,10 @@ impl Bank {
     /// (tau, sigma), relative to their maximum.
     pub fn grid_log_likelihood(&self, c: usize) -> Vec<f64> {
         let n = self.nominal_index();
-        let max = self.lc[..n].iter().map(|l| l[c]).fold(f64::NEG_INFINITY, f64::max);
+        let max = self.lc[..n]
+            .iter()
+            .map(|l| l[c])
+            .fold(f64::NEG_INFINITY, f64::max);
         self.lc[..n].iter().map(|l| l[c] - max).collect()
     }
 
@@ -550,7 +563,7 @@ fn parabolic_peak(grid: &[f64], k: usize, value: impl Fn(usize) -> f64) -> f64 {
     let (lm, l0, lp) = (value(k - 1), value(k), value(k + 1));
     let (um, u0, up) = (grid[k - 1].ln(), grid[k].ln(), grid[k + 1].ln());
     let curvature = lm - 2.0 * l0 + lp;
-    if !(curvature < 0.0) {
+    if curvature.is_nan() || curvature >= 0.0 {
         return grid[k];
     }
     // Uniform spacing in ln: offset in units of the half-step.
@@ -628,7 +641,13 @@ mod tests {
         }));
         bank.step(100_000_000, &[0.01], 0.01, 6.0).unwrap();
         let before = bank.mixture(0);
-        for (z, r) in [(f64::NAN, 0.01), (0.0, f64::INFINITY), (1e300, 0.01), (0.0, -1.0), (0.0, 0.0)] {
+        for (z, r) in [
+            (f64::NAN, 0.01),
+            (0.0, f64::INFINITY),
+            (1e300, 0.01),
+            (0.0, -1.0),
+            (0.0, 0.0),
+        ] {
             assert!(bank.step(100_000_000, &[z], r, 6.0).is_err());
         }
         assert_eq!(bank.mixture(0), before);
@@ -674,8 +693,15 @@ mod shared_tests {
         let mut z = [0.0_f64; 2];
         for k in 0..3000 {
             let t = k as f64 * 0.1;
-            z = [0.99 * z[0] + 0.02 * (t * 0.3).sin(), 0.98 * z[1] + 0.03 * (t * 0.17).cos()];
-            let dt = if k % 500 == 7 { 200_000_000 } else { 100_000_000 };
+            z = [
+                0.99 * z[0] + 0.02 * (t * 0.3).sin(),
+                0.98 * z[1] + 0.03 * (t * 0.17).cos(),
+            ];
+            let dt = if k % 500 == 7 {
+                200_000_000
+            } else {
+                100_000_000
+            };
             for (c, b) in singles.iter_mut().enumerate() {
                 b.step(dt, &z[c..], 0.01, GATE).unwrap();
             }
@@ -713,7 +739,10 @@ mod shared_tests {
             bank.step(100_000_000, &[0.0, 0.0], 0.01, 6.0).unwrap();
         }
         let before = (bank.mixture(0), bank.mixture(1), bank.steps());
-        assert_eq!(bank.step(100_000_000, &[0.0, 50.0], 0.01, 6.0).unwrap(), BankStep::NeedsSplit);
+        assert_eq!(
+            bank.step(100_000_000, &[0.0, 50.0], 0.01, 6.0).unwrap(),
+            BankStep::NeedsSplit
+        );
         assert_eq!((bank.mixture(0), bank.mixture(1), bank.steps()), before);
     }
 }

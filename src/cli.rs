@@ -23,6 +23,25 @@ enum Command {
     ///
     /// Example: ins-health evaluate --scenario paper --hours 8 --runs 10
     Evaluate(EvaluateArgs),
+    /// Run the live ROS 2 node `ins_health` (ros2-client / RustDDS).
+    ///
+    /// ROS arguments follow `--ros-args`: `-p name:=value`, `--params-file F`,
+    /// `-r from:=to`, `-r __ns:=/x`, `-r __node:=name`, `--log-level L`.
+    /// Discovery stays on this host unless ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET.
+    ///
+    /// Example: ins-health node --ros-args -p aid_timeout:=3.0 -r __ns:=/robot
+    Node(NodeArgs),
+}
+
+#[derive(Debug, Args)]
+struct NodeArgs {
+    /// `--ros-args ...` (ROS 2 command-line arguments).
+    #[arg(
+        trailing_var_arg = true,
+        allow_hyphen_values = true,
+        value_name = "ROS_ARGS"
+    )]
+    args: Vec<String>,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -72,7 +91,25 @@ struct EvaluateArgs {
 pub fn run(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
     match cli.command {
         Command::Evaluate(a) => evaluate_cmd(a),
+        Command::Node(a) => node_cmd(a),
     }
+}
+
+fn node_cmd(a: NodeArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    use ins_health::node::{self, NodeSetup, StandIn};
+    use ins_health::ros::args::{RosArgs, split_ros_args};
+    let (own, ros) = split_ros_args(a.args);
+    if let Some(first) = own.first() {
+        return Err(
+            format!("unexpected argument '{first}' (ROS arguments go after --ros-args)").into(),
+        );
+    }
+    let ros_args = RosArgs::parse(&ros)?;
+    node::init_logging(&ros_args);
+    let setup = NodeSetup::from_ros_args(ros_args)?;
+    // TODO(issue 4): replace the stand-in with `Pipeline::new`.
+    node::run(setup, StandIn::new)?;
+    Ok(ExitCode::SUCCESS)
 }
 
 fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
@@ -113,8 +150,10 @@ fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode, Box<dyn std::error::Error>>
         s
     };
     let probe = make(a.seed);
-    let mut check = Params::default();
-    check.estimator = probe.params.clone();
+    let check = Params {
+        estimator: probe.params.clone(),
+        ..Params::default()
+    };
     check.validate()?;
     let runs = evaluate::monte_carlo(make, a.seed, a.runs);
     let summary = evaluate::summarise(&runs);

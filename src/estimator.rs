@@ -352,6 +352,7 @@ pub enum Event {
 /// the same steps and noise (they share the covariance tracks, half the cost), one
 /// bank each once they do not.
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)] // one value per estimator; boxing would cost a hop per step
 enum Banks {
     Shared(Bank),
     Split(Box<[Bank; 2]>),
@@ -384,13 +385,23 @@ impl Banks {
             && r[0].to_bits() == r[1].to_bits()
         {
             match b.step(dt_ns, &z, r[0], gate) {
-                Ok(BankStep::Updated { selected }) => return [(selected[0], true), (selected[1], true)],
-                Ok(BankStep::Gated { selected }) => return [(selected[0], false), (selected[1], false)],
+                Ok(BankStep::Updated { selected }) => {
+                    return [(selected[0], true), (selected[1], true)];
+                }
+                Ok(BankStep::Gated { selected }) => {
+                    return [(selected[0], false), (selected[1], false)];
+                }
                 Ok(BankStep::NeedsSplit) | Err(_) => {}
             }
         }
         self.split();
-        let missing = (Innovation { nu: f64::NAN, s: f64::NAN }, false);
+        let missing = (
+            Innovation {
+                nu: f64::NAN,
+                s: f64::NAN,
+            },
+            false,
+        );
         let Banks::Split(bs) = self else {
             return [missing; 2];
         };
@@ -554,7 +565,13 @@ impl Estimator {
         out
     }
 
-    fn reject(&mut self, out: &mut Vec<Event>, source: Source, stamp_ns: i64, reason: RejectReason) {
+    fn reject(
+        &mut self,
+        out: &mut Vec<Event>,
+        source: Source,
+        stamp_ns: i64,
+        reason: RejectReason,
+    ) {
         self.counters.of(source).reject(reason);
         out.push(Event::Rejected {
             source,
@@ -594,7 +611,11 @@ impl Estimator {
 
     fn push_ins(&mut self, s: VelocitySample, out: &mut Vec<Event>) {
         let t = s.stamp_ns;
-        if !s.velocity.iter().all(|v| v.is_finite() && v.abs() < crate::bank::MAX_OBSERVATION) {
+        if !s
+            .velocity
+            .iter()
+            .all(|v| v.is_finite() && v.abs() < crate::bank::MAX_OBSERVATION)
+        {
             return self.reject(out, Source::Ins, t, RejectReason::NonFinite);
         }
         let newest_ins = self.ins.back().map(|e| e.0);
@@ -637,10 +658,18 @@ impl Estimator {
 
     fn push_aid(&mut self, s: VelocitySample, out: &mut Vec<Event>) {
         let t = s.stamp_ns;
-        if !s.velocity.iter().all(|v| v.is_finite() && v.abs() < crate::bank::MAX_OBSERVATION) {
+        if !s
+            .velocity
+            .iter()
+            .all(|v| v.is_finite() && v.abs() < crate::bank::MAX_OBSERVATION)
+        {
             return self.reject(out, Source::Aid, t, RejectReason::NonFinite);
         }
-        let newest_aid = self.pending.back().map(|p| p.stamp_ns).max(self.last_aid_ns);
+        let newest_aid = self
+            .pending
+            .back()
+            .map(|p| p.stamp_ns)
+            .max(self.last_aid_ns);
         self.check_jump(t, newest_aid, out);
         if let Some(last) = self.last_aid_ns {
             if t == last {
@@ -666,7 +695,8 @@ impl Estimator {
     fn process_pending(&mut self, out: &mut Vec<Event>) {
         while let Some(&aid) = self.pending.front() {
             let t = aid.stamp_ns;
-            let (Some(&(first, _)), Some(&(newest, _))) = (self.ins.front(), self.ins.back()) else {
+            let (Some(&(first, _)), Some(&(newest, _))) = (self.ins.front(), self.ins.back())
+            else {
                 return;
             };
             if newest < t {
@@ -719,7 +749,8 @@ impl Estimator {
             let (selected, updated) = results[k];
             gated |= !updated;
             let (bank, c) = self.banks.get(k);
-            ch.monitor.on_update(t, updated.then(|| selected.normalised()), bank.glr(c));
+            ch.monitor
+                .on_update(t, updated.then(|| selected.normalised()), bank.glr(c));
             if identify {
                 ch.ident = bank.identify(c);
                 ch.monitor.on_identify(t, ch.ident.at_edge);
@@ -771,7 +802,10 @@ impl Estimator {
                     self.banks.get(k),
                     f64::NAN,
                     f64::NAN,
-                    Innovation { nu: f64::NAN, s: f64::NAN },
+                    Innovation {
+                        nu: f64::NAN,
+                        s: f64::NAN,
+                    },
                     false,
                 );
                 out.push(Event::LevelChanged {

@@ -45,7 +45,14 @@ pub struct FilterRun {
 }
 
 impl FilterRun {
-    fn record(&mut self, t: f64, truth: &Vector4<f64>, x: &Vector4<f64>, p: &Matrix4<f64>, nees_due: bool) {
+    fn record(
+        &mut self,
+        t: f64,
+        truth: &Vector4<f64>,
+        x: &Vector4<f64>,
+        p: &Matrix4<f64>,
+        nees_due: bool,
+    ) {
         let e = truth - x;
         let sd = p[(DELTA, DELTA)].max(0.0).sqrt();
         let outside = e[DELTA].abs() > 3.0 * sd;
@@ -391,7 +398,10 @@ pub fn summarise(runs: &[Run]) -> Summary {
             let mut in_band = 0.0;
             let mut means_all = Vec::new();
             for k in 0..2 {
-                let series: Vec<&Vec<f64>> = runs.iter().map(|r| &r.channels[k].filters[f].nees).collect();
+                let series: Vec<&Vec<f64>> = runs
+                    .iter()
+                    .map(|r| &r.channels[k].filters[f].nees)
+                    .collect();
                 let len = series.iter().map(|s| s.len()).min().unwrap_or(0);
                 let means: Vec<f64> = (settled_index.min(len)..len)
                     .map(|i| series.iter().map(|s| s[i]).sum::<f64>() / n as f64)
@@ -432,7 +442,10 @@ pub fn summarise(runs: &[Run]) -> Summary {
         })
         .collect();
     let times: Vec<f64> = channel_runs.iter().filter_map(|c| c.mismatch_at).collect();
-    let nis_times: Vec<f64> = channel_runs.iter().filter_map(|c| c.nis_raised_at).collect();
+    let nis_times: Vec<f64> = channel_runs
+        .iter()
+        .filter_map(|c| c.nis_raised_at)
+        .collect();
     let channel_hours = channel_runs.len() as f64 * hours;
     Summary {
         runs: n,

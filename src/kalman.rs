@@ -238,7 +238,7 @@ impl Track {
             return Err(KalmanError::NonFinite { z: 0.0, r });
         }
         let s = self.p[(DV, DV)] + r;
-        if !(s > 0.0) || !s.is_finite() {
+        if s.is_nan() || s <= 0.0 || !s.is_finite() {
             self.skip_update();
             return Err(KalmanError::NotPositiveDefinite { s });
         }
@@ -421,9 +421,19 @@ impl FixedFilter {
         initial_tilt_sigma: f64,
         freeze_tolerance: f64,
     ) -> Self {
-        let p0 = initial_covariance(&model, initial_velocity_sigma, initial_tilt_sigma, gyro.sigma);
+        let p0 = initial_covariance(
+            &model,
+            initial_velocity_sigma,
+            initial_tilt_sigma,
+            gyro.sigma,
+        );
         Self {
-            cell: Cell::new(Vector4::zeros(), p0, gyro.sigma * Scaling::D[DW], freeze_tolerance),
+            cell: Cell::new(
+                Vector4::zeros(),
+                p0,
+                gyro.sigma * Scaling::D[DW],
+                freeze_tolerance,
+            ),
             model,
             gyro,
             disc: None,
@@ -443,25 +453,37 @@ impl FixedFilter {
     /// previous one. The filter is left at its prior (or unchanged) then.
     pub fn step(&mut self, stamp_ns: i64, z: f64, r: f64) -> Result<Innovation, KalmanError> {
         let dt_ns = self.last_ns.map_or(0, |l| stamp_ns - l);
-        if dt_ns < 0 || !z.is_finite() || !r.is_finite() || !(r > 0.0) {
+        if dt_ns < 0 || !z.is_finite() || !r.is_finite() || r.is_nan() || r <= 0.0 {
             return Err(KalmanError::NonFinite { z, r });
         }
         let d = match self.disc {
             Some((k, d)) if k == dt_ns => d,
             _ => {
-                let d = self.model.discretize(self.gyro.tau, crate::units::ns_to_s(dt_ns));
+                let d = self
+                    .model
+                    .discretize(self.gyro.tau, crate::units::ns_to_s(dt_ns));
                 self.disc = Some((dt_ns, d));
                 d
             }
         };
         self.last_ns = Some(stamp_ns);
-        self.cell.predict(&d, StepKey { dt_ns, r_bits: r.to_bits() }, r);
+        self.cell.predict(
+            &d,
+            StepKey {
+                dt_ns,
+                r_bits: r.to_bits(),
+            },
+            r,
+        );
         self.cell.update(z).map(|(inn, _)| inn)
     }
 
     /// State and covariance, SI.
     pub fn estimate(&self) -> (Vector4<f64>, Matrix4<f64>) {
-        (Scaling::state_to_si(self.cell.x()), Scaling::cov_to_si(self.cell.p()))
+        (
+            Scaling::state_to_si(self.cell.x()),
+            Scaling::cov_to_si(self.cell.p()),
+        )
     }
 }
 /// M2: `P- = Phi P+ Phi^T + Qd`, computed on the upper triangle and mirrored, so the
@@ -472,8 +494,10 @@ fn propagate_covariance(phi: &Matrix4<f64>, p: &Matrix4<f64>, q: &Matrix4<f64>) 
     let mut m = [[0.0; 4]; 4];
     for (j, col) in p.column_iter().enumerate() {
         for i in 0..2 {
-            m[i][j] =
-                phi[(i, 0)] * col[0] + phi[(i, 1)] * col[1] + phi[(i, 2)] * col[2] + phi[(i, 3)] * col[3];
+            m[i][j] = phi[(i, 0)] * col[0]
+                + phi[(i, 1)] * col[1]
+                + phi[(i, 2)] * col[2]
+                + phi[(i, 3)] * col[3];
         }
         m[2][j] = phi[(2, 2)] * col[2];
         m[3][j] = phi[(3, 3)] * col[3];
@@ -538,7 +562,12 @@ mod tests {
             qd_accel: Matrix4::zeros(),
             qd_gyro_unit: Matrix4::zeros(),
         };
-        let mut c = Cell::new(Vector4::new(1.0, 2.0, 0.0, 0.0), Matrix4::identity(), 1.0, 0.0);
+        let mut c = Cell::new(
+            Vector4::new(1.0, 2.0, 0.0, 0.0),
+            Matrix4::identity(),
+            1.0,
+            0.0,
+        );
         c.predict(&d, key(1, 1.0), 1.0);
         assert_eq!(*c.x(), Vector4::new(2.0, 2.0, 0.0, 0.0));
         assert_eq!(c.p()[(0, 0)], 1.25);
@@ -590,7 +619,10 @@ mod tests {
         };
         let mut c = Cell::new(Vector4::zeros(), Matrix4::zeros(), 1.0, 0.0);
         c.predict(&d, key(1, 0.0), 0.0);
-        assert!(matches!(c.update(1.0), Err(KalmanError::NotPositiveDefinite { .. })));
+        assert!(matches!(
+            c.update(1.0),
+            Err(KalmanError::NotPositiveDefinite { .. })
+        ));
         assert_eq!(*c.x(), Vector4::zeros());
     }
 
@@ -613,7 +645,11 @@ mod tests {
         for i in 0..60_000 {
             z = 0.999 * z + 0.01 * ((i as f64) * 0.37).sin();
             // A different step now and then thaws the cell.
-            let (dt_ns, dd) = if i == 25_000 { (2, m.discretize(360.0, 2.0)) } else { (1, d) };
+            let (dt_ns, dd) = if i == 25_000 {
+                (2, m.discretize(360.0, 2.0))
+            } else {
+                (1, d)
+            };
             full.predict(&dd, key(dt_ns, r), r);
             fast.predict(&dd, key(dt_ns, r), r);
             if i == 20_000 {

@@ -12,6 +12,8 @@ pub mod health;
 pub mod kalman;
 pub mod model;
 pub mod msgs;
+pub mod node;
 pub mod params;
+pub mod ros;
 pub mod sim;
 pub mod units;

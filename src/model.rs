@@ -205,7 +205,8 @@ pub fn van_loan(a: &Matrix4<f64>, w: &Matrix4<f64>, dt: f64) -> (Matrix4<f64>, M
     let mut m = SMatrix::<f64, 8, 8>::zeros();
     m.fixed_view_mut::<4, 4>(0, 0).copy_from(&(-a * dt));
     m.fixed_view_mut::<4, 4>(0, 4).copy_from(&(w * dt));
-    m.fixed_view_mut::<4, 4>(4, 4).copy_from(&(a.transpose() * dt));
+    m.fixed_view_mut::<4, 4>(4, 4)
+        .copy_from(&(a.transpose() * dt));
     let e = m.exp();
     let phi: Matrix4<f64> = e.fixed_view::<4, 4>(4, 4).transpose();
     let e12: Matrix4<f64> = e.fixed_view::<4, 4>(0, 4).into();
@@ -254,7 +255,12 @@ mod tests {
             for i in 0..2 {
                 for j in 0..2 {
                     let err = (phi[(i, j)] - want[i][j]).abs() / amp[i][j];
-                    assert!(err < 1e-9, "dt {dt} Phi[{i},{j}] {} vs {}", phi[(i, j)], want[i][j]);
+                    assert!(
+                        err < 1e-9,
+                        "dt {dt} Phi[{i},{j}] {} vs {}",
+                        phi[(i, j)],
+                        want[i][j]
+                    );
                 }
             }
             // The drift and accelerometer states decay exponentially.

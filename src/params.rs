@@ -1446,6 +1446,39 @@ impl Params {
         source_name: &str,
         node_name: &str,
     ) -> Result<Params, ParamError> {
+        let mut params = Params::default();
+        params.apply_yaml_str(text, source_name, node_name)?;
+        params.validate().map_err(|e| e.with_origin(source_name))?;
+        Ok(params)
+    }
+
+    /// Applies a parameters file on top of `self` (for several `--params-file`s, applied
+    /// in order), without the cross-parameter [`Params::validate`], which the caller runs
+    /// after the last file and override.
+    ///
+    /// # Errors
+    /// [`ParamError::Read`] if the file cannot be read; otherwise as
+    /// [`Params::apply_yaml_str`].
+    pub fn apply_yaml_file(&mut self, path: &Path, node_name: &str) -> Result<(), ParamError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|error| ParamError::Read {
+            path: name.clone(),
+            error,
+        })?;
+        self.apply_yaml_str(&text, &name, node_name)
+    }
+
+    /// Applies parameters-file text on top of `self`; see [`Params::apply_yaml_file`].
+    /// `self` is unchanged on error.
+    ///
+    /// # Errors
+    /// As [`Params::from_yaml_str`], except that cross-parameter rules are not checked.
+    pub fn apply_yaml_str(
+        &mut self,
+        text: &str,
+        source_name: &str,
+        node_name: &str,
+    ) -> Result<(), ParamError> {
         let root = value::parse(text).map_err(|e| ParamError::Syntax {
             origin: source_name.to_owned(),
             line: e.line,
@@ -1482,12 +1515,12 @@ impl Params {
                 found: blocks.iter().map(Block::name).collect(),
             });
         }
-        let mut params = Params::default();
+        let mut params = self.clone();
         for block in matching {
             params.apply_block(block.entries, source_name)?;
         }
-        params.validate().map_err(|e| e.with_origin(source_name))?;
-        Ok(params)
+        *self = params;
+        Ok(())
     }
 
     fn apply_block(&mut self, entries: &[Entry], origin: &str) -> Result<(), ParamError> {

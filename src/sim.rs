@@ -300,7 +300,7 @@ impl Iterator for Simulator {
             frame: Frame::Enu,
             variance: None,
         };
-        if k % self.aid_every == 0 {
+        if k.is_multiple_of(self.aid_every) {
             let s = self.cfg.aid_sigma;
             let mut n = || s * normal(&mut self.noise);
             let aid = VelocitySample {
