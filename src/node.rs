@@ -156,8 +156,9 @@ pub fn load_params(ros_args: &RosArgs) -> Result<Params, NodeError> {
 }
 
 /// Sets up `tracing` with RustDDS's `log` records bridged in. The filter is `RUST_LOG`
-/// when set, else the `--log-level` settings, else `info`; RustDDS and ros2-client are
-/// held at `warn` unless the filter names them.
+/// when set, else the `--log-level` settings, else `info`; unless the filter names them,
+/// RustDDS is held at `error` (it warns about every same-host reader proxy it cannot
+/// route to yet) and ros2-client at `warn`.
 pub fn init_logging(ros_args: &RosArgs) {
     use tracing_subscriber::EnvFilter;
     let base = std::env::var("RUST_LOG")
@@ -167,7 +168,7 @@ pub fn init_logging(ros_args: &RosArgs) {
         .unwrap_or_else(|| "info".into());
     let mut directives = Vec::new();
     for (target, level) in [
-        ("rustdds", "warn"),
+        ("rustdds", "error"),
         ("ros2_client", "warn"),
         ("ros2_client::distributions", "error"),
     ] {
@@ -474,13 +475,15 @@ where
     outputs.publish(out).await;
     tokio::time::sleep(FLUSH).await;
     drop(streams);
-    node.stop_spinner();
     spin.abort();
+    // Let the aborted spinner drop its readers while the participant is still alive.
+    let _ = spin.await;
     drop(outputs);
     drop(inputs);
     drop(clock_sub);
     drop(node);
     drop(context);
+    tracing::info!("node stopped");
     Ok(())
 }
 
