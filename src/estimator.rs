@@ -352,6 +352,7 @@ pub enum Event {
 /// the same steps and noise (they share the covariance tracks, half the cost), one
 /// bank each once they do not.
 #[derive(Debug, Clone)]
+#[allow(clippy::large_enum_variant)] // one value per estimator; boxing would cost a hop per step
 enum Banks {
     Shared(Box<Bank>),
     Split(Box<[Bank; 2]>),
