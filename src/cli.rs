@@ -3,10 +3,15 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use std::io::IsTerminal as _;
+
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
+use ins_health::bag::{Compression, Layout};
 use ins_health::evaluate::{self, Scenario};
 use ins_health::params::Params;
+use ins_health::replay::{self, BagOutput, ReplayError, ReplayOptions, SimulateOptions};
+use ins_health::sim::SimConfig;
 use ins_health::units::DEG_PER_HOUR;
 
 /// Onboard health estimator for inertial navigation systems.
@@ -23,6 +28,110 @@ enum Command {
     ///
     /// Example: ins-health evaluate --scenario paper --hours 8 --runs 10
     Evaluate(EvaluateArgs),
+    /// Simulate a flight and write it as a bag (INS and aid velocities, /sim/truth).
+    ///
+    /// Example: ins-health simulate --scenario paper --hours 1 --seed 1 --output bags/x
+    Simulate(SimulateArgs),
+    /// Run the estimator over a bag; write a bag with its outputs and print a summary.
+    ///
+    /// Exit codes: 0 ok, 1 nothing could be processed (or the input is unreadable),
+    /// 2 usage or parameter errors.
+    ///
+    /// Example: ins-health replay bags/paper_mismatch_1h --params-file
+    /// config/paper_mismatch.yaml --output out/replayed
+    Replay(ReplayArgs),
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum CompressionName {
+    Zstd,
+    Lz4,
+    None,
+}
+
+impl From<CompressionName> for Compression {
+    fn from(c: CompressionName) -> Self {
+        match c {
+            CompressionName::Zstd => Compression::Zstd,
+            CompressionName::Lz4 => Compression::Lz4,
+            CompressionName::None => Compression::None,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+struct OutputArgs {
+    /// Output: a rosbag2 directory (must not exist), or with --bare a `.mcap` file.
+    #[arg(long)]
+    output: PathBuf,
+    /// Parameters file (ROS 2 params YAML, node `ins_health`).
+    #[arg(long)]
+    params_file: Option<PathBuf>,
+    /// Chunk compression.
+    #[arg(long, value_enum, default_value = "zstd")]
+    compression: CompressionName,
+    /// Write a single `.mcap` file instead of a rosbag2 directory.
+    #[arg(long)]
+    bare: bool,
+}
+
+impl OutputArgs {
+    fn bag_output(&self) -> BagOutput {
+        BagOutput {
+            path: self.output.clone(),
+            compression: self.compression.into(),
+            layout: if self.bare {
+                Layout::Bare
+            } else {
+                Layout::Rosbag2Dir
+            },
+        }
+    }
+
+    fn params(&self) -> Result<Params, ReplayError> {
+        match &self.params_file {
+            Some(f) => Ok(Params::from_yaml_file(f, "ins_health")?),
+            None => Ok(Params::default()),
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+struct SimulateArgs {
+    /// Scenario (both have the paper's truth; the nominal model is in the params file).
+    #[arg(long, value_enum, default_value = "paper")]
+    scenario: ScenarioName,
+    /// Hours of flight.
+    #[arg(long, default_value_t = 1.0)]
+    hours: f64,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// INS rate, Hz (the paper's is 50).
+    #[arg(long, default_value_t = 50.0)]
+    ins_rate: f64,
+    /// Aid rate, Hz (the paper's is 10).
+    #[arg(long, default_value_t = 10.0)]
+    aid_rate: f64,
+    /// True gyro drift SD, deg/h.
+    #[arg(long)]
+    true_sigma_deg_h: Option<f64>,
+    /// True gyro drift correlation time, s.
+    #[arg(long)]
+    true_tau: Option<f64>,
+    #[command(flatten)]
+    out: OutputArgs,
+}
+
+#[derive(Debug, Args)]
+struct ReplayArgs {
+    /// Input bag: a rosbag2 directory or a `.mcap` file.
+    input: PathBuf,
+    #[command(flatten)]
+    out: OutputArgs,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -72,7 +181,74 @@ struct EvaluateArgs {
 pub fn run(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
     match cli.command {
         Command::Evaluate(a) => evaluate_cmd(a),
+        Command::Simulate(a) => Ok(report(simulate_cmd(&a))),
+        Command::Replay(a) => Ok(report(replay_cmd(&a))),
     }
+}
+
+fn report(r: Result<(), ReplayError>) -> ExitCode {
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+fn simulate_cmd(a: &SimulateArgs) -> Result<(), ReplayError> {
+    if !(a.hours > 0.0 && a.hours.is_finite()) {
+        return Err(ReplayError::Usage(format!(
+            "--hours must be a positive number, got {}",
+            a.hours
+        )));
+    }
+    let params = a.out.params()?;
+    // Both scenarios simulate the paper's truth; they differ in the nominal model,
+    // which is the replay's params file.
+    let _ = a.scenario;
+    let mut sim = SimConfig::paper(a.hours * 3600.0, a.seed);
+    sim.ins_rate = a.ins_rate;
+    sim.aid_rate = a.aid_rate;
+    if let Some(v) = a.true_sigma_deg_h {
+        sim.gyro.sigma = v * DEG_PER_HOUR;
+    }
+    if let Some(v) = a.true_tau {
+        sim.gyro.tau = v;
+    }
+    let s = replay::simulate(&SimulateOptions {
+        sim,
+        params,
+        output: a.out.bag_output(),
+    })?;
+    println!(
+        "wrote {}: {} INS, {} aid, {} truth messages",
+        s.mcap_path.display(),
+        s.ins_messages,
+        s.aid_messages,
+        s.truth_messages
+    );
+    Ok(())
+}
+
+fn replay_cmd(a: &ReplayArgs) -> Result<(), ReplayError> {
+    let params = a.out.params()?;
+    let summary = replay::replay(
+        &a.input,
+        &ReplayOptions {
+            params,
+            output: a.out.bag_output(),
+            progress: std::io::stderr().is_terminal(),
+        },
+    )?;
+    if a.json {
+        let text = serde_json::to_string_pretty(&summary)
+            .map_err(|e| ReplayError::Usage(format!("cannot print the summary as JSON: {e}")))?;
+        println!("{text}");
+    } else {
+        print!("{summary}");
+    }
+    Ok(())
 }
 
 fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {

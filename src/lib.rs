@@ -6,6 +6,7 @@
 
 pub mod bag;
 pub mod bank;
+pub mod convert;
 pub mod estimator;
 pub mod evaluate;
 pub mod health;
@@ -13,5 +14,7 @@ pub mod kalman;
 pub mod model;
 pub mod msgs;
 pub mod params;
+pub mod pipeline;
+pub mod replay;
 pub mod sim;
 pub mod units;

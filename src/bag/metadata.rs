@@ -114,7 +114,14 @@ impl BagMetadata {
                 "{i}      serialization_format: {}",
                 scalar(&t.serialization_format)
             );
-            if t.offered_qos_profiles.is_empty() {
+            let text = t.offered_qos_text.trim_end();
+            if t.offered_qos_profiles.is_empty() && !text.is_empty() && text != "[]" {
+                // Copied from another bag: its YAML block, re-indented.
+                let _ = writeln!(o, "{i}      offered_qos_profiles:");
+                for line in text.lines() {
+                    let _ = writeln!(o, "{i}        {line}");
+                }
+            } else if t.offered_qos_profiles.is_empty() {
                 let _ = writeln!(o, "{i}      offered_qos_profiles: []");
             } else {
                 let _ = writeln!(o, "{i}      offered_qos_profiles:");

@@ -72,6 +72,11 @@ pub struct Summary {
     pub metadata: BagMetadata,
 }
 
+enum QosSpec<'a> {
+    Profiles(&'a [Qos]),
+    Text(&'a str),
+}
+
 struct Topic {
     info: TopicInfo,
     channel_id: u16,
@@ -193,6 +198,45 @@ impl BagWriter {
         qos: &[Qos],
         type_hash: &str,
     ) -> Result<TopicId, BagError> {
+        self.add_topic_inner(
+            name,
+            type_name,
+            schema_text,
+            QosSpec::Profiles(qos),
+            type_hash,
+        )
+    }
+
+    /// Adds a topic copied from another bag: `offered_qos_profiles` is the channel
+    /// metadata text as read (rosbag2's YAML), written back unchanged.
+    ///
+    /// # Errors
+    /// As [`Self::add_topic`].
+    pub fn add_topic_copied(
+        &mut self,
+        name: &str,
+        type_name: &str,
+        schema_text: &str,
+        offered_qos_profiles: &str,
+        type_hash: &str,
+    ) -> Result<TopicId, BagError> {
+        self.add_topic_inner(
+            name,
+            type_name,
+            schema_text,
+            QosSpec::Text(offered_qos_profiles),
+            type_hash,
+        )
+    }
+
+    fn add_topic_inner(
+        &mut self,
+        name: &str,
+        type_name: &str,
+        schema_text: &str,
+        qos: QosSpec<'_>,
+        type_hash: &str,
+    ) -> Result<TopicId, BagError> {
         if let Some((i, t)) = self
             .topics
             .iter()
@@ -219,10 +263,11 @@ impl BagWriter {
                 source: e,
             })?;
         let mut metadata = BTreeMap::new();
-        metadata.insert(
-            "offered_qos_profiles".to_string(),
-            qos_channel_metadata(qos),
-        );
+        let (profiles, qos_text) = match qos {
+            QosSpec::Profiles(q) => (q.to_vec(), qos_channel_metadata(q)),
+            QosSpec::Text(t) => (Vec::new(), t.to_string()),
+        };
+        metadata.insert("offered_qos_profiles".to_string(), qos_text.clone());
         metadata.insert("topic_type_hash".to_string(), type_hash.to_string());
         let channel_id = writer
             .add_channel(schema_id, name, "cdr", &metadata)
@@ -237,8 +282,12 @@ impl BagWriter {
                 name: name.to_string(),
                 type_name: type_name.to_string(),
                 serialization_format: "cdr".to_string(),
-                offered_qos_profiles: qos.to_vec(),
-                offered_qos_text: String::new(),
+                offered_qos_text: if profiles.is_empty() {
+                    qos_text
+                } else {
+                    String::new()
+                },
+                offered_qos_profiles: profiles,
                 type_description_hash: type_hash.to_string(),
                 message_count: 0,
             },
