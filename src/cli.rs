@@ -242,6 +242,10 @@ fn replay_cmd(a: &ReplayArgs) -> Result<(), ReplayError> {
         },
     )?;
     if a.json {
+        // The text summary lists these; with --json they also go to stderr.
+        for n in summary.bag_notes.iter().chain(&summary.decode_errors) {
+            eprintln!("warning: {n}");
+        }
         let text = serde_json::to_string_pretty(&summary)
             .map_err(|e| ReplayError::Usage(format!("cannot print the summary as JSON: {e}")))?;
         println!("{text}");

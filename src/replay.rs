@@ -377,41 +377,16 @@ pub struct ReplaySummary {
     pub bag_notes: Vec<String>,
 }
 
-fn topic_problem(
-    reader: &BagReader,
-    file: &Path,
-    key: &str,
-    name: &str,
-    ty: VelocityMsgType,
-) -> Option<String> {
+fn topic_problem(reader: &BagReader, key: &str, name: &str, ty: VelocityMsgType) -> Option<String> {
     match reader.topic(name) {
-        None => {
-            let have: Vec<String> = reader
-                .topics()
-                .iter()
-                .map(|t| format!("{} ({})", t.name, t.type_name))
-                .collect();
-            Some(format!(
-                "{}: topic {name} ({key}) is not in the bag; it has: {}",
-                file.display(),
-                if have.is_empty() {
-                    "no readable topics".into()
-                } else {
-                    have.join(", ")
-                }
-            ))
-        }
+        None => Some(format!("topic {name} ({key}) is not in the bag")),
         Some(t) if t.type_name != ty.ros_name() => Some(format!(
-            "{}: topic {name} has type {}, but {key} expects {} (set {}_type to read it)",
-            file.display(),
+            "topic {name} has type {}, but {key} expects {} (set {}_type to read it)",
             t.type_name,
             ty.ros_name(),
             key.trim_end_matches("_topic"),
         )),
-        Some(t) if t.message_count == 0 => Some(format!(
-            "{}: topic {name} ({key}) has no messages",
-            file.display()
-        )),
+        Some(t) if t.message_count == 0 => Some(format!("topic {name} ({key}) has no messages")),
         Some(_) => None,
     }
 }
@@ -437,16 +412,36 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
     let ins_topic = pipeline.ins_topic().to_string();
     let aid_topic = pipeline.aid_topic().to_string();
     let mut bag_notes: Vec<String> = reader.damage().iter().map(ToString::to_string).collect();
+    if !bag_notes.is_empty() {
+        let last = reader.messages().iter().map(|m| m.log_time).max();
+        bag_notes.push(match last {
+            Some(t) => format!(
+                "{} message(s) before the damage were read (up to log time {t} ns) and replayed",
+                reader.messages().len()
+            ),
+            None => "no message could be read before the damage".to_string(),
+        });
+    }
     bag_notes.extend(reader.notes().iter().map(ToString::to_string));
     let problems: Vec<String> = [
-        topic_problem(&reader, input, "ins_topic", &ins_topic, io.ins_type),
-        topic_problem(&reader, input, "aid_topic", &aid_topic, io.aid_type),
+        topic_problem(&reader, "ins_topic", &ins_topic, io.ins_type),
+        topic_problem(&reader, "aid_topic", &aid_topic, io.aid_type),
     ]
     .into_iter()
     .flatten()
     .collect();
     if !problems.is_empty() {
         let mut reason = problems.join("; ");
+        let have: Vec<String> = reader
+            .topics()
+            .iter()
+            .map(|t| format!("{} ({})", t.name, t.type_name))
+            .collect();
+        if have.is_empty() {
+            reason.push_str("; the bag has no readable topics");
+        } else {
+            let _ = write!(reason, "; the bag has: {}", have.join(", "));
+        }
         if !bag_notes.is_empty() {
             let _ = write!(reason, " (bag reader: {})", bag_notes.join("; "));
         }
