@@ -121,8 +121,14 @@ pub fn counters_msg(c: &InputCounters) -> msgs::InputCounters {
     }
 }
 
-/// One channel as a `ChannelHealth`.
-pub fn channel_msg(axis: &str, o: &ChannelOutput, thresholds: &Thresholds) -> ChannelHealth {
+/// One channel as a `ChannelHealth`, with `message` its reason (from
+/// [`ChannelOutput::reason`]: formatting it is costly, so callers compute it once).
+pub fn channel_msg(
+    axis: &str,
+    o: &ChannelOutput,
+    thresholds: &Thresholds,
+    message: String,
+) -> ChannelHealth {
     let id = &o.identification;
     ChannelHealth {
         axis: axis.to_string(),
@@ -152,7 +158,7 @@ pub fn channel_msg(axis: &str, o: &ChannelOutput, thresholds: &Thresholds) -> Ch
         param_at_edge: o.flags.param_at_edge,
         stale: o.flags.stale,
         level: o.level.as_u8(),
-        message: o.reason(thresholds),
+        message,
     }
 }
 
@@ -162,13 +168,15 @@ fn worst(u: &Update) -> usize {
 }
 
 /// An update as `ins_health_msgs/msg/InsHealth`: header stamp the aid stamp, frame
-/// [`HEALTH_FRAME_ID`]; message the worst channel's reason.
-pub fn health_msg(u: &Update, thresholds: &Thresholds) -> msgs::InsHealth {
+/// [`HEALTH_FRAME_ID`]; message the worst channel's reason. `reasons` are the
+/// channels' [`ChannelOutput::reason`]s.
+pub fn health_msg(u: &Update, thresholds: &Thresholds, reasons: &[String; 2]) -> msgs::InsHealth {
     let channels: Vec<ChannelHealth> = u
         .channels
         .iter()
         .zip(crate::estimator::AXES)
-        .map(|(o, axis)| channel_msg(axis, o, thresholds))
+        .zip(reasons)
+        .map(|((o, axis), r)| channel_msg(axis, o, thresholds, r.clone()))
         .collect();
     let w = worst(u);
     let message = format!("{}: {}", crate::estimator::AXES[w], channels[w].message);

@@ -16,11 +16,12 @@
 //! since the previous one (the time given to [`Pipeline::on_message`] or
 //! [`Pipeline::on_time`]) and whenever a channel's level changes.
 
+use crate::bank::Identification;
 use crate::convert::{self, ChannelStatus};
 use crate::estimator::{
     ChannelOutput, Estimator, Event, Input, RejectReason, Source, Thresholds, Update,
 };
-use crate::health::Level;
+use crate::health::{Flags, Level};
 use crate::msgs::{DiagnosticArray, InsHealth};
 use crate::params::{ParamError, Params, VelocityMsgType};
 use crate::units::s_to_ns;
@@ -99,6 +100,8 @@ pub struct Pipeline {
     last: Option<Box<Update>>,
     levels: [Level; 2],
     reasons: [String; 2],
+    reason_key: [Option<(Flags, Identification, Level)>; 2],
+    reason_at_ns: [Option<i64>; 2],
 }
 
 impl Pipeline {
@@ -122,6 +125,8 @@ impl Pipeline {
             last: None,
             levels: [Level::Ok; 2],
             reasons: std::array::from_fn(|_| "no aid update yet".to_string()),
+            reason_key: [None; 2],
+            reason_at_ns: [None; 2],
         })
     }
 
@@ -217,12 +222,25 @@ impl Pipeline {
             match e {
                 Event::Update(u) => {
                     for k in 0..2 {
-                        self.levels[k] = u.channels[k].level;
-                        self.reasons[k] = u.channels[k].reason(&self.thresholds);
+                        let c = &u.channels[k];
+                        self.levels[k] = c.level;
+                        // Formatting a reason costs more than the estimator's step:
+                        // redo it when its flags or identification change, else once
+                        // a diagnostics period (the GLR and NIS it quotes lag by at
+                        // most that).
+                        let key = (c.flags, c.identification, c.level);
+                        let due = self.reason_at_ns[k]
+                            .is_none_or(|t| time_ns.saturating_sub(t) >= self.diag_period_ns);
+                        if due || self.reason_key[k] != Some(key) {
+                            self.reasons[k] = c.reason(&self.thresholds);
+                            self.reason_key[k] = Some(key);
+                            self.reason_at_ns[k] = Some(time_ns);
+                        }
                     }
                     out.push(Output::State(Box::new(convert::health_msg(
                         &u,
                         &self.thresholds,
+                        &self.reasons,
                     ))));
                     self.last = Some(u);
                 }
