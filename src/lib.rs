@@ -6,6 +6,7 @@
 
 pub mod bag;
 pub mod bank;
+pub mod convert;
 pub mod estimator;
 pub mod evaluate;
 pub mod health;
@@ -14,6 +15,8 @@ pub mod model;
 pub mod msgs;
 pub mod node;
 pub mod params;
+pub mod pipeline;
+pub mod replay;
 pub mod ros;
 pub mod sim;
 pub mod units;
