@@ -139,7 +139,10 @@ impl BagWriter {
         let mut write_options = mcap::WriteOptions::new()
             .profile("ros2")
             .library(format!("ins-health {}", env!("CARGO_PKG_VERSION")))
-            .compression(compression);
+            .compression(compression)
+            // Single-threaded zstd: the same bytes on every machine whatever its core
+            // count (replay is byte-deterministic), and no worker threads on a node.
+            .compression_threads(0);
         if options.chunk_size.is_some() {
             write_options = write_options.chunk_size(options.chunk_size);
         }
