@@ -264,16 +264,7 @@ fn inputs_status(c: &InputCounters, hardware_id: &str) -> DiagnosticStatus {
     let mut values = Vec::new();
     for (name, n) in [("INS", &c.ins), ("aid", &c.aid)] {
         values.push(kv(&format!("{name} accepted"), n.accepted));
-        for (reason, v) in [
-            ("non-finite", n.non_finite),
-            ("duplicate", n.duplicate),
-            ("backwards", n.backwards),
-            ("out of buffer", n.out_of_buffer),
-            ("INS gap", n.ins_gap),
-            ("outlier", n.outlier),
-            ("overflow", n.overflow),
-            ("decode error", n.decode_error),
-        ] {
+        for (reason, v) in n.by_reason() {
             values.push(kv(&format!("{name} rejected: {reason}"), v));
         }
     }

@@ -159,6 +159,20 @@ impl InputCount {
         } += 1;
     }
 
+    /// Rejection counts by reason, with a human-readable name each.
+    pub fn by_reason(&self) -> [(&'static str, u64); 8] {
+        [
+            ("non-finite", self.non_finite),
+            ("duplicate", self.duplicate),
+            ("backwards", self.backwards),
+            ("out of buffer", self.out_of_buffer),
+            ("INS gap", self.ins_gap),
+            ("outlier", self.outlier),
+            ("overflow", self.overflow),
+            ("decode error", self.decode_error),
+        ]
+    }
+
     /// All rejections.
     pub fn rejected(&self) -> u64 {
         self.non_finite

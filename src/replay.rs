@@ -700,16 +700,7 @@ impl std::fmt::Display for ReplaySummary {
                 n.accepted,
                 n.rejected()
             )?;
-            let reasons = [
-                ("non-finite", n.non_finite),
-                ("duplicate", n.duplicate),
-                ("backwards", n.backwards),
-                ("out of buffer", n.out_of_buffer),
-                ("INS gap", n.ins_gap),
-                ("outlier", n.outlier),
-                ("overflow", n.overflow),
-                ("decode error", n.decode_error),
-            ];
+            let reasons = n.by_reason();
             let parts: Vec<String> = reasons
                 .iter()
                 .filter(|r| r.1 > 0)

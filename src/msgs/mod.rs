@@ -418,14 +418,7 @@ pub fn schema_text_with(
     type_name: &str,
     lookup: &dyn Fn(&str) -> Option<String>,
 ) -> Result<String, SchemaError> {
-    let root = normalize_type_name(type_name);
-    let text = lookup(&root).ok_or_else(|| SchemaError::UnknownType {
-        missing: root.clone(),
-        used_by: root.clone(),
-    })?;
-    let mut order = Vec::new();
-    let mut seen = vec![root.clone()];
-    collect_deps(&root, &text, lookup, &mut seen, &mut order)?;
+    let (text, order) = with_dependencies(type_name, lookup)?;
     let mut out = text;
     for (dep, dep_text) in order {
         out.push('\n');
@@ -495,6 +488,23 @@ pub fn split_schema_text(root_type: &str, schema: &str) -> BTreeMap<String, Stri
 // ---------------------------------------------------------------------------------------
 // RIHS01 type hash
 
+/// The `.msg` text of `type_name` and, depth first and each once, the full names and
+/// texts of every type it depends on.
+fn with_dependencies(
+    type_name: &str,
+    lookup: &dyn Fn(&str) -> Option<String>,
+) -> Result<(String, Vec<(String, String)>), SchemaError> {
+    let root = normalize_type_name(type_name);
+    let text = lookup(&root).ok_or_else(|| SchemaError::UnknownType {
+        missing: root.clone(),
+        used_by: root.clone(),
+    })?;
+    let mut order = Vec::new();
+    let mut seen = vec![root.clone()];
+    collect_deps(&root, &text, lookup, &mut seen, &mut order)?;
+    Ok((text, order))
+}
+
 /// The RIHS01 type hash (`RIHS01_<sha256 hex>`) of a known type.
 ///
 /// # Errors
@@ -514,13 +524,7 @@ pub fn type_hash_with(
     lookup: &dyn Fn(&str) -> Option<String>,
 ) -> Result<String, SchemaError> {
     let root = normalize_type_name(type_name);
-    let text = lookup(&root).ok_or_else(|| SchemaError::UnknownType {
-        missing: root.clone(),
-        used_by: root.clone(),
-    })?;
-    let mut order = Vec::new();
-    let mut seen = vec![root.clone()];
-    collect_deps(&root, &text, lookup, &mut seen, &mut order)?;
+    let (text, mut order) = with_dependencies(&root, lookup)?;
     order.sort_by(|a, b| a.0.cmp(&b.0));
     let mut json = String::from("{\"type_description\": ");
     json.push_str(&type_description_json(&root, &text)?);
