@@ -53,6 +53,71 @@ enum Command {
     /// Example: ins-health replay bags/paper_mismatch_1h --params-file
     /// config/paper_mismatch.yaml --output out/replayed
     Replay(ReplayArgs),
+    /// Publish a bag's topics over DDS with their recorded types, QoS and timing.
+    ///
+    /// Stops at the end of the bag (unless --loop). Discovery as for `node`.
+    ///
+    /// Example: ins-health play bags/paper_mismatch_1h --rate 10 --clock
+    Play(PlayArgs),
+    /// Record topics from DDS into a rosbag2 directory (MCAP); log time = receive time.
+    ///
+    /// SIGINT/SIGTERM finalise the bag; a killed recorder leaves a bag readable up to
+    /// the last flushed chunk (chunks are closed at least every --flush seconds).
+    ///
+    /// Example: ins-health record -o out/live /ins_health/state /diagnostics
+    Record(RecordArgs),
+}
+
+#[derive(Debug, Args)]
+struct PlayArgs {
+    /// Input bag: a rosbag2 directory or a `.mcap` file.
+    bag: PathBuf,
+    /// Speed factor on the recorded timing (0: as fast as --max-rate allows).
+    #[arg(long, default_value_t = 1.0)]
+    rate: f64,
+    /// Same as --rate 0.
+    #[arg(long)]
+    fast: bool,
+    /// At most this many messages per second (bounds --fast).
+    #[arg(long, default_value_t = 2000.0)]
+    max_rate: f64,
+    /// Publish /clock (rosgraph_msgs/msg/Clock) from the log times.
+    #[arg(long)]
+    clock: bool,
+    /// /clock rate, Hz of bag time.
+    #[arg(long, default_value_t = 100.0)]
+    clock_hz: f64,
+    /// Start again at the end, until killed.
+    #[arg(long = "loop")]
+    repeat: bool,
+    /// Play only the first SECONDS of the bag (log time).
+    #[arg(long, value_name = "SECONDS")]
+    until: Option<f64>,
+    /// Seconds between start and the first message (for discovery).
+    #[arg(long, default_value_t = 2.0)]
+    delay: f64,
+}
+
+#[derive(Debug, Args)]
+struct RecordArgs {
+    /// Output rosbag2 directory (must not exist).
+    #[arg(short = 'o', long)]
+    output: PathBuf,
+    /// Topics to record.
+    #[arg(required = true)]
+    topics: Vec<String>,
+    /// TOPIC=pkg/msg/Type, for a topic whose type is not one of ours (repeatable).
+    #[arg(long = "type", value_name = "TOPIC=TYPE")]
+    types: Vec<String>,
+    /// Target uncompressed chunk size, bytes.
+    #[arg(long, default_value_t = 1 << 20)]
+    chunk_size: u64,
+    /// Close and flush a chunk at least this often, s.
+    #[arg(long, default_value_t = 1.0)]
+    flush: f64,
+    /// Stop by itself after this many seconds.
+    #[arg(long)]
+    duration: Option<f64>,
 }
 
 #[derive(Debug, Args)]
@@ -230,11 +295,69 @@ pub fn run(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
         Command::Node(a) => node_cmd(a),
         Command::Simulate(a) => Ok(report(simulate_cmd(&a))),
         Command::Replay(a) => Ok(report(replay_cmd(&a))),
+        Command::Play(a) => play_cmd(a),
+        Command::Record(a) => record_cmd(a),
     }
 }
 
+fn live_logging() {
+    let ros = ins_health::ros::args::RosArgs::default();
+    ins_health::node::init_logging(&ros);
+}
+
+fn play_cmd(a: PlayArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    use ins_health::live::{PlayOptions, play};
+    live_logging();
+    let opts = PlayOptions {
+        rate: if a.fast { 0.0 } else { a.rate },
+        max_rate: a.max_rate,
+        clock: a.clock,
+        clock_hz: a.clock_hz,
+        repeat: a.repeat,
+        until_s: a.until,
+        delay_s: a.delay,
+    };
+    let s = play(&a.bag, &opts)?;
+    for n in &s.notes {
+        eprintln!("note: {n}");
+    }
+    for (t, n) in &s.published {
+        println!("{t}: {n}");
+    }
+    if a.clock {
+        println!("/clock: {}", s.clock);
+    }
+    println!("played in {:.2} s", s.wall_s);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn record_cmd(a: RecordArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    use ins_health::live::{RecordOptions, record};
+    live_logging();
+    let mut types = Vec::new();
+    for t in &a.types {
+        let Some((topic, ty)) = t.split_once('=') else {
+            return Err(format!("--type {t}: expected TOPIC=pkg/msg/Type").into());
+        };
+        types.push((topic.to_string(), ty.to_string()));
+    }
+    let s = record(&RecordOptions {
+        output: a.output,
+        topics: a.topics,
+        types,
+        chunk_size: a.chunk_size,
+        flush_s: a.flush,
+        duration_s: a.duration,
+    })?;
+    println!("wrote {}", s.mcap_path.display());
+    for (t, n) in &s.messages {
+        println!("{t}: {n}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn node_cmd(a: NodeArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
-    use ins_health::node::{self, NodeSetup, StandIn};
+    use ins_health::node::{self, LivePipeline, NodeSetup};
     use ins_health::ros::args::{RosArgs, split_ros_args};
     let (own, ros) = split_ros_args(a.args);
     if let Some(first) = own.first() {
@@ -245,8 +368,8 @@ fn node_cmd(a: NodeArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let ros_args = RosArgs::parse(&ros)?;
     node::init_logging(&ros_args);
     let setup = NodeSetup::from_ros_args(ros_args)?;
-    // TODO(issue 4): replace the stand-in with `Pipeline::new`.
-    node::run(setup, StandIn::new)?;
+    let live = LivePipeline::new(&setup.params)?;
+    node::run(setup, move |_| live)?;
     Ok(ExitCode::SUCCESS)
 }
 

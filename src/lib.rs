@@ -11,6 +11,7 @@ pub mod estimator;
 pub mod evaluate;
 pub mod health;
 pub mod kalman;
+pub mod live;
 pub mod model;
 pub mod msgs;
 pub mod node;

@@ -1,6 +1,7 @@
 //! The live ROS 2 node `ins_health` on ros2-client / RustDDS: transport, ROS arguments,
 //! clock and signals. The estimator glue is a [`NodePipeline`] that the caller passes
-//! in; [`StandIn`] is a temporary one until `Pipeline` lands.
+//! in; [`LivePipeline`] puts the replay's [`crate::pipeline::Pipeline`] behind it, so the
+//! node and `replay` turn the same messages into the same states.
 //!
 //! Topics (names resolved against the namespace and the `-r` rules):
 //! - subscribes `ins_topic` and `aid_topic` (default `ins/velocity`, `aid/velocity`)
@@ -28,13 +29,12 @@ use ros2_client::{
     qos::{History, Reliability, WhenFull},
 };
 
-use crate::estimator::{Estimator, Event, Input, VelocitySample};
-use crate::health::Level;
 use crate::msgs::{
-    self, DiagnosticArray, DiagnosticStatus, Header, InsHealth, KeyValue, Odometry, RosMsg, Time,
-    TwistStamped, TwistWithCovarianceStamped, Vector3Stamped,
+    self, DiagnosticArray, InsHealth, Odometry, RosMsg, TwistStamped, TwistWithCovarianceStamped,
+    Vector3Stamped,
 };
-use crate::params::{Frame, ParamError, Params, VelocityMsgType};
+use crate::params::{ParamError, Params, VelocityMsgType};
+use crate::pipeline::{self, Pipeline};
 use crate::ros::args::{RosArgs, RosArgsError};
 use crate::ros::discovery::{DiscoveryConfig, DiscoveryError};
 use crate::ros::{Clock, message_type_name};
@@ -488,169 +488,275 @@ where
 }
 
 // ---------------------------------------------------------------------------------------
-// Stand-in pipeline. TO BE REPLACED by `pipeline::Pipeline` (issue 4 integration): it
-// decodes the four input types, feeds the estimator and publishes a minimal InsHealth
-// and a one-status DiagnosticArray; it is only here so that the node runs end to end.
+// The pipeline behind the node.
 
-/// Minimal [`NodePipeline`] over [`Estimator`]; to be replaced by `Pipeline`.
-pub struct StandIn {
-    estimator: Estimator,
-    params: Params,
-    level: Level,
-    message: String,
-    last_diag_ns: Option<i64>,
-    latest_stamp_ns: i64,
+/// [`Pipeline`] as the node's [`NodePipeline`].
+///
+/// # Time
+/// The pipeline works in the stamp time base (replay passes a bag's log time, which for
+/// our bags is the stamp). So that the node gives the same states as `replay` for the
+/// same messages, the time passed with a message is **the newest input stamp seen so
+/// far** (including this message's; a stamp more than `time_jump_reset` older than it
+/// starts the count again, as the estimator resets then), not the receive time.
+///
+/// The timer ([`NodePipeline::on_time`], every [`TICK`]) needs a "now" in the stamp
+/// base for STALE detection when inputs stop:
+/// - with `use_sim_time`, the node's time is `/clock` and is passed as it is (nothing
+///   happens before the first `/clock`);
+/// - otherwise the node's time is the system clock and is mapped onto the stamps:
+///   `now = newest stamp + (wall now - wall time at which that stamp arrived)`. While
+///   inputs flow this is the newest stamp plus less than a tick; when the aid stalls but
+///   the INS goes on the newest stamp still advances, and when everything stops wall
+///   time carries it on, so a channel goes STALE `aid_timeout` after its last aid
+///   either way (give or take a tick). Played faster than real time, wall time between
+///   messages is smaller still, so the mapping never runs ahead of the stamps by more
+///   than a tick of wall time.
+#[derive(Debug)]
+pub struct LivePipeline {
+    pipeline: Pipeline,
+    sim_time: bool,
+    jump_ns: i64,
+    /// Newest input stamp, and the node time (wall or sim) at which it arrived.
+    newest: Option<(i64, i64)>,
 }
 
-impl StandIn {
-    /// A stand-in for these parameters.
+impl LivePipeline {
+    /// The pipeline for `params`.
+    ///
+    /// # Errors
+    /// [`ParamError`] when the parameters do not validate.
+    pub fn new(params: &Params) -> Result<Self, ParamError> {
+        Ok(LivePipeline {
+            pipeline: Pipeline::new(params)?,
+            sim_time: params.io.use_sim_time,
+            jump_ns: crate::units::s_to_ns(params.estimator.time_jump_reset).max(1),
+            newest: None,
+        })
+    }
+
+    /// The inner pipeline (read-only).
     #[must_use]
-    pub fn new(params: &Params) -> Self {
-        StandIn {
-            estimator: Estimator::new(&params.estimator),
-            params: params.clone(),
-            level: Level::Stale,
-            message: "waiting for data".into(),
-            last_diag_ns: None,
-            latest_stamp_ns: 0,
+    pub fn pipeline(&self) -> &Pipeline {
+        &self.pipeline
+    }
+
+    /// The time in the stamp base that [`NodePipeline::on_time`] maps `now_ns` to, if any.
+    #[must_use]
+    pub fn stamp_time(&self, now_ns: i64) -> Option<i64> {
+        if self.sim_time {
+            return (now_ns > 0).then_some(now_ns);
         }
+        let (stamp, at) = self.newest?;
+        Some(stamp.saturating_add(now_ns.saturating_sub(at).max(0)))
     }
 
-    fn sample(ty: VelocityMsgType, frame: Frame, cdr: &[u8]) -> Option<VelocitySample> {
-        let (header, v, cov): (Header, msgs::Vector3, Option<[f64; 2]>) = match ty {
-            VelocityMsgType::TwistStamped => {
-                let m: TwistStamped = msgs::decode_cdr(cdr).ok()?;
-                (m.header, m.twist.linear, None)
-            }
-            VelocityMsgType::TwistWithCovarianceStamped => {
-                let m: TwistWithCovarianceStamped = msgs::decode_cdr(cdr).ok()?;
-                let c = m.twist.covariance;
-                (m.header, m.twist.twist.linear, Some([c[0], c[7]]))
-            }
-            VelocityMsgType::Vector3Stamped => {
-                let m: Vector3Stamped = msgs::decode_cdr(cdr).ok()?;
-                (m.header, m.vector, None)
-            }
-            VelocityMsgType::Odometry => {
-                let m: Odometry = msgs::decode_cdr(cdr).ok()?;
-                let c = m.twist.covariance;
-                (m.header, m.twist.twist.linear, Some([c[0], c[7]]))
-            }
-        };
-        Some(VelocitySample {
-            stamp_ns: header.stamp.as_nanos(),
-            velocity: [v.x, v.y, v.z],
-            frame,
-            variance: cov,
-        })
-    }
-
-    fn diagnostics(&mut self, now_ns: i64) -> Output {
-        self.last_diag_ns = Some(now_ns);
-        Output::Diagnostics(DiagnosticArray {
-            header: Header {
-                stamp: Time::from_nanos(now_ns),
-                frame_id: String::new(),
-            },
-            status: vec![DiagnosticStatus {
-                level: self.level.as_u8(),
-                name: "ins_health: INS health".into(),
-                message: self.message.clone(),
-                hardware_id: self.params.io.hardware_id.clone(),
-                values: vec![KeyValue {
-                    key: "stand_in".into(),
-                    value: "true".into(),
-                }],
-            }],
-        })
-    }
-
-    fn handle(&mut self, events: Vec<Event>, now_ns: i64) -> Vec<Output> {
+    fn convert(&self, outputs: Vec<pipeline::Output>) -> Vec<Output> {
         let mut out = Vec::new();
-        let mut changed = false;
-        for e in events {
-            match e {
-                Event::Update(u) => {
-                    self.latest_stamp_ns = u.stamp_ns;
-                    if u.level != self.level {
-                        changed = true;
-                        self.level = u.level;
-                    }
-                    self.message = format!("{} (stand-in)", u.level);
-                    out.push(Output::State(InsHealth {
-                        header: Header {
-                            stamp: Time::from_nanos(u.stamp_ns),
-                            frame_id: "enu".into(),
-                        },
-                        level: u.level.as_u8(),
-                        message: self.message.clone(),
-                        ..InsHealth::default()
-                    }));
+        for o in outputs {
+            match o {
+                pipeline::Output::State(h) => out.push(Output::State(*h)),
+                pipeline::Output::Diagnostics(d) => out.push(Output::Diagnostics(d)),
+                pipeline::Output::LevelChanged {
+                    channel,
+                    from,
+                    to,
+                    reason,
+                    ..
+                } => tracing::info!(
+                    "{} channel: {from} -> {to}: {reason}",
+                    crate::estimator::AXES.get(channel).copied().unwrap_or("?")
+                ),
+                pipeline::Output::Rejected {
+                    source,
+                    stamp_ns,
+                    reason,
+                } => tracing::debug!("{source:?} input at {stamp_ns} ns rejected: {reason:?}"),
+                pipeline::Output::DecodeError { topic, error, .. } => {
+                    tracing::debug!("{topic}: message does not decode: {error}");
                 }
-                Event::LevelChanged { reason, .. } => {
-                    self.message = reason;
-                    changed = true;
+                pipeline::Output::Reset { stamp_ns, jump_s } => {
+                    tracing::warn!(
+                        "time jumped back {jump_s:.3} s at {stamp_ns} ns: estimator reset"
+                    );
                 }
-                Event::Rejected { .. } | Event::Reset { .. } => {}
             }
-        }
-        let level = self.estimator.level();
-        if level != self.level {
-            self.level = level;
-            changed = true;
-        }
-        if changed {
-            out.push(self.diagnostics(now_ns));
         }
         out
     }
 }
 
-impl NodePipeline for StandIn {
+/// The header stamp of a serialized input (every velocity type starts with a
+/// `std_msgs/Header`): the `Time` right after the 4-byte encapsulation header.
+fn header_stamp_ns(cdr: &[u8]) -> Option<i64> {
+    let sec: [u8; 4] = cdr.get(4..8)?.try_into().ok()?;
+    let nsec: [u8; 4] = cdr.get(8..12)?.try_into().ok()?;
+    let (sec, nsec) = match cdr.get(1)? {
+        1 | 3 => (i32::from_le_bytes(sec), u32::from_le_bytes(nsec)),
+        0 | 2 => (i32::from_be_bytes(sec), u32::from_be_bytes(nsec)),
+        _ => return None,
+    };
+    Some(i64::from(sec) * 1_000_000_000 + i64::from(nsec))
+}
+
+impl NodePipeline for LivePipeline {
     fn on_message(&mut self, topic: &str, time_ns: i64, cdr: &[u8]) -> Vec<Output> {
-        let io = &self.params.io;
-        let (is_ins, ty, frame) = if topic == io.ins_topic {
-            (true, io.ins_type, io.ins_frame)
-        } else if topic == io.aid_topic {
-            (false, io.aid_type, io.aid_frame)
-        } else {
-            return Vec::new();
-        };
-        let source = if is_ins {
-            crate::estimator::Source::Ins
-        } else {
-            crate::estimator::Source::Aid
-        };
-        let Some(sample) = Self::sample(ty, frame, cdr) else {
-            self.estimator.count_decode_error(source);
-            return Vec::new();
-        };
-        let events = self.estimator.push(if is_ins {
-            Input::Ins(sample)
-        } else {
-            Input::Aid(sample)
-        });
-        self.handle(events, time_ns)
+        let stamp = header_stamp_ns(cdr);
+        if let Some(s) = stamp {
+            let advance = match self.newest {
+                None => true,
+                Some((n, _)) => s > n || s < n.saturating_sub(self.jump_ns),
+            };
+            if advance {
+                self.newest = Some((s, time_ns));
+            }
+        }
+        // An undecodable message still counts, at the newest stamp (or the node's time).
+        let t = self.newest.map_or(time_ns, |(n, _)| n);
+        let out = self.pipeline.on_message(topic, t, cdr);
+        self.convert(out)
     }
 
     fn on_time(&mut self, now_ns: i64) -> Vec<Output> {
-        let mut out = Vec::new();
-        if self.latest_stamp_ns > 0 {
-            let events = self.estimator.tick(now_ns);
-            out = self.handle(events, now_ns);
+        match self.stamp_time(now_ns) {
+            Some(t) => {
+                let out = self.pipeline.on_time(t);
+                self.convert(out)
+            }
+            None => Vec::new(),
         }
-        let period = crate::units::s_to_ns(self.params.io.diagnostics_period);
-        let due = self
-            .last_diag_ns
-            .is_none_or(|t| now_ns.saturating_sub(t) >= period || now_ns < t);
-        if due && !out.iter().any(|o| matches!(o, Output::Diagnostics(_))) {
-            out.push(self.diagnostics(now_ns));
-        }
-        out
     }
 
     fn on_shutdown(&mut self, now_ns: i64) -> Vec<Output> {
-        self.message = format!("{} (node shutting down)", self.message);
-        vec![self.diagnostics(now_ns)]
+        let t = self
+            .stamp_time(now_ns)
+            .or(self.newest.map(|(n, _)| n))
+            .unwrap_or(now_ns);
+        let mut d = self.pipeline.diagnostics(t);
+        for s in &mut d.status {
+            s.message.push_str(" (node shutting down)");
+        }
+        vec![Output::Diagnostics(d)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::msgs::{Header, Time, Twist, Vector3, encode_cdr};
+    use crate::sim::{SimConfig, SimEvent, Simulator};
+
+    fn twist(stamp_ns: i64, v: [f64; 3]) -> Vec<u8> {
+        let m = TwistStamped {
+            header: Header {
+                stamp: Time::from_nanos(stamp_ns),
+                frame_id: "enu".into(),
+            },
+            twist: Twist {
+                linear: Vector3 {
+                    x: v[0],
+                    y: v[1],
+                    z: v[2],
+                },
+                ..Twist::default()
+            },
+        };
+        encode_cdr(&m).unwrap_or_default()
+    }
+
+    #[test]
+    fn stamp_from_cdr() {
+        assert_eq!(
+            header_stamp_ns(&twist(12_345_678_901, [0.0; 3])),
+            Some(12_345_678_901)
+        );
+        assert_eq!(header_stamp_ns(&[0, 1, 0, 0, 1]), None);
+        assert_eq!(header_stamp_ns(&[]), None);
+    }
+
+    /// Same messages, node time anything: the same states as the pipeline fed log time
+    /// (= stamps) like replay does.
+    #[test]
+    fn live_equals_replay_states() {
+        let params = Params::default();
+        let mut replay = Pipeline::new(&params).unwrap();
+        let mut live = LivePipeline::new(&params).unwrap();
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        let mut wall = 1_000_000_000_000_i64;
+        for ev in Simulator::new(SimConfig::paper(120.0, 3)) {
+            let (topic, s) = match ev {
+                SimEvent::Ins(s) => ("/ins/velocity", s),
+                SimEvent::Aid(s, _) => ("aid/velocity", s),
+            };
+            let cdr = twist(s.stamp_ns, s.velocity);
+            for o in replay.on_message(topic, s.stamp_ns, &cdr) {
+                if let pipeline::Output::State(h) = o {
+                    a.push(*h);
+                }
+            }
+            wall += 7_000_000; // played faster than real time
+            for o in live.on_message(topic, wall, &cdr) {
+                if let Output::State(h) = o {
+                    b.push(h);
+                }
+            }
+            let _ = live.on_time(wall + 1_000_000);
+        }
+        assert!(a.len() > 1000);
+        assert_eq!(a, b);
+    }
+
+    /// Aid stops, INS goes on: STALE within aid_timeout (+ a tick); everything stops:
+    /// wall time carries the mapping on.
+    #[test]
+    fn stale_when_aid_stalls() {
+        let params = Params::default();
+        let timeout = crate::units::s_to_ns(params.estimator.aid_timeout);
+        let stale = |out: &[Output]| {
+            out.iter().any(|o| {
+                matches!(o, Output::Diagnostics(d)
+                    if d.status.iter().any(|s| s.level == crate::health::Level::Stale.as_u8()))
+            })
+        };
+        for ins_goes_on in [true, false] {
+            let mut live = LivePipeline::new(&params).unwrap();
+            let mut stale_at = None;
+            let mut last_aid = 0;
+            let mut t0 = None;
+            let wall0 = 5_000_000_000_000_i64;
+            let mut wall = wall0;
+            for ev in Simulator::new(SimConfig::paper(60.0, 4)) {
+                let (topic, s) = match ev {
+                    SimEvent::Ins(s) => ("/ins/velocity", s),
+                    SimEvent::Aid(s, _) => ("/aid/velocity", s),
+                };
+                let aid = topic.starts_with("/aid");
+                let t0 = *t0.get_or_insert(s.stamp_ns);
+                if s.stamp_ns - t0 > 30_000_000_000 && (aid || !ins_goes_on) {
+                    continue;
+                }
+                if aid {
+                    last_aid = s.stamp_ns;
+                }
+                wall = wall0 + (s.stamp_ns - t0);
+                let mut out = live.on_message(topic, wall, &twist(s.stamp_ns, s.velocity));
+                out.extend(live.on_time(wall));
+                if stale_at.is_none() && stale(&out) {
+                    stale_at = live.stamp_time(wall);
+                }
+            }
+            for k in 0..100 {
+                let now = wall + k * 100_000_000;
+                let out = live.on_time(now);
+                if stale_at.is_none() && stale(&out) {
+                    stale_at = live.stamp_time(now);
+                }
+            }
+            let t = stale_at.unwrap_or(i64::MAX);
+            assert!(
+                t - last_aid <= timeout + 200_000_000,
+                "ins_goes_on {ins_goes_on}: stale {} ns after the last aid",
+                t.saturating_sub(last_aid)
+            );
+        }
     }
 }

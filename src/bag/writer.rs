@@ -401,6 +401,23 @@ impl BagWriter {
         }
     }
 
+    /// Ends the current chunk (if any) and flushes it to the file, so that a process
+    /// killed afterwards leaves everything written so far readable
+    /// ([`super::BagReader::open_recover`]).
+    ///
+    /// # Errors
+    /// [`BagError::Write`].
+    pub fn flush(&mut self) -> Result<(), BagError> {
+        let path = self.mcap_path.clone();
+        match self.writer.as_mut() {
+            Some(w) => w.flush().map_err(|source| BagError::Write { path, source }),
+            None => Err(BagError::Write {
+                path,
+                source: mcap::McapError::AttemptedWriteAfterFailure,
+            }),
+        }
+    }
+
     /// Writes the `rosbag2` metadata record and the summary, closes the file and, for a
     /// directory bag, writes `metadata.yaml`.
     ///

@@ -1,0 +1,279 @@
+//! Live equals replay, over DDS on loopback inside a network namespace of its own:
+//! `ins-health play bags/paper_mismatch_1h` (fast, paced) into `ins-health node
+//! --params-file config/paper_mismatch.yaml`, `ins-health record` of the inputs and
+//! `/ins_health/state`; the recorded states must equal the replay's for the same
+//! messages: same count (no message lost), and every state equal bit for bit in
+//! stamps, levels, flags, estimates, covariances and texts (tolerance 0); the input
+//! counters may show one INS sample more (DDS keeps no order across topics).
+//!
+//! Needs root (it runs `ip netns add`); skips with a message otherwise. Ignored by
+//! default. Every participant is loopback-only (the default discovery range
+//! `LOCALHOST`) and the namespace has nothing but `lo`.
+//!
+//! ```text
+//! cargo test --release --test node_live -- --ignored --nocapture
+//! ```
+//!
+//! `INS_HEALTH_LIVE_SECONDS` (default 600) sets how much of the bag is played;
+//! `INS_HEALTH_LIVE_OUT=DIR` keeps the recorded bag at `DIR` (which must not exist).
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use ins_health::bag::BagReader;
+use ins_health::msgs::{InsHealth, decode_cdr};
+use ins_health::params::Params;
+use ins_health::pipeline::{Output, Pipeline};
+
+const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// A network namespace with only `lo` up, deleted on drop.
+pub struct Netns(String);
+
+impl Netns {
+    fn new(name: &str) -> Result<Netns, String> {
+        let ok = |c: &mut Command| c.status().map(|s| s.success()).unwrap_or(false);
+        let _ = Command::new("ip")
+            .args(["netns", "del", name])
+            .stderr(Stdio::null())
+            .status();
+        if !ok(Command::new("ip").args(["netns", "add", name])) {
+            return Err(format!("ip netns add {name} failed"));
+        }
+        let ns = Netns(name.to_string());
+        if !ok(Command::new("ip").args(["netns", "exec", name, "ip", "link", "set", "lo", "up"])) {
+            return Err("ip link set lo up failed".into());
+        }
+        Ok(ns)
+    }
+
+    fn cmd(&self, domain: u16) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", &self.0, BIN])
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+            .env_remove("ROS_LOCALHOST_ONLY")
+            .current_dir(root())
+            .stdin(Stdio::null());
+        c
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        let _ = Command::new("ip").args(["netns", "del", &self.0]).status();
+    }
+}
+
+struct Reap(Child);
+
+impl Drop for Reap {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn is_root() -> bool {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("Uid:"))
+                .map(|l| l.split_whitespace().nth(2) == Some("0"))
+        })
+        .unwrap_or(false)
+}
+
+fn term(child: &mut Reap, within: Duration) -> Result<(), String> {
+    let pid = child.0.id().to_string();
+    let _ = Command::new("kill").args(["-TERM", &pid]).status();
+    let t = Instant::now();
+    loop {
+        match child.0.try_wait() {
+            Ok(Some(s)) if s.success() => return Ok(()),
+            Ok(Some(s)) => return Err(format!("exited with {s}")),
+            Ok(None) if t.elapsed() > within => return Err("did not stop".into()),
+            Ok(None) => std::thread::sleep(Duration::from_millis(20)),
+            Err(e) => return Err(e.to_string()),
+        }
+    }
+}
+
+fn wait(child: &mut Reap, within: Duration) -> Result<(), String> {
+    let t = Instant::now();
+    loop {
+        match child.0.try_wait() {
+            Ok(Some(s)) if s.success() => return Ok(()),
+            Ok(Some(s)) => return Err(format!("exited with {s}")),
+            Ok(None) if t.elapsed() > within => return Err("timed out".into()),
+            Ok(None) => std::thread::sleep(Duration::from_millis(50)),
+            Err(e) => return Err(e.to_string()),
+        }
+    }
+}
+
+/// The replay's states for the messages of `bag` with log time within `seconds` of
+/// the first, as `ins-health replay` computes them (log time given with each message).
+pub fn replay_states(bag: &Path, params: &Params, seconds: f64) -> Vec<InsHealth> {
+    let reader = BagReader::open(bag).expect("input bag");
+    let mut p = Pipeline::new(params).expect("params");
+    let first = reader.messages().first().map_or(0, |m| m.log_time);
+    let limit = first + (seconds * 1e9) as u64;
+    let mut out = Vec::new();
+    for m in reader.messages() {
+        if m.log_time > limit {
+            break;
+        }
+        for o in p.on_message(&m.topic, m.log_time as i64, &m.data) {
+            if let Output::State(h) = o {
+                out.push(*h);
+            }
+        }
+    }
+    out
+}
+
+#[test]
+#[ignore = "needs root: creates a network namespace and runs DDS inside it"]
+fn live_equals_replay() -> Result<(), Box<dyn std::error::Error>> {
+    if !is_root() {
+        eprintln!("SKIPPED live_equals_replay: not root (it needs `ip netns add`)");
+        return Ok(());
+    }
+    let seconds: f64 = std::env::var("INS_HEALTH_LIVE_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(600.0);
+    let ns = Netns::new(&format!("insh-live-{}", std::process::id()))?;
+    let domain = 150 + u16::try_from(std::process::id() % 80)?;
+    let bag = root().join("bags/paper_mismatch_1h");
+    let params_file = root().join("config/paper_mismatch.yaml");
+    let tmp = std::env::temp_dir().join(format!("insh-live-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp)?;
+    let out = match std::env::var_os("INS_HEALTH_LIVE_OUT") {
+        Some(d) => PathBuf::from(d),
+        None => tmp.join("recorded"),
+    };
+
+    let mut rec = Reap(
+        ns.cmd(domain)
+            .arg("record")
+            .arg("-o")
+            .arg(&out)
+            .args([
+                "/ins/velocity",
+                "/aid/velocity",
+                "/ins_health/state",
+                "/diagnostics",
+            ])
+            .spawn()?,
+    );
+    let mut node = Reap(
+        ns.cmd(domain)
+            .args(["node", "--ros-args", "--params-file"])
+            .arg(&params_file)
+            .spawn()?,
+    );
+    std::thread::sleep(Duration::from_secs(3));
+    let mut play = Reap(
+        ns.cmd(domain)
+            .arg("play")
+            .arg(&bag)
+            .args([
+                "--fast",
+                "--max-rate",
+                "1000",
+                "--until",
+                &seconds.to_string(),
+            ])
+            .args(["--delay", "3"])
+            .spawn()?,
+    );
+    let budget = Duration::from_secs_f64(60.0 + seconds * 30.0 / 1000.0 * 2.0);
+    wait(&mut play, budget).map_err(|e| format!("play: {e}"))?;
+    std::thread::sleep(Duration::from_secs(2));
+    term(&mut node, Duration::from_secs(2)).map_err(|e| format!("node: {e}"))?;
+    term(&mut rec, Duration::from_secs(5)).map_err(|e| format!("record: {e}"))?;
+
+    let params = Params::from_yaml_file(&params_file, "ins_health")?;
+    let expected = replay_states(&bag, &params, seconds);
+    let reader = BagReader::open(&out)?;
+    let live: Vec<InsHealth> = reader
+        .messages()
+        .iter()
+        .filter(|m| &*m.topic == "/ins_health/state")
+        .map(|m| decode_cdr::<InsHealth>(&m.data))
+        .collect::<Result<_, _>>()?;
+    let inputs = reader
+        .messages()
+        .iter()
+        .filter(|m| m.topic.ends_with("/velocity"))
+        .count();
+    eprintln!(
+        "played {seconds} s: {} states live, {} in replay; {inputs} inputs recorded",
+        live.len(),
+        expected.len()
+    );
+    let lost = expected.len().saturating_sub(live.len());
+    assert_eq!(lost, 0, "{lost} states lost");
+    assert_eq!(live.len(), expected.len());
+    for (i, (a, b)) in live.iter().zip(&expected).enumerate() {
+        assert_eq!(a.header.stamp, b.header.stamp, "state {i}: stamp");
+        assert_eq!(a.level, b.level, "state {i}: level");
+        for (ca, cb) in a.channels.iter().zip(&b.channels) {
+            let flags = |c: &ins_health::msgs::ChannelHealth| {
+                [
+                    c.model_mismatch,
+                    c.output_inconsistent,
+                    c.param_at_edge,
+                    c.stale,
+                ]
+            };
+            assert_eq!(flags(ca), flags(cb), "state {i} {}: flags", ca.axis);
+            assert_eq!(ca.level, cb.level, "state {i} {}: level", ca.axis);
+        }
+        // Bitwise (NaN-safe): every estimate and text. The input counters are a
+        // snapshot at publication: across topics DDS keeps no order, so the INS
+        // sample stamped like the aid may already be counted (one more INS accepted).
+        let (mut a2, mut b2) = (a.clone(), b.clone());
+        a2.inputs = Default::default();
+        b2.inputs = Default::default();
+        assert!(
+            ins_health::msgs::encode_cdr(&a2)? == ins_health::msgs::encode_cdr(&b2)?,
+            "state {i}: estimates or texts differ:\nlive   {a:?}\nreplay {b:?}"
+        );
+        assert_eq!(a.inputs.aid, b.inputs.aid, "state {i}: aid counters");
+        let d = a.inputs.ins.accepted.abs_diff(b.inputs.ins.accepted);
+        assert!(
+            d <= 1,
+            "state {i}: INS accepted {} vs {}",
+            a.inputs.ins.accepted,
+            b.inputs.ins.accepted
+        );
+        assert_eq!(
+            (
+                a.inputs.ins.non_finite,
+                a.inputs.ins.decode_error,
+                a.inputs.resets
+            ),
+            (
+                b.inputs.ins.non_finite,
+                b.inputs.ins.decode_error,
+                b.inputs.resets
+            )
+        );
+    }
+    let mismatch = expected
+        .iter()
+        .any(|h| h.channels.iter().any(|c| c.model_mismatch));
+    eprintln!("model_mismatch raised in the played span: {mismatch}");
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(())
+}
