@@ -277,3 +277,138 @@ fn live_equals_replay() -> Result<(), Box<dyn std::error::Error>> {
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }
+
+fn twist_cdr(stamp_ns: i64, v: f64) -> Vec<u8> {
+    use ins_health::msgs::{Header, Time, Twist, TwistStamped, Vector3};
+    let m = TwistStamped {
+        header: Header {
+            stamp: Time::from_nanos(stamp_ns),
+            frame_id: "enu".into(),
+        },
+        twist: Twist {
+            linear: Vector3 { x: v, y: v, z: 0.0 },
+            ..Twist::default()
+        },
+    };
+    ins_health::msgs::encode_cdr(&m).unwrap_or_default()
+}
+
+/// Bad input on the wire: NaN velocities, out-of-order stamps, a burst of 10 000
+/// messages, then the aid stalls while the INS goes on, then everything stops. The node
+/// keeps running (exits 0 at SIGTERM), counts the bad samples, and reports STALE.
+#[test]
+#[ignore = "needs root: creates a network namespace and runs DDS inside it"]
+fn bad_input_on_the_wire() -> Result<(), Box<dyn std::error::Error>> {
+    use ins_health::bag::{BagWriter, Options};
+    use ins_health::msgs::{DiagnosticArray, TwistStamped};
+    if !is_root() {
+        eprintln!("SKIPPED bad_input_on_the_wire: not root (it needs `ip netns add`)");
+        return Ok(());
+    }
+    let tmp = std::env::temp_dir().join(format!("insh-bad-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp)?;
+    let input = tmp.join("bad");
+    let mut w = BagWriter::create(&input, Options::default())?;
+    let qos = [ins_health::replay::sensor_qos()];
+    let ins = w.add_topic_for::<TwistStamped>("/ins/velocity", &qos)?;
+    let aid = w.add_topic_for::<TwistStamped>("/aid/velocity", &qos)?;
+    let t0: i64 = 1_760_000_000_000_000_000;
+    let dt: i64 = 100_000_000;
+    let mut log: u64 = t0 as u64;
+    let mut put = |w: &mut BagWriter, id, stamp: i64, v: f64| {
+        log += 1_000;
+        w.write(id, log, log, &twist_cdr(stamp, v))
+    };
+    let mut k: i64 = 0;
+    // 10 s normal, then 20 NaN pairs, 20 pairs 0.5 s back, a burst of 5000 pairs.
+    for _ in 0..100 {
+        k += 1;
+        put(&mut w, ins, t0 + k * dt, 0.1)?;
+        put(&mut w, aid, t0 + k * dt, 0.1)?;
+    }
+    for _ in 0..20 {
+        k += 1;
+        put(&mut w, ins, t0 + k * dt, f64::NAN)?;
+        put(&mut w, aid, t0 + k * dt, f64::NAN)?;
+    }
+    for j in 0..20 {
+        put(&mut w, ins, t0 + (k - 5) * dt + j, 0.1)?;
+        put(&mut w, aid, t0 + (k - 5) * dt + j, 0.1)?;
+    }
+    for _ in 0..5000 {
+        k += 1;
+        put(&mut w, ins, t0 + k * dt, 0.1)?;
+        put(&mut w, aid, t0 + k * dt, 0.1)?;
+    }
+    // Aid stalls; INS 5 s more.
+    for _ in 0..50 {
+        k += 1;
+        put(&mut w, ins, t0 + k * dt, 0.1)?;
+    }
+    w.finish()?;
+
+    let ns = Netns::new(&format!("insh-bad-{}", std::process::id()))?;
+    let domain = 20 + u16::try_from(std::process::id() % 80)?;
+    let out = tmp.join("recorded");
+    let mut rec = Reap(
+        ns.cmd(domain)
+            .arg("record")
+            .arg("-o")
+            .arg(&out)
+            .args(["/ins_health/state", "/diagnostics"])
+            .spawn()?,
+    );
+    let mut node = Reap(ns.cmd(domain).args(["node"]).spawn()?);
+    std::thread::sleep(Duration::from_secs(3));
+    let mut play = Reap(
+        ns.cmd(domain)
+            .arg("play")
+            .arg(&input)
+            .args(["--fast", "--max-rate", "20000", "--delay", "3"])
+            .spawn()?,
+    );
+    wait(&mut play, Duration::from_secs(60)).map_err(|e| format!("play: {e}"))?;
+    // Everything stopped: wall time carries the node's clock past aid_timeout.
+    std::thread::sleep(Duration::from_secs(4));
+    assert!(node.0.try_wait()?.is_none(), "node died");
+    term(&mut node, Duration::from_secs(2)).map_err(|e| format!("node: {e}"))?;
+    term(&mut rec, Duration::from_secs(5)).map_err(|e| format!("record: {e}"))?;
+
+    let reader = BagReader::open(&out)?;
+    let states: Vec<InsHealth> = reader
+        .messages()
+        .iter()
+        .filter(|m| &*m.topic == "/ins_health/state")
+        .filter_map(|m| decode_cdr::<InsHealth>(&m.data).ok())
+        .collect();
+    let diags: Vec<DiagnosticArray> = reader
+        .messages()
+        .iter()
+        .filter(|m| &*m.topic == "/diagnostics")
+        .filter_map(|m| decode_cdr::<DiagnosticArray>(&m.data).ok())
+        .collect();
+    let last = states.last().ok_or("no state received")?;
+    let c = &last.inputs;
+    eprintln!(
+        "{} states, {} diagnostics; last counters {c:?}",
+        states.len(),
+        diags.len()
+    );
+    assert!(c.ins.non_finite + c.aid.non_finite > 0, "NaNs not counted");
+    // Samples 0.5 s back are inside the estimator's reorder window: not an error
+    // (replay counts them the same); what must hold is that nothing is over-counted.
+    assert!(c.ins.accepted + c.ins.non_finite <= 5190 && c.aid.accepted + c.aid.non_finite <= 5140);
+    assert!(states.len() > 1000, "burst: only {} states", states.len());
+    let stale = diags
+        .iter()
+        .rev()
+        .take(3)
+        .any(|d| d.status.iter().any(|s| s.level == InsHealth::STALE));
+    assert!(
+        stale,
+        "no STALE in the last diagnostics after the aid stalled"
+    );
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(())
+}
