@@ -2,7 +2,10 @@
 //! `notes/replay-perf.md`): the samples are simulated first, then only
 //! `Estimator::push` is timed.
 //!
-//! `cargo run --release --example estimator_only -- HOURS [INS_RATE]`
+//! `cargo run --release --example estimator_only -- HOURS [INS_RATE] [PARAMS_FILE]`
+//!
+//! With a parameters file, its values apply (e.g. `gain_freeze_tolerance`) and the
+//! nominal model is still the paper's.
 
 use std::time::Instant;
 
@@ -22,7 +25,16 @@ fn main() {
             SimEvent::Aid(s, _) => Input::Aid(s),
         })
         .collect();
-    let mut p = Params::default();
+    let mut p = match args.get(3) {
+        Some(f) => match Params::from_yaml_file(std::path::Path::new(f), "ins_health") {
+            Ok(p) => p,
+            Err(e) => {
+                eprintln!("{e}");
+                std::process::exit(2);
+            }
+        },
+        None => Params::default(),
+    };
     p.estimator.tau_w_nominal = 360.0;
     p.estimator.sigma_w_nominal = 0.01 * ins_health::units::DEG_PER_HOUR;
     let mut est = Estimator::new(&p.estimator);
