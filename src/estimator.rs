@@ -586,8 +586,6 @@ impl Estimator {
         if stamp_ns >= r.saturating_sub(self.time_jump_ns) {
             return false;
         }
-        let dropped = self.pending.len() as u64;
-        self.counters.aid.out_of_buffer += dropped;
         self.reset();
         self.counters.resets += 1;
         out.push(Event::Reset {
@@ -597,8 +595,10 @@ impl Estimator {
         true
     }
 
-    /// Back to the initial state (counters kept).
+    /// Back to the initial state (counters kept). Aid samples still waiting are dropped
+    /// and counted as `out_of_buffer`, so every input stays counted.
     pub fn reset(&mut self) {
+        self.counters.aid.out_of_buffer += self.pending.len() as u64;
         self.banks = Banks::new(&self.bank_cfg);
         let channel = Channel::new(&self.banks, self.health_cfg);
         self.channels = [channel.clone(), channel];

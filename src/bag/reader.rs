@@ -180,6 +180,30 @@ impl BagReader {
         Ok(reader)
     }
 
+    /// Reads one MCAP file held in memory, keeping what is readable (as
+    /// [`Self::open_recover`] does for a file): `label` names it in notes and errors.
+    ///
+    /// # Errors
+    /// [`BagError::NotMcap`] for bytes that are not MCAP; other damage is listed in
+    /// [`Self::damage`].
+    pub fn from_bytes(bytes: &[u8], label: impl AsRef<Path>) -> Result<Self, BagError> {
+        let file = label.as_ref().to_path_buf();
+        let mut reader = Self {
+            files: vec![file.clone()],
+            ..Self::default()
+        };
+        let mut topics: BTreeMap<String, TopicSummary> = BTreeMap::new();
+        if let Err(e) = reader.read_file(&file, bytes, &mut topics) {
+            if matches!(e, BagError::NotMcap { .. }) {
+                return Err(e);
+            }
+            reader.damage.push(e);
+        }
+        reader.topics = topics.into_values().collect();
+        reader.messages.sort_by_key(|m| m.log_time);
+        Ok(reader)
+    }
+
     fn note(&mut self, file: &Path, topic: Option<&str>, kind: NoteKind, message: String) {
         self.notes.push(ReadNote {
             file: file.to_path_buf(),
