@@ -34,6 +34,10 @@ use crate::model::{GyroModel, LoopModel};
 use crate::params::{EstimatorParams, Frame};
 use crate::units::{DEG_PER_HOUR, ns_to_s, s_to_ns};
 
+/// An aid gap longer than this (one day, ns) is not predicted across: the filters
+/// restart, counted as a reset.
+pub const MAX_PREDICTION_NS: i64 = 86_400_000_000_000;
+
 /// Largest number of INS samples buffered, whatever their stamps (a 2 s buffer at
 /// 1 kHz is 2000).
 pub const MAX_INS_SAMPLES: usize = 8192;
@@ -604,7 +608,7 @@ impl Estimator {
         self.counters.resets += 1;
         out.push(Event::Reset {
             stamp_ns,
-            jump_s: ns_to_s(r - stamp_ns),
+            jump_s: ns_to_s(r.saturating_sub(stamp_ns)),
         });
         true
     }
@@ -613,13 +617,18 @@ impl Estimator {
     /// and counted as `out_of_buffer`, so every input stays counted.
     pub fn reset(&mut self) {
         self.counters.aid.out_of_buffer += self.pending.len() as u64;
+        self.restart_filters();
+        self.ins.clear();
+        self.pending.clear();
+        self.newest_ns = None;
+    }
+
+    /// Fresh banks and monitors; the buffers stay.
+    fn restart_filters(&mut self) {
         self.banks = Banks::new(&self.bank_cfg);
         let channel = Channel::new(&self.banks, self.health_cfg);
         self.channels = [channel.clone(), channel];
-        self.ins.clear();
-        self.pending.clear();
         self.last_aid_ns = None;
-        self.newest_ns = None;
         self.next_identify_ns = i64::MIN;
     }
 
@@ -662,7 +671,7 @@ impl Estimator {
         };
         // Keep one sample older than the window so an aid at its start can still be
         // interpolated.
-        while self.ins.len() > 2 && self.ins[1].0 < newest - self.ins_buffer_ns {
+        while self.ins.len() > 2 && self.ins[1].0 < newest.saturating_sub(self.ins_buffer_ns) {
             self.ins.pop_front();
         }
         while self.ins.len() > MAX_INS_SAMPLES {
@@ -737,17 +746,28 @@ impl Estimator {
         };
         let (t0, v0) = self.ins[i - 1];
         let (t1, v1) = self.ins[i];
-        if t1 - t0 > self.ins_max_gap_ns {
+        if t1.saturating_sub(t0) > self.ins_max_gap_ns {
             return None;
         }
+        // Both differences fit: t0 < t < t1 and t1 - t0 <= ins_max_gap.
         let a = (t - t0) as f64 / (t1 - t0) as f64;
         Some([v0[0] + a * (v1[0] - v0[0]), v0[1] + a * (v1[1] - v0[1])])
     }
 
     fn update(&mut self, aid: VelocitySample, v_ins: [f64; 2], out: &mut Vec<Event>) {
         let t = aid.stamp_ns;
-        let dt_ns = self.last_aid_ns.map_or(0, |l| t - l);
-        if dt_ns > self.aid_timeout_ns {
+        let mut dt_ns = self.last_aid_ns.map_or(0, |l| t.saturating_sub(l));
+        if dt_ns > MAX_PREDICTION_NS {
+            // Not a gap but another flight (or a clock set by years): start afresh
+            // rather than predict the error model across it. The INS buffer stays.
+            self.restart_filters();
+            self.counters.resets += 1;
+            out.push(Event::Reset {
+                stamp_ns: t,
+                jump_s: -ns_to_s(dt_ns),
+            });
+            dt_ns = 0;
+        } else if dt_ns > self.aid_timeout_ns {
             self.counters.gaps += 1;
         }
         let v_aid = aid.east_north();
@@ -771,7 +791,7 @@ impl Estimator {
             }
         }
         if identify {
-            self.next_identify_ns = t + self.identify_ns;
+            self.next_identify_ns = t.saturating_add(self.identify_ns);
         }
         self.last_aid_ns = Some(t);
         if gated {
@@ -803,7 +823,7 @@ impl Estimator {
                 // Nothing processed yet: STALE only once the timeout has passed since
                 // the first input.
                 let first = *ch.first_seen_ns.get_or_insert(t);
-                if t - first <= self.aid_timeout_ns {
+                if t.saturating_sub(first) <= self.aid_timeout_ns {
                     continue;
                 }
             }

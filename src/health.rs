@@ -210,7 +210,7 @@ impl Monitor {
             self.mismatch_since_ns = Some(t_ns);
         }
         let start = *self.block_start_ns.get_or_insert(t_ns);
-        if t_ns - start >= self.cfg.nis_block_ns {
+        if t_ns.saturating_sub(start) >= self.cfg.nis_block_ns {
             self.close_block();
             self.block_start_ns = Some(t_ns);
         }
@@ -256,7 +256,7 @@ impl Monitor {
     pub fn on_identify(&mut self, t_ns: i64, at_edge: bool) {
         if at_edge {
             let since = *self.edge_since_ns.get_or_insert(t_ns);
-            self.flags.param_at_edge = t_ns - since > self.cfg.edge_persistence_ns;
+            self.flags.param_at_edge = t_ns.saturating_sub(since) > self.cfg.edge_persistence_ns;
         } else {
             self.edge_since_ns = None;
             self.flags.param_at_edge = false;
@@ -271,7 +271,8 @@ impl Monitor {
 
     /// Seconds since the last aid update at `t_ns`.
     pub fn age_s(&self, t_ns: i64) -> Option<f64> {
-        self.last_update_ns.map(|u| crate::units::ns_to_s(t_ns - u))
+        self.last_update_ns
+            .map(|u| crate::units::ns_to_s(t_ns.saturating_sub(u)))
     }
 }
 

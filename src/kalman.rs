@@ -452,7 +452,7 @@ impl FixedFilter {
     /// As [`Cell::update`]; also [`KalmanError::NonFinite`] for a stamp before the
     /// previous one. The filter is left at its prior (or unchanged) then.
     pub fn step(&mut self, stamp_ns: i64, z: f64, r: f64) -> Result<Innovation, KalmanError> {
-        let dt_ns = self.last_ns.map_or(0, |l| stamp_ns - l);
+        let dt_ns = self.last_ns.map_or(0, |l| stamp_ns.saturating_sub(l));
         if dt_ns < 0 || !z.is_finite() || !r.is_finite() || r <= 0.0 {
             return Err(KalmanError::NonFinite { z, r });
         }
