@@ -53,6 +53,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 layout: Layout::Bare,
             },
             progress: false,
+            with_nominal: false,
         },
     )?;
     let total_s = t.elapsed().as_secs_f64();

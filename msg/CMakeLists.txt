@@ -12,6 +12,8 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/InputCount.msg"
   "msg/InputCounters.msg"
   "msg/InsHealth.msg"
+  "msg/NominalChannel.msg"
+  "msg/NominalEstimate.msg"
   "msg/SimTruth.msg"
   DEPENDENCIES builtin_interfaces std_msgs
 )

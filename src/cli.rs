@@ -51,8 +51,27 @@ enum Command {
     /// 2 usage or parameter errors.
     ///
     /// Example: ins-health replay bags/paper_mismatch_1h --params-file
-    /// config/paper_mismatch.yaml --output out/replayed
+    /// config/paper_mismatch.yaml --with-nominal --output out/replayed
     Replay(ReplayArgs),
+    /// Draw the figures (PNG and SVG) and an index.html summary of a results bag
+    /// written by `replay` (use `replay --with-nominal` for the plain filter's curves).
+    ///
+    /// Exit codes: 0 ok, 1 the bag is unreadable or has no /ins_health/state,
+    /// 2 usage errors, 3 the output cannot be written.
+    ///
+    /// Example: ins-health report out/replayed --output-dir out/report
+    /// (then open out/report/index.html)
+    Report(ReportArgs),
+}
+
+#[derive(Debug, Args)]
+struct ReportArgs {
+    /// Results bag written by `ins-health replay` (rosbag2 directory or `.mcap`).
+    results: PathBuf,
+    /// Where to write index.html and the figures (created if missing).
+    /// Default: RESULTS_report beside the results bag.
+    #[arg(long)]
+    output_dir: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -166,6 +185,11 @@ struct ReplayArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
+    /// Also run the plain nominal filter (the paper's M1-M4 with the nominal gyro model)
+    /// on the same observations and write its estimates to /ins_health/nominal, for
+    /// `ins-health report`.
+    #[arg(long)]
+    with_nominal: bool,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -230,6 +254,42 @@ pub fn run(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
         Command::Node(a) => node_cmd(a),
         Command::Simulate(a) => Ok(report(simulate_cmd(&a))),
         Command::Replay(a) => Ok(report(replay_cmd(&a))),
+        Command::Report(a) => Ok(report_cmd(&a)),
+    }
+}
+
+fn report_cmd(a: &ReportArgs) -> ExitCode {
+    let dir = a.output_dir.clone().unwrap_or_else(|| {
+        let mut s = a.results.as_os_str().to_owned();
+        s.push("_report");
+        PathBuf::from(s)
+    });
+    match ins_health::report::report(&a.results, &dir) {
+        Ok(s) => {
+            println!(
+                "wrote {} and {} figures from {} states ({} nominal, {} truth) in {:.2} s",
+                s.index.display(),
+                s.figures.len(),
+                s.states,
+                s.nominal,
+                s.truth,
+                s.elapsed_s
+            );
+            if s.skipped > 0 {
+                eprintln!("warning: {} undecodable message(s) skipped", s.skipped);
+            }
+            if s.nominal == 0 {
+                eprintln!(
+                    "note: no /ins_health/nominal in the bag; replay with --with-nominal to \
+                     draw the plain nominal filter"
+                );
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
     }
 }
 
@@ -303,6 +363,7 @@ fn replay_cmd(a: &ReplayArgs) -> Result<(), ReplayError> {
             params,
             output: a.out.bag_output(),
             progress: std::io::stderr().is_terminal(),
+            with_nominal: a.with_nominal,
         },
     )?;
     if a.json {

@@ -17,6 +17,7 @@ pub mod node;
 pub mod params;
 pub mod pipeline;
 pub mod replay;
+pub mod report;
 pub mod ros;
 pub mod sim;
 pub mod units;

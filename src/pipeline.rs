@@ -102,6 +102,7 @@ pub struct Pipeline {
     reasons: [String; 2],
     reason_key: [Option<(Flags, Identification, Level)>; 2],
     reason_at_ns: [Option<i64>; 2],
+    kept: Option<Vec<Update>>,
 }
 
 impl Pipeline {
@@ -127,6 +128,7 @@ impl Pipeline {
             reasons: std::array::from_fn(|_| "no aid update yet".to_string()),
             reason_key: [None; 2],
             reason_at_ns: [None; 2],
+            kept: None,
         })
     }
 
@@ -158,6 +160,18 @@ impl Pipeline {
     /// The latest update.
     pub fn last_update(&self) -> Option<&Update> {
         self.last.as_deref()
+    }
+
+    /// Keep a copy of every estimator [`Update`] (for [`Pipeline::take_updates`]), or
+    /// stop keeping them. Off by default.
+    pub fn keep_updates(&mut self, on: bool) {
+        self.kept = on.then(Vec::new);
+    }
+
+    /// The updates made since the previous call, in order (empty unless
+    /// [`Pipeline::keep_updates`] is on).
+    pub fn take_updates(&mut self) -> Vec<Update> {
+        self.kept.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
     /// Which input `topic` is (relative names resolved as in [`resolve_topic`]).
@@ -242,6 +256,9 @@ impl Pipeline {
                         &self.thresholds,
                         &self.reasons,
                     ))));
+                    if let Some(k) = &mut self.kept {
+                        k.push(*u);
+                    }
                     self.last = Some(u);
                 }
                 Event::LevelChanged {

@@ -9,13 +9,16 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::bag::{BagError, BagReader, BagWriter, Compression, Layout, Options, Qos, Reliability};
-use crate::estimator::{AXES, InputCounters, VelocitySample};
+use crate::estimator::{AXES, InputCounters, Update, VelocitySample};
 use crate::health::Level;
+use crate::kalman::FixedFilter;
+use crate::model::{GyroModel, LoopModel};
 use crate::msgs::{
-    self, ChannelTruth, DiagnosticArray, Header, InsHealth, Odometry, SimTruth, Time, Twist,
-    TwistStamped, TwistWithCovariance, TwistWithCovarianceStamped, Vector3, Vector3Stamped,
+    self, ChannelTruth, DiagnosticArray, Header, InsHealth, NominalChannel, NominalEstimate,
+    Odometry, SimTruth, Time, Twist, TwistStamped, TwistWithCovariance, TwistWithCovarianceStamped,
+    Vector3, Vector3Stamped,
 };
-use crate::params::{Frame, ParamError, Params, VelocityMsgType};
+use crate::params::{EstimatorParams, Frame, ParamError, Params, VelocityMsgType};
 use crate::pipeline::{Output, Pipeline, resolve_topic};
 use crate::sim::{SimConfig, SimEvent, Simulator, Truth};
 use crate::units::{DEG_PER_HOUR, ns_to_s};
@@ -24,6 +27,8 @@ use crate::units::{DEG_PER_HOUR, ns_to_s};
 pub const TRUTH_TOPIC: &str = "/sim/truth";
 /// Topic of the health state.
 pub const STATE_TOPIC: &str = "/ins_health/state";
+/// Topic of the plain nominal filter's estimates (`replay --with-nominal`).
+pub const NOMINAL_TOPIC: &str = "/ins_health/nominal";
 /// Topic of the diagnostics.
 pub const DIAGNOSTICS_TOPIC: &str = "/diagnostics";
 
@@ -300,6 +305,10 @@ pub struct ReplayOptions {
     pub output: BagOutput,
     /// Show a progress bar on stderr for long bags.
     pub progress: bool,
+    /// Also run the plain nominal filter (the paper's M1-M4 with the nominal gyro
+    /// model, per channel, on the estimator's observations) and write its estimates to
+    /// [`NOMINAL_TOPIC`].
+    pub with_nominal: bool,
 }
 
 /// A level change, for the summary.
@@ -363,6 +372,8 @@ pub struct ReplaySummary {
     pub states: u64,
     /// `/diagnostics` messages written.
     pub diagnostics: u64,
+    /// `/ins_health/nominal` messages written (0 without `with_nominal`).
+    pub nominal: u64,
     /// Message time covered, s.
     pub duration_s: f64,
     /// Level changes, in order.
@@ -473,6 +484,15 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
     let diag_topic = w
         .add_topic_for::<DiagnosticArray>(DIAGNOSTICS_TOPIC, &[Qos::default()])
         .map_err(ReplayError::Write)?;
+    let mut nominal = if opts.with_nominal {
+        pipeline.keep_updates(true);
+        let id = w
+            .add_topic_for::<NominalEstimate>(NOMINAL_TOPIC, &[Qos::default()])
+            .map_err(ReplayError::Write)?;
+        Some((id, NominalFilters::new(&opts.params.estimator)))
+    } else {
+        None
+    };
 
     let messages = reader.messages();
     let start_ns = messages.first().map_or(0, |m| m.log_time);
@@ -500,6 +520,7 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
         input_messages: 0,
         states: 0,
         diagnostics: 0,
+        nominal: 0,
         duration_s: ns_to_s(i64::try_from(end_ns - start_ns).unwrap_or(i64::MAX)),
         level_changes: Vec::new(),
         channels: Vec::new(),
@@ -567,6 +588,14 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
                 Output::Rejected { .. } | Output::Reset { .. } => {}
             }
         }
+        if let Some((id, filters)) = &mut nominal {
+            for u in pipeline.take_updates() {
+                let msg = filters.step(&u);
+                w.write_msg(*id, m.log_time, m.log_time, &msg)
+                    .map_err(ReplayError::Write)?;
+                summary.nominal += 1;
+            }
+        }
         index[k] += 1;
     }
     if let Some(b) = bar {
@@ -627,6 +656,74 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
     Ok(summary)
 }
 
+/// The plain nominal filter of both channels: [`FixedFilter`] with the nominal gyro
+/// model, fed the estimator's `z` and `r`.
+struct NominalFilters {
+    filters: [FixedFilter; 2],
+}
+
+impl NominalFilters {
+    fn new(p: &EstimatorParams) -> Self {
+        let model = LoopModel {
+            gravity: p.gravity,
+            earth_radius: p.earth_radius,
+            accel_sigma: p.accel_sigma,
+            accel_tau: p.accel_tau,
+        };
+        let gyro = GyroModel {
+            tau: p.tau_w_nominal,
+            sigma: p.sigma_w_nominal,
+        };
+        let f = || {
+            FixedFilter::new(
+                model,
+                gyro,
+                p.initial_velocity_sigma,
+                p.initial_tilt_sigma,
+                p.gain_freeze_tolerance,
+            )
+        };
+        Self {
+            filters: [f(), f()],
+        }
+    }
+
+    /// One aid update: each channel's filter takes the observation the estimator used.
+    /// A sample the filter refuses (non-finite, stamp backwards) leaves it at its prior;
+    /// the innovation is then NaN.
+    fn step(&mut self, u: &Update) -> NominalEstimate {
+        let channels = self
+            .filters
+            .iter_mut()
+            .zip(&u.channels)
+            .zip(AXES)
+            .map(|((f, c), axis)| {
+                let inn = f.step(u.stamp_ns, c.observation, c.observation_variance);
+                let (x, p) = f.estimate();
+                let (innovation, innovation_sigma) =
+                    inn.map_or((f64::NAN, f64::NAN), |i| (i.nu, i.s.sqrt()));
+                let mut covariance = [0.0; 16];
+                for (i, v) in covariance.iter_mut().enumerate() {
+                    *v = p[(i / 4, i % 4)];
+                }
+                NominalChannel {
+                    axis: axis.to_string(),
+                    state: [x[0], x[1], x[2], x[3]],
+                    covariance,
+                    innovation,
+                    innovation_sigma,
+                    tau_w: f.gyro().tau,
+                    sigma_w: f.gyro().sigma,
+                }
+            })
+            .collect();
+        NominalEstimate {
+            header: header(u.stamp_ns, "enu"),
+            channels,
+        }
+    }
+}
+
 fn fmt_t(t: f64) -> String {
     let s = t.max(0.0);
     format!(
@@ -656,6 +753,13 @@ impl std::fmt::Display for ReplaySummary {
             self.states,
             self.diagnostics
         )?;
+        if self.nominal > 0 {
+            writeln!(
+                f,
+                "  wrote {} plain nominal filter estimates ({NOMINAL_TOPIC})",
+                self.nominal
+            )?;
+        }
         writeln!(
             f,
             "level changes (time from start, channel, from -> to, reason):"

@@ -54,6 +54,7 @@ fn replay_bag(bag: &str, config: &str) -> Replayed {
             params: params_file(config),
             output: bare(out.clone()),
             progress: false,
+            with_nominal: false,
         },
     )
     .unwrap();
@@ -258,6 +259,7 @@ fn other_message_types_and_ned_frames() {
         params,
         output: bare(dir.join(out)),
         progress: false,
+        with_nominal: false,
     };
     let a = replay::replay(&enu, &opts(Params::default(), "a.mcap")).unwrap();
     let b = replay::replay(&ned, &opts(p.clone(), "b.mcap")).unwrap();
@@ -487,6 +489,7 @@ fn python_written_bag_replays() {
             params: Params::default(),
             output: bare(dir.join("out.mcap")),
             progress: false,
+            with_nominal: false,
         },
     )
     .unwrap();

@@ -20,6 +20,11 @@ pub const SIM_TRUTH_MSG: &str = include_str!("../../msg/msg/SimTruth.msg");
 /// `ins_health_msgs/msg/ChannelTruth` definition.
 pub const CHANNEL_TRUTH_MSG: &str = include_str!("../../msg/msg/ChannelTruth.msg");
 
+/// `ins_health_msgs/msg/NominalEstimate` definition.
+pub const NOMINAL_ESTIMATE_MSG: &str = include_str!("../../msg/msg/NominalEstimate.msg");
+/// `ins_health_msgs/msg/NominalChannel` definition.
+pub const NOMINAL_CHANNEL_MSG: &str = include_str!("../../msg/msg/NominalChannel.msg");
+
 /// `ins_health_msgs/msg/InsHealth`: overall health with per-channel details.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct InsHealth {
@@ -188,4 +193,44 @@ ros_msg!(
     ChannelTruth,
     "ins_health_msgs/msg/ChannelTruth",
     CHANNEL_TRUTH_MSG
+);
+
+/// `ins_health_msgs/msg/NominalEstimate`: the plain nominal filter's estimates.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct NominalEstimate {
+    /// The aid sample's stamp; navigation frame.
+    pub header: Header,
+    /// Per-channel estimates, "east" then "north".
+    pub channels: Vec<NominalChannel>,
+}
+ros_msg!(
+    NominalEstimate,
+    "ins_health_msgs/msg/NominalEstimate",
+    NOMINAL_ESTIMATE_MSG
+);
+
+/// `ins_health_msgs/msg/NominalChannel`: one channel of the plain nominal filter (SI).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct NominalChannel {
+    /// "east" or "north".
+    pub axis: String,
+    /// [dV (m/s), delta (rad), da (m/s^2), dw (rad/s)].
+    #[serde(with = "fixed_array")]
+    pub state: [f64; 4],
+    /// 4x4 row-major state covariance.
+    #[serde(with = "fixed_array")]
+    pub covariance: [f64; 16],
+    /// Velocity innovation (m/s).
+    pub innovation: f64,
+    /// Its predicted standard deviation (m/s).
+    pub innovation_sigma: f64,
+    /// Gyro-drift correlation time of the filter (s).
+    pub tau_w: f64,
+    /// Gyro-drift standard deviation of the filter (rad/s).
+    pub sigma_w: f64,
+}
+ros_msg!(
+    NominalChannel,
+    "ins_health_msgs/msg/NominalChannel",
+    NOMINAL_CHANNEL_MSG
 );

@@ -34,7 +34,10 @@ pub use self::std::{
     Quaternion, Time, Twist, TwistStamped, TwistWithCovariance, TwistWithCovarianceStamped,
     Vector3, Vector3Stamped,
 };
-pub use custom::{ChannelHealth, ChannelTruth, InputCount, InputCounters, InsHealth, SimTruth};
+pub use custom::{
+    ChannelHealth, ChannelTruth, InputCount, InputCounters, InsHealth, NominalChannel,
+    NominalEstimate, SimTruth,
+};
 
 /// A ROS 2 message type: its full name and `.msg` definition.
 pub trait RosMsg: Serialize + DeserializeOwned {
@@ -77,6 +80,8 @@ pub const KNOWN_TYPES: &[(&str, &str)] = &[
     (InputCount::TYPE_NAME, InputCount::DEFINITION),
     (SimTruth::TYPE_NAME, SimTruth::DEFINITION),
     (ChannelTruth::TYPE_NAME, ChannelTruth::DEFINITION),
+    (NominalEstimate::TYPE_NAME, NominalEstimate::DEFINITION),
+    (NominalChannel::TYPE_NAME, NominalChannel::DEFINITION),
 ];
 
 /// The `.msg` text of a known type; accepts `pkg/msg/Type` and the old `pkg/Type`.

@@ -237,6 +237,20 @@ fn every_type_matches_its_msg_and_round_trips() {
     };
     check(&truth.channels[0]);
     check(&truth);
+    let nominal = NominalEstimate {
+        header: truth.header.clone(),
+        channels: vec![NominalChannel {
+            axis: "east".into(),
+            state: [1.0, 2.0, 3.0, 4.0],
+            covariance: [0.5; 16],
+            innovation: 0.1,
+            innovation_sigma: 0.2,
+            tau_w: 360.0,
+            sigma_w: 1e-8,
+        }],
+    };
+    check(&nominal.channels[0]);
+    check(&nominal);
 }
 
 #[test]
@@ -255,7 +269,7 @@ fn known_types_cover_every_struct_and_msg_file() {
         let text = ::std::fs::read_to_string(format!("{dir}/{file}")).expect("read");
         assert_eq!(definition(&name), Some(text.as_str()), "{name}");
     }
-    assert_eq!(files.len(), 6);
+    assert_eq!(files.len(), 8);
 }
 
 #[test]
