@@ -805,6 +805,14 @@ fn esc(s: &str) -> String {
         .replace('"', "&quot;")
 }
 
+/// A span with the exact value in `data-value` and a rounded one shown.
+fn span(key: &str, v: f64, shown: &str) -> String {
+    format!(
+        "<span data-key=\"{key}\" data-value=\"{v:e}\">{}</span>",
+        esc(shown)
+    )
+}
+
 /// A table cell with the exact value in `data-value` and a rounded one shown.
 fn cell(key: &str, v: f64, shown: &str) -> String {
     format!(
@@ -858,7 +866,7 @@ fn index_html(d: &Data, title: &str) -> String {
         }
         let _ = writeln!(
             h,
-            "<tr data-axis=\"{}\"><td>{}</td><td data-key=\"level\" data-value=\"{}\">{}</td>{}<td>{}{}</td>{}<td>{}{}</td>{}{}{}{}<td>{}</td><td style=\"text-align:left\">{}</td></tr>",
+            "<tr data-axis=\"{}\"><td>{}</td><td data-key=\"level\" data-value=\"{}\">{}</td>{}<td>{} .. {}</td>{}<td>{} .. {}</td>{}{}{}{}<td>{}</td><td style=\"text-align:left\">{}</td></tr>",
             esc(&c.axis),
             esc(&c.axis),
             c.level,
@@ -868,21 +876,19 @@ fn index_html(d: &Data, title: &str) -> String {
                 dh(c.sigma_w),
                 &format!("{:.4}", dh(c.sigma_w))
             ),
-            cell(
+            span(
                 "sigma_w_lo_deg_h",
                 dh(c.sigma_w_lo),
                 &format!("{:.4}", dh(c.sigma_w_lo))
-            )
-            .replace("</td>", " .. </td>"),
-            cell(
+            ),
+            span(
                 "sigma_w_hi_deg_h",
                 dh(c.sigma_w_hi),
                 &format!("{:.4}", dh(c.sigma_w_hi))
             ),
             cell("tau_w_s", c.tau_w, &format!("{:.0}", c.tau_w)),
-            cell("tau_w_lo_s", c.tau_w_lo, &format!("{:.0}", c.tau_w_lo))
-                .replace("</td>", " .. </td>"),
-            cell("tau_w_hi_s", c.tau_w_hi, &format!("{:.0}", c.tau_w_hi)),
+            span("tau_w_lo_s", c.tau_w_lo, &format!("{:.0}", c.tau_w_lo)),
+            span("tau_w_hi_s", c.tau_w_hi, &format!("{:.0}", c.tau_w_hi)),
             cell(
                 "sigma_w_nominal_deg_h",
                 dh(c.sigma_w_nominal),
