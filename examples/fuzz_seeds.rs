@@ -102,6 +102,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         layout: Layout::Bare,
                     },
                     progress: false,
+                    with_nominal: false,
                 },
             )?;
             n += seed_messages(&BagReader::open(&replayed)?, &out, "replayed-")?;
