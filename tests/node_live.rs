@@ -242,12 +242,20 @@ fn live_equals_replay() -> Result<(), Box<dyn std::error::Error>> {
         // Bitwise (NaN-safe): every estimate and text. The input counters are a
         // snapshot at publication: across topics DDS keeps no order, so the INS
         // sample stamped like the aid may already be counted (one more INS accepted).
+        // The reason texts quote the GLR and NIS values as of the last diagnostics
+        // period, which follows the node's timer in live and the bag's times in
+        // replay: the texts may differ in those quoted numbers, so they are left out
+        // here (levels and flags, compared above, carry the same information).
         let (mut a2, mut b2) = (a.clone(), b.clone());
         a2.inputs = Default::default();
         b2.inputs = Default::default();
+        for m in [&mut a2, &mut b2] {
+            m.message.clear();
+            m.channels.iter_mut().for_each(|c| c.message.clear());
+        }
         assert!(
             ins_health::msgs::encode_cdr(&a2)? == ins_health::msgs::encode_cdr(&b2)?,
-            "state {i}: estimates or texts differ:\nlive   {a:?}\nreplay {b:?}"
+            "state {i}: estimates differ:\nlive   {a:?}\nreplay {b:?}"
         );
         assert_eq!(a.inputs.aid, b.inputs.aid, "state {i}: aid counters");
         let d = a.inputs.ins.accepted.abs_diff(b.inputs.ins.accepted);
