@@ -399,12 +399,6 @@ impl Bank {
         }
     }
 
-    /// Index of column `c`'s cell with the largest forgetting likelihood (the
-    /// selected cell).
-    pub fn selected_index(&self, c: usize) -> usize {
-        self.best_f[c]
-    }
-
     /// Mixture weights of column `c`: `w_c ~ exp(L_f,c - max L_f)`, small ones
     /// dropped. Returns `(index, weight)` pairs summing to 1.
     pub fn weights(&self, c: usize) -> Vec<(usize, f64)> {
@@ -448,14 +442,6 @@ impl Bank {
         (Scaling::state_to_si(&x), Scaling::cov_to_si(&p))
     }
 
-    /// State and covariance of cell `i`, column `c`, SI.
-    pub fn cell_estimate(&self, i: usize, c: usize) -> (Vector4<f64>, Matrix4<f64>) {
-        (
-            Scaling::state_to_si(&self.x[i][c]),
-            Scaling::cov_to_si(self.tracks[i].p()),
-        )
-    }
-
     /// The GLR statistic of the nominal model for column `c`:
     /// `2 (max L_c - L_nominal)`.
     pub fn glr(&self, c: usize) -> f64 {
@@ -465,17 +451,6 @@ impl Bank {
             .map(|l| l[c])
             .fold(f64::NEG_INFINITY, f64::max);
         2.0 * (max - self.lc[self.nominal_index()][c])
-    }
-
-    /// Cumulative log-likelihoods of the grid cells of column `c`, row-major
-    /// (tau, sigma), relative to their maximum.
-    pub fn grid_log_likelihood(&self, c: usize) -> Vec<f64> {
-        let n = self.nominal_index();
-        let max = self.lc[..n]
-            .iter()
-            .map(|l| l[c])
-            .fold(f64::NEG_INFINITY, f64::max);
-        self.lc[..n].iter().map(|l| l[c] - max).collect()
     }
 
     /// Subtracts the maxima from `L_c` and `L_f`, which leaves every difference (and so

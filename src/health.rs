@@ -268,12 +268,6 @@ impl Monitor {
         let since = self.last_update_ns.unwrap_or(i64::MIN);
         self.flags.stale = t_ns.saturating_sub(since) > self.cfg.aid_timeout_ns;
     }
-
-    /// Seconds since the last aid update at `t_ns`.
-    pub fn age_s(&self, t_ns: i64) -> Option<f64> {
-        self.last_update_ns
-            .map(|u| crate::units::ns_to_s(t_ns.saturating_sub(u)))
-    }
 }
 
 #[cfg(test)]
