@@ -408,7 +408,7 @@ where
     };
 
     let spinner = node.spinner().map_err(dds("spinner"))?;
-    let spin = tokio::task::spawn_local(async move {
+    let mut spin = tokio::task::spawn_local(async move {
         if let Err(e) = spinner.spin().await {
             tracing::warn!("ros2-client spinner stopped: {e}");
         }
@@ -475,13 +475,17 @@ where
     outputs.publish(out).await;
     tokio::time::sleep(FLUSH).await;
     drop(streams);
-    spin.abort();
-    // Let the aborted spinner drop its readers while the participant is still alive.
-    let _ = spin.await;
     drop(outputs);
     drop(inputs);
     drop(clock_sub);
+    // Dropping the node tells its spinner to stop; let the spinner drop its readers while
+    // the participant is still alive (aborting it first made the node's drop log an
+    // error: the spinner's stop channel was already closed).
     drop(node);
+    if tokio::time::timeout(FLUSH, &mut spin).await.is_err() {
+        spin.abort();
+        let _ = spin.await;
+    }
     drop(context);
     tracing::info!("node stopped");
     Ok(())

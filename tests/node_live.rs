@@ -420,3 +420,148 @@ fn bad_input_on_the_wire() -> Result<(), Box<dyn std::error::Error>> {
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }
+
+/// SIGKILL mid-run: `ins-health record` (inputs and states) and the node are killed
+/// while a bag is being played into them. The recorded directory has no finished
+/// metadata and a torn last chunk; it must still open (damage reported, not an error),
+/// hold a gap-free prefix of what was played, replay with `ins-health replay` (exit 0),
+/// and the states the node published before the kill must equal that replay's.
+#[test]
+#[ignore = "needs root: creates a network namespace and runs DDS inside it"]
+fn killed_recorder_leaves_a_replayable_bag() -> Result<(), Box<dyn std::error::Error>> {
+    if !is_root() {
+        eprintln!("SKIPPED killed_recorder_leaves_a_replayable_bag: not root");
+        return Ok(());
+    }
+    let ns = Netns::new(&format!("insh-kill-{}", std::process::id()))?;
+    let domain = 100 + u16::try_from(std::process::id() % 40)?;
+    let bag = root().join("bags/paper_mismatch_1h");
+    let params_file = root().join("config/paper_mismatch.yaml");
+    let tmp = std::env::temp_dir().join(format!("insh-kill-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp)?;
+    let out = tmp.join("recorded");
+    let mut rec = Reap(
+        ns.cmd(domain)
+            .arg("record")
+            .arg("-o")
+            .arg(&out)
+            .args(["/ins/velocity", "/aid/velocity", "/ins_health/state"])
+            .args(["--flush", "1"])
+            .spawn()?,
+    );
+    let mut node = Reap(
+        ns.cmd(domain)
+            .args(["node", "--ros-args", "--params-file"])
+            .arg(&params_file)
+            .spawn()?,
+    );
+    std::thread::sleep(Duration::from_secs(3));
+    let mut play = Reap(
+        ns.cmd(domain)
+            .arg("play")
+            .arg(&bag)
+            .args([
+                "--fast",
+                "--max-rate",
+                "1000",
+                "--until",
+                "600",
+                "--delay",
+                "3",
+            ])
+            .spawn()?,
+    );
+    // About 9 s of playing (~9000 messages), then SIGKILL both, mid-stream.
+    std::thread::sleep(Duration::from_secs(12));
+    assert!(play.0.try_wait()?.is_none(), "play ended before the kill");
+    rec.0.kill()?;
+    node.0.kill()?;
+    let _ = rec.0.wait();
+    let _ = node.0.wait();
+    let _ = play.0.kill();
+
+    let reader = BagReader::open_recover(&out)?;
+    eprintln!(
+        "recovered {} messages; damage: {:?}",
+        reader.messages().len(),
+        reader
+            .damage()
+            .iter()
+            .map(ToString::to_string)
+            .collect::<Vec<_>>()
+    );
+    let stamps = |topic: &str| -> Vec<i64> {
+        reader
+            .messages()
+            .iter()
+            .filter(|m| &*m.topic == topic)
+            .filter_map(|m| decode_cdr::<ins_health::msgs::TwistStamped>(&m.data).ok())
+            .map(|m| m.header.stamp.as_nanos())
+            .collect()
+    };
+    let ins = stamps("/ins/velocity");
+    assert!(ins.len() > 1000, "only {} INS samples recovered", ins.len());
+    // A gap-free prefix: consecutive 0.1 s stamps (the bag's INS rate), none lost.
+    let mut sorted = ins.clone();
+    sorted.sort_unstable();
+    sorted.dedup();
+    assert_eq!(sorted.len(), ins.len(), "duplicated INS samples");
+    assert!(
+        sorted.windows(2).all(|w| w[1] - w[0] == 100_000_000),
+        "a hole in the recovered INS samples"
+    );
+
+    // Replays (the CLI, as a user would run it).
+    let replayed = tmp.join("replayed");
+    let status = Command::new(BIN)
+        .arg("replay")
+        .arg(&out)
+        .arg("--params-file")
+        .arg(&params_file)
+        .arg("--output")
+        .arg(&replayed)
+        .stdout(Stdio::null())
+        .status()?;
+    assert!(status.success(), "replay of the recovered bag: {status}");
+
+    // The node's states before the kill equal the replay's at the same stamps.
+    let states = |r: &BagReader| -> Vec<InsHealth> {
+        r.messages()
+            .iter()
+            .filter(|m| &*m.topic == "/ins_health/state")
+            .filter_map(|m| decode_cdr::<InsHealth>(&m.data).ok())
+            .collect()
+    };
+    let live = states(&reader);
+    let expected = states(&BagReader::open(&replayed)?);
+    let by_stamp: std::collections::HashMap<_, _> = expected
+        .iter()
+        .map(|h| (h.header.stamp.as_nanos(), h))
+        .collect();
+    let mut compared = 0;
+    for a in &live {
+        let Some(b) = by_stamp.get(&a.header.stamp.as_nanos()) else {
+            continue;
+        };
+        assert_eq!(a.level, b.level);
+        for (ca, cb) in a.channels.iter().zip(&b.channels) {
+            assert_eq!(ca.state.map(f64::to_bits), cb.state.map(f64::to_bits));
+            assert_eq!(
+                ca.covariance.map(f64::to_bits),
+                cb.covariance.map(f64::to_bits)
+            );
+            assert_eq!(ca.sigma_w.to_bits(), cb.sigma_w.to_bits());
+            assert_eq!(ca.tau_w.to_bits(), cb.tau_w.to_bits());
+        }
+        compared += 1;
+    }
+    eprintln!(
+        "{} live states recovered, {compared} equal to the replay's ({} replayed)",
+        live.len(),
+        expected.len()
+    );
+    assert!(compared > 500 && compared + 20 >= live.len());
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(())
+}

@@ -30,8 +30,8 @@ pub enum BagError {
     },
     /// The file ends inside a record.
     #[error(
-        "{path}: truncated: record #{record} at byte offset {offset} needs {needed} bytes, \
-         {available} left"
+        "{path}: truncated: record #{record} at byte offset {offset} needs {}, {available} left",
+        needed_text(*needed)
     )]
     Truncated {
         /// File.
@@ -105,4 +105,15 @@ pub enum BagError {
         /// Cause.
         source: crate::msgs::CdrError,
     },
+}
+
+/// A record's length as a reader wants to see it: the mcap writer streams a chunk and
+/// fills in its length when the chunk closes, so a chunk torn by a kill says "all bytes".
+fn needed_text(needed: u64) -> String {
+    if needed >= u64::MAX - 9 {
+        "its length, never filled in (a chunk still being written when the file stopped)"
+            .to_string()
+    } else {
+        format!("{needed} bytes")
+    }
 }

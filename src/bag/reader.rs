@@ -3,7 +3,7 @@
 //! chunk before the damage.
 
 use std::collections::{BTreeMap, HashMap};
-use std::io::Read as _;
+use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -489,23 +489,30 @@ impl BagReader {
             ));
         }
         let size = usize::try_from(header.uncompressed_size).map_err(|e| e.to_string())?;
+        // The header's size is a claim, not a fact: a damaged or hostile chunk of a few
+        // bytes can say 1 GiB. Decompress as a stream, reading at most size + 1 bytes,
+        // into a buffer that grows with what actually comes out.
+        let inflate = |reader: &mut dyn Read, what: &str| -> Result<Vec<u8>, String> {
+            let mut out = Vec::with_capacity(size.min(data.len().saturating_mul(16) + 4096));
+            reader
+                .take(header.uncompressed_size + 1)
+                .read_to_end(&mut out)
+                .map_err(|e| format!("{what} decompression failed: {e}"))?;
+            Ok(out)
+        };
         let owned;
         let content: &[u8] = match header.compression.as_str() {
             "" => &data,
             "zstd" => {
-                owned = zstd::bulk::decompress(&data, size)
+                let mut decoder = zstd::stream::read::Decoder::with_buffer(&data[..])
                     .map_err(|e| format!("zstd decompression failed: {e}"))?;
+                owned = inflate(&mut decoder, "zstd")?;
                 &owned
             }
             "lz4" => {
-                let mut out = Vec::with_capacity(size);
-                let decoder = lz4::Decoder::new(&data[..])
+                let mut decoder = lz4::Decoder::new(&data[..])
                     .map_err(|e| format!("lz4 decompression failed: {e}"))?;
-                decoder
-                    .take(header.uncompressed_size + 1)
-                    .read_to_end(&mut out)
-                    .map_err(|e| format!("lz4 decompression failed: {e}"))?;
-                owned = out;
+                owned = inflate(&mut decoder, "lz4")?;
                 &owned
             }
             other => return Err(format!("unsupported chunk compression {other:?}")),

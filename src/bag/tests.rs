@@ -501,6 +501,39 @@ fn corrupt_files_are_typed_errors() {
     );
 }
 
+/// A chunk whose header claims far more uncompressed bytes than its data holds is
+/// damage, found by decompressing as a stream: the claimed size is never allocated up
+/// front (a 40-byte chunk could otherwise make the reader reserve 1 GiB).
+#[test]
+fn chunk_claiming_a_huge_uncompressed_size_is_damage() {
+    for (compression, name) in [(Compression::Zstd, "zstd"), (Compression::Lz4, "lz4")] {
+        let path = tmp(&format!("huge_src_{name}.mcap"));
+        write_sample(&path, compression, Layout::Bare);
+        let mut bytes = std::fs::read(&path).expect("read");
+        let header_len = 9 + u64_at(&bytes, 9) as usize;
+        let chunk_at = 8 + header_len;
+        assert_eq!(
+            bytes[chunk_at], 0x06,
+            "first record after the header is a chunk"
+        );
+        // chunk body: start u64, end u64, uncompressed_size u64, crc u32, ...
+        let claimed: u64 = 900 << 20;
+        bytes[chunk_at + 9 + 16..chunk_at + 9 + 24].copy_from_slice(&claimed.to_le_bytes());
+        let bad = tmp(&format!("huge_bad_{name}.mcap"));
+        std::fs::write(&bad, &bytes).expect("write");
+        let r = BagReader::open_recover(&bad).expect("open");
+        let damage = r
+            .damage()
+            .first()
+            .map(ToString::to_string)
+            .unwrap_or_default();
+        assert!(
+            damage.contains(&format!("header says {claimed}")),
+            "{name}: {damage}"
+        );
+    }
+}
+
 #[test]
 fn corrupt_string_lengths_are_rejected_before_parsing() {
     let path = tmp("len_src.mcap");

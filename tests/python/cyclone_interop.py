@@ -1,24 +1,43 @@
-"""Cyclone DDS (Python) <-> ins-health node interop on loopback.
+"""Interop with another vendor's DDS: Cyclone DDS (Python) <-> `ins-health node`.
 
-Publishes geometry_msgs/TwistStamped on rt/ins/velocity and rt/aid/velocity and reads
-ins_health state headers from rt/ins_health/state, with Cyclone restricted to 127.0.0.1
-(unicast discovery to 127.0.0.1 peers, no multicast). Run inside a network namespace:
+Cyclone publishes the first SECONDS of a bag's `/ins/velocity` and `/aid/velocity`
+(geometry_msgs/msg/TwistStamped) at SPEEDUP x recorded time, and receives
+`/ins_health/state` (ins_health_msgs/msg/InsHealth) and `/diagnostics`
+(diagnostic_msgs/msg/DiagnosticArray) from the node, with every IDL type built at run
+time from `msg/msg/*.msg` and the bag's schemas (rosmsg_idl.py). What it sent is also
+written to an MCAP file and replayed with `ins-health replay`; the decoded live states
+must equal the replay's field by field (the replay output is decoded by
+mcap-ros2-support, an independent decoder). The diagnostics are checked against the
+states: names, hardware_id (set with `-p`), levels, counters, and the final status the
+node publishes at SIGTERM.
 
-    ip netns add insh-test && ip netns exec insh-test ip link set lo up
-    ip netns exec insh-test env ROS_DOMAIN_ID=33 target/debug/ins-health node &
-    ip netns exec insh-test .venv-cyclone/bin/python tests/python/cyclone_interop.py 33
+Everything stays on loopback: Cyclone is bound to 127.0.0.1 without multicast (unicast
+discovery to 127.0.0.1), the node uses ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and the
+caller runs this inside a network namespace of its own with only `lo` up
+(tests/python/run_interop.sh does all of it).
 
-Exit status 0 when at least one InsHealth sample arrived within the timeout.
+Usage: cyclone_interop.py INS_HEALTH_BIN BAG PARAMS_FILE OUT_DIR [SECONDS [SPEEDUP]]
+Exit status 0 when every check passed.
 """
 
+from __future__ import annotations
+
 import os
+import signal
+import subprocess
 import sys
 import time
-from dataclasses import dataclass
+from pathlib import Path
 
-DOMAIN = int(sys.argv[1]) if len(sys.argv) > 1 else 0
-# Cyclone: loopback only, no multicast at all, SPDP unicast to the RTPS well-known
-# ports on 127.0.0.1 (participant indexes 0..9).
+from mcap.reader import make_reader
+from mcap.writer import Writer
+from mcap_ros2.decoder import DecoderFactory
+
+ROOT = Path(__file__).resolve().parents[2]
+DOMAIN = 47
+HARDWARE_ID = "cyclone-rig"
+VELOCITY_TOPICS = ("/ins/velocity", "/aid/velocity")
+
 os.environ["CYCLONEDDS_URI"] = """<CycloneDDS><Domain id="any"><General>
 <Interfaces><NetworkInterface address="127.0.0.1"/></Interfaces>
 <AllowMulticast>false</AllowMulticast></General>
@@ -26,82 +45,239 @@ os.environ["CYCLONEDDS_URI"] = """<CycloneDDS><Domain id="any"><General>
 <Peers><Peer address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>"""
 
 from cyclonedds.domain import DomainParticipant  # noqa: E402
-from cyclonedds.idl import IdlStruct  # noqa: E402
-from cyclonedds.idl.types import float64, int32, uint32, uint8  # noqa: E402
 from cyclonedds.pub import DataWriter  # noqa: E402
 from cyclonedds.qos import Policy, Qos  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).parent))
+from rosmsg_idl import MsgTypes  # noqa: E402
 
-@dataclass
-class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
-    sec: int32
-    nanosec: uint32
-
-
-@dataclass
-class Header(IdlStruct, typename="std_msgs::msg::dds_::Header_"):
-    stamp: Time
-    frame_id: str
+failures: list[str] = []
 
 
-@dataclass
-class Vector3(IdlStruct, typename="geometry_msgs::msg::dds_::Vector3_"):
-    x: float64
-    y: float64
-    z: float64
+def check(ok: bool, what: str) -> None:
+    print(("ok   " if ok else "FAIL ") + what, flush=True)
+    if not ok:
+        failures.append(what)
 
 
-@dataclass
-class Twist(IdlStruct, typename="geometry_msgs::msg::dds_::Twist_"):
-    linear: Vector3
-    angular: Vector3
+def mcap_files(bag: Path) -> list[Path]:
+    return [bag] if bag.is_file() else sorted(bag.glob("*.mcap"))
 
 
-@dataclass
-class TwistStamped(IdlStruct, typename="geometry_msgs::msg::dds_::TwistStamped_"):
-    header: Header
-    twist: Twist
+def read_bag(bag: Path, seconds: float):
+    """(schemas by name, [(topic, schema name, stamp_ns, raw cdr, decoded)]) of the velocities."""
+    schemas: dict[str, str] = {}
+    msgs = []
+    factory = DecoderFactory()
+    decoders = {}
+    for f in mcap_files(bag):
+        with open(f, "rb") as fh:
+            for schema, channel, message in make_reader(fh).iter_messages(topics=list(VELOCITY_TOPICS)):
+                schemas[schema.name] = schema.data.decode()
+                dec = decoders.setdefault(schema.id, factory.decoder_for("cdr", schema))
+                m = dec(message.data)
+                stamp = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+                msgs.append((channel.topic, schema.name, stamp, message.data, m))
+    msgs.sort(key=lambda x: (x[2], x[0]))
+    if not msgs:
+        raise SystemExit(f"{bag}: no velocity messages")
+    t0 = msgs[0][2]
+    return schemas, [m for m in msgs if m[2] - t0 <= seconds * 1e9]
 
 
-@dataclass
-class InsHealthHead(IdlStruct, typename="ins_health_msgs::msg::dds_::InsHealth_"):
-    """Only the leading fields of InsHealth (header, level, message). Cyclone's plain-CDR
-    decoder ignores the trailing bytes (channels, inputs), so this prefix type reads the
-    node's messages; declare ChannelHealth/InputCounters for the full type."""
+def write_sent(path: Path, schemas: dict[str, str], sent) -> None:
+    """The published samples as a bare ROS 2 MCAP, for `ins-health replay`."""
+    with open(path, "wb") as fh:
+        w = Writer(fh)
+        w.start(profile="ros2", library="cyclone_interop.py")
+        ids = {n: w.register_schema(n, "ros2msg", s.encode()) for n, s in schemas.items()}
+        chans = {}
+        for seq, (topic, schema, stamp, data, _) in enumerate(sent):
+            if topic not in chans:
+                chans[topic] = w.register_channel(topic, "cdr", ids[schema])
+            w.add_message(chans[topic], log_time=stamp, publish_time=stamp, data=data, sequence=seq)
+        w.finish()
 
-    header: Header
-    level: uint8
-    message: str
+
+def replay_states(bin_: str, bag: Path, params: str, out: Path):
+    subprocess.run(
+        [bin_, "replay", str(bag), "--params-file", params, "--output", str(out), "--bare"],
+        check=True,
+        stdout=subprocess.DEVNULL,
+    )
+    factory = DecoderFactory()
+    states = []
+    with open(out, "rb") as fh:
+        for schema, _, message in make_reader(fh).iter_messages(topics=["/ins_health/state"]):
+            states.append(factory.decoder_for("cdr", schema)(message.data))
+    return states
+
+
+def stamp_of(m) -> int:
+    return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
 
 
 def main() -> int:
-    dp = DomainParticipant(DOMAIN)
-    sensor = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5))
-    reliable = Qos(Policy.Reliability.Reliable(1_000_000_000), Policy.History.KeepLast(10))
-    ins = DataWriter(dp, Topic(dp, "rt/ins/velocity", TwistStamped), qos=sensor)
-    aid = DataWriter(dp, Topic(dp, "rt/aid/velocity", TwistStamped), qos=sensor)
-    state = DataReader(dp, Topic(dp, "rt/ins_health/state", InsHealthHead), qos=reliable)
-    deadline = time.time() + 20
-    k = 0
-    got = 0
-    while time.time() < deadline and got < 3:
-        t = time.time_ns()
-        msg = TwistStamped(
-            Header(Time(t // 1_000_000_000, t % 1_000_000_000), "enu"),
-            Twist(Vector3(1.0, 2.0, 0.0), Vector3(0.0, 0.0, 0.0)),
+    if len(sys.argv) < 5:
+        print(__doc__)
+        return 2
+    bin_, bag, params, out = sys.argv[1], Path(sys.argv[2]), sys.argv[3], Path(sys.argv[4])
+    seconds = float(sys.argv[5]) if len(sys.argv) > 5 else 120.0
+    speedup = float(sys.argv[6]) if len(sys.argv) > 6 else 10.0
+    out.mkdir(parents=True, exist_ok=True)
+
+    schemas, sent = read_bag(bag, seconds)
+    types = MsgTypes()
+    types.add_msg_dir("ins_health_msgs", ROOT / "msg" / "msg")
+    for name, text in schemas.items():
+        types.add_schema(name, text)
+    # diagnostic_msgs: from the node's own replay output schemas (written by our bag
+    # writer from the same definitions ROS ships).
+    write_sent(out / "sent.mcap", schemas, sent)
+    expected = replay_states(bin_, out / "sent.mcap", params, out / "replayed.mcap")
+    with open(out / "replayed.mcap", "rb") as fh:
+        for s in make_reader(fh).get_summary().schemas.values():
+            types.add_schema(s.name, s.data.decode())
+
+    Twist = "geometry_msgs/TwistStamped"
+    State = "ins_health_msgs/InsHealth"
+    Diag = "diagnostic_msgs/DiagnosticArray"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env.pop("CYCLONEDDS_URI")
+    node = subprocess.Popen(
+        [bin_, "node", "--ros-args", "--params-file", params, "-p", f"hardware_id:={HARDWARE_ID}"],
+        env=env,
+        stdin=subprocess.DEVNULL,
+    )
+    try:
+        dp = DomainParticipant(DOMAIN)
+        sensor = Qos(Policy.Reliability.BestEffort, Policy.History.KeepLast(5))
+        reliable_in = Qos(Policy.Reliability.Reliable(1_000_000_000), Policy.History.KeepLast(10_000))
+        writers = {t: DataWriter(dp, Topic(dp, "rt" + t, types.idl(Twist)), qos=sensor) for t in VELOCITY_TOPICS}
+        state_r = DataReader(dp, Topic(dp, "rt/ins_health/state", types.idl(State)), qos=reliable_in)
+        diag_r = DataReader(dp, Topic(dp, "rt/diagnostics", types.idl(Diag)), qos=reliable_in)
+        live, diags = [], []
+
+        def drain():
+            live.extend(s for s in state_r.take(N=1000) if isinstance(s, types.idl(State)))
+            diags.extend(s for s in diag_r.take(N=1000) if isinstance(s, types.idl(Diag)))
+
+        # Discovery: wait until the node's readers have matched both writers.
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            if all(len(w.get_matched_subscriptions()) > 0 for w in writers.values()):
+                break
+            time.sleep(0.1)
+        check(
+            all(len(w.get_matched_subscriptions()) > 0 for w in writers.values()),
+            "the node's subscriptions matched Cyclone's writers",
         )
-        ins.write(msg)
-        if k % 5 == 0:
-            aid.write(msg)
-        k += 1
-        for s in state.take(N=10):
-            got += 1
-            print("InsHealth", s.level, s.message, flush=True)
-        time.sleep(0.02)
-    print(f"received {got} InsHealth samples", flush=True)
-    return 0 if got > 0 else 1
+        time.sleep(1.0)  # and its writers our readers (SEDP both ways)
+
+        t_start, s_start = time.monotonic(), sent[0][2]
+        for topic, _, stamp, _, m in sent:
+            due = t_start + (stamp - s_start) / 1e9 / speedup
+            while (now := time.monotonic()) < due:
+                drain()
+                time.sleep(min(0.002, due - now))
+            writers[topic].write(types.from_obj(Twist, m))
+        end = time.monotonic() + 5
+        while time.monotonic() < end and len(live) < len(expected):
+            drain()
+            time.sleep(0.01)
+        time.sleep(0.5)
+        drain()
+        n_before_term = len(diags)
+        t_term = time.monotonic()
+        node.send_signal(signal.SIGTERM)
+        try:
+            rc = node.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            rc = None
+        t_exit = time.monotonic() - t_term
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            drain()
+            time.sleep(0.01)
+    finally:
+        if node.poll() is None:
+            node.kill()
+            node.wait()
+
+    n_ins = sum(1 for m in sent if m[0] == "/ins/velocity")
+    print(f"sent {len(sent)} samples ({n_ins} INS) over {seconds:.0f} s of flight at {speedup:g}x")
+    print(f"received {len(live)} states (replay: {len(expected)}), {len(diags)} diagnostics arrays")
+    check(rc == 0, f"node exited with status 0 after SIGTERM (status {rc}, {t_exit:.2f} s)")
+    check(t_exit < 2.0, f"node exited within 2 s of SIGTERM ({t_exit:.2f} s)")
+
+    # States: every replay state arrived, with the same stamps, and equal field by field.
+    check(len(live) == len(expected), f"all {len(expected)} states received")
+    by_stamp = {stamp_of(s): s for s in expected}
+    compared = 0
+    for i, a in enumerate(live):
+        b = by_stamp.get(stamp_of(a))
+        if b is None:
+            check(False, f"live state {i} at {stamp_of(a)} ns has no replay counterpart")
+            continue
+        d = types.diff(State, a, b)
+        # The reason texts quote statistics as of the last diagnostics period (node timer
+        # in live, bag time in replay); INS accepted may lead by one (DDS keeps no order
+        # across topics, so the INS sample stamped like the aid may already be counted).
+        d = [x for x in d if not x.startswith(("message", "channels[0].message", "channels[1].message"))]
+        d = [x for x in d if not (x.startswith("inputs.ins.accepted") and abs(a.inputs.ins.accepted - b.inputs.ins.accepted) <= 1)]
+        if d:
+            check(False, f"state {i}: {len(d)} fields differ from replay: {d[:5]}")
+        compared += 1
+    check(compared == len(live) and compared > 0, f"{compared} states equal to replay field by field")
+    if live:
+        last = live[-1]
+        check([c.axis for c in last.channels] == ["east", "north"], "channels east, north")
+        check(last.header.frame_id != "", f"frame_id set ({last.header.frame_id!r})")
+        check(
+            abs(last.inputs.ins.accepted - n_ins) <= 1,
+            f"INS accepted {last.inputs.ins.accepted} of {n_ins} sent (loopback, best effort)",
+        )
+        for c in last.channels:
+            check(c.tau_w_lo <= c.tau_w <= c.tau_w_hi, f"{c.axis}: tau_w {c.tau_w:.0f} s inside its interval")
+            check(c.sigma_w_lo <= c.sigma_w <= c.sigma_w_hi, f"{c.axis}: sigma_w inside its interval")
+            cov = list(c.covariance)
+            check(all(cov[4 * r + k] == cov[4 * k + r] for r in range(4) for k in range(4)), f"{c.axis}: covariance symmetric")
+
+    # Diagnostics: names, hardware id, levels consistent with the states, final status.
+    names = {"ins_health: east channel", "ins_health: north channel", "ins_health: inputs"}
+    # 1 Hz of message time (header stamps), plus one on each level change.
+    check(n_before_term >= int(seconds), f"{n_before_term} diagnostics arrays before SIGTERM (>= 1 Hz over {seconds:.0f} s)")
+    check(all({s.name for s in d.status} == names for d in diags), "every array has the east, north and inputs statuses")
+    check(all(s.hardware_id == HARDWARE_ID for d in diags for s in d.status), f"hardware_id {HARDWARE_ID!r} (set with -p)")
+    final = diags[n_before_term:]
+    check(
+        len(final) >= 1 and all(s.message.endswith("(node shutting down)") for s in final[-1].status),
+        "a final diagnostics array at SIGTERM",
+    )
+    if final and live:
+        fin = {s.name: s for s in final[-1].status}
+        last = live[-1]
+        for k, axis in enumerate(("east", "north")):
+            st = fin[f"ins_health: {axis} channel"]
+            check(st.level == bytes([last.channels[k].level]) or st.level == last.channels[k].level,
+                  f"final {axis} diagnostics level {st.level!r} = state level {last.channels[k].level}")
+            values = {kv.key: kv.value for kv in st.values}
+            sigma = f"{last.channels[k].sigma_w / (3.141592653589793 / 180 / 3600):.4f}"
+            check(values.get("sigma_w [deg/h]") == sigma, f"final {axis} sigma_w {values.get('sigma_w [deg/h]')} deg/h = state {sigma}")
+        inputs = {kv.key: kv.value for kv in fin["ins_health: inputs"].values}
+        check(inputs.get("INS accepted") == str(last.inputs.ins.accepted) or
+              abs(int(inputs.get("INS accepted", "-9")) - last.inputs.ins.accepted) <= 1,
+              f"final INS accepted {inputs.get('INS accepted')} = state {last.inputs.ins.accepted}")
+        check(inputs.get("aid accepted") == str(last.inputs.aid.accepted),
+              f"final aid accepted {inputs.get('aid accepted')} = state {last.inputs.aid.accepted}")
+
+    if failures:
+        print(f"{len(failures)} checks FAILED", flush=True)
+        return 1
+    print("cyclone interop: all checks passed", flush=True)
+    return 0
 
 
 if __name__ == "__main__":

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Cyclone DDS <-> ins-health node interop (tests/python/cyclone_interop.py), inside a
+# network namespace this script creates (only `lo` up), so no DDS traffic can leave
+# loopback whatever the participants' settings. Needs root (ip netns); skips otherwise.
+# Uses the virtualenv of tests/python/run.sh (.venv), adding cyclonedds to it.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
+cd "$root"
+if [ "$(id -u)" != 0 ]; then
+    echo "SKIPPED cyclone interop: not root (needs ip netns)"
+    exit 0
+fi
+[ -x .venv/bin/python ] || python3 -m venv .venv
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -r tests/python/requirements.txt
+cargo build --quiet --release --locked --bin ins-health
+out="$root/out/cyclone-interop"
+rm -rf "$out"
+mkdir -p "$out"
+ns="insh-cyclone-$$"
+ip netns add "$ns"
+trap 'ip netns del "$ns" 2>/dev/null || true' EXIT
+ip netns exec "$ns" ip link set lo up
+timeout 300 ip netns exec "$ns" .venv/bin/python tests/python/cyclone_interop.py \
+    target/release/ins-health bags/paper_mismatch_1h config/paper_mismatch.yaml "$out" \
+    "${INTEROP_SECONDS:-120}" "${INTEROP_SPEEDUP:-10}"
