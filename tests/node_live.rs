@@ -124,7 +124,7 @@ pub fn replay_states(bag: &Path, params: &Params, seconds: f64) -> Vec<InsHealth
     let reader = BagReader::open(bag).expect("input bag");
     let mut p = Pipeline::new(params).expect("params");
     let first = reader.messages().first().map_or(0, |m| m.log_time);
-    let limit = first + (seconds * 1e9) as u64;
+    let limit = first.saturating_add((seconds * 1e9) as u64);
     let mut out = Vec::new();
     for m in reader.messages() {
         if m.log_time > limit {
@@ -562,6 +562,142 @@ fn killed_recorder_leaves_a_replayable_bag() -> Result<(), Box<dyn std::error::E
         expected.len()
     );
     assert!(compared > 500 && compared + 20 >= live.len());
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(())
+}
+
+/// `(utime + stime in clock ticks, VmRSS kB, VmHWM kB)` of a process, from `/proc`.
+fn proc_usage(pid: u32) -> Option<(u64, u64, u64)> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let f: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    let kb = |key: &str| -> Option<u64> {
+        status
+            .lines()
+            .find(|l| l.starts_with(key))?
+            .split_whitespace()
+            .nth(1)?
+            .parse()
+            .ok()
+    };
+    Some((ticks, kb("VmRSS:")?, kb("VmHWM:")?))
+}
+
+/// Soak: one hour of simulated flight at 200 Hz INS + 20 Hz aid (`ins-health simulate`)
+/// played over DDS into the node as fast as it keeps up (`INS_HEALTH_SOAK_RATE`
+/// messages/s, default 2500), the node's states recorded. Reports the node's CPU share,
+/// RSS over the run and the messages lost; asserts no state lost against a replay of
+/// the same bag, the node alive to the end, and memory flat (RSS at the end within
+/// 4 MB of RSS a fifth of the way in).
+#[test]
+#[ignore = "needs root: creates a network namespace and runs DDS inside it; long"]
+fn soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
+    if !is_root() {
+        eprintln!("SKIPPED soak_200hz_one_hour: not root");
+        return Ok(());
+    }
+    let hours: f64 = std::env::var("INS_HEALTH_SOAK_HOURS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1.0);
+    let rate: f64 = std::env::var("INS_HEALTH_SOAK_RATE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(2500.0);
+    let tmp = std::env::temp_dir().join(format!("insh-soak-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp)?;
+    let bag = tmp.join("flight_200hz");
+    let ok = Command::new(BIN)
+        .args(["simulate", "--scenario", "matched", "--seed", "7"])
+        .args(["--hours", &hours.to_string(), "--ins-rate", "200", "--aid-rate", "20"])
+        .arg("--output")
+        .arg(&bag)
+        .stdout(Stdio::null())
+        .status()?;
+    assert!(ok.success(), "simulate: {ok}");
+    let params = Params::default();
+    let expected = replay_states(&bag, &params, f64::INFINITY);
+    let played = BagReader::open(&bag)?.messages().len();
+
+    let ns = Netns::new(&format!("insh-soak-{}", std::process::id()))?;
+    let domain = 140 + u16::try_from(std::process::id() % 10)?;
+    let out = tmp.join("recorded");
+    let mut rec = Reap(
+        ns.cmd(domain)
+            .arg("record")
+            .arg("-o")
+            .arg(&out)
+            .args(["/ins_health/state", "/diagnostics"])
+            .spawn()?,
+    );
+    let mut node = Reap(ns.cmd(domain).arg("node").spawn()?);
+    let pid = node.0.id();
+    std::thread::sleep(Duration::from_secs(3));
+    let mut play = Reap(
+        ns.cmd(domain)
+            .arg("play")
+            .arg(&bag)
+            .args(["--fast", "--max-rate", &rate.to_string(), "--delay", "3"])
+            .spawn()?,
+    );
+    let start = Instant::now();
+    let (cpu0, _, _) = proc_usage(pid).ok_or("no /proc for the node")?;
+    let mut rss = Vec::new();
+    let budget = Duration::from_secs_f64(120.0 + 3.0 * played as f64 / rate);
+    loop {
+        std::thread::sleep(Duration::from_secs(1));
+        if let Some((_, r, _)) = proc_usage(pid) {
+            rss.push(r);
+        }
+        assert!(node.0.try_wait()?.is_none(), "the node died during the soak");
+        if play.0.try_wait()?.is_some() || start.elapsed() > budget {
+            break;
+        }
+    }
+    wait(&mut play, Duration::from_secs(5)).map_err(|e| format!("play: {e}"))?;
+    std::thread::sleep(Duration::from_secs(2));
+    let wall = start.elapsed().as_secs_f64();
+    let (cpu1, rss_end, hwm) = proc_usage(pid).ok_or("no /proc for the node")?;
+    let hz = 100.0; // USER_HZ on Linux
+    let cpu = (cpu1 - cpu0) as f64 / hz / wall * 100.0;
+    term(&mut node, Duration::from_secs(2)).map_err(|e| format!("node: {e}"))?;
+    term(&mut rec, Duration::from_secs(10)).map_err(|e| format!("record: {e}"))?;
+
+    let reader = BagReader::open(&out)?;
+    let live = reader
+        .messages()
+        .iter()
+        .filter(|m| &*m.topic == "/ins_health/state")
+        .count();
+    let last = reader
+        .messages()
+        .iter()
+        .rev()
+        .find(|m| &*m.topic == "/ins_health/state")
+        .map(|m| decode_cdr::<InsHealth>(&m.data))
+        .transpose()?
+        .ok_or("no state recorded")?;
+    let early = rss.get(rss.len() / 5).copied().unwrap_or(0);
+    eprintln!(
+        "soak: {hours} h at 200 Hz INS + 20 Hz aid, {played} messages played at up to {rate} msg/s in {wall:.0} s \
+         ({:.0} msg/s); node CPU {cpu:.1} % of a core; RSS {} kB at 1/5, {rss_end} kB at the end, peak {hwm} kB; \
+         states {live} of {} ({} lost); INS accepted {} of {}, aid {} of {}",
+        played as f64 / wall,
+        rss.get(rss.len() / 5).copied().unwrap_or(0),
+        expected.len(),
+        expected.len().saturating_sub(live),
+        last.inputs.ins.accepted,
+        expected.last().map_or(0, |h| h.inputs.ins.accepted),
+        last.inputs.aid.accepted,
+        expected.last().map_or(0, |h| h.inputs.aid.accepted),
+    );
+    assert_eq!(live, expected.len(), "states lost");
+    assert!(
+        rss_end <= early + 4096,
+        "RSS grew from {early} kB to {rss_end} kB"
+    );
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }
