@@ -348,6 +348,7 @@ impl Bank {
         if pass[..cols].iter().any(|&p| p != pass[0]) {
             return Ok(BankStep::NeedsSplit);
         }
+        let lambda = slot.lambda;
         if !pass[0] {
             for (i, track) in self.tracks.iter_mut().enumerate() {
                 let d = &slot.rows[self.row[i] as usize];
@@ -356,10 +357,15 @@ impl Bank {
                 for x in &mut self.x[i][..cols] {
                     *x = propagate_state(&d.phi, x);
                 }
+                // Forgetting is in time: it goes on without evidence (the same factor
+                // for every cell keeps the selected cell), so a gated sample amounts
+                // to a missing one.
+                for f in &mut self.lf[i][..cols] {
+                    *f *= lambda;
+                }
             }
             return Ok(BankStep::Gated { selected });
         }
-        let lambda = slot.lambda;
         let mut best = [(0usize, f64::NEG_INFINITY); MAX_COLUMNS];
         let mut failure = None;
         for (i, track) in self.tracks.iter_mut().enumerate() {
@@ -643,6 +649,35 @@ mod tests {
         assert!(matches!(step, BankStep::Gated { selected } if selected[0].normalised() > 6.0));
         assert_eq!(bank.glr(0), glr);
         assert_eq!(bank.steps(), 100);
+    }
+
+    /// Forgetting runs on through a gated sample: gating one is the same as not
+    /// having it (the forgetting likelihoods, hence the mixture weights, used to keep
+    /// the gated step's decay, 1e-6 off in the mixture state).
+    #[test]
+    fn a_gated_sample_is_a_missing_sample() {
+        let cfg = paper_config(GyroModel {
+            tau: 3600.0,
+            sigma: DEG_PER_HOUR,
+        });
+        let (mut gated, mut missing) = (Bank::new(cfg.clone()), Bank::new(cfg));
+        let z = |k: i32| 0.05 * f64::from(k % 7 - 3);
+        for k in 0..200 {
+            gated.step(100_000_000, &[z(k)], 0.01, 6.0).unwrap();
+            missing.step(100_000_000, &[z(k)], 0.01, 6.0).unwrap();
+        }
+        let step = gated.step(100_000_000, &[100.0], 0.01, 6.0).unwrap();
+        assert!(matches!(step, BankStep::Gated { .. }));
+        gated.step(100_000_000, &[0.1], 0.01, 6.0).unwrap();
+        missing.step(200_000_000, &[0.1], 0.01, 6.0).unwrap();
+        for (a, b) in gated.lf.iter().zip(&missing.lf) {
+            assert!(
+                (a[0] - b[0]).abs() <= 1e-12 * b[0].abs().max(1.0),
+                "{a:?} {b:?}"
+            );
+        }
+        let ((xa, _), (xb, _)) = (gated.mixture(0), missing.mixture(0));
+        assert!((xa - xb).norm() <= 1e-12 * xb.norm(), "{xa} {xb}");
     }
 }
 

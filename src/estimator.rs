@@ -20,8 +20,8 @@
 //! the gate. A stamp that goes back by more than `time_jump_reset` (a bag looping, a
 //! simulator restarting) resets the estimator, as `robot_localization` does with
 //! `reset_on_time_jump`. Aid gaps are predicted across; past `aid_timeout` the channel
-//! is STALE. Memory is bounded whatever the input: the INS buffer by time and count,
-//! the aid queue by count.
+//! is STALE (samples beyond the gate do not count as updates). Memory is bounded
+//! whatever the input: the INS buffer by time and count, the aid queue by count.
 
 use std::collections::VecDeque;
 
@@ -604,13 +604,43 @@ impl Estimator {
         if stamp_ns >= r.saturating_sub(self.time_jump_ns) {
             return false;
         }
+        let reported = self.levels();
         self.reset();
         self.counters.resets += 1;
         out.push(Event::Reset {
             stamp_ns,
             jump_s: ns_to_s(r.saturating_sub(stamp_ns)),
         });
+        self.report_fresh_levels(stamp_ns, reported, out);
         true
+    }
+
+    fn levels(&self) -> [Level; 2] {
+        self.channels.each_ref().map(|c| c.level)
+    }
+
+    /// After a reset or restart the fresh channels are at OK: report the change from
+    /// the levels reported before, so that the level changes stay complete (a STALE
+    /// before a restart used to be the last change ever reported).
+    fn report_fresh_levels(&mut self, t: i64, reported: [Level; 2], out: &mut Vec<Event>) {
+        let thresholds = self.thresholds();
+        let nan = Innovation {
+            nu: f64::NAN,
+            s: f64::NAN,
+        };
+        for (k, from) in reported.into_iter().enumerate() {
+            let ch = &self.channels[k];
+            if from != ch.level {
+                let o = ch.output(self.banks.get(k), f64::NAN, f64::NAN, nan, false);
+                out.push(Event::LevelChanged {
+                    stamp_ns: t,
+                    channel: k,
+                    from,
+                    to: ch.level,
+                    reason: o.reason(&thresholds),
+                });
+            }
+        }
     }
 
     /// Back to the initial state (counters kept). Aid samples still waiting are dropped
@@ -760,12 +790,14 @@ impl Estimator {
         if dt_ns > MAX_PREDICTION_NS {
             // Not a gap but another flight (or a clock set by years): start afresh
             // rather than predict the error model across it. The INS buffer stays.
+            let reported = self.levels();
             self.restart_filters();
             self.counters.resets += 1;
             out.push(Event::Reset {
                 stamp_ns: t,
                 jump_s: -ns_to_s(dt_ns),
             });
+            self.report_fresh_levels(t, reported, out);
             dt_ns = 0;
         } else if dt_ns > self.aid_timeout_ns {
             self.counters.gaps += 1;
@@ -1182,6 +1214,48 @@ mod tests {
         );
         assert_eq!(est.tick(t + 2_100 * MS).len(), 2);
         assert_eq!(est.level(), Level::Stale);
+    }
+
+    /// A restart (a gap of more than a day) after STALE reports the way back to OK: the
+    /// fresh channels used to start at OK silently, leaving STALE as the last change.
+    #[test]
+    fn a_restart_reports_the_way_back_from_stale() {
+        let mut est = Estimator::new(&EstimatorParams::default());
+        feed(&mut est, T0, 10);
+        let ev = feed(&mut est, T0 + 2 * MAX_PREDICTION_NS, 1);
+        let changes: Vec<(Level, Level)> = ev
+            .iter()
+            .filter_map(|e| match e {
+                Event::LevelChanged { from, to, .. } => Some((*from, *to)),
+                _ => None,
+            })
+            .collect();
+        assert_eq!(
+            changes,
+            [
+                (Level::Ok, Level::Stale),
+                (Level::Ok, Level::Stale),
+                (Level::Stale, Level::Ok),
+                (Level::Stale, Level::Ok)
+            ]
+        );
+        assert_eq!(est.counters().resets, 1);
+        assert_eq!(est.level(), Level::Ok);
+        // And a reset on a backward jump after STALE.
+        est.tick(T0 + 2 * MAX_PREDICTION_NS + 10_000 * MS);
+        assert_eq!(est.level(), Level::Stale);
+        let ev = est.push(ins(T0, [0.0; 3]));
+        assert!(matches!(ev[0], Event::Reset { .. }), "{ev:?}");
+        assert!(ev[1..].iter().all(|e| matches!(
+            e,
+            Event::LevelChanged {
+                from: Level::Stale,
+                to: Level::Ok,
+                ..
+            }
+        )));
+        assert_eq!(ev.len(), 3);
+        assert_eq!(est.level(), Level::Ok);
     }
 
     #[test]

@@ -6,7 +6,7 @@
 //! | model mismatch (latched) | GLR `2 (max L_c - L_nominal) > 30` | WARN: the INS's drift is not its nominal model; the bank has adapted, a plain filter on the nominal model would diverge |
 //! | output inconsistent | block NIS of the selected cell with hysteresis | ERROR: the estimator's own innovations are not explained by any model in the box |
 //! | parameter at edge | best cell on the box boundary for longer than `edge_persistence` | WARN: the true parameter may lie outside the box |
-//! | stale | no aid update for longer than `aid_timeout` of message time | STALE |
+//! | stale | no aid update (passing the gate) for longer than `aid_timeout` of message time | STALE |
 //!
 //! Block NIS: normalised innovations `e = nu / sqrt(S)` are summed over blocks of
 //! `nis_block_length`; `m = sum e / sqrt(n)` is N(0, 1) per block for a consistent
@@ -193,7 +193,7 @@ impl Monitor {
         self.edge_since_ns
     }
 
-    /// Stamp of the last aid update, ns.
+    /// Stamp of the last aid update that passed the gate, ns.
     pub fn last_update_ns(&self) -> Option<i64> {
         self.last_update_ns
     }
@@ -201,9 +201,22 @@ impl Monitor {
     /// An aid update at `t_ns` with the selected cell's normalised innovation `e` and
     /// the bank's GLR statistic. `e = None` for a gated sample (time advances, the
     /// sample is not evidence).
+    ///
+    /// Only a sample that updated counts as an aid update for STALE: an aid that is
+    /// gated for longer than the timeout (frozen, drifted off, or a filter stuck after a
+    /// clock step) makes the channel STALE instead of leaving it at OK. Time without
+    /// updates does not count towards the edge persistence.
     pub fn on_update(&mut self, t_ns: i64, e: Option<f64>, glr: f64) {
-        self.last_update_ns = Some(t_ns);
-        self.flags.stale = false;
+        if e.is_some() {
+            if let (Some(last), Some(since)) = (self.last_update_ns, self.edge_since_ns.as_mut()) {
+                let gap = t_ns.saturating_sub(last);
+                if gap > self.cfg.aid_timeout_ns {
+                    *since = since.saturating_add(gap);
+                }
+            }
+            self.last_update_ns = Some(t_ns);
+            self.flags.stale = false;
+        }
         self.glr = glr;
         if glr > self.cfg.glr_threshold && !self.flags.model_mismatch {
             self.flags.model_mismatch = true;
@@ -357,5 +370,45 @@ mod tests {
         assert_eq!(m.flags().level(), Level::Stale);
         m.on_update(13 * S, Some(0.0), 0.0);
         assert!(!m.flags().stale);
+    }
+
+    /// An aid that is gated for longer than the timeout is no aid: STALE (it used to
+    /// keep the channel OK for as long as every sample was rejected).
+    #[test]
+    fn gated_samples_do_not_keep_a_channel_fresh() {
+        let mut m = Monitor::new(cfg());
+        m.on_update(10 * S, Some(0.0), 0.0);
+        for k in 1..=30 {
+            let t = 10 * S + k * S / 10;
+            m.on_update(t, None, 0.0);
+            m.on_time(t);
+        }
+        assert!(m.flags().stale);
+        assert_eq!(m.last_update_ns(), Some(10 * S));
+        m.on_update(13 * S + 1, Some(0.0), 0.0);
+        assert!(!m.flags().stale);
+    }
+
+    /// Time without updates does not count towards the edge persistence (a 10 min aid
+    /// gap used to raise the edge flag at the first identification after it).
+    #[test]
+    fn edge_persistence_does_not_run_during_a_gap() {
+        let mut m = Monitor::new(cfg());
+        // Updates every second, identification at the edge every 10 s.
+        let feed = |m: &mut Monitor, from: i64, to: i64| {
+            for t in from..=to {
+                m.on_update(t * S, Some(0.0), 0.0);
+                if t % 10 == 0 {
+                    m.on_identify(t * S, true);
+                }
+            }
+        };
+        feed(&mut m, 0, 100);
+        // A 600 s gap, then 100 s more at the edge: 200 s of data, no flag.
+        feed(&mut m, 700, 800);
+        assert!(!m.flags().param_at_edge);
+        assert_eq!(m.edge_since_ns(), Some(600 * S));
+        feed(&mut m, 801, 1210);
+        assert!(m.flags().param_at_edge);
     }
 }

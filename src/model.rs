@@ -201,7 +201,31 @@ impl LoopModel {
 }
 
 /// Van Loan's method: `(Phi, Qd)` for `x' = A x + w`, `E[w w^T] = W delta(t)`, over `dt`.
+///
+/// `E11 = expm(-A dt)` grows as `exp(dt / tau)` for every decay time `tau` of `A`, and
+/// `Qd = Phi E12` cancels that growth: over many `tau` (an aid gap of an hour with a
+/// `tau_w` of a minute) only rounding is left and `Qd` is not even positive
+/// semi-definite. Such a step is composed of `2^n` equal steps of at most one decay
+/// time each: `Phi(2h) = Phi(h)^2`, `Qd(2h) = Phi(h) Qd(h) Phi(h)^T + Qd(h)`. Steps of
+/// at most one decay time (every aid interval) are computed directly, as before.
 pub fn van_loan(a: &Matrix4<f64>, w: &Matrix4<f64>, dt: f64) -> (Matrix4<f64>, Matrix4<f64>) {
+    let rate = (0..4).map(|i| a[(i, i)].abs()).fold(0.0, f64::max);
+    let (mut h, mut n) = (dt, 0);
+    while h * rate > 1.0 && n < 64 {
+        h *= 0.5;
+        n += 1;
+    }
+    let (mut phi, mut qd) = van_loan_step(a, w, h);
+    for _ in 0..n {
+        let q = phi * qd * phi.transpose() + qd;
+        qd = (q + q.transpose()) * 0.5;
+        phi *= phi;
+    }
+    (phi, qd)
+}
+
+/// One step of Van Loan's method (accurate while `dt` is at most about one decay time).
+fn van_loan_step(a: &Matrix4<f64>, w: &Matrix4<f64>, dt: f64) -> (Matrix4<f64>, Matrix4<f64>) {
     let mut m = SMatrix::<f64, 8, 8>::zeros();
     m.fixed_view_mut::<4, 4>(0, 0).copy_from(&(-a * dt));
     m.fixed_view_mut::<4, 4>(0, 4).copy_from(&(w * dt));
@@ -225,6 +249,26 @@ mod tests {
             accel_sigma: 1e-4 * 9.80665,
             accel_tau: 1200.0,
         }
+    }
+
+    /// A step of many decay times (a 1 h aid gap, tau_w 60 s) is positive semi-definite
+    /// and the composition of its halves; a short step is computed as before.
+    #[test]
+    fn long_steps_stay_exact_and_positive() {
+        let m = paper_loop();
+        let a = m.a_scaled(60.0);
+        let mut w = Matrix4::zeros();
+        w[(DW, DW)] = 2.0 / 60.0;
+        w[(DA, DA)] = 1.0 / 600.0;
+        let (phi, qd) = van_loan(&a, &w, 3600.0);
+        let (p2, q2) = van_loan(&a, &w, 1800.0);
+        let composed = p2 * q2 * p2.transpose() + q2;
+        assert!(max_rel_diff(&(p2 * p2), &phi) < 1e-12);
+        assert!(max_rel_diff(&composed, &qd) < 1e-9, "{qd} vs {composed}");
+        let eig = qd.symmetric_eigen().eigenvalues;
+        assert!(eig.iter().all(|&e| e >= -1e-12 * eig.max()), "{eig}");
+        // Over one decay time or less: Van Loan directly (every aid interval).
+        assert_eq!(van_loan(&a, &w, 0.1), van_loan_step(&a, &w, 0.1));
     }
 
     fn max_rel_diff(a: &Matrix4<f64>, b: &Matrix4<f64>) -> f64 {
