@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Runs every fuzz target for SECONDS each (default 15) on stable Rust (RUSTC_BOOTSTRAP=1
-# lets cargo-fuzz pass its -Z flags; no sanitizer, as the code under test is safe Rust),
+# lets cargo-fuzz pass its -Z flags; no sanitizer, as the code under test is safe Rust;
+# -a: debug assertions and integer-overflow checks on, so an overflow is a crash),
 # with -rss_limit_mb=512 and -timeout=5. Prints the executions per target; fails on any
 # crash, leak of the limits or hang (the artifacts are in fuzz/artifacts/<target>/).
 set -euo pipefail
@@ -9,12 +10,12 @@ SECONDS_PER_TARGET="${1:-15}"
 export RUSTC_BOOTSTRAP=1
 TARGETS=(cdr_decode bag_reader params_yaml estimator pipeline)
 [ -d corpus/cdr_decode ] || bash ./seed_corpus.sh
-cargo fuzz build --sanitizer none -O
+cargo fuzz build --sanitizer none -O -a
 status=0
 for t in "${TARGETS[@]}"; do
     mkdir -p "corpus/$t" "artifacts/$t"
     log="artifacts/$t/run.log"
-    if timeout $((SECONDS_PER_TARGET + 120)) cargo fuzz run --sanitizer none -O "$t" "corpus/$t" -- \
+    if timeout $((SECONDS_PER_TARGET + 120)) cargo fuzz run --sanitizer none -O -a "$t" "corpus/$t" -- \
         -max_total_time="$SECONDS_PER_TARGET" -rss_limit_mb=512 -malloc_limit_mb=512 -timeout=5 \
         -print_final_stats=1 >"$log" 2>&1; then
         result=ok

@@ -17,9 +17,12 @@
 //! Every input that is not used is counted by reason ([`InputCounters`]) and reported as
 //! an [`Event::Rejected`]: non-finite values, duplicate and backward stamps, an aid
 //! outside the INS buffer or across an INS gap, a queue overflow, an innovation beyond
-//! the gate. A stamp that goes back by more than `time_jump_reset` (a bag looping, a
-//! simulator restarting) resets the estimator, as `robot_localization` does with
-//! `reset_on_time_jump`. Aid gaps are predicted across; past `aid_timeout` the channel
+//! the gate. Stamps that go back by more than `time_jump_reset` (a bag looping, a
+//! simulator restarting) reset the estimator, as `robot_localization` does with
+//! `reset_on_time_jump`, once confirmed: the samples behind are held until they span
+//! `time_jump_reset` themselves (then the reset, and they are used), and a sample on
+//! the old timeline before that makes them late messages, rejected as backwards: one
+//! delayed message never wipes the identification. Aid gaps are predicted across; past `aid_timeout` the channel
 //! is STALE (samples beyond the gate do not count as updates). Memory is bounded
 //! whatever the input: the INS buffer by time and count, the aid queue by count.
 
@@ -37,6 +40,10 @@ use crate::units::{DEG_PER_HOUR, ns_to_s, s_to_ns};
 /// An aid gap longer than this (one day, ns) is not predicted across: the filters
 /// restart, counted as a reset.
 pub const MAX_PREDICTION_NS: i64 = 86_400_000_000_000;
+
+/// A backward jump is confirmed when the samples behind the newest stamp span
+/// `time_jump_reset` of their own time, or when this many have come in a row.
+pub const MAX_JUMP_HOLD: usize = 1024;
 
 /// Largest number of INS samples buffered, whatever their stamps (a 2 s buffer at
 /// 1 kHz is 2000).
@@ -93,6 +100,16 @@ pub enum Input {
     Ins(VelocitySample),
     /// Aid velocity.
     Aid(VelocitySample),
+}
+
+impl Input {
+    /// The sample's stamp, ns.
+    #[must_use]
+    pub fn stamp_ns(&self) -> i64 {
+        match self {
+            Input::Ins(s) | Input::Aid(s) => s.stamp_ns,
+        }
+    }
 }
 
 /// Why an input was not used.
@@ -457,6 +474,10 @@ pub struct Estimator {
     channels: [Channel; 2],
     ins: VecDeque<(i64, [f64; 2])>,
     pending: VecDeque<VelocitySample>,
+    /// Samples more than `time_jump_reset` behind the newest stamp, held until the jump
+    /// is confirmed (a loop: reset, then they are used) or refuted (a late message:
+    /// rejected as backwards). At most [`MAX_JUMP_HOLD`].
+    held: Vec<Input>,
     last_aid_ns: Option<i64>,
     newest_ns: Option<i64>,
     next_identify_ns: i64,
@@ -502,6 +523,7 @@ impl Estimator {
             health_cfg,
             ins: VecDeque::new(),
             pending: VecDeque::new(),
+            held: Vec::new(),
             last_aid_ns: None,
             newest_ns: None,
             next_identify_ns: i64::MIN,
@@ -560,6 +582,17 @@ impl Estimator {
         (self.ins.len(), self.pending.len())
     }
 
+    /// Inputs taken but not yet accepted or rejected: `(INS, aid)`. Aid samples waiting
+    /// for their INS partner, and samples behind a suspected backward jump.
+    pub fn waiting(&self) -> (usize, usize) {
+        let held_aid = self
+            .held
+            .iter()
+            .filter(|i| matches!(i, Input::Aid(_)))
+            .count();
+        (self.held.len() - held_aid, self.pending.len() + held_aid)
+    }
+
     /// Counts an input that an adapter could not decode.
     pub fn count_decode_error(&mut self, source: Source) {
         self.counters.of(source).reject(RejectReason::DecodeError);
@@ -568,11 +601,15 @@ impl Estimator {
     /// Takes one input; returns what it produced, in order.
     pub fn push(&mut self, input: Input) -> Vec<Event> {
         let mut out = Vec::new();
-        match input {
-            Input::Ins(s) => self.push_ins(s, &mut out),
-            Input::Aid(s) => self.push_aid(s, &mut out),
-        }
+        self.push_into(input, &mut out);
         out
+    }
+
+    fn push_into(&mut self, input: Input, out: &mut Vec<Event>) {
+        match input {
+            Input::Ins(s) => self.push_ins(s, out),
+            Input::Aid(s) => self.push_aid(s, out),
+        }
     }
 
     /// Message time has reached `now_ns` without input (the live node's timer, in the
@@ -598,21 +635,53 @@ impl Estimator {
         });
     }
 
-    /// Resets on a backward jump larger than the threshold; true if it did.
-    fn check_jump(&mut self, stamp_ns: i64, reference: Option<i64>, out: &mut Vec<Event>) -> bool {
-        let Some(r) = reference else { return false };
-        if stamp_ns >= r.saturating_sub(self.time_jump_ns) {
+    /// Screens a sample against the newest stamp `reference`: true when the caller goes
+    /// on with it, false when it was taken here.
+    ///
+    /// A sample more than `time_jump_reset` behind is either late (one delayed message,
+    /// a short backlog) or the start of a new timeline (a bag looping, a simulator
+    /// restarting). One late message must not wipe hours of identification, so such
+    /// samples are held: when the held ones span `time_jump_reset` of their own time (or
+    /// [`MAX_JUMP_HOLD`] of them came in a row) the jump is confirmed, the estimator
+    /// resets, as `robot_localization` does with `reset_on_time_jump`, and the held
+    /// samples are used in the new timeline; a sample on the old timeline refutes it and
+    /// the held ones are rejected as `backwards`.
+    fn screen_jump(&mut self, input: Input, reference: Option<i64>, out: &mut Vec<Event>) -> bool {
+        let stamp_ns = input.stamp_ns();
+        let behind = reference.is_some_and(|r| stamp_ns < r.saturating_sub(self.time_jump_ns));
+        if !behind {
+            for late in std::mem::take(&mut self.held) {
+                let (source, t) = match late {
+                    Input::Ins(s) => (Source::Ins, s.stamp_ns),
+                    Input::Aid(s) => (Source::Aid, s.stamp_ns),
+                };
+                self.reject(out, source, t, RejectReason::Backwards);
+            }
+            return true;
+        }
+        self.held.push(input);
+        let (lo, hi) = self
+            .held
+            .iter()
+            .map(Input::stamp_ns)
+            .fold((i64::MAX, i64::MIN), |(lo, hi), t| (lo.min(t), hi.max(t)));
+        if hi.saturating_sub(lo) < self.time_jump_ns && self.held.len() < MAX_JUMP_HOLD {
             return false;
         }
+        let held = std::mem::take(&mut self.held);
+        let first = held[0].stamp_ns();
         let reported = self.levels();
         self.reset();
         self.counters.resets += 1;
         out.push(Event::Reset {
-            stamp_ns,
-            jump_s: ns_to_s(r.saturating_sub(stamp_ns)),
+            stamp_ns: first,
+            jump_s: ns_to_s(reference.unwrap_or(first).saturating_sub(first)),
         });
-        self.report_fresh_levels(stamp_ns, reported, out);
-        true
+        self.report_fresh_levels(first, reported, out);
+        for i in held {
+            self.push_into(i, out);
+        }
+        false
     }
 
     fn levels(&self) -> [Level; 2] {
@@ -647,6 +716,12 @@ impl Estimator {
     /// and counted as `out_of_buffer`, so every input stays counted.
     pub fn reset(&mut self) {
         self.counters.aid.out_of_buffer += self.pending.len() as u64;
+        for i in std::mem::take(&mut self.held) {
+            match i {
+                Input::Ins(_) => self.counters.ins.out_of_buffer += 1,
+                Input::Aid(_) => self.counters.aid.out_of_buffer += 1,
+            }
+        }
         self.restart_filters();
         self.ins.clear();
         self.pending.clear();
@@ -672,7 +747,9 @@ impl Estimator {
             return self.reject(out, Source::Ins, t, RejectReason::NonFinite);
         }
         let newest_ins = self.ins.back().map(|e| e.0);
-        self.check_jump(t, newest_ins.max(self.last_aid_ns), out);
+        if !self.screen_jump(Input::Ins(s), newest_ins.max(self.last_aid_ns), out) {
+            return;
+        }
         let v = s.east_north();
         match self.ins.back() {
             Some(&(last, _)) if t == last => {
@@ -723,7 +800,9 @@ impl Estimator {
             .back()
             .map(|p| p.stamp_ns)
             .max(self.last_aid_ns);
-        self.check_jump(t, newest_aid, out);
+        if !self.screen_jump(Input::Aid(s), newest_aid, out) {
+            return;
+        }
         if let Some(last) = self.last_aid_ns {
             if t == last {
                 return self.reject(out, Source::Aid, t, RejectReason::Duplicate);
@@ -1244,8 +1323,15 @@ mod tests {
         // And a reset on a backward jump after STALE.
         est.tick(T0 + 2 * MAX_PREDICTION_NS + 10_000 * MS);
         assert_eq!(est.level(), Level::Stale);
-        let ev = est.push(ins(T0, [0.0; 3]));
+        // One sample back is held (it could be a late message): no reset yet.
+        assert!(est.push(ins(T0, [0.0; 3])).is_empty());
+        assert!(est.push(ins(T0 + 500 * MS, [0.0; 3])).is_empty());
+        assert_eq!(est.waiting(), (2, 0));
+        // Samples behind spanning time_jump_reset confirm the jump.
+        let ev = est.push(ins(T0 + 1_000 * MS, [0.0; 3]));
         assert!(matches!(ev[0], Event::Reset { .. }), "{ev:?}");
+        assert_eq!(est.waiting(), (0, 0));
+        assert_eq!(est.buffered().0, 3, "the held samples are used");
         assert!(ev[1..].iter().all(|e| matches!(
             e,
             Event::LevelChanged {

@@ -533,8 +533,9 @@ fn reordering_beyond_the_alignment_window_is_counted() {
     assert_eq!(r.rejections(), 1);
     assert_identical_before(&r, late);
 
-    // One aid 1.5 s late: more than time_jump_reset (1 s) behind the newest aid stamp,
-    // taken for a time jump: the estimator resets.
+    // One aid 1.5 s late: more than time_jump_reset (1 s) behind the newest stamp, so
+    // it could be the start of a loop; it is held, the next sample on the old timeline
+    // refutes the jump, and it is rejected as backwards: no reset, nothing else lost.
     let input = deliver(&clean, |_, i| {
         if is_aid(i) && stamp(i) == late {
             3 * S / 2
@@ -543,13 +544,28 @@ fn reordering_beyond_the_alignment_window_is_counted() {
         }
     });
     let r = run(&input);
-    assert_eq!(r.resets(), vec![(150.0, 1.4)]);
-    assert_eq!(r.counters.resets, 1);
-    // The late aid is then older than the (cleared) INS buffer.
-    assert_eq!(r.counters.aid.out_of_buffer, 1);
+    assert!(r.resets().is_empty(), "{:?}", r.resets());
+    assert_eq!(r.counters.resets, 0);
+    assert_eq!(r.counters.aid.backwards, 1);
     assert_eq!(r.rejections(), 1);
     assert_eq!(r.counters.aid.accepted, 3000);
     assert_identical_before(&r, late);
+
+    // A backlog of 0.5 s of samples (both inputs) delivered 3 s late, on top of a
+    // normal stream: behind by more than time_jump_reset but spanning less than it: a
+    // backlog, not a loop. Rejected (backwards or out of the buffer), no reset.
+    let (b0, b1) = (at(200.0), at(200.5));
+    let input = deliver(&clean, |_, i| {
+        if (b0..b1).contains(&stamp(i)) {
+            3 * S
+        } else {
+            0
+        }
+    });
+    let r = run(&input);
+    assert_eq!(r.counters.resets, 0);
+    assert_eq!(r.rejections(), 10);
+    assert_identical_before(&r, b0);
 
     // The whole aid stream 2.5 s late (beyond the 2 s INS buffer): out_of_buffer, STALE
     // from the timeout after the first input; only the aids still inside the buffer

@@ -611,7 +611,14 @@ fn soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
     let bag = tmp.join("flight_200hz");
     let ok = Command::new(BIN)
         .args(["simulate", "--scenario", "matched", "--seed", "7"])
-        .args(["--hours", &hours.to_string(), "--ins-rate", "200", "--aid-rate", "20"])
+        .args([
+            "--hours",
+            &hours.to_string(),
+            "--ins-rate",
+            "200",
+            "--aid-rate",
+            "20",
+        ])
         .arg("--output")
         .arg(&bag)
         .stdout(Stdio::null())
@@ -651,7 +658,10 @@ fn soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
         if let Some((_, r, _)) = proc_usage(pid) {
             rss.push(r);
         }
-        assert!(node.0.try_wait()?.is_none(), "the node died during the soak");
+        assert!(
+            node.0.try_wait()?.is_none(),
+            "the node died during the soak"
+        );
         if play.0.try_wait()?.is_some() || start.elapsed() > budget {
             break;
         }

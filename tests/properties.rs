@@ -1,6 +1,8 @@
 //! Property tests of the estimator core: reset, split replays, hostile input.
 
-use ins_health::estimator::{Estimator, Event, Input, MAX_INS_SAMPLES, VelocitySample};
+use ins_health::estimator::{
+    Estimator, Event, Input, MAX_INS_SAMPLES, MAX_JUMP_HOLD, VelocitySample,
+};
 use ins_health::params::{EstimatorParams, Frame};
 use proptest::prelude::*;
 
@@ -147,8 +149,12 @@ proptest! {
             let (buf, pending) = est.buffered();
             prop_assert!(buf <= MAX_INS_SAMPLES);
             prop_assert!(pending <= p.max_pending_aid);
-            prop_assert_eq!(c.ins.accepted + c.ins.rejected(), ins);
-            prop_assert_eq!(c.aid.accepted + c.aid.rejected() + pending as u64, aid);
+            // Every input is accepted, rejected, or still waiting (aid for its INS
+            // partner, either behind a suspected time jump).
+            let (wait_ins, wait_aid) = est.waiting();
+            prop_assert!(wait_ins + wait_aid <= MAX_JUMP_HOLD + p.max_pending_aid);
+            prop_assert_eq!(c.ins.accepted + c.ins.rejected() + wait_ins as u64, ins);
+            prop_assert_eq!(c.aid.accepted + c.aid.rejected() + wait_aid as u64, aid);
         }
     }
 }

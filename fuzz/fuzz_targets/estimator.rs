@@ -4,7 +4,9 @@
 #![no_main]
 
 use arbitrary::Arbitrary;
-use ins_health::estimator::{Estimator, Event, Input, MAX_INS_SAMPLES, VelocitySample};
+use ins_health::estimator::{
+    Estimator, Event, Input, MAX_INS_SAMPLES, MAX_JUMP_HOLD, VelocitySample,
+};
 use ins_health::params::{EstimatorParams, Frame};
 use libfuzzer_sys::fuzz_target;
 
@@ -84,13 +86,16 @@ fuzz_target!(|ops: Vec<Op>| {
             }
         }
         let c = est.counters();
-        assert_eq!(c.ins.accepted + c.ins.rejected(), pushed_ins, "INS counts");
         let (ins, pending) = est.buffered();
         assert!(ins <= MAX_INS_SAMPLES, "INS buffer {ins}");
         assert!(pending <= params.max_pending_aid, "aid queue {pending}");
-        // Every aid pushed is accepted, rejected, or still waiting.
+        // Every input pushed is accepted, rejected, or still waiting (an aid for its INS
+        // partner, either behind a suspected time jump, at most MAX_JUMP_HOLD).
+        let (wait_ins, wait_aid) = est.waiting();
+        assert!(wait_ins + wait_aid <= MAX_JUMP_HOLD + params.max_pending_aid);
+        assert_eq!(c.ins.accepted + c.ins.rejected() + wait_ins as u64, pushed_ins, "INS counts");
         assert_eq!(
-            c.aid.accepted + c.aid.rejected() + pending as u64,
+            c.aid.accepted + c.aid.rejected() + wait_aid as u64,
             pushed_aid,
             "aid counts"
         );
