@@ -91,5 +91,11 @@ fn van_loan(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, aid_updates, scenario, van_loan);
+criterion_group! {
+    name = benches;
+    // No plots: criterion's plotters backend needs system fonts, which a CI machine or a
+    // rig may not have (it panicked here with FontUnavailable); the numbers are printed.
+    config = Criterion::default().without_plots();
+    targets = aid_updates, scenario, van_loan
+}
 criterion_main!(benches);

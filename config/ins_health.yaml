@@ -47,7 +47,7 @@
     ins_buffer: 2.0                  # length of INS history kept for interpolation, s
     ins_max_gap: 0.5                 # largest INS sample interval interpolated across, s (<= ins_buffer)
     max_pending_aid: 64              # largest number of aid samples waiting for INS coverage, count (1..=100000)
-    gain_freeze_tolerance: 1.0e-12   # relative gain/innovation-variance change under which a cell freezes its gain, -
+    gain_freeze_tolerance: 1.0e-8    # relative gain/innovation-variance change under which a cell freezes its gain, -
     weight_floor: 1.0e-12            # mixture weights below this are dropped, - (0 < weight_floor < 1)
 
     # --- topics, message types, frames, diagnostics -----------------------------------

@@ -183,7 +183,8 @@ pub fn run(scenario: &Scenario) -> Run {
             g,
             p.initial_velocity_sigma,
             p.initial_tilt_sigma,
-            p.gain_freeze_tolerance,
+            // A reference filter: exact (never frozen); one cell, so it costs nothing.
+            0.0,
         )
     };
     let mut plain = [fixed(nominal), fixed(nominal)];

@@ -207,7 +207,7 @@ impl Default for EstimatorParams {
             ins_buffer: 2.0,
             ins_max_gap: 0.5,
             max_pending_aid: 64,
-            gain_freeze_tolerance: 1e-12,
+            gain_freeze_tolerance: 1e-8,
             weight_floor: 1e-12,
         }
     }

@@ -680,7 +680,8 @@ impl NominalFilters {
                 gyro,
                 p.initial_velocity_sigma,
                 p.initial_tilt_sigma,
-                p.gain_freeze_tolerance,
+                // A reference filter: exact (never frozen); one cell, so it costs nothing.
+                0.0,
             )
         };
         Self {

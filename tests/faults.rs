@@ -619,15 +619,16 @@ fn a_frozen_aid_on_a_straight_leg_goes_stale_when_the_vehicle_manoeuvres() {
         ]
     );
     // It stays STALE: no sample from 746.2 s on passes the gate on both channels (each
-    // counted once as an outlier); the east one passes once, at 1151.6 s.
+    // counted once as an outlier); the east one passes once, at 1150.5 s, by then with
+    // the identification pulled to an edge of its grid by the frozen aid (WARN).
     assert_eq!(r.counters.aid.outlier, 7539);
     assert_eq!(r.counters.aid.accepted, 7462);
     assert_eq!(r.rejections(), 7539);
     assert_eq!(
         changes[2..],
         [
-            (1151.6, 0, Level::Stale, Level::Ok),
-            (1154.1, 0, Level::Ok, Level::Stale)
+            (1150.5, 0, Level::Stale, Level::Warn),
+            (1152.9, 0, Level::Warn, Level::Stale)
         ]
     );
     assert_eq!(r.level, Level::Stale);
@@ -706,19 +707,21 @@ fn a_100_m_s_step_outlier_is_gated_and_has_no_effect() {
         );
         assert_eq!(u.channels[1].updated, !both);
         // Every later estimate: the gated channel as without the sample, the other as
-        // in the clean run, within 1e-12 relative (rounding).
+        // in the clean run, within 1e-7 relative: both thaw the frozen gains at that
+        // step, and the cells freeze again 20 calm steps later at gains that may differ
+        // within gain_freeze_tolerance (1e-8) of the changing exact gain.
         for u in r.updates.iter().filter(|u| u.stamp_ns > t) {
             let (c, d) = (clean_run().at(u.stamp_ns), dropped.at(u.stamp_ns));
             let e = rel_diff(&u.channels[0], &d.channels[0]);
             assert!(
-                e < 1e-12,
+                e < 1e-7,
                 "east at {} s: {e} (both {both}); vs clean {}",
                 secs(u.stamp_ns),
                 rel_diff(&u.channels[0], &c.channels[0])
             );
             let other = if both { &d.channels[1] } else { &c.channels[1] };
             assert!(
-                rel_diff(&u.channels[1], other) < 1e-12,
+                rel_diff(&u.channels[1], other) < 1e-7,
                 "{}",
                 rel_diff(&u.channels[1], other)
             );
