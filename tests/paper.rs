@@ -116,7 +116,7 @@ fn matched_nominal_model_never_flags_in_176_hours() {
         s.nis_raises_per_hour
     );
     // Consistency with a correct model: 0.27 % of Gaussian samples lie outside 3 sigma;
-    // the errors are slow, so a 176 h set still scatters around that (0.45 % here).
+    // the errors are slow, so a 176 h set still scatters around that (0.51 % here).
     let est = filter(&s, "estimator");
     assert!(
         est.outside_all <= 0.01,
