@@ -115,7 +115,8 @@ struct RecordArgs {
     /// Topics to record.
     #[arg(required = true)]
     topics: Vec<String>,
-    /// TOPIC=pkg/msg/Type, for a topic whose type is not one of ours (repeatable).
+    /// TOPIC=pkg/msg/Type (repeatable). Without it, a topic that is not one of ours takes
+    /// the type its publishers announce in the DDS graph (waiting up to 5 s for one).
     #[arg(long = "type", value_name = "TOPIC=TYPE")]
     types: Vec<String>,
     /// Target uncompressed chunk size, bytes.

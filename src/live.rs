@@ -347,6 +347,71 @@ pub const KNOWN_TOPICS: &[(&str, &str)] = &[
     ("/clock", crate::ros::Clock::TYPE_NAME),
 ];
 
+/// How long `record` waits for the graph to show the type of a topic given without one.
+pub const DISCOVERY_WAIT: Duration = Duration::from_secs(5);
+
+/// `pkg::msg::dds_::Type_` (the DDS type name of a ROS 2 message) as `pkg/msg/Type`.
+#[must_use]
+pub fn ros_type_from_dds(dds: &str) -> Option<String> {
+    let (pkg, rest) = dds.split_once("::msg::dds_::")?;
+    let name = rest.strip_suffix('_')?;
+    (!pkg.is_empty() && !name.is_empty() && !name.contains("::"))
+        .then(|| format!("{pkg}/msg/{name}"))
+}
+
+/// The types of `topics` as the DDS graph announces them (the publishers' SEDP), polled
+/// until all are known or `wait` has passed.
+///
+/// # Errors
+/// [`LiveError::Usage`] naming the topics still unknown after `wait`, or announced with
+/// two different types.
+async fn types_from_graph(
+    context: &Context,
+    topics: &[String],
+    wait: Duration,
+) -> Result<Vec<(String, String)>, LiveError> {
+    let deadline = tokio::time::Instant::now() + wait;
+    loop {
+        let graph = context.discovered_topics();
+        let mut found = Vec::new();
+        let mut missing = Vec::new();
+        for name in topics {
+            let dds_name = format!("rt{name}");
+            let mut types: Vec<String> = graph
+                .iter()
+                .filter(|t| t.name == dds_name)
+                .filter_map(|t| ros_type_from_dds(&t.type_name))
+                .collect();
+            types.sort();
+            types.dedup();
+            match types.as_slice() {
+                [ty] => found.push((name.clone(), ty.clone())),
+                [] => missing.push(name.clone()),
+                many => {
+                    return Err(LiveError::Usage(format!(
+                        "{name} is published with several types ({}): give --type {name}=pkg/msg/Type",
+                        many.join(", ")
+                    )));
+                }
+            }
+        }
+        if missing.is_empty() {
+            for (name, ty) in &found {
+                tracing::info!("{name}: type {ty} (from the graph)");
+            }
+            return Ok(found);
+        }
+        if tokio::time::Instant::now() >= deadline {
+            return Err(LiveError::Usage(format!(
+                "type of {} unknown: no publisher seen within {} s; give --type TOPIC=pkg/msg/Type",
+                missing.join(", "),
+                wait.as_secs_f64()
+            )));
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
 /// How to record.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RecordOptions {
@@ -406,7 +471,9 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
     if opts.topics.is_empty() {
         return Err(LiveError::Usage("no topic to record".into()));
     }
+    let (context, mut node) = make_node("ins_health_record")?;
     let mut typed = Vec::new();
+    let mut unknown = Vec::new();
     for t in &opts.topics {
         let name = crate::pipeline::resolve_topic(t);
         let ty = opts
@@ -419,15 +486,15 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
                     .iter()
                     .find(|(n, _)| *n == name)
                     .map(|(_, ty)| (*ty).to_string())
-            })
-            .ok_or_else(|| {
-                LiveError::Usage(format!(
-                    "type of {name} unknown: give --type {name}=pkg/msg/Type"
-                ))
-            })?;
-        typed.push((name, ty));
+            });
+        match ty {
+            Some(ty) => typed.push((name, ty)),
+            None => unknown.push(name),
+        }
     }
-    let (context, mut node) = make_node("ins_health_record")?;
+    if !unknown.is_empty() {
+        typed.extend(types_from_graph(&context, &unknown, DISCOVERY_WAIT).await?);
+    }
     let mut w = BagWriter::create(
         &opts.output,
         Options {
@@ -522,6 +589,23 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dds_type_names_back_to_ros() {
+        assert_eq!(
+            ros_type_from_dds("geometry_msgs::msg::dds_::TwistStamped_").as_deref(),
+            Some("geometry_msgs/msg/TwistStamped")
+        );
+        for bad in [
+            "",
+            "geometry_msgs::msg::TwistStamped",
+            "::msg::dds_::X_",
+            "a::msg::dds_::_",
+            "a::msg::dds_::b::c_",
+        ] {
+            assert_eq!(ros_type_from_dds(bad), None, "{bad}");
+        }
+    }
 
     #[test]
     fn raw_roundtrip_through_cdr() {

@@ -711,3 +711,77 @@ fn soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }
+
+/// `record` of a topic that is not one of ours, given without `--type`: the type comes
+/// from the DDS graph (the publisher's announcement), and the bag holds every message
+/// with that type and its schema.
+#[test]
+#[ignore = "needs root: creates a network namespace and runs DDS inside it"]
+fn record_takes_unknown_types_from_the_graph() -> Result<(), Box<dyn std::error::Error>> {
+    use ins_health::bag::{BagWriter, Options};
+    use ins_health::msgs::TwistStamped;
+    if !is_root() {
+        eprintln!("SKIPPED record_takes_unknown_types_from_the_graph: not root");
+        return Ok(());
+    }
+    let tmp = std::env::temp_dir().join(format!("insh-graph-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp)?;
+    let input = tmp.join("rig");
+    let mut w = BagWriter::create(&input, Options::default())?;
+    let qos = [ins_health::replay::sensor_qos()];
+    let topic = w.add_topic_for::<TwistStamped>("/rig/gnss_velocity", &qos)?;
+    let t0: i64 = 1_760_000_000_000_000_000;
+    for k in 0..200i64 {
+        let t = t0 + k * 100_000_000;
+        w.write(topic, t as u64, t as u64, &twist_cdr(t, 0.5))?;
+    }
+    w.finish()?;
+
+    let ns = Netns::new(&format!("insh-graph-{}", std::process::id()))?;
+    let domain = 60 + u16::try_from(std::process::id() % 20)?;
+    let out = tmp.join("recorded");
+    let mut rec = Reap(
+        ns.cmd(domain)
+            .arg("record")
+            .arg("-o")
+            .arg(&out)
+            .arg("/rig/gnss_velocity")
+            .spawn()?,
+    );
+    std::thread::sleep(Duration::from_secs(1));
+    let mut play = Reap(
+        ns.cmd(domain)
+            .arg("play")
+            .arg(&input)
+            .args(["--fast", "--max-rate", "200", "--delay", "3"])
+            .spawn()?,
+    );
+    wait(&mut play, Duration::from_secs(60)).map_err(|e| format!("play: {e}"))?;
+    std::thread::sleep(Duration::from_secs(1));
+    assert!(
+        rec.0.try_wait()?.is_none(),
+        "record gave up: the type was not found in the graph"
+    );
+    term(&mut rec, Duration::from_secs(5)).map_err(|e| format!("record: {e}"))?;
+    let reader = BagReader::open(&out)?;
+    let t = reader
+        .topic("/rig/gnss_velocity")
+        .ok_or("topic not recorded")?;
+    assert_eq!(t.type_name, "geometry_msgs/msg/TwistStamped");
+    assert!(
+        t.schema_text.contains("Vector3 linear"),
+        "schema: {}",
+        t.schema_text
+    );
+    let n = reader
+        .messages()
+        .iter()
+        .filter(|m| &*m.topic == "/rig/gnss_velocity")
+        .filter(|m| decode_cdr::<TwistStamped>(&m.data).is_ok())
+        .count();
+    eprintln!("recorded {n} of 200 messages of a type found in the graph");
+    assert_eq!(n, 200);
+    let _ = std::fs::remove_dir_all(&tmp);
+    Ok(())
+}
