@@ -42,12 +42,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .ok_or("usage: node_latency INS_HEALTH_BIN [SECONDS]")?;
     let secs: f64 = args.next().and_then(|s| s.parse().ok()).unwrap_or(60.0);
     let domain = 61u16;
-    let mut node = Command::new(&bin)
+    let node = Command::new(&bin)
         .args(["node"])
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         .stdin(Stdio::null())
-        .stderr(Stdio::null())
+        .stderr(Stdio::piped())
+        .env("RUST_LOG", "info")
+        .env("NO_COLOR", "1")
         .spawn()?;
     let pid = node.id();
     let discovery = DiscoveryConfig {
@@ -92,8 +94,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     let t0 = 1_760_000_000_000_000_000_i64;
     let start = Instant::now();
-    let mut sent: HashMap<i64, Instant> = HashMap::new();
+    let mut sent: HashMap<i64, (Instant, i64)> = HashMap::new();
     let mut lat_us: Vec<f64> = Vec::new();
+    // The same, to the time RustDDS here received the state (no reader wake-up, no
+    // polling delay of this loop), and to the time the node wrote it (source stamp).
+    let mut dds_us: Vec<f64> = Vec::new();
+    let mut written_us: Vec<f64> = Vec::new();
+    let wall_ns = || {
+        std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+    };
     let mut rss_max = 0u64;
     let mut rss_samples = Vec::new();
     let (cpu0, _) = proc_stat(pid).ok_or("no /proc for the node")?;
@@ -103,9 +114,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     while k < total {
         let due = start + Duration::from_millis(10 * k as u64);
         while Instant::now() < due {
-            while let Some((m, _)) = state.take()? {
-                if let Some(s) = sent.remove(&m.header.stamp.as_nanos()) {
+            while let Some((m, info)) = state.take()? {
+                if let Some((s, w)) = sent.remove(&m.header.stamp.as_nanos()) {
                     lat_us.push(s.elapsed().as_secs_f64() * 1e6);
+                    if let Some(r) = info.received_timestamp() {
+                        dds_us.push((r.to_nanos() - w) as f64 / 1e3);
+                    }
+                    if let Some(r) = info.source_timestamp() {
+                        written_us.push((r.to_nanos() - w) as f64 / 1e3);
+                    }
                 }
             }
             std::thread::sleep(Duration::from_micros(100));
@@ -114,7 +131,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ins_p.publish(tw(t))?;
         if k % 10 == 0 {
             aid_p.publish(tw(t))?;
-            sent.insert(t, Instant::now());
+            sent.insert(t, (Instant::now(), wall_ns()));
         }
         if k % 100 == 0
             && let Some((_, rss)) = proc_stat(pid)
@@ -126,7 +143,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     std::thread::sleep(Duration::from_millis(200));
     while let Some((m, _)) = state.take()? {
-        if let Some(s) = sent.remove(&m.header.stamp.as_nanos()) {
+        if let Some((s, _)) = sent.remove(&m.header.stamp.as_nanos()) {
             lat_us.push(s.elapsed().as_secs_f64() * 1e6);
         }
     }
@@ -135,11 +152,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let _ = Command::new("kill")
         .args(["-TERM", &pid.to_string()])
         .status();
-    let _ = node.wait();
-    lat_us.sort_by(f64::total_cmp);
-    let q = |p: f64| {
-        lat_us
-            .get(((lat_us.len() as f64 - 1.0) * p).round() as usize)
+    let out = node.wait_with_output()?;
+    let log = String::from_utf8_lossy(&out.stderr);
+    let q = |v: &mut Vec<f64>, p: f64| {
+        v.sort_by(f64::total_cmp);
+        v.get(((v.len() as f64 - 1.0) * p).round() as usize)
             .copied()
             .unwrap_or(f64::NAN)
     };
@@ -149,12 +166,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         lat_us.len(),
         sent.len()
     );
-    println!(
-        "latency aid -> state: p50 {:.0} us, p99 {:.0} us, max {:.0} us",
-        q(0.5),
-        q(0.99),
-        q(1.0)
-    );
+    for (what, v) in [
+        ("aid published -> state taken here", &mut lat_us),
+        ("aid published -> state received by DDS here", &mut dds_us),
+        (
+            "aid published -> state written by the node",
+            &mut written_us,
+        ),
+    ] {
+        println!(
+            "latency {what}: p50 {:.0} us, p99 {:.0} us, max {:.0} us",
+            q(v, 0.5),
+            q(v, 0.99),
+            q(v, 1.0)
+        );
+    }
+    for line in log.lines().filter(|l| l.contains("in the node")) {
+        println!(
+            "node: {}",
+            line.split("ins_health::node: ").last().unwrap_or(line)
+        );
+    }
     println!(
         "node CPU {:.2} % of a core; RSS first {} kB, last {} kB, max {} kB",
         (cpu1 - cpu0) as f64 / hz / wall * 100.0,

@@ -180,9 +180,11 @@ pub fn init_logging(ros_args: &RosArgs) {
     let filter = EnvFilter::try_new(directives.join(","))
         .unwrap_or_else(|_| EnvFilter::new("info,rustdds=warn,ros2_client=warn"));
     // A second call (tests) keeps the first subscriber.
+    // Colours only on a terminal: journald, log files and pipes get plain text.
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
 }
 
@@ -440,9 +442,13 @@ where
         diag_name
     );
 
+    // From a sample handed to this task to its state handed to DDS, us: the node's own
+    // share of the end-to-end latency (the rest is the DDS transport), logged at exit.
+    let mut processing = hdrhistogram::Histogram::<u64>::new(3).ok();
     let signal_name = loop {
         tokio::select! {
             Some((i, bytes)) = streams.next() => {
+                let received = std::time::Instant::now();
                 if i == usize::MAX {
                     match msgs::decode_cdr::<Clock>(&bytes) {
                         Ok(c) => clock.sim_now_ns = c.clock.as_nanos(),
@@ -453,7 +459,12 @@ where
                 let now = clock.now_ns();
                 if let Some((topic, _)) = inputs.get(i) {
                     let out = pipeline.on_message(topic, now, &bytes);
+                    let state = out.iter().any(|o| matches!(o, Output::State(_)));
                     outputs.publish(out).await;
+                    if let (true, Some(h)) = (state, processing.as_mut()) {
+                        let us = u64::try_from(received.elapsed().as_micros()).unwrap_or(u64::MAX);
+                        h.saturating_record(us.max(1));
+                    }
                 }
             }
             _ = tick.tick() => {
@@ -471,6 +482,15 @@ where
         std::process::exit(0);
     });
     tracing::info!("{signal_name}: shutting down");
+    if let Some(h) = processing.filter(|h| !h.is_empty()) {
+        tracing::info!(
+            "{} states; sample received -> state published, in the node: p50 {} us, p99 {} us, max {} us",
+            h.len(),
+            h.value_at_quantile(0.5),
+            h.value_at_quantile(0.99),
+            h.max()
+        );
+    }
     let out = pipeline.on_shutdown(clock.now_ns());
     outputs.publish(out).await;
     tokio::time::sleep(FLUSH).await;
