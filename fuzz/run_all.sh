@@ -13,11 +13,12 @@ TARGETS=(cdr_decode bag_reader params_yaml estimator pipeline)
 cargo fuzz build --sanitizer none -O -a
 status=0
 for t in "${TARGETS[@]}"; do
-    mkdir -p "corpus/$t" "artifacts/$t"
-    log="artifacts/$t/run.log"
+    mkdir -p "corpus/$t" "artifacts/$t" logs
+    # Not in artifacts/: cargo-fuzz reports the newest file there as the failing input.
+    log="logs/$t.log"
     if timeout $((SECONDS_PER_TARGET + 120)) cargo fuzz run --sanitizer none -O -a "$t" "corpus/$t" -- \
         -max_total_time="$SECONDS_PER_TARGET" -rss_limit_mb=512 -malloc_limit_mb=512 -timeout=5 \
-        -print_final_stats=1 >"$log" 2>&1; then
+        -print_final_stats=1 -seed="${FUZZ_SEED:-1}" >"$log" 2>&1; then
         result=ok
     else
         result=FAILED

@@ -444,13 +444,13 @@ impl BagReader {
                     let mut pending = Vec::new();
                     self.handle_record(&mut state, opcode, body, topics, &mut pending)
                         .map_err(corrupt)?;
-                    self.messages.append(&mut pending);
+                    self.commit(topics, pending);
                 }
                 OP_CHUNK => {
                     let mut pending = Vec::new();
                     self.handle_chunk(&mut state, body, topics, &mut pending)
                         .map_err(corrupt)?;
-                    self.messages.append(&mut pending);
+                    self.commit(topics, pending);
                 }
                 OP_METADATA => match mcap::parse_record(opcode, body) {
                     Ok(Record::Metadata(m)) => {
@@ -468,6 +468,18 @@ impl BagReader {
             pos += 9 + len as usize;
             record += 1;
         }
+    }
+
+    /// Keeps the messages of a record or chunk that was read whole, and counts them. A
+    /// chunk damaged half way is dropped whole, counts included (they used to be
+    /// counted as they were parsed, so a damaged chunk left counts without messages).
+    fn commit(&mut self, topics: &mut BTreeMap<String, TopicSummary>, pending: Vec<BagMessage>) {
+        for m in &pending {
+            if let Some(t) = topics.get_mut(&*m.topic) {
+                t.message_count += 1;
+            }
+        }
+        self.messages.extend(pending);
     }
 
     fn handle_chunk(
@@ -586,9 +598,6 @@ impl BagReader {
                 Some(ChannelRec {
                     usable: Some((topic, type_name)),
                 }) => {
-                    if let Some(t) = topics.get_mut(&**topic) {
-                        t.message_count += 1;
-                    }
                     pending.push(BagMessage {
                         topic: topic.clone(),
                         type_name: type_name.clone(),

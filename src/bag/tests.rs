@@ -451,6 +451,10 @@ fn corrupt_files_are_typed_errors() {
                 if !r.damage().is_empty() {
                     damaged += 1;
                 }
+                // A chunk damaged half way is dropped whole: the per-topic counts are
+                // the messages kept (found by the bag_reader fuzzer).
+                let counted: u64 = r.topics().iter().map(|t| t.message_count).sum();
+                assert_eq!(counted, r.messages().len() as u64, "offset {i}: counts");
             }
             Err(BagError::NotMcap { .. }) => assert!(i < 8),
             Err(e) => panic!("offset {i}: unexpected {e}"),
@@ -499,6 +503,21 @@ fn corrupt_files_are_typed_errors() {
             .to_string()
             .contains(&format!("offset {chunk_at}"))
     );
+}
+
+/// Regression, found by the `bag_reader` fuzzer: a chunk that parsed half way before
+/// its damage showed left its messages counted in the topic summary but not kept.
+#[test]
+fn a_chunk_damaged_half_way_is_dropped_with_its_counts() {
+    let bytes = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/fixtures/fuzz/bag_reader-counts-5924b385.mcap"),
+    )
+    .expect("fixture");
+    let r = BagReader::from_bytes(&bytes, "fuzz.mcap").expect("readable up to the damage");
+    let counted: u64 = r.topics().iter().map(|t| t.message_count).sum();
+    assert_eq!(counted, r.messages().len() as u64);
+    assert!(!r.damage().is_empty());
 }
 
 /// A chunk whose header claims far more uncompressed bytes than its data holds is
