@@ -69,9 +69,12 @@ fuzz_target!(|case: Case| {
         }
     }
     let c = p.estimator().counters();
-    let (_, pending) = p.estimator().buffered();
+    // Accepted, rejected, or still waiting (an aid for its INS partner, either behind a
+    // suspected backward time jump).
+    let (wait_ins, wait_aid) = p.estimator().waiting();
     assert_eq!(
-        c.ins.accepted + c.ins.rejected() + c.aid.accepted + c.aid.rejected() + pending as u64,
+        c.ins.accepted + c.ins.rejected() + c.aid.accepted + c.aid.rejected()
+            + (wait_ins + wait_aid) as u64,
         inputs,
         "every input message counted"
     );
