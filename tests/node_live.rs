@@ -64,6 +64,35 @@ impl Netns {
     }
 }
 
+impl Netns {
+    /// `ins-health record -o OUT ARGS...` in the namespace.
+    fn record(&self, domain: u16, out: &Path, args: &[&str]) -> std::io::Result<Reap> {
+        let mut c = self.cmd(domain);
+        c.arg("record").arg("-o").arg(out).args(args);
+        c.spawn().map(Reap)
+    }
+
+    /// `ins-health node`, with a parameters file if given.
+    fn node(&self, domain: u16, params_file: Option<&Path>) -> std::io::Result<Reap> {
+        let mut c = self.cmd(domain);
+        c.arg("node");
+        if let Some(f) = params_file {
+            c.args(["--ros-args", "--params-file"]).arg(f);
+        }
+        c.spawn().map(Reap)
+    }
+
+    /// `ins-health play BAG --fast --max-rate RATE --delay 3 EXTRA...`.
+    fn play(&self, domain: u16, bag: &Path, rate: f64, extra: &[&str]) -> std::io::Result<Reap> {
+        let mut c = self.cmd(domain);
+        c.arg("play")
+            .arg(bag)
+            .args(["--fast", "--max-rate", &rate.to_string(), "--delay", "3"])
+            .args(extra);
+        c.spawn().map(Reap)
+    }
+}
+
 impl Drop for Netns {
     fn drop(&mut self) {
         let _ = Command::new("ip").args(["netns", "del", &self.0]).status();
@@ -162,40 +191,16 @@ fn live_equals_replay() -> Result<(), Box<dyn std::error::Error>> {
         None => tmp.join("recorded"),
     };
 
-    let mut rec = Reap(
-        ns.cmd(domain)
-            .arg("record")
-            .arg("-o")
-            .arg(&out)
-            .args([
-                "/ins/velocity",
-                "/aid/velocity",
-                "/ins_health/state",
-                "/diagnostics",
-            ])
-            .spawn()?,
-    );
-    let mut node = Reap(
-        ns.cmd(domain)
-            .args(["node", "--ros-args", "--params-file"])
-            .arg(&params_file)
-            .spawn()?,
-    );
+    let topics = [
+        "/ins/velocity",
+        "/aid/velocity",
+        "/ins_health/state",
+        "/diagnostics",
+    ];
+    let mut rec = ns.record(domain, &out, &topics)?;
+    let mut node = ns.node(domain, Some(&params_file))?;
     std::thread::sleep(Duration::from_secs(3));
-    let mut play = Reap(
-        ns.cmd(domain)
-            .arg("play")
-            .arg(&bag)
-            .args([
-                "--fast",
-                "--max-rate",
-                "1000",
-                "--until",
-                &seconds.to_string(),
-            ])
-            .args(["--delay", "3"])
-            .spawn()?,
-    );
+    let mut play = ns.play(domain, &bag, 1000.0, &["--until", &seconds.to_string()])?;
     let budget = Duration::from_secs_f64(60.0 + seconds * 30.0 / 1000.0 * 2.0);
     wait(&mut play, budget).map_err(|e| format!("play: {e}"))?;
     std::thread::sleep(Duration::from_secs(2));
@@ -359,23 +364,10 @@ fn bad_input_on_the_wire() -> Result<(), Box<dyn std::error::Error>> {
     let ns = Netns::new(&format!("insh-bad-{}", std::process::id()))?;
     let domain = 20 + u16::try_from(std::process::id() % 80)?;
     let out = tmp.join("recorded");
-    let mut rec = Reap(
-        ns.cmd(domain)
-            .arg("record")
-            .arg("-o")
-            .arg(&out)
-            .args(["/ins_health/state", "/diagnostics"])
-            .spawn()?,
-    );
-    let mut node = Reap(ns.cmd(domain).args(["node"]).spawn()?);
+    let mut rec = ns.record(domain, &out, &["/ins_health/state", "/diagnostics"])?;
+    let mut node = ns.node(domain, None)?;
     std::thread::sleep(Duration::from_secs(3));
-    let mut play = Reap(
-        ns.cmd(domain)
-            .arg("play")
-            .arg(&input)
-            .args(["--fast", "--max-rate", "20000", "--delay", "3"])
-            .spawn()?,
-    );
+    let mut play = ns.play(domain, &input, 20000.0, &[])?;
     wait(&mut play, Duration::from_secs(60)).map_err(|e| format!("play: {e}"))?;
     // Everything stopped: wall time carries the node's clock past aid_timeout.
     std::thread::sleep(Duration::from_secs(4));
@@ -441,37 +433,11 @@ fn killed_recorder_leaves_a_replayable_bag() -> Result<(), Box<dyn std::error::E
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp)?;
     let out = tmp.join("recorded");
-    let mut rec = Reap(
-        ns.cmd(domain)
-            .arg("record")
-            .arg("-o")
-            .arg(&out)
-            .args(["/ins/velocity", "/aid/velocity", "/ins_health/state"])
-            .args(["--flush", "1"])
-            .spawn()?,
-    );
-    let mut node = Reap(
-        ns.cmd(domain)
-            .args(["node", "--ros-args", "--params-file"])
-            .arg(&params_file)
-            .spawn()?,
-    );
+    let topics = ["/ins/velocity", "/aid/velocity", "/ins_health/state"];
+    let mut rec = ns.record(domain, &out, &[&topics[..], &["--flush", "1"]].concat())?;
+    let mut node = ns.node(domain, Some(&params_file))?;
     std::thread::sleep(Duration::from_secs(3));
-    let mut play = Reap(
-        ns.cmd(domain)
-            .arg("play")
-            .arg(&bag)
-            .args([
-                "--fast",
-                "--max-rate",
-                "1000",
-                "--until",
-                "600",
-                "--delay",
-                "3",
-            ])
-            .spawn()?,
-    );
+    let mut play = ns.play(domain, &bag, 1000.0, &["--until", "600"])?;
     // About 9 s of playing (~9000 messages), then SIGKILL both, mid-stream.
     std::thread::sleep(Duration::from_secs(12));
     assert!(play.0.try_wait()?.is_none(), "play ended before the kill");
@@ -631,24 +597,11 @@ fn soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
     let ns = Netns::new(&format!("insh-soak-{}", std::process::id()))?;
     let domain = 140 + u16::try_from(std::process::id() % 10)?;
     let out = tmp.join("recorded");
-    let mut rec = Reap(
-        ns.cmd(domain)
-            .arg("record")
-            .arg("-o")
-            .arg(&out)
-            .args(["/ins_health/state", "/diagnostics"])
-            .spawn()?,
-    );
-    let mut node = Reap(ns.cmd(domain).arg("node").spawn()?);
+    let mut rec = ns.record(domain, &out, &["/ins_health/state", "/diagnostics"])?;
+    let mut node = ns.node(domain, None)?;
     let pid = node.0.id();
     std::thread::sleep(Duration::from_secs(3));
-    let mut play = Reap(
-        ns.cmd(domain)
-            .arg("play")
-            .arg(&bag)
-            .args(["--fast", "--max-rate", &rate.to_string(), "--delay", "3"])
-            .spawn()?,
-    );
+    let mut play = ns.play(domain, &bag, rate, &[])?;
     let start = Instant::now();
     let (cpu0, _, _) = proc_usage(pid).ok_or("no /proc for the node")?;
     let mut rss = Vec::new();
@@ -741,22 +694,9 @@ fn record_takes_unknown_types_from_the_graph() -> Result<(), Box<dyn std::error:
     let ns = Netns::new(&format!("insh-graph-{}", std::process::id()))?;
     let domain = 60 + u16::try_from(std::process::id() % 20)?;
     let out = tmp.join("recorded");
-    let mut rec = Reap(
-        ns.cmd(domain)
-            .arg("record")
-            .arg("-o")
-            .arg(&out)
-            .arg("/rig/gnss_velocity")
-            .spawn()?,
-    );
+    let mut rec = ns.record(domain, &out, &["/rig/gnss_velocity"])?;
     std::thread::sleep(Duration::from_secs(1));
-    let mut play = Reap(
-        ns.cmd(domain)
-            .arg("play")
-            .arg(&input)
-            .args(["--fast", "--max-rate", "200", "--delay", "3"])
-            .spawn()?,
-    );
+    let mut play = ns.play(domain, &input, 200.0, &[])?;
     wait(&mut play, Duration::from_secs(60)).map_err(|e| format!("play: {e}"))?;
     std::thread::sleep(Duration::from_secs(1));
     assert!(
