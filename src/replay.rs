@@ -466,15 +466,7 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
     let mut copied: Vec<(String, crate::bag::TopicId)> = Vec::new();
     for name in [&ins_topic, &aid_topic, &TRUTH_TOPIC.to_string()] {
         if let Some(t) = reader.topic(name) {
-            let id = w
-                .add_topic_copied(
-                    &t.name,
-                    &t.type_name,
-                    &t.schema_text,
-                    &t.offered_qos_profiles,
-                    &t.type_hash,
-                )
-                .map_err(ReplayError::Write)?;
+            let id = w.copy_topic(t).map_err(ReplayError::Write)?;
             copied.push((t.name.clone(), id));
         }
     }

@@ -923,15 +923,7 @@ fn inject(
     .unwrap();
     let mut ids = std::collections::HashMap::new();
     for t in reader.topics() {
-        let id = w
-            .add_topic_copied(
-                &t.name,
-                &t.type_name,
-                &t.schema_text,
-                &t.offered_qos_profiles,
-                &t.type_hash,
-            )
-            .unwrap();
+        let id = w.copy_topic(t).unwrap();
         ids.insert(t.name.clone(), id);
     }
     for m in reader.messages() {

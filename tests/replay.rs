@@ -357,15 +357,7 @@ fn damage_messages(bag: &Path, out: &Path, damage: impl Fn(&str, usize) -> bool)
     .unwrap();
     let mut ids = std::collections::HashMap::new();
     for t in reader.topics() {
-        let id = w
-            .add_topic_copied(
-                &t.name,
-                &t.type_name,
-                &t.schema_text,
-                &t.offered_qos_profiles,
-                &t.type_hash,
-            )
-            .unwrap();
+        let id = w.copy_topic(t).unwrap();
         ids.insert(t.name.clone(), (id, 0usize));
     }
     for m in reader.messages() {

@@ -210,25 +210,19 @@ impl BagWriter {
         )
     }
 
-    /// Adds a topic copied from another bag: `offered_qos_profiles` is the channel
-    /// metadata text as read (rosbag2's YAML), written back unchanged.
+    /// Adds a topic as another bag recorded it (a [`BagReader`](super::BagReader)'s
+    /// summary): name, type, schema and hash, and the `offered_qos_profiles` text
+    /// written back unchanged.
     ///
     /// # Errors
     /// As [`Self::add_topic`].
-    pub fn add_topic_copied(
-        &mut self,
-        name: &str,
-        type_name: &str,
-        schema_text: &str,
-        offered_qos_profiles: &str,
-        type_hash: &str,
-    ) -> Result<TopicId, BagError> {
+    pub fn copy_topic(&mut self, t: &super::TopicSummary) -> Result<TopicId, BagError> {
         self.add_topic_inner(
-            name,
-            type_name,
-            schema_text,
-            QosSpec::Text(offered_qos_profiles),
-            type_hash,
+            &t.name,
+            &t.type_name,
+            &t.schema_text,
+            QosSpec::Text(&t.offered_qos_profiles),
+            &t.type_hash,
         )
     }
 
