@@ -8,8 +8,9 @@ use std::path::{Path, PathBuf};
 
 use ins_health::bag::{BagReader, Compression, Layout};
 use ins_health::params::Params;
-use ins_health::replay::{self, BagOutput, SimulateOptions};
+use ins_health::replay::{self, BagOutput};
 use ins_health::sim::SimConfig;
+use ins_health::simulate::{self, SimulateOptions};
 
 /// Selector byte of each type in the `cdr_decode` target.
 const SELECTORS: &[(&str, u8)] = &[
@@ -79,7 +80,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ("sim-none.mcap", Compression::None),
     ] {
         let path = tmp.join(name);
-        let s = replay::simulate(&SimulateOptions {
+        let s = simulate::simulate(&SimulateOptions {
             sim: SimConfig::paper(5.0, 1),
             params: Params::default(),
             output: BagOutput {

@@ -3,22 +3,39 @@
 //! Implements S. M. Gladkin's interval identification of the gyro-drift model on top of
 //! the Kalman filter of the Schuler-loop error model (see `README.md` and the module
 //! docs for the paper's equations).
+//!
+//! # Layers
+//! Each layer depends only on the layers above it in this list (`ARCHITECTURE.md` has
+//! the picture and the data flow):
+//!
+//! - [`estimation`]: the sans-I/O core. The paper's model and modules M1-M6, health
+//!   flags, the two-channel [`Estimator`] with its input alignment. No clock, no I/O,
+//!   no ROS: `push(sample) -> events`.
+//! - [`sim`]: truth simulators that feed the core (the paper's experiment).
+//! - [`params`]: the ROS 2 parameters-file layer: the parameter table, YAML reading,
+//!   validation with the file and key named, the topic and type parameters.
+//! - [`io`]: ROS messages (CDR), MCAP bags in rosbag2's conventions, the conversions
+//!   between messages and the core's types, and the message [`Pipeline`].
+//! - [`ros`]: the live node and `play`/`record` over DDS (ros2-client on RustDDS).
+//! - [`app`]: the command-line tool: `evaluate`, `simulate`, `replay`, `report`.
+//!
+//! The most used modules are re-exported at the root under their short names
+//! (`ins_health::bag`, `ins_health::estimator`, ...), and the main types too.
 
-pub mod bag;
-pub mod bank;
-pub mod convert;
-pub mod estimator;
-pub mod evaluate;
-pub mod health;
-pub mod kalman;
-pub mod live;
-pub mod model;
-pub mod msgs;
-pub mod node;
+pub mod app;
+pub mod estimation;
+pub mod io;
 pub mod params;
-pub mod pipeline;
-pub mod replay;
-pub mod report;
 pub mod ros;
 pub mod sim;
-pub mod units;
+
+pub use app::{evaluate, replay, report, simulate};
+pub use estimation::{bank, estimator, health, kalman, model, units};
+pub use io::{bag, convert, msgs, pipeline, topics};
+pub use ros::{live, node};
+
+pub use estimation::estimator::{Estimator, Event, Input, Update, VelocitySample};
+pub use estimation::params::{EstimatorParams, Frame};
+pub use io::bag::{BagReader, BagWriter};
+pub use io::pipeline::Pipeline;
+pub use params::Params;

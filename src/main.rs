@@ -2,7 +2,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
-mod cli;
+use ins_health::app::cli;
 
 fn main() -> ExitCode {
     let args = cli::Cli::parse();

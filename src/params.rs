@@ -1,4 +1,11 @@
-//! Parameters: one struct, documented defaults, SI units.
+//! The parameters-file layer: ROS 2 `--params-file` YAML and `-p` overrides in, the
+//! core's [`EstimatorParams`] and the adapters' [`IoParams`] out.
+//!
+//! Every parameter is declared once, in its group (`EstimatorParams` in the core,
+//! [`IoParams`] here), with `declare_params!`; this layer reads, checks, documents and
+//! writes them through the groups' `SPECS` tables: the README's parameter table
+//! ([`parameter_markdown`]) and `config/ins_health.yaml` ([`Params::to_ros_yaml`]) are
+//! generated from them, and tests keep the committed copies equal.
 //!
 //! Every quantity is SI (m, s, rad, m/s, m/s^2, rad/s). Files may use another unit only
 //! where the key carries it as a suffix (`sigma_w_nominal_deg_h`, `accel_sigma_mg`,
@@ -18,31 +25,25 @@
 //! Keys are the field names of [`EstimatorParams`] and [`IoParams`] (flat; a nested
 //! map is flattened with dots as rcl does, which yields an unknown key). Wildcard
 //! blocks apply first, then blocks naming the node; blocks for other nodes are
-//! ignored. [`parameter_table`] lists every key with its unit, default and meaning;
-//! `config/ins_health.yaml` sets every key to its default.
+//! ignored.
 
 use std::collections::HashMap;
-use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::units::{DEG_PER_HOUR, MILLI_G, MILLIRAD};
+use crate::estimation::params::{
+    Alt, Check, Choice, FieldMut, FieldRef, Spec, check_value, choice_param_type, declare_params,
+    validate_fields,
+};
+pub use crate::estimation::params::{EstimatorParams, Frame, InvalidParam};
 
+pub mod names;
+mod table;
 #[cfg(test)]
 mod tests;
 mod value;
 
+pub use table::{ParamInfo, parameter_markdown, parameter_table};
 use value::{Entry, Value};
-
-/// Frame convention of the incoming velocity vectors.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Frame {
-    /// East, North, Up (REP 103 navigation frame).
-    #[default]
-    Enu,
-    /// North, East, Down (aerospace convention); converted to ENU on input.
-    Ned,
-}
 
 /// ROS message type carrying a velocity on an input topic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
@@ -56,200 +57,6 @@ pub enum VelocityMsgType {
     Vector3Stamped,
     /// `nav_msgs/msg/Odometry` (twist part; covariance used when valid).
     Odometry,
-}
-
-/// The estimator's model and algorithm parameters (all SI).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct EstimatorParams {
-    /// Gravity g in the Schuler loop, m/s^2.
-    pub gravity: f64,
-    /// Earth radius R in the Schuler loop, m.
-    pub earth_radius: f64,
-    /// Accelerometer error standard deviation sigma_a, m/s^2 (known to the filter).
-    pub accel_sigma: f64,
-    /// Accelerometer error correlation time tau_a, s.
-    pub accel_tau: f64,
-    /// Nominal (a-priori) gyro drift correlation time tau_m, s.
-    pub tau_w_nominal: f64,
-    /// Nominal (a-priori) gyro drift standard deviation sigma_m, rad/s.
-    pub sigma_w_nominal: f64,
-    /// Initial velocity error standard deviation, m/s.
-    pub initial_velocity_sigma: f64,
-    /// Initial tilt (vertical deflection) standard deviation, rad.
-    pub initial_tilt_sigma: f64,
-    /// Aid velocity noise standard deviation when the message carries no valid
-    /// covariance, m/s.
-    pub aid_velocity_sigma: f64,
-    /// Lower edge of the identification box for tau_w, s.
-    pub tau_w_min: f64,
-    /// Upper edge of the identification box for tau_w, s.
-    pub tau_w_max: f64,
-    /// Lower edge of the identification box for sigma_w, rad/s.
-    pub sigma_w_min: f64,
-    /// Upper edge of the identification box for sigma_w, rad/s.
-    pub sigma_w_max: f64,
-    /// Number of log-spaced tau_w cells (>= 3).
-    pub tau_w_cells: usize,
-    /// Number of log-spaced sigma_w cells (>= 3).
-    pub sigma_w_cells: usize,
-    /// Time constant of the forgetting log-likelihood that weights the mixture, s.
-    pub forgetting_time: f64,
-    /// Period of the parameter identification (peak interpolation, interval), s.
-    pub identify_period: f64,
-    /// Chi-square threshold of the identified interval (2 dof; 5.99 is 95%).
-    pub interval_chi2: f64,
-    /// GLR threshold of the model-mismatch flag: 2 (max L_c - L_nominal).
-    ///
-    /// Not chi2_2 at a fixed sample (13.8 at 1e-3): the statistic is watched at every
-    /// sample for hours, and the chance that it ever crosses a level grows with the
-    /// flight's length (measured: 2 of 88 eight-hour channel-runs with a correct model
-    /// crossed 13.8, the highest at 21.3). 30 keeps that below about 1e-3 per 8 h flight
-    /// and delays the detection of the paper's mismatch by about 10 s.
-    pub glr_threshold: f64,
-    /// Length of one block of the block-NIS test, s.
-    pub nis_block_length: f64,
-    /// Number of blocks summed in the block-NIS statistic (its chi-square dof).
-    pub nis_blocks: usize,
-    /// Block-NIS raise threshold (chi2_6 at 1 - 1e-4 by default).
-    pub nis_raise_threshold: f64,
-    /// Block-NIS clear threshold.
-    pub nis_clear_threshold: f64,
-    /// Consecutive blocks above the raise threshold to raise the flag.
-    pub nis_raise_count: usize,
-    /// Consecutive blocks below the clear threshold to clear the flag.
-    pub nis_clear_count: usize,
-    /// Time the best cell must sit on the box boundary before the edge flag, s.
-    pub edge_persistence: f64,
-    /// No aid update for longer than this (message time) makes a channel STALE, s.
-    pub aid_timeout: f64,
-    /// Innovation gate: |nu| / sqrt(S) beyond this rejects the aid sample.
-    pub innovation_gate: f64,
-    /// A stamp going backwards by more than this resets the estimator, s; smaller
-    /// backward steps are rejected.
-    pub time_jump_reset: f64,
-    /// Length of INS history kept for interpolation, s.
-    pub ins_buffer: f64,
-    /// Largest INS sample interval that may be interpolated across, s.
-    pub ins_max_gap: f64,
-    /// Largest number of aid samples waiting for INS coverage.
-    pub max_pending_aid: usize,
-    /// Relative change of gain and innovation variance under which a cell freezes
-    /// its gain (steady state) while dt and r stay the same.
-    pub gain_freeze_tolerance: f64,
-    /// Mixture weights below this are dropped.
-    pub weight_floor: f64,
-}
-
-/// Input/output parameters shared by `replay` and the live node.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct IoParams {
-    /// INS velocity topic.
-    pub ins_topic: String,
-    /// Aid velocity topic.
-    pub aid_topic: String,
-    /// Message type on the INS topic.
-    pub ins_type: VelocityMsgType,
-    /// Message type on the aid topic.
-    pub aid_type: VelocityMsgType,
-    /// Frame of the INS velocity vectors.
-    pub ins_frame: Frame,
-    /// Frame of the aid velocity vectors.
-    pub aid_frame: Frame,
-    /// `hardware_id` written into every diagnostic status.
-    pub hardware_id: String,
-    /// Period of `/diagnostics` in message time, s (also sent at every level change).
-    pub diagnostics_period: f64,
-    /// ROS standard: take time from `/clock`.
-    pub use_sim_time: bool,
-}
-
-/// All parameters of `ins-health`.
-#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
-pub struct Params {
-    /// Model and algorithm.
-    pub estimator: EstimatorParams,
-    /// Topics, types, frames.
-    pub io: IoParams,
-}
-
-impl Default for EstimatorParams {
-    fn default() -> Self {
-        Self {
-            gravity: 9.80665,
-            earth_radius: 6.371e6,
-            accel_sigma: 0.1 * MILLI_G,
-            accel_tau: 1200.0,
-            tau_w_nominal: 3600.0,
-            sigma_w_nominal: 1.0 * DEG_PER_HOUR,
-            initial_velocity_sigma: 0.3,
-            initial_tilt_sigma: 0.3 * MILLIRAD,
-            aid_velocity_sigma: 0.1,
-            tau_w_min: 60.0,
-            tau_w_max: 36000.0,
-            sigma_w_min: 0.001 * DEG_PER_HOUR,
-            sigma_w_max: 10.0 * DEG_PER_HOUR,
-            tau_w_cells: 13,
-            sigma_w_cells: 17,
-            forgetting_time: 3600.0,
-            identify_period: 10.0,
-            interval_chi2: 5.99,
-            glr_threshold: 30.0,
-            nis_block_length: 10.0,
-            nis_blocks: 6,
-            nis_raise_threshold: 27.86,
-            nis_clear_threshold: 5.35,
-            nis_raise_count: 2,
-            nis_clear_count: 3,
-            edge_persistence: 600.0,
-            aid_timeout: 2.0,
-            innovation_gate: 6.0,
-            time_jump_reset: 1.0,
-            ins_buffer: 2.0,
-            ins_max_gap: 0.5,
-            max_pending_aid: 64,
-            gain_freeze_tolerance: 1e-8,
-            weight_floor: 1e-12,
-        }
-    }
-}
-
-impl Default for IoParams {
-    fn default() -> Self {
-        Self {
-            ins_topic: "ins/velocity".into(),
-            aid_topic: "aid/velocity".into(),
-            ins_type: VelocityMsgType::TwistStamped,
-            aid_type: VelocityMsgType::TwistStamped,
-            ins_frame: Frame::Enu,
-            aid_frame: Frame::Enu,
-            hardware_id: "ins".into(),
-            diagnostics_period: 1.0,
-            use_sim_time: false,
-        }
-    }
-}
-
-// ---------------------------------------------------------------------------------------
-// Enum names
-// ---------------------------------------------------------------------------------------
-
-impl Frame {
-    /// The parameter-file spelling: `"enu"` or `"ned"`.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Frame::Enu => "enu",
-            Frame::Ned => "ned",
-        }
-    }
-
-    /// Parses `"enu"` / `"ned"` (case-insensitive).
-    pub fn parse(text: &str) -> Option<Self> {
-        match text.to_ascii_lowercase().as_str() {
-            "enu" => Some(Frame::Enu),
-            "ned" => Some(Frame::Ned),
-            _ => None,
-        }
-    }
 }
 
 impl VelocityMsgType {
@@ -280,6 +87,175 @@ impl VelocityMsgType {
             let full = t.ros_name();
             text == full || text == full.replacen("/msg/", "/", 1)
         })
+    }
+}
+
+impl Choice for VelocityMsgType {
+    fn as_str(&self) -> &'static str {
+        self.ros_name()
+    }
+    fn set_str(&mut self, text: &str) -> bool {
+        Self::parse(text).map(|t| *self = t).is_some()
+    }
+    fn choices(&self) -> Vec<&'static str> {
+        Self::ALL.iter().map(|t| t.ros_name()).collect()
+    }
+    fn quoted(&self) -> bool {
+        true
+    }
+}
+choice_param_type!(VelocityMsgType);
+
+use Check::Any;
+
+declare_params! {
+    /// Input/output parameters shared by `replay` and the live node.
+    #[derive(Debug, Clone, PartialEq, serde::Serialize)]
+    pub struct IoParams {
+        section "topics, message types, frames, diagnostics";
+        /// INS velocity topic.
+        ins_topic: String = "ins/velocity".into();
+        unit "topic", check Check::Name(names::check_topic);
+        /// Aid velocity topic.
+        aid_topic: String = "aid/velocity".into();
+        unit "topic", check Check::Name(names::check_topic);
+        /// Message type on the INS topic: geometry_msgs/msg/TwistStamped, geometry_msgs/msg/TwistWithCovarianceStamped, geometry_msgs/msg/Vector3Stamped or nav_msgs/msg/Odometry.
+        ins_type: VelocityMsgType = VelocityMsgType::TwistStamped;
+        unit "msg type", check Any;
+        /// Message type on the aid topic (same choices as ins_type).
+        aid_type: VelocityMsgType = VelocityMsgType::TwistStamped;
+        unit "msg type", check Any;
+        /// Frame of the INS velocity vectors: enu or ned.
+        ins_frame: Frame = Frame::Enu;
+        unit "enu|ned", check Any;
+        /// Frame of the aid velocity vectors: enu or ned.
+        aid_frame: Frame = Frame::Enu;
+        unit "enu|ned", check Any;
+        /// hardware_id written into every diagnostic status.
+        hardware_id: String = "ins".into();
+        unit "string", check Any;
+        /// Period of /diagnostics in message time (also sent at every level change).
+        diagnostics_period: f64 = 1.0;
+        unit "s", check Check::Positive;
+        /// ROS standard: take time from /clock.
+        use_sim_time: bool = false;
+        unit "bool", check Any;
+    }
+}
+
+impl IoParams {
+    /// Checks the topics (valid ROS names) and the diagnostics period.
+    ///
+    /// # Errors
+    /// [`InvalidParam`] naming the offending key.
+    pub fn validate(&self) -> Result<(), InvalidParam> {
+        validate_fields(self, Self::SPECS)
+    }
+}
+
+/// All parameters of `ins-health`.
+#[derive(Debug, Clone, PartialEq, Default, serde::Serialize)]
+pub struct Params {
+    /// Model and algorithm.
+    pub estimator: EstimatorParams,
+    /// Topics, types, frames.
+    pub io: IoParams,
+}
+
+/// One parameter of either group: the registry the loader and the generated tables
+/// walk, estimator parameters first, in file order.
+#[derive(Debug, Clone, Copy)]
+enum AnySpec {
+    Estimator(&'static Spec<EstimatorParams>),
+    Io(&'static Spec<IoParams>),
+}
+
+macro_rules! any_spec_field {
+    ($($name:ident: $ty:ty),+) => {$(
+        fn $name(self) -> $ty {
+            match self {
+                AnySpec::Estimator(s) => s.$name,
+                AnySpec::Io(s) => s.$name,
+            }
+        }
+    )+};
+}
+
+impl AnySpec {
+    fn all() -> impl Iterator<Item = AnySpec> {
+        EstimatorParams::SPECS
+            .iter()
+            .map(AnySpec::Estimator)
+            .chain(IoParams::SPECS.iter().map(AnySpec::Io))
+    }
+
+    any_spec_field!(
+        key: &'static str,
+        unit: &'static str,
+        doc: &'static str,
+        check: Check,
+        alt: Option<Alt>,
+        file_in_alt: bool,
+        section: Option<&'static str>
+    );
+
+    fn get(self, p: &Params) -> FieldRef<'_> {
+        match self {
+            AnySpec::Estimator(s) => (s.get)(&p.estimator),
+            AnySpec::Io(s) => (s.get)(&p.io),
+        }
+    }
+
+    fn set(self, p: &mut Params) -> FieldMut<'_> {
+        match self {
+            AnySpec::Estimator(s) => (s.set)(&mut p.estimator),
+            AnySpec::Io(s) => (s.set)(&mut p.io),
+        }
+    }
+}
+
+/// The closest known key (SI or suffix form) within edit distance 3; for a dotted key
+/// (a flattened nested map) whose last part is a known key, that key.
+fn suggest(key: &str) -> Option<String> {
+    let last = key.rsplit('.').next().unwrap_or(key);
+    AnySpec::all()
+        .flat_map(|s| {
+            std::iter::once(s.key().to_owned())
+                .chain(s.alt().map(|a| format!("{}{}", s.key(), a.suffix)))
+        })
+        .map(|c| {
+            let d = if c == last {
+                0
+            } else {
+                strsim::levenshtein(key, &c)
+            };
+            (d, c)
+        })
+        .filter(|(d, _)| *d <= 3)
+        .min_by_key(|(d, _)| *d)
+        .map(|(_, c)| c)
+}
+
+/// Finds the spec of a key; the `Alt` is `Some` when the key is the suffix form.
+fn lookup(key: &str) -> Option<(AnySpec, Option<Alt>)> {
+    AnySpec::all().find_map(|s| {
+        if s.key() == key {
+            Some((s, None))
+        } else {
+            s.alt()
+                .filter(|a| key.strip_suffix(a.suffix) == Some(s.key()))
+                .map(|a| (s, Some(a)))
+        }
+    })
+}
+
+/// `"a"`, `"a" or "b"`, `"a", "b" or "c"`.
+fn one_of(choices: &[&str]) -> String {
+    let quoted: Vec<String> = choices.iter().map(|c| format!("{c:?}")).collect();
+    match quoted.split_last() {
+        None => String::new(),
+        Some((last, [])) => last.clone(),
+        Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
     }
 }
 
@@ -406,6 +382,16 @@ fn prefix(origin: &str) -> String {
     }
 }
 
+impl From<InvalidParam> for ParamError {
+    fn from(e: InvalidParam) -> Self {
+        ParamError::InvalidValue {
+            origin: String::new(),
+            key: e.key,
+            reason: e.reason,
+        }
+    }
+}
+
 impl ParamError {
     /// The parameter key the error is about, when there is one.
     pub fn key(&self) -> Option<&str> {
@@ -431,755 +417,6 @@ impl ParamError {
         }
         self
     }
-}
-
-// ---------------------------------------------------------------------------------------
-// The parameter table
-// ---------------------------------------------------------------------------------------
-
-/// One row of the parameter table: key, unit, default and meaning.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ParamInfo {
-    /// The key in a parameters file (SI form).
-    pub key: &'static str,
-    /// SI unit (`"-"` for dimensionless, `"count"`, `"bool"`, `"string"`, ...).
-    pub unit: &'static str,
-    /// The default, formatted as in a parameters file (SI).
-    pub default: String,
-    /// What the parameter is.
-    pub doc: &'static str,
-    /// Documented alternative key with a unit suffix (e.g. `sigma_w_nominal_deg_h`).
-    pub alt_key: Option<String>,
-    /// Unit of the alternative key (e.g. `deg/h`).
-    pub alt_unit: Option<&'static str>,
-}
-
-/// A documented unit-suffix form of a key.
-#[derive(Debug, Clone, Copy)]
-struct Alt {
-    suffix: &'static str,
-    unit: &'static str,
-    /// SI value = file value * factor.
-    factor: f64,
-}
-
-const DEG_H: Alt = Alt {
-    suffix: "_deg_h",
-    unit: "deg/h",
-    factor: DEG_PER_HOUR,
-};
-const MG: Alt = Alt {
-    suffix: "_mg",
-    unit: "mg",
-    factor: MILLI_G,
-};
-const MRAD: Alt = Alt {
-    suffix: "_mrad",
-    unit: "mrad",
-    factor: MILLIRAD,
-};
-
-/// Range check of one field on its own.
-#[derive(Debug, Clone, Copy)]
-enum Check {
-    /// Finite and > 0.
-    Positive,
-    /// Finite and >= 0.
-    NonNegative,
-    /// 0 < x < 1.
-    OpenUnit,
-    /// min <= n <= max.
-    Count { min: usize, max: usize },
-    /// Non-empty valid ROS topic name.
-    Topic,
-    /// Anything of the right type.
-    Any,
-}
-
-enum FieldRef<'a> {
-    F64(&'a f64),
-    Usize(&'a usize),
-    Bool(&'a bool),
-    Str(&'a String),
-    Frame(&'a Frame),
-    MsgType(&'a VelocityMsgType),
-}
-
-enum FieldMut<'a> {
-    F64(&'a mut f64),
-    Usize(&'a mut usize),
-    Bool(&'a mut bool),
-    Str(&'a mut String),
-    Frame(&'a mut Frame),
-    MsgType(&'a mut VelocityMsgType),
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Group {
-    Estimator,
-    Io,
-}
-
-struct Spec {
-    group: Group,
-    key: &'static str,
-    unit: &'static str,
-    doc: &'static str,
-    check: Check,
-    alt: Option<Alt>,
-    get: for<'a> fn(&'a Params) -> FieldRef<'a>,
-    set: for<'a> fn(&'a mut Params) -> FieldMut<'a>,
-}
-
-macro_rules! spec {
-    (@group estimator) => {
-        Group::Estimator
-    };
-    (@group io) => {
-        Group::Io
-    };
-    ($group:ident . $field:ident, $kind:ident, $unit:expr, $check:expr, $alt:expr, $doc:expr) => {
-        Spec {
-            group: spec!(@group $group),
-            key: stringify!($field),
-            unit: $unit,
-            doc: $doc,
-            check: $check,
-            alt: $alt,
-            get: |p| FieldRef::$kind(&p.$group.$field),
-            set: |p| FieldMut::$kind(&mut p.$group.$field),
-        }
-    };
-}
-
-const fn count(min: usize, max: usize) -> Check {
-    Check::Count { min, max }
-}
-
-use Check::{Any, NonNegative, OpenUnit, Positive, Topic};
-
-/// Every parameter, in file order.
-static SPECS: &[Spec] = &[
-    spec!(
-        estimator.gravity,
-        F64,
-        "m/s^2",
-        Positive,
-        None,
-        "Gravity g in the Schuler loop."
-    ),
-    spec!(
-        estimator.earth_radius,
-        F64,
-        "m",
-        Positive,
-        None,
-        "Earth radius R in the Schuler loop."
-    ),
-    spec!(
-        estimator.accel_sigma,
-        F64,
-        "m/s^2",
-        Positive,
-        Some(MG),
-        "Accelerometer error standard deviation sigma_a (known to the filter)."
-    ),
-    spec!(
-        estimator.accel_tau,
-        F64,
-        "s",
-        Positive,
-        None,
-        "Accelerometer error correlation time tau_a."
-    ),
-    spec!(
-        estimator.tau_w_nominal,
-        F64,
-        "s",
-        Positive,
-        None,
-        "Nominal (a-priori) gyro drift correlation time tau_m."
-    ),
-    spec!(
-        estimator.sigma_w_nominal,
-        F64,
-        "rad/s",
-        Positive,
-        Some(DEG_H),
-        "Nominal (a-priori) gyro drift standard deviation sigma_m."
-    ),
-    spec!(
-        estimator.initial_velocity_sigma,
-        F64,
-        "m/s",
-        Positive,
-        None,
-        "Initial velocity error standard deviation."
-    ),
-    spec!(
-        estimator.initial_tilt_sigma,
-        F64,
-        "rad",
-        Positive,
-        Some(MRAD),
-        "Initial tilt (vertical deflection) standard deviation."
-    ),
-    spec!(
-        estimator.aid_velocity_sigma,
-        F64,
-        "m/s",
-        Positive,
-        None,
-        "Aid velocity noise standard deviation when the message carries no valid covariance."
-    ),
-    spec!(
-        estimator.tau_w_min,
-        F64,
-        "s",
-        Positive,
-        None,
-        "Lower edge of the identification box for tau_w."
-    ),
-    spec!(
-        estimator.tau_w_max,
-        F64,
-        "s",
-        Positive,
-        None,
-        "Upper edge of the identification box for tau_w (> tau_w_min)."
-    ),
-    spec!(
-        estimator.sigma_w_min,
-        F64,
-        "rad/s",
-        Positive,
-        Some(DEG_H),
-        "Lower edge of the identification box for sigma_w."
-    ),
-    spec!(
-        estimator.sigma_w_max,
-        F64,
-        "rad/s",
-        Positive,
-        Some(DEG_H),
-        "Upper edge of the identification box for sigma_w (> sigma_w_min)."
-    ),
-    spec!(
-        estimator.tau_w_cells,
-        Usize,
-        "count",
-        count(3, 200),
-        None,
-        "Number of log-spaced tau_w cells (3..=200)."
-    ),
-    spec!(
-        estimator.sigma_w_cells,
-        Usize,
-        "count",
-        count(3, 200),
-        None,
-        "Number of log-spaced sigma_w cells (3..=200)."
-    ),
-    spec!(
-        estimator.forgetting_time,
-        F64,
-        "s",
-        Positive,
-        None,
-        "Time constant of the forgetting log-likelihood that weights the mixture."
-    ),
-    spec!(
-        estimator.identify_period,
-        F64,
-        "s",
-        Positive,
-        None,
-        "Period of the parameter identification (peak interpolation, interval)."
-    ),
-    spec!(
-        estimator.interval_chi2,
-        F64,
-        "-",
-        Positive,
-        None,
-        "Chi-square threshold of the identified interval (2 dof; 5.99 is 95%)."
-    ),
-    spec!(
-        estimator.glr_threshold,
-        F64,
-        "-",
-        Positive,
-        None,
-        "GLR threshold of the model-mismatch flag: 2 (max L_c - L_nominal)."
-    ),
-    spec!(
-        estimator.nis_block_length,
-        F64,
-        "s",
-        Positive,
-        None,
-        "Length of one block of the block-NIS test."
-    ),
-    spec!(
-        estimator.nis_blocks,
-        Usize,
-        "count",
-        count(1, 10_000),
-        None,
-        "Number of blocks summed in the block-NIS statistic (its chi-square dof)."
-    ),
-    spec!(
-        estimator.nis_raise_threshold,
-        F64,
-        "-",
-        Positive,
-        None,
-        "Block-NIS raise threshold (chi2_6 at 1 - 1e-4 by default)."
-    ),
-    spec!(
-        estimator.nis_clear_threshold,
-        F64,
-        "-",
-        Positive,
-        None,
-        "Block-NIS clear threshold (< nis_raise_threshold)."
-    ),
-    spec!(
-        estimator.nis_raise_count,
-        Usize,
-        "count",
-        count(1, 1_000_000),
-        None,
-        "Consecutive blocks above the raise threshold to raise the flag."
-    ),
-    spec!(
-        estimator.nis_clear_count,
-        Usize,
-        "count",
-        count(1, 1_000_000),
-        None,
-        "Consecutive blocks below the clear threshold to clear the flag."
-    ),
-    spec!(
-        estimator.edge_persistence,
-        F64,
-        "s",
-        NonNegative,
-        None,
-        "Time the best cell must sit on the box boundary before the edge flag."
-    ),
-    spec!(
-        estimator.aid_timeout,
-        F64,
-        "s",
-        Positive,
-        None,
-        "No aid update for longer than this (message time) makes a channel STALE."
-    ),
-    spec!(
-        estimator.innovation_gate,
-        F64,
-        "-",
-        Positive,
-        None,
-        "Innovation gate: |nu| / sqrt(S) beyond this rejects the aid sample."
-    ),
-    spec!(
-        estimator.time_jump_reset,
-        F64,
-        "s",
-        Positive,
-        None,
-        "A stamp going backwards by more than this resets the estimator; smaller backward steps are rejected."
-    ),
-    spec!(
-        estimator.ins_buffer,
-        F64,
-        "s",
-        Positive,
-        None,
-        "Length of INS history kept for interpolation."
-    ),
-    spec!(
-        estimator.ins_max_gap,
-        F64,
-        "s",
-        Positive,
-        None,
-        "Largest INS sample interval that may be interpolated across (<= ins_buffer)."
-    ),
-    spec!(
-        estimator.max_pending_aid,
-        Usize,
-        "count",
-        count(1, 100_000),
-        None,
-        "Largest number of aid samples waiting for INS coverage (1..=100000)."
-    ),
-    spec!(
-        estimator.gain_freeze_tolerance,
-        F64,
-        "-",
-        NonNegative,
-        None,
-        "Relative change of gain and innovation variance under which a cell freezes its gain (steady state)."
-    ),
-    spec!(
-        estimator.weight_floor,
-        F64,
-        "-",
-        OpenUnit,
-        None,
-        "Mixture weights below this are dropped (0 < weight_floor < 1)."
-    ),
-    spec!(
-        io.ins_topic,
-        Str,
-        "topic",
-        Topic,
-        None,
-        "INS velocity topic."
-    ),
-    spec!(
-        io.aid_topic,
-        Str,
-        "topic",
-        Topic,
-        None,
-        "Aid velocity topic."
-    ),
-    spec!(
-        io.ins_type,
-        MsgType,
-        "msg type",
-        Any,
-        None,
-        "Message type on the INS topic: geometry_msgs/msg/TwistStamped, geometry_msgs/msg/TwistWithCovarianceStamped, geometry_msgs/msg/Vector3Stamped or nav_msgs/msg/Odometry."
-    ),
-    spec!(
-        io.aid_type,
-        MsgType,
-        "msg type",
-        Any,
-        None,
-        "Message type on the aid topic (same choices as ins_type)."
-    ),
-    spec!(
-        io.ins_frame,
-        Frame,
-        "enu|ned",
-        Any,
-        None,
-        "Frame of the INS velocity vectors: enu or ned."
-    ),
-    spec!(
-        io.aid_frame,
-        Frame,
-        "enu|ned",
-        Any,
-        None,
-        "Frame of the aid velocity vectors: enu or ned."
-    ),
-    spec!(
-        io.hardware_id,
-        Str,
-        "string",
-        Any,
-        None,
-        "hardware_id written into every diagnostic status."
-    ),
-    spec!(
-        io.diagnostics_period,
-        F64,
-        "s",
-        Positive,
-        None,
-        "Period of /diagnostics in message time (also sent at every level change)."
-    ),
-    spec!(
-        io.use_sim_time,
-        Bool,
-        "bool",
-        Any,
-        None,
-        "ROS standard: take time from /clock."
-    ),
-];
-
-/// Every parameter with its SI unit, default and meaning, in file order (feeds the
-/// README table and `config/ins_health.yaml`).
-pub fn parameter_table() -> Vec<ParamInfo> {
-    let defaults = Params::default();
-    SPECS
-        .iter()
-        .map(|s| ParamInfo {
-            key: s.key,
-            unit: s.unit,
-            default: format_field(&(s.get)(&defaults)),
-            doc: s.doc,
-            alt_key: s.alt.map(|a| format!("{}{}", s.key, a.suffix)),
-            alt_unit: s.alt.map(|a| a.unit),
-        })
-        .collect()
-}
-
-/// Formats a float so that any YAML parser (1.1 or 1.2, rcl's included) reads it back
-/// as the same double: shortest round-trip digits, always with a `.`.
-fn format_f64(x: f64) -> String {
-    if x.is_nan() {
-        return ".nan".into();
-    }
-    if x.is_infinite() {
-        return if x > 0.0 {
-            ".inf".into()
-        } else {
-            "-.inf".into()
-        };
-    }
-    let s = format!("{x:?}");
-    if s.contains('.') {
-        s
-    } else if let Some(e) = s.find('e') {
-        format!("{}.0{}", &s[..e], &s[e..])
-    } else {
-        format!("{s}.0")
-    }
-}
-
-fn quote(s: &str) -> String {
-    let mut out = String::with_capacity(s.len() + 2);
-    out.push('"');
-    for c in s.chars() {
-        match c {
-            '"' => out.push_str("\\\""),
-            '\\' => out.push_str("\\\\"),
-            '\n' => out.push_str("\\n"),
-            '\t' => out.push_str("\\t"),
-            c if c.is_control() => {
-                let _ = write!(out, "\\u{:04x}", u32::from(c));
-            }
-            c => out.push(c),
-        }
-    }
-    out.push('"');
-    out
-}
-
-fn format_field(f: &FieldRef<'_>) -> String {
-    match f {
-        FieldRef::F64(x) => format_f64(**x),
-        FieldRef::Usize(n) => n.to_string(),
-        FieldRef::Bool(b) => b.to_string(),
-        FieldRef::Str(s) => quote(s),
-        FieldRef::Frame(fr) => fr.as_str().to_owned(),
-        FieldRef::MsgType(t) => quote(t.ros_name()),
-    }
-}
-
-/// Levenshtein distance (characters), for "did you mean" suggestions.
-fn levenshtein(a: &str, b: &str) -> usize {
-    let b: Vec<char> = b.chars().collect();
-    let mut prev: Vec<usize> = (0..=b.len()).collect();
-    let mut cur = vec![0; b.len() + 1];
-    for (i, ca) in a.chars().enumerate() {
-        cur[0] = i + 1;
-        for (j, cb) in b.iter().enumerate() {
-            let sub = prev[j] + usize::from(ca != *cb);
-            cur[j + 1] = sub.min(prev[j + 1] + 1).min(cur[j] + 1);
-        }
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    prev[b.len()]
-}
-
-/// The closest known key (SI or suffix form) within distance 3; for a dotted key
-/// (flattened nested map) whose last part is a known key, that key.
-fn suggest(key: &str) -> Option<String> {
-    let candidates = SPECS.iter().flat_map(|s| {
-        std::iter::once(s.key.to_owned()).chain(s.alt.map(|a| format!("{}{}", s.key, a.suffix)))
-    });
-    let last = key.rsplit('.').next().unwrap_or(key);
-    let mut best: Option<(usize, String)> = None;
-    for c in candidates {
-        let d = levenshtein(key, &c).min(if last == c { 0 } else { usize::MAX });
-        if d <= 3 && best.as_ref().is_none_or(|(bd, _)| d < *bd) {
-            best = Some((d, c));
-        }
-    }
-    best.map(|(_, c)| c)
-}
-
-/// Finds the spec of a key; the `Alt` is `Some` when the key is the suffix form.
-fn lookup(key: &str) -> Option<(&'static Spec, Option<Alt>)> {
-    SPECS.iter().find_map(|s| {
-        if s.key == key {
-            Some((s, None))
-        } else {
-            s.alt
-                .filter(|a| key.strip_suffix(a.suffix) == Some(s.key))
-                .map(|a| (s, Some(a)))
-        }
-    })
-}
-
-/// Checks a ROS topic name (relative, absolute or `~`-private; no substitutions).
-fn check_topic(name: &str) -> Result<(), String> {
-    if name.is_empty() {
-        return Err("must be a non-empty ROS topic name".into());
-    }
-    let bad = |why: &str| Err(format!("{name:?} is not a valid ROS topic name: {why}"));
-    if let Some(c) = name
-        .chars()
-        .find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '_' | '/' | '~')))
-    {
-        return bad(&format!(
-            "character {c:?} (only letters, digits, '_', '/' and a leading '~' are allowed)"
-        ));
-    }
-    if name.chars().skip(1).any(|c| c == '~') {
-        return bad("'~' may only be the first character");
-    }
-    if name.starts_with('~') && name.len() > 1 && !name.starts_with("~/") {
-        return bad("'~' must be followed by '/'");
-    }
-    if name.ends_with('/') {
-        return bad("it must not end with '/'");
-    }
-    if name.contains("//") {
-        return bad("it must not contain '//'");
-    }
-    if name
-        .split('/')
-        .any(|token| token.starts_with(|c: char| c.is_ascii_digit()))
-    {
-        return bad("a name part must not start with a digit");
-    }
-    Ok(())
-}
-
-/// Checks one field on its own; `unit` is the unit the value is expressed in.
-fn check_value(check: Check, value: &FieldRef<'_>, unit: &str) -> Result<(), String> {
-    let unit_sp = if unit == "-" {
-        String::new()
-    } else {
-        format!(" {unit}")
-    };
-    match (check, value) {
-        (Check::Positive, FieldRef::F64(x)) if !(x.is_finite() && **x > 0.0) => {
-            Err(format!("must be a finite number > 0{unit_sp}, got {x}"))
-        }
-        (Check::NonNegative, FieldRef::F64(x)) if !(x.is_finite() && **x >= 0.0) => {
-            Err(format!("must be a finite number >= 0{unit_sp}, got {x}"))
-        }
-        (Check::OpenUnit, FieldRef::F64(x)) if !(**x > 0.0 && **x < 1.0) => {
-            Err(format!("must be > 0 and < 1, got {x}"))
-        }
-        (Check::Count { min, max }, FieldRef::Usize(n)) if **n < min || **n > max => {
-            Err(format!("must be an integer in {min}..={max}, got {n}"))
-        }
-        (Check::Topic, FieldRef::Str(s)) => check_topic(s),
-        _ => Ok(()),
-    }
-}
-
-/// Checks `lo < hi` (`strict`) or `lo <= hi`, naming `lo` in the error.
-fn ordered(
-    lo: &str,
-    lo_v: f64,
-    hi: &str,
-    hi_v: f64,
-    strict: bool,
-    show: impl Fn(f64) -> String,
-) -> Result<(), ParamError> {
-    if (strict && lo_v < hi_v) || (!strict && lo_v <= hi_v) {
-        Ok(())
-    } else {
-        let op = if strict { "<" } else { "<=" };
-        Err(invalid(
-            lo,
-            format!("must be {op} {hi} ({}), got {}", show(hi_v), show(lo_v)),
-        ))
-    }
-}
-
-fn invalid(key: &str, reason: String) -> ParamError {
-    ParamError::InvalidValue {
-        origin: String::new(),
-        key: key.to_owned(),
-        reason,
-    }
-}
-
-impl EstimatorParams {
-    /// Checks every estimator parameter on its own and against the others.
-    ///
-    /// # Errors
-    /// [`ParamError::InvalidValue`] naming the first offending key (empty `origin`).
-    pub fn validate(&self) -> Result<(), ParamError> {
-        let p = Params {
-            estimator: self.clone(),
-            io: IoParams::default(),
-        };
-        validate_fields(&p, Group::Estimator)?;
-        let e = self;
-        let seconds = |x: f64| format!("{x} s");
-        let rad_s = |x: f64| format!("{x:e} rad/s = {} deg/h", x / DEG_PER_HOUR);
-        let plain = |x: f64| format!("{x}");
-        ordered(
-            "tau_w_min",
-            e.tau_w_min,
-            "tau_w_max",
-            e.tau_w_max,
-            true,
-            seconds,
-        )?;
-        ordered(
-            "sigma_w_min",
-            e.sigma_w_min,
-            "sigma_w_max",
-            e.sigma_w_max,
-            true,
-            rad_s,
-        )?;
-        ordered(
-            "nis_clear_threshold",
-            e.nis_clear_threshold,
-            "nis_raise_threshold",
-            e.nis_raise_threshold,
-            true,
-            plain,
-        )?;
-        ordered(
-            "ins_max_gap",
-            e.ins_max_gap,
-            "ins_buffer",
-            e.ins_buffer,
-            false,
-            seconds,
-        )?;
-        Ok(())
-    }
-}
-
-impl IoParams {
-    /// Checks the topics (valid ROS names) and the diagnostics period.
-    ///
-    /// # Errors
-    /// [`ParamError::InvalidValue`] naming the offending key (empty `origin`).
-    pub fn validate(&self) -> Result<(), ParamError> {
-        let p = Params {
-            estimator: EstimatorParams::default(),
-            io: self.clone(),
-        };
-        validate_fields(&p, Group::Io)
-    }
-}
-
-fn validate_fields(p: &Params, group: Group) -> Result<(), ParamError> {
-    for s in SPECS.iter().filter(|s| s.group == group) {
-        check_value(s.check, &(s.get)(p), s.unit).map_err(|reason| invalid(s.key, reason))?;
-    }
-    Ok(())
 }
 
 // ---------------------------------------------------------------------------------------
@@ -1333,14 +570,14 @@ fn unknown_key(key: &str, origin: &str) -> ParamError {
     }
 }
 
-fn resolve(key: &str, origin: &str) -> Result<(&'static Spec, Option<Alt>), ParamError> {
+fn resolve(key: &str, origin: &str) -> Result<(AnySpec, Option<Alt>), ParamError> {
     lookup(key).ok_or_else(|| unknown_key(key, origin))
 }
 
 /// Stores one value (converted to SI) after checking its type and its own range.
 fn set_value(
     p: &mut Params,
-    spec: &Spec,
+    spec: AnySpec,
     alt: Option<Alt>,
     key: &str,
     value: &Value,
@@ -1357,8 +594,9 @@ fn set_value(
         key: key.to_owned(),
         reason,
     };
-    let unit = alt.map_or(spec.unit, |a| a.unit);
-    match (spec.set)(p) {
+    let unit = alt.map_or(spec.unit(), |a| a.unit);
+    let check = spec.check();
+    match spec.set(p) {
         FieldMut::F64(slot) => {
             let raw = match value {
                 Value::Float(f) => *f,
@@ -1367,7 +605,7 @@ fn set_value(
                 Value::Int(i) => *i as f64,
                 _ => return Err(wrong(format!("a number ({unit})"))),
             };
-            check_value(spec.check, &FieldRef::F64(&raw), unit).map_err(bad)?;
+            check_value(check, &FieldRef::F64(&raw), unit).map_err(bad)?;
             *slot = alt.map_or(raw, |a| raw * a.factor);
         }
         FieldMut::Usize(slot) => {
@@ -1375,14 +613,14 @@ fn set_value(
                 return Err(wrong("an integer".into()));
             };
             let n = usize::try_from(*i).map_err(|_| {
-                bad(match spec.check {
+                bad(match check {
                     Check::Count { min, max } => {
                         format!("must be an integer in {min}..={max}, got {i}")
                     }
                     _ => format!("must be a non-negative integer, got {i}"),
                 })
             })?;
-            check_value(spec.check, &FieldRef::Usize(&n), unit).map_err(bad)?;
+            check_value(check, &FieldRef::Usize(&n), unit).map_err(bad)?;
             *slot = n;
         }
         FieldMut::Bool(slot) => {
@@ -1395,24 +633,17 @@ fn set_value(
             let Value::Str(s) = value else {
                 return Err(wrong("a string".into()));
             };
-            check_value(spec.check, &FieldRef::Str(s), unit).map_err(bad)?;
+            check_value(check, &FieldRef::Str(s), unit).map_err(bad)?;
             slot.clone_from(s);
         }
-        FieldMut::Frame(slot) => {
+        FieldMut::Choice(slot) => {
+            let choices = one_of(&slot.choices());
             let Value::Str(s) = value else {
-                return Err(wrong("a string (\"enu\" or \"ned\")".into()));
+                return Err(wrong(format!("a string ({choices})")));
             };
-            *slot = Frame::parse(s)
-                .ok_or_else(|| bad(format!("must be \"enu\" or \"ned\", got {s:?}")))?;
-        }
-        FieldMut::MsgType(slot) => {
-            let Value::Str(s) = value else {
-                return Err(wrong("a ROS message type name (string)".into()));
-            };
-            *slot = VelocityMsgType::parse(s).ok_or_else(|| {
-                let names: Vec<&str> = VelocityMsgType::ALL.iter().map(|t| t.ros_name()).collect();
-                bad(format!("must be one of {}, got {s:?}", names.join(", ")))
-            })?;
+            if !slot.set_str(s) {
+                return Err(bad(format!("must be {choices}, got {s:?}")));
+            }
         }
     }
     Ok(())
@@ -1537,7 +768,7 @@ impl Params {
         let mut resolved = Vec::with_capacity(flat.len());
         for f in &flat {
             let (spec, alt) = resolve(&f.key, &f.origin)?;
-            if let Some((other, other_origin)) = seen.insert(spec.key, (&f.key, &f.origin)) {
+            if let Some((other, other_origin)) = seen.insert(spec.key(), (&f.key, &f.origin)) {
                 return Err(ParamError::Conflict {
                     origin: f.origin.clone(),
                     key: f.key.clone(),
@@ -1588,46 +819,6 @@ impl Params {
     /// [`ParamError::InvalidValue`] naming the first offending key (empty `origin`).
     pub fn validate(&self) -> Result<(), ParamError> {
         self.estimator.validate()?;
-        self.io.validate()
+        Ok(self.io.validate()?)
     }
-
-    /// A complete ROS 2 parameters file (`/**` block, every key, SI units, unit as a
-    /// comment) that [`Params::from_yaml_str`] loads back to an equal struct.
-    pub fn to_ros_yaml(&self) -> String {
-        let mut out = String::from(
-            "# ins_health parameters (SI units), generated by ins-health.\n/**:\n  ros__parameters:\n",
-        );
-        for s in SPECS {
-            let _ = writeln!(
-                out,
-                "    {}: {}  # {}",
-                s.key,
-                format_field(&(s.get)(self)),
-                s.unit
-            );
-        }
-        out
-    }
-}
-
-/// The parameter table as Markdown (the README's, kept equal by a test).
-pub fn parameter_markdown() -> String {
-    let mut out =
-        String::from("| key | unit | default | other unit | meaning |\n|---|---|---|---|---|\n");
-    for p in parameter_table() {
-        let alt = match (&p.alt_key, p.alt_unit) {
-            (Some(k), Some(u)) => format!("`{k}` ({u})"),
-            _ => String::new(),
-        };
-        let unit = if p.unit.is_empty() { "-" } else { p.unit };
-        out.push_str(&format!(
-            "| `{}` | {} | `{}` | {} | {} |\n",
-            p.key,
-            unit,
-            p.default,
-            alt,
-            p.doc.replace('|', "\\|")
-        ));
-    }
-    out
 }

@@ -15,8 +15,9 @@ use ins_health::estimator::{Estimator, Event, Input, InputCounters, RejectReason
 use ins_health::health::Level;
 use ins_health::msgs::{InsHealth, decode_cdr};
 use ins_health::params::{EstimatorParams, Params};
-use ins_health::replay::{self, BagOutput, ReplayOptions, ReplaySummary, SimulateOptions};
+use ins_health::replay::{self, BagOutput, ReplayOptions, ReplaySummary};
 use ins_health::sim::{SimConfig, SimEvent, Simulator};
+use ins_health::simulate::{self, SimulateOptions};
 
 /// One second, ns.
 const S: i64 = 1_000_000_000;
@@ -896,7 +897,7 @@ fn bare(path: PathBuf) -> BagOutput {
 /// The clean flight's first `seconds` as a bag (the simulator's topics and messages).
 fn clean_bag(dir: &Path, seconds: f64) -> PathBuf {
     let path = dir.join("clean.mcap");
-    replay::simulate(&SimulateOptions {
+    simulate::simulate(&SimulateOptions {
         sim: sim_config(seconds),
         params: Params::default(),
         output: bare(path.clone()),
@@ -951,7 +952,7 @@ fn replay_states(bag: &Path, out: &Path) -> (ReplaySummary, Vec<InsHealth>) {
         .unwrap()
         .messages()
         .iter()
-        .filter(|m| &*m.topic == replay::STATE_TOPIC)
+        .filter(|m| &*m.topic == ins_health::topics::STATE_IN_BAG)
         .map(|m| decode_cdr::<InsHealth>(&m.data).unwrap())
         .collect();
     (summary, states)

@@ -323,7 +323,7 @@ fn bad_input_on_the_wire() -> Result<(), Box<dyn std::error::Error>> {
     std::fs::create_dir_all(&tmp)?;
     let input = tmp.join("bad");
     let mut w = BagWriter::create(&input, Options::default())?;
-    let qos = [ins_health::replay::sensor_qos()];
+    let qos = [ins_health::bag::Qos::sensor_data()];
     let ins = w.add_topic_for::<TwistStamped>("/ins/velocity", &qos)?;
     let aid = w.add_topic_for::<TwistStamped>("/aid/velocity", &qos)?;
     let t0: i64 = 1_760_000_000_000_000_000;
@@ -682,7 +682,7 @@ fn record_takes_unknown_types_from_the_graph() -> Result<(), Box<dyn std::error:
     std::fs::create_dir_all(&tmp)?;
     let input = tmp.join("rig");
     let mut w = BagWriter::create(&input, Options::default())?;
-    let qos = [ins_health::replay::sensor_qos()];
+    let qos = [ins_health::bag::Qos::sensor_data()];
     let topic = w.add_topic_for::<TwistStamped>("/rig/gnss_velocity", &qos)?;
     let t0: i64 = 1_760_000_000_000_000_000;
     for k in 0..200i64 {

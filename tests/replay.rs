@@ -11,8 +11,9 @@ use ins_health::bag::{BagReader, BagWriter, Compression, Layout, Options};
 use ins_health::health::Level;
 use ins_health::msgs::{InsHealth, SimTruth, decode_cdr};
 use ins_health::params::{Params, VelocityMsgType};
-use ins_health::replay::{self, BagOutput, ReplayOptions, ReplaySummary, SimulateOptions};
+use ins_health::replay::{self, BagOutput, ReplayOptions, ReplaySummary};
 use ins_health::sim::SimConfig;
+use ins_health::simulate::{self, SimulateOptions};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
 
@@ -76,7 +77,7 @@ fn short_bag(dir: &Path, name: &str, minutes: f64, params: &Params) -> PathBuf {
     let path = dir.join(name);
     let mut sim = SimConfig::paper(minutes * 60.0, 5);
     sim.ins_rate = 10.0;
-    replay::simulate(&SimulateOptions {
+    simulate::simulate(&SimulateOptions {
         sim,
         params: params.clone(),
         output: bare(path.clone()),

@@ -8,8 +8,9 @@ use std::sync::OnceLock;
 use ins_health::bag::{BagReader, Compression, Layout};
 use ins_health::msgs::{self, InsHealth};
 use ins_health::params::Params;
-use ins_health::replay::{self, BagOutput, NOMINAL_TOPIC, ReplayOptions, STATE_TOPIC};
+use ins_health::replay::{self, BagOutput, ReplayOptions};
 use ins_health::report::{self, ReportSummary, decimate};
+use ins_health::topics::{NOMINAL as NOMINAL_TOPIC, STATE_IN_BAG as STATE_TOPIC};
 use ins_health::units::DEG_PER_HOUR;
 
 fn root() -> PathBuf {

@@ -2,7 +2,9 @@
 
 use std::path::PathBuf;
 
+use super::table::format_f64;
 use super::*;
+use crate::estimation::units::{DEG_PER_HOUR, MILLI_G, MILLIRAD};
 
 const FILE: &str = "config/test.yaml";
 
@@ -356,8 +358,10 @@ fn round_trip() {
             .unwrap_or_else(|e| panic!("{e}\n{text}"));
         assert_eq!(back, params, "{text}");
         for info in parameter_table() {
+            let alt = info.alt_key.as_ref().map(|k| format!("    {k}: "));
             assert!(
-                text.contains(&format!("    {}: ", info.key)),
+                text.contains(&format!("    {}: ", info.key))
+                    || alt.is_some_and(|a| text.contains(&a)),
                 "{}",
                 info.key
             );
@@ -383,18 +387,13 @@ fn topic_names() {
         "a_1/b2",
         "_x",
     ] {
-        check_topic(ok).unwrap_or_else(|e| panic!("{ok}: {e}"));
+        names::check_topic(ok).unwrap_or_else(|e| panic!("{ok}: {e}"));
     }
-    for bad in ["", "1a", "a/1b", "a//b", "a/", "a b", "a~", "~a", "a-b"] {
-        assert!(check_topic(bad).is_err(), "{bad}");
+    for bad in [
+        "", "1a", "a/1b", "a//b", "a/", "a b", "a~", "~a", "a-b", "a__b", "/", "~/", "{node}/x",
+    ] {
+        assert!(names::check_topic(bad).is_err(), "{bad}");
     }
-}
-
-#[test]
-fn levenshtein_distance() {
-    assert_eq!(levenshtein("kitten", "sitting"), 3);
-    assert_eq!(levenshtein("", "abc"), 3);
-    assert_eq!(levenshtein("same", "same"), 0);
 }
 
 #[test]
@@ -425,6 +424,19 @@ fn shipped_default_file_is_complete_and_loads_to_defaults() {
     assert_eq!(
         Params::from_yaml_file(&path, "/some/ns/ins_health").unwrap(),
         Params::default()
+    );
+}
+
+/// `config/ins_health.yaml` is generated from the declarations (`ins-health params`):
+/// the committed copy must be what the code writes today.
+#[test]
+fn shipped_default_file_is_the_generated_one() {
+    let path = shipped("ins_health.yaml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        text == Params::default().to_ros_yaml(),
+        "config/ins_health.yaml differs from the declarations; regenerate it with \
+         `cargo run -- params > config/ins_health.yaml`"
     );
 }
 

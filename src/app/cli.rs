@@ -1,0 +1,555 @@
+//! Command line of `ins-health`.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use std::io::IsTerminal as _;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+use crate::app::evaluate::{self, Scenario};
+use crate::app::replay::{self, BagOutput, ReplayError, ReplayOptions};
+use crate::app::simulate::{self, SimulateOptions};
+use crate::estimation::units::DEG_PER_HOUR;
+use crate::io::bag::{Compression, Layout};
+use crate::params::Params;
+use crate::sim::SimConfig;
+
+/// Onboard health estimator for inertial navigation systems.
+#[derive(Debug, Parser)]
+#[command(version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Run the paper's experiment on simulated data and print the figures.
+    ///
+    /// Example: ins-health evaluate --scenario paper --hours 8 --runs 10
+    Evaluate(EvaluateArgs),
+    /// Print every parameter: a complete ROS 2 parameters file with the defaults, or
+    /// the Markdown table of the README.
+    ///
+    /// Example: ins-health params > my_ins.yaml
+    Params(ParamsArgs),
+    /// Run the live ROS 2 node `ins_health` (ros2-client / RustDDS).
+    ///
+    /// ROS arguments follow `--ros-args`: `-p name:=value`, `--params-file F`,
+    /// `-r from:=to`, `-r __ns:=/x`, `-r __node:=name`, `--log-level L`.
+    /// Discovery stays on this host unless ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET.
+    ///
+    /// Example: ins-health node --ros-args -p aid_timeout:=3.0 -r __ns:=/robot
+    Node(NodeArgs),
+    /// Simulate a flight and write it as a bag (INS and aid velocities, /sim/truth).
+    ///
+    /// Example: ins-health simulate --scenario paper --hours 1 --seed 1 --output bags/x
+    Simulate(SimulateArgs),
+    /// Run the estimator over a bag; write a bag with its outputs and print a summary.
+    ///
+    /// Exit codes: 0 ok, 1 nothing could be processed (or the input is unreadable),
+    /// 2 usage or parameter errors.
+    ///
+    /// Example: ins-health replay bags/paper_mismatch_1h --params-file
+    /// config/paper_mismatch.yaml --with-nominal --output out/replayed
+    Replay(ReplayArgs),
+    /// Publish a bag's topics over DDS with their recorded types, QoS and timing.
+    ///
+    /// Stops at the end of the bag (unless --loop). Discovery as for `node`.
+    ///
+    /// Example: ins-health play bags/paper_mismatch_1h --rate 10 --clock
+    Play(PlayArgs),
+    /// Record topics from DDS into a rosbag2 directory (MCAP); log time = receive time.
+    ///
+    /// SIGINT/SIGTERM finalise the bag; a killed recorder leaves a bag readable up to
+    /// the last flushed chunk (chunks are closed at least every --flush seconds).
+    ///
+    /// Example: ins-health record -o out/live /ins_health/state /diagnostics
+    Record(RecordArgs),
+    /// Draw the figures (PNG and SVG) and an index.html summary of a results bag
+    /// written by `replay` (use `replay --with-nominal` for the plain filter's curves).
+    ///
+    /// Exit codes: 0 ok, 1 the bag is unreadable or has no /ins_health/state,
+    /// 2 usage errors, 3 the output cannot be written.
+    ///
+    /// Example: ins-health report out/replayed --output-dir out/report
+    /// (then open out/report/index.html)
+    Report(ReportArgs),
+}
+
+#[derive(Debug, Args)]
+struct PlayArgs {
+    /// Input bag: a rosbag2 directory or a `.mcap` file.
+    bag: PathBuf,
+    /// Speed factor on the recorded timing (0: as fast as --max-rate allows).
+    #[arg(long, default_value_t = 1.0)]
+    rate: f64,
+    /// Same as --rate 0.
+    #[arg(long)]
+    fast: bool,
+    /// At most this many messages per second (bounds --fast).
+    #[arg(long, default_value_t = 2000.0)]
+    max_rate: f64,
+    /// Publish /clock (rosgraph_msgs/msg/Clock) from the log times.
+    #[arg(long)]
+    clock: bool,
+    /// /clock rate, Hz of bag time.
+    #[arg(long, default_value_t = 100.0)]
+    clock_hz: f64,
+    /// Start again at the end, until killed.
+    #[arg(long = "loop")]
+    repeat: bool,
+    /// Play only the first SECONDS of the bag (log time).
+    #[arg(long, value_name = "SECONDS")]
+    until: Option<f64>,
+    /// Seconds between start and the first message (for discovery).
+    #[arg(long, default_value_t = 2.0)]
+    delay: f64,
+}
+
+#[derive(Debug, Args)]
+struct RecordArgs {
+    /// Output rosbag2 directory (must not exist).
+    #[arg(short = 'o', long)]
+    output: PathBuf,
+    /// Topics to record.
+    #[arg(required = true)]
+    topics: Vec<String>,
+    /// TOPIC=pkg/msg/Type (repeatable). Without it, a topic that is not one of ours takes
+    /// the type its publishers announce in the DDS graph (waiting up to 5 s for one).
+    #[arg(long = "type", value_name = "TOPIC=TYPE")]
+    types: Vec<String>,
+    /// Target uncompressed chunk size, bytes.
+    #[arg(long, default_value_t = 1 << 20)]
+    chunk_size: u64,
+    /// Close and flush a chunk at least this often, s.
+    #[arg(long, default_value_t = 1.0)]
+    flush: f64,
+    /// Stop by itself after this many seconds.
+    #[arg(long)]
+    duration: Option<f64>,
+}
+
+#[derive(Debug, Args)]
+struct ReportArgs {
+    /// Results bag written by `ins-health replay` (rosbag2 directory or `.mcap`).
+    results: PathBuf,
+    /// Where to write index.html and the figures (created if missing).
+    /// Default: RESULTS_report beside the results bag.
+    #[arg(long)]
+    output_dir: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct ParamsArgs {
+    /// Print the Markdown table instead of YAML.
+    #[arg(long)]
+    markdown: bool,
+    /// Start from this parameters file instead of the defaults (YAML output only).
+    #[arg(long)]
+    params_file: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+struct NodeArgs {
+    /// `--ros-args ...` (ROS 2 command-line arguments).
+    #[arg(
+        trailing_var_arg = true,
+        allow_hyphen_values = true,
+        value_name = "ROS_ARGS"
+    )]
+    args: Vec<String>,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum CompressionName {
+    Zstd,
+    Lz4,
+    None,
+}
+
+impl From<CompressionName> for Compression {
+    fn from(c: CompressionName) -> Self {
+        match c {
+            CompressionName::Zstd => Compression::Zstd,
+            CompressionName::Lz4 => Compression::Lz4,
+            CompressionName::None => Compression::None,
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+struct OutputArgs {
+    /// Output: a rosbag2 directory (must not exist), or with --bare a `.mcap` file.
+    #[arg(long)]
+    output: PathBuf,
+    /// Parameters file (ROS 2 params YAML, node `ins_health`).
+    #[arg(long)]
+    params_file: Option<PathBuf>,
+    /// Chunk compression.
+    #[arg(long, value_enum, default_value = "zstd")]
+    compression: CompressionName,
+    /// Write a single `.mcap` file instead of a rosbag2 directory.
+    #[arg(long)]
+    bare: bool,
+}
+
+impl OutputArgs {
+    fn bag_output(&self) -> BagOutput {
+        BagOutput {
+            path: self.output.clone(),
+            compression: self.compression.into(),
+            layout: if self.bare {
+                Layout::Bare
+            } else {
+                Layout::Rosbag2Dir
+            },
+        }
+    }
+
+    fn params(&self) -> Result<Params, ReplayError> {
+        match &self.params_file {
+            Some(f) => Ok(Params::from_yaml_file(f, "ins_health")?),
+            None => Ok(Params::default()),
+        }
+    }
+}
+
+#[derive(Debug, Args)]
+struct SimulateArgs {
+    /// Scenario (both have the paper's truth; the nominal model is in the params file).
+    #[arg(long, value_enum, default_value = "paper")]
+    scenario: ScenarioName,
+    /// Hours of flight.
+    #[arg(long, default_value_t = 1.0)]
+    hours: f64,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// INS rate, Hz (the paper's is 50).
+    #[arg(long, default_value_t = 50.0)]
+    ins_rate: f64,
+    /// Aid rate, Hz (the paper's is 10).
+    #[arg(long, default_value_t = 10.0)]
+    aid_rate: f64,
+    /// True gyro drift SD, deg/h.
+    #[arg(long)]
+    true_sigma_deg_h: Option<f64>,
+    /// True gyro drift correlation time, s.
+    #[arg(long)]
+    true_tau: Option<f64>,
+    #[command(flatten)]
+    out: OutputArgs,
+}
+
+#[derive(Debug, Args)]
+struct ReplayArgs {
+    /// Input bag: a rosbag2 directory or a `.mcap` file.
+    input: PathBuf,
+    #[command(flatten)]
+    out: OutputArgs,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+    /// Also run the plain nominal filter (the paper's M1-M4 with the nominal gyro model)
+    /// on the same observations and write its estimates to /ins_health/nominal, for
+    /// `ins-health report`.
+    #[arg(long)]
+    with_nominal: bool,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ScenarioName {
+    /// The paper's: truth 1 deg/h, 3600 s; nominal 0.01 deg/h, 360 s.
+    Paper,
+    /// The paper's truth with a nominal model equal to it.
+    Matched,
+}
+
+#[derive(Debug, Args)]
+struct EvaluateArgs {
+    /// Scenario.
+    #[arg(long, value_enum, default_value = "paper")]
+    scenario: ScenarioName,
+    /// Hours per run.
+    #[arg(long, default_value_t = 8.0)]
+    hours: f64,
+    /// Seed of the first run (run i uses seed + i).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Monte Carlo runs, spread over all cores.
+    #[arg(long, default_value_t = 1)]
+    runs: usize,
+    /// Estimator parameters file (ROS 2 params YAML); the scenario's nominal model
+    /// still applies unless --nominal-* is given.
+    #[arg(long)]
+    params_file: Option<PathBuf>,
+    /// True gyro drift SD, deg/h.
+    #[arg(long)]
+    true_sigma_deg_h: Option<f64>,
+    /// True gyro drift correlation time, s.
+    #[arg(long)]
+    true_tau: Option<f64>,
+    /// Nominal gyro drift SD, deg/h.
+    #[arg(long)]
+    nominal_sigma_deg_h: Option<f64>,
+    /// Nominal gyro drift correlation time, s.
+    #[arg(long)]
+    nominal_tau: Option<f64>,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs the command.
+pub fn run(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    match cli.command {
+        Command::Evaluate(a) => evaluate_cmd(a),
+        Command::Params(a) => {
+            if a.markdown {
+                print!("{}", crate::params::parameter_markdown());
+            } else {
+                let p = match &a.params_file {
+                    Some(f) => Params::from_yaml_file(f, "ins_health")?,
+                    None => Params::default(),
+                };
+                print!("{}", p.to_ros_yaml());
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Node(a) => node_cmd(a),
+        Command::Simulate(a) => Ok(report(simulate_cmd(&a))),
+        Command::Replay(a) => Ok(report(replay_cmd(&a))),
+        Command::Play(a) => play_cmd(a),
+        Command::Record(a) => record_cmd(a),
+        Command::Report(a) => Ok(report_cmd(&a)),
+    }
+}
+
+fn report_cmd(a: &ReportArgs) -> ExitCode {
+    let dir = a.output_dir.clone().unwrap_or_else(|| {
+        let mut s = a.results.as_os_str().to_owned();
+        s.push("_report");
+        PathBuf::from(s)
+    });
+    match crate::app::report::report(&a.results, &dir) {
+        Ok(s) => {
+            println!(
+                "wrote {} and {} figures from {} states ({} nominal, {} truth) in {:.2} s",
+                s.index.display(),
+                s.figures.len(),
+                s.states,
+                s.nominal,
+                s.truth,
+                s.elapsed_s
+            );
+            if s.skipped > 0 {
+                eprintln!("warning: {} undecodable message(s) skipped", s.skipped);
+            }
+            if s.nominal == 0 {
+                eprintln!(
+                    "note: no /ins_health/nominal in the bag; replay with --with-nominal to \
+                     draw the plain nominal filter"
+                );
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+fn live_logging() {
+    let ros = crate::ros::args::RosArgs::default();
+    crate::ros::node::init_logging(&ros);
+}
+
+fn play_cmd(a: PlayArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    use crate::ros::live::{PlayOptions, play};
+    live_logging();
+    let opts = PlayOptions {
+        rate: if a.fast { 0.0 } else { a.rate },
+        max_rate: a.max_rate,
+        clock: a.clock,
+        clock_hz: a.clock_hz,
+        repeat: a.repeat,
+        until_s: a.until,
+        delay_s: a.delay,
+    };
+    let s = play(&a.bag, &opts)?;
+    for n in &s.notes {
+        eprintln!("note: {n}");
+    }
+    for (t, n) in &s.published {
+        println!("{t}: {n}");
+    }
+    if a.clock {
+        println!("/clock: {}", s.clock);
+    }
+    println!("played in {:.2} s", s.wall_s);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn record_cmd(a: RecordArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    use crate::ros::live::{RecordOptions, record};
+    live_logging();
+    let mut types = Vec::new();
+    for t in &a.types {
+        let Some((topic, ty)) = t.split_once('=') else {
+            return Err(format!("--type {t}: expected TOPIC=pkg/msg/Type").into());
+        };
+        types.push((topic.to_string(), ty.to_string()));
+    }
+    let s = record(&RecordOptions {
+        output: a.output,
+        topics: a.topics,
+        types,
+        chunk_size: a.chunk_size,
+        flush_s: a.flush,
+        duration_s: a.duration,
+    })?;
+    println!("wrote {}", s.mcap_path.display());
+    for (t, n) in &s.messages {
+        println!("{t}: {n}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn node_cmd(a: NodeArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    use crate::ros::args::{RosArgs, split_ros_args};
+    use crate::ros::node::{self, LivePipeline, NodeSetup};
+    let (own, ros) = split_ros_args(a.args);
+    if let Some(first) = own.first() {
+        return Err(
+            format!("unexpected argument '{first}' (ROS arguments go after --ros-args)").into(),
+        );
+    }
+    let ros_args = RosArgs::parse(&ros)?;
+    node::init_logging(&ros_args);
+    let setup = NodeSetup::from_ros_args(ros_args)?;
+    let live = LivePipeline::new(&setup.params)?;
+    node::run(setup, move |_| live)?;
+    Ok(ExitCode::SUCCESS)
+}
+
+fn report(r: Result<(), ReplayError>) -> ExitCode {
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}
+
+fn simulate_cmd(a: &SimulateArgs) -> Result<(), ReplayError> {
+    if !(a.hours > 0.0 && a.hours.is_finite()) {
+        return Err(ReplayError::Usage(format!(
+            "--hours must be a positive number, got {}",
+            a.hours
+        )));
+    }
+    let params = a.out.params()?;
+    // Both scenarios simulate the paper's truth; they differ in the nominal model,
+    // which is the replay's params file.
+    let _ = a.scenario;
+    let mut sim = SimConfig::paper(a.hours * 3600.0, a.seed);
+    sim.ins_rate = a.ins_rate;
+    sim.aid_rate = a.aid_rate;
+    if let Some(v) = a.true_sigma_deg_h {
+        sim.gyro.sigma = v * DEG_PER_HOUR;
+    }
+    if let Some(v) = a.true_tau {
+        sim.gyro.tau = v;
+    }
+    let s = simulate::simulate(&SimulateOptions {
+        sim,
+        params,
+        output: a.out.bag_output(),
+    })?;
+    println!(
+        "wrote {}: {} INS, {} aid, {} truth messages",
+        s.mcap_path.display(),
+        s.ins_messages,
+        s.aid_messages,
+        s.truth_messages
+    );
+    Ok(())
+}
+
+fn replay_cmd(a: &ReplayArgs) -> Result<(), ReplayError> {
+    let params = a.out.params()?;
+    let summary = replay::replay(
+        &a.input,
+        &ReplayOptions {
+            params,
+            output: a.out.bag_output(),
+            progress: std::io::stderr().is_terminal(),
+            with_nominal: a.with_nominal,
+        },
+    )?;
+    if a.json {
+        // The text summary lists these; with --json they also go to stderr.
+        for n in summary.bag_notes.iter().chain(&summary.decode_errors) {
+            eprintln!("warning: {n}");
+        }
+        let text = serde_json::to_string_pretty(&summary)
+            .map_err(|e| ReplayError::Usage(format!("cannot print the summary as JSON: {e}")))?;
+        println!("{text}");
+    } else {
+        print!("{summary}");
+    }
+    Ok(())
+}
+
+fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    if !(a.hours > 0.0 && a.hours.is_finite()) {
+        return Err(format!("--hours must be a positive number, got {}", a.hours).into());
+    }
+    if a.runs == 0 {
+        return Err("--runs must be at least 1".into());
+    }
+    let base = match &a.params_file {
+        Some(f) => Some(Params::from_yaml_file(f, "ins_health")?.estimator),
+        None => None,
+    };
+    let make = |seed: u64| {
+        let mut s = match a.scenario {
+            ScenarioName::Paper => Scenario::paper(a.hours, seed),
+            ScenarioName::Matched => Scenario::matched(a.hours, seed),
+        };
+        if let Some(b) = &base {
+            s.params = crate::params::EstimatorParams {
+                tau_w_nominal: s.params.tau_w_nominal,
+                sigma_w_nominal: s.params.sigma_w_nominal,
+                ..b.clone()
+            };
+        }
+        if let Some(v) = a.true_sigma_deg_h {
+            s.sim.gyro.sigma = v * DEG_PER_HOUR;
+        }
+        if let Some(v) = a.true_tau {
+            s.sim.gyro.tau = v;
+        }
+        if let Some(v) = a.nominal_sigma_deg_h {
+            s.params.sigma_w_nominal = v * DEG_PER_HOUR;
+        }
+        if let Some(v) = a.nominal_tau {
+            s.params.tau_w_nominal = v;
+        }
+        s
+    };
+    let probe = make(a.seed);
+    probe.params.validate()?;
+    let runs = evaluate::monte_carlo(make, a.seed, a.runs);
+    let summary = evaluate::summarise(&runs);
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!("{summary}");
+    }
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,466 @@
+//! `replay`: a bag run through the [`Pipeline`] into a new bag with the estimator's
+//! outputs, and a summary.
+//!
+//! Deterministic: the same input bag and parameters give the same bytes out. Nothing
+//! here reads a clock.
+
+mod nominal;
+mod summary;
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::estimation::estimator::{AXES, Source};
+use crate::estimation::units::{DEG_PER_HOUR, ns_to_s};
+use crate::io::bag::{
+    BagError, BagMessage, BagReader, BagWriter, Compression, Layout, Options, Qos, TopicId,
+};
+use crate::io::msgs::{DiagnosticArray, InsHealth, NominalEstimate};
+use crate::io::pipeline::{Output, Pipeline};
+use crate::io::topics;
+use crate::params::{ParamError, Params, VelocityMsgType};
+
+use nominal::NominalFilters;
+pub use summary::{FinalChannel, LevelChange, ReplaySummary};
+
+/// Decode errors quoted one by one in a summary; the rest are only counted.
+const MAX_QUOTED_ERRORS: usize = 20;
+
+/// Bags with more messages than this get a progress bar (when asked for).
+const PROGRESS_MIN_MESSAGES: usize = 200_000;
+
+/// Errors of [`replay`] and [`crate::app::simulate::simulate`].
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    /// Bad parameters.
+    #[error(transparent)]
+    Params(#[from] ParamError),
+    /// Bad command-line values.
+    #[error("{0}")]
+    Usage(String),
+    /// The input bag cannot be opened at all.
+    #[error("cannot read input bag: {0}")]
+    Open(BagError),
+    /// The output bag cannot be written.
+    #[error("cannot write output bag: {0}")]
+    Write(BagError),
+    /// Nothing in the input could be processed.
+    #[error("{file}: nothing to process: {reason}")]
+    NothingToProcess {
+        /// Input bag.
+        file: PathBuf,
+        /// Why.
+        reason: String,
+    },
+}
+
+impl ReplayError {
+    /// Process exit code: 2 for parameter and usage errors, 1 for the rest.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            ReplayError::Params(_) | ReplayError::Usage(_) => 2,
+            ReplayError::Write(BagError::Exists { .. }) => 2,
+            _ => 1,
+        }
+    }
+}
+
+/// Where and how to write a bag.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BagOutput {
+    /// A directory (rosbag2) or a `.mcap` file (bare).
+    pub path: PathBuf,
+    /// Chunk compression.
+    pub compression: Compression,
+    /// Layout.
+    pub layout: Layout,
+}
+
+impl BagOutput {
+    pub(crate) fn create(&self) -> Result<BagWriter, ReplayError> {
+        BagWriter::create(
+            &self.path,
+            Options {
+                compression: self.compression,
+                layout: self.layout,
+                ..Options::default()
+            },
+        )
+        .map_err(ReplayError::Write)
+    }
+}
+
+/// How to replay.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayOptions {
+    /// Parameters (estimator and topics).
+    pub params: Params,
+    /// Output.
+    pub output: BagOutput,
+    /// Show a progress bar on stderr for long bags.
+    pub progress: bool,
+    /// Also run the plain nominal filter (the paper's M1-M4 with the nominal gyro
+    /// model, per channel, on the estimator's observations) and write its estimates to
+    /// [`topics::NOMINAL`].
+    pub with_nominal: bool,
+}
+
+/// Replays `input` (a rosbag2 directory or a bare `.mcap`, read with
+/// [`BagReader::open_recover`], messages in log-time order) through the
+/// [`Pipeline`], writing the input topics it used (copied as they are),
+/// [`topics::TRUTH`] if present, [`topics::STATE_IN_BAG`] and [`topics::DIAGNOSTICS`].
+///
+/// Damage in the bag (truncation, a corrupt record) and undecodable messages are
+/// reported in the summary, naming file, topic and position; what is valid is still
+/// processed.
+///
+/// # Errors
+/// [`ReplayError::Params`] for invalid parameters; [`ReplayError::Open`] when the bag
+/// cannot be read at all; [`ReplayError::NothingToProcess`] when an input topic is
+/// missing, has another type or no messages (no output is written), or when no aid
+/// update could be made (the output is written); [`ReplayError::Write`].
+pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, ReplayError> {
+    let mut pipeline = Pipeline::new(&opts.params)?;
+    let reader = BagReader::open_recover(input).map_err(ReplayError::Open)?;
+    let bag_notes = reader_notes(&reader);
+    check_input_topics(input, &reader, &pipeline, &opts.params, &bag_notes)?;
+    let mut out = Outputs::create(&reader, &mut pipeline, opts)?;
+    let messages = reader.messages();
+    let start_ns = messages.first().map_or(0, |m| m.log_time);
+    let end_ns = messages.last().map_or(0, |m| m.log_time);
+    let mut summary = ReplaySummary {
+        input: input.to_path_buf(),
+        output: PathBuf::new(),
+        ins_topic: pipeline.ins_topic().to_string(),
+        aid_topic: pipeline.aid_topic().to_string(),
+        messages_read: messages.len() as u64,
+        input_messages: 0,
+        states: 0,
+        diagnostics: 0,
+        nominal: 0,
+        duration_s: ns_to_s(i64::try_from(end_ns - start_ns).unwrap_or(i64::MAX)),
+        level_changes: Vec::new(),
+        channels: Vec::new(),
+        counters: Default::default(),
+        decode_errors: Vec::new(),
+        bag_notes,
+    };
+    let mut errors = DecodeErrors {
+        file: reader
+            .files()
+            .first()
+            .cloned()
+            .unwrap_or_else(|| input.to_path_buf()),
+        start_ns,
+        index: [0; 2],
+        count: 0,
+    };
+    let bar = progress_bar(opts.progress, messages.len());
+    for (i, m) in messages.iter().enumerate() {
+        if let Some(b) = &bar
+            && i % 4096 == 0
+        {
+            b.set_position(i as u64);
+        }
+        out.message(m, &mut pipeline, &mut summary, &mut errors)?;
+    }
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    errors.close(&mut summary);
+    summary.output = out.w.finish().map_err(ReplayError::Write)?.mcap_path;
+    summary.counters = *pipeline.estimator().counters();
+    summary.channels = final_channels(&pipeline);
+    if summary.states == 0 {
+        return Err(no_update(input, &summary));
+    }
+    Ok(summary)
+}
+
+/// The reader's damage and notes, as the summary quotes them.
+fn reader_notes(reader: &BagReader) -> Vec<String> {
+    let mut notes: Vec<String> = reader.damage().iter().map(ToString::to_string).collect();
+    if !notes.is_empty() {
+        let last = reader.messages().iter().map(|m| m.log_time).max();
+        notes.push(match last {
+            Some(t) => format!(
+                "{} message(s) before the damage were read (up to log time {t} ns) and replayed",
+                reader.messages().len()
+            ),
+            None => "no message could be read before the damage".to_string(),
+        });
+    }
+    notes.extend(reader.notes().iter().map(ToString::to_string));
+    notes
+}
+
+fn topic_problem(reader: &BagReader, key: &str, name: &str, ty: VelocityMsgType) -> Option<String> {
+    match reader.topic(name) {
+        None => Some(format!("topic {name} ({key}) is not in the bag")),
+        Some(t) if t.type_name != ty.ros_name() => Some(format!(
+            "topic {name} has type {}, but {key} expects {} (set {}_type to read it)",
+            t.type_name,
+            ty.ros_name(),
+            key.trim_end_matches("_topic"),
+        )),
+        Some(t) if t.message_count == 0 => Some(format!("topic {name} ({key}) has no messages")),
+        Some(_) => None,
+    }
+}
+
+/// Both input topics must be in the bag with the configured types and some messages;
+/// otherwise nothing is written and the error lists what the bag does have.
+fn check_input_topics(
+    input: &Path,
+    reader: &BagReader,
+    pipeline: &Pipeline,
+    params: &Params,
+    bag_notes: &[String],
+) -> Result<(), ReplayError> {
+    let io = &params.io;
+    let problems: Vec<String> = [
+        topic_problem(reader, "ins_topic", pipeline.ins_topic(), io.ins_type),
+        topic_problem(reader, "aid_topic", pipeline.aid_topic(), io.aid_type),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    if problems.is_empty() {
+        return Ok(());
+    }
+    let mut reason = problems.join("; ");
+    let have: Vec<String> = reader
+        .topics()
+        .iter()
+        .map(|t| format!("{} ({})", t.name, t.type_name))
+        .collect();
+    if have.is_empty() {
+        reason.push_str("; the bag has no readable topics");
+    } else {
+        let _ = write!(reason, "; the bag has: {}", have.join(", "));
+    }
+    if !bag_notes.is_empty() {
+        let _ = write!(reason, " (bag reader: {})", bag_notes.join("; "));
+    }
+    Err(ReplayError::NothingToProcess {
+        file: input.to_path_buf(),
+        reason,
+    })
+}
+
+fn progress_bar(wanted: bool, messages: usize) -> Option<indicatif::ProgressBar> {
+    (wanted && messages >= PROGRESS_MIN_MESSAGES).then(|| {
+        let b = indicatif::ProgressBar::new(messages as u64);
+        if let Ok(style) = indicatif::ProgressStyle::with_template(
+            "{spinner} replay [{elapsed_precise}] {wide_bar} {pos}/{len} msgs ({per_sec}, eta {eta})",
+        ) {
+            b.set_style(style);
+        }
+        b
+    })
+}
+
+/// The results bag: the copied input topics, the outputs, and the optional plain
+/// nominal filter.
+struct Outputs {
+    w: BagWriter,
+    copied: Vec<(String, TopicId)>,
+    state: TopicId,
+    diagnostics: TopicId,
+    nominal: Option<(TopicId, NominalFilters)>,
+}
+
+impl Outputs {
+    fn create(
+        reader: &BagReader,
+        pipeline: &mut Pipeline,
+        opts: &ReplayOptions,
+    ) -> Result<Self, ReplayError> {
+        let mut w = opts.output.create()?;
+        // Copy the topics used, as recorded (schema, QoS, hash).
+        let mut copied = Vec::new();
+        for name in [pipeline.ins_topic(), pipeline.aid_topic(), topics::TRUTH] {
+            if let Some(t) = reader.topic(name) {
+                let id = w.copy_topic(t).map_err(ReplayError::Write)?;
+                copied.push((t.name.clone(), id));
+            }
+        }
+        let state = w
+            .add_topic_for::<InsHealth>(topics::STATE_IN_BAG, &[Qos::default()])
+            .map_err(ReplayError::Write)?;
+        let diagnostics = w
+            .add_topic_for::<DiagnosticArray>(topics::DIAGNOSTICS, &[Qos::default()])
+            .map_err(ReplayError::Write)?;
+        let nominal = if opts.with_nominal {
+            pipeline.keep_updates(true);
+            let id = w
+                .add_topic_for::<NominalEstimate>(topics::NOMINAL, &[Qos::default()])
+                .map_err(ReplayError::Write)?;
+            Some((id, NominalFilters::new(&opts.params.estimator)))
+        } else {
+            None
+        };
+        Ok(Self {
+            w,
+            copied,
+            state,
+            diagnostics,
+            nominal,
+        })
+    }
+
+    /// One message of the input bag: copied if its topic is kept, through the pipeline
+    /// if it is an input, and what that produced written or summarised.
+    fn message(
+        &mut self,
+        m: &BagMessage,
+        pipeline: &mut Pipeline,
+        summary: &mut ReplaySummary,
+        errors: &mut DecodeErrors,
+    ) -> Result<(), ReplayError> {
+        let Some(&(_, id)) = self.copied.iter().find(|(n, _)| **n == *m.topic) else {
+            return Ok(());
+        };
+        self.w
+            .write(id, m.log_time, m.publish_time, &m.data)
+            .map_err(ReplayError::Write)?;
+        let Some(source) = pipeline.source_of(&m.topic) else {
+            return Ok(());
+        };
+        let time_ns = i64::try_from(m.log_time).unwrap_or(i64::MAX);
+        summary.input_messages += 1;
+        for o in pipeline.on_message(&m.topic, time_ns, &m.data) {
+            match o {
+                Output::State(h) => {
+                    self.w
+                        .write_msg(self.state, m.log_time, m.log_time, &*h)
+                        .map_err(ReplayError::Write)?;
+                    summary.states += 1;
+                }
+                Output::Diagnostics(d) => {
+                    self.w
+                        .write_msg(self.diagnostics, m.log_time, m.log_time, &d)
+                        .map_err(ReplayError::Write)?;
+                    summary.diagnostics += 1;
+                }
+                Output::LevelChanged {
+                    stamp_ns,
+                    channel,
+                    from,
+                    to,
+                    reason,
+                } => summary.level_changes.push(LevelChange {
+                    t_s: ns_to_s(stamp_ns - i64::try_from(errors.start_ns).unwrap_or(0)),
+                    stamp_ns,
+                    channel: AXES.get(channel).copied().unwrap_or("?"),
+                    from,
+                    to,
+                    reason,
+                }),
+                Output::DecodeError { topic, error, .. } => {
+                    errors.quote(summary, source, m, &topic, &error);
+                }
+                Output::Rejected { .. } | Output::Reset { .. } => {}
+            }
+        }
+        if let Some((id, filters)) = &mut self.nominal {
+            for u in pipeline.take_updates() {
+                let msg = filters.step(&u);
+                self.w
+                    .write_msg(*id, m.log_time, m.log_time, &msg)
+                    .map_err(ReplayError::Write)?;
+                summary.nominal += 1;
+            }
+        }
+        errors.index[usize::from(source == Source::Aid)] += 1;
+        Ok(())
+    }
+}
+
+/// Undecodable input messages: the first [`MAX_QUOTED_ERRORS`] quoted with file, topic
+/// and position, the rest counted.
+struct DecodeErrors {
+    file: PathBuf,
+    start_ns: u64,
+    /// Messages seen per input (INS, aid), for the position.
+    index: [u64; 2],
+    count: usize,
+}
+
+impl DecodeErrors {
+    fn quote(
+        &mut self,
+        summary: &mut ReplaySummary,
+        source: Source,
+        m: &BagMessage,
+        topic: &str,
+        error: &str,
+    ) {
+        self.count += 1;
+        if summary.decode_errors.len() < MAX_QUOTED_ERRORS {
+            summary.decode_errors.push(format!(
+                "{}: topic {topic}: message #{} of the topic at log time {} ns ({:.3} s from start): {error}",
+                self.file.display(),
+                self.index[usize::from(source == Source::Aid)],
+                m.log_time,
+                ns_to_s(i64::try_from(m.log_time - self.start_ns).unwrap_or(0)),
+            ));
+        }
+    }
+
+    fn close(&self, summary: &mut ReplaySummary) {
+        if self.count > summary.decode_errors.len() {
+            let more = self.count - summary.decode_errors.len();
+            summary
+                .decode_errors
+                .push(format!("... and {more} more undecodable message(s)"));
+        }
+    }
+}
+
+/// Each channel's level and identified model after the last update.
+fn final_channels(pipeline: &Pipeline) -> Vec<FinalChannel> {
+    let Some(u) = pipeline.last_update() else {
+        return Vec::new();
+    };
+    let th = *pipeline.thresholds();
+    u.channels
+        .iter()
+        .zip(AXES)
+        .enumerate()
+        .map(|(k, (c, channel))| {
+            let id = &c.identification;
+            FinalChannel {
+                channel,
+                level: pipeline.estimator().channel_level(k),
+                sigma_w_deg_h: id.sigma / DEG_PER_HOUR,
+                sigma_w_interval_deg_h: [id.sigma_lo / DEG_PER_HOUR, id.sigma_hi / DEG_PER_HOUR],
+                tau_w_s: id.tau,
+                tau_w_interval_s: [id.tau_lo, id.tau_hi],
+                nominal_sigma_w_deg_h: c.nominal_sigma / DEG_PER_HOUR,
+                nominal_tau_w_s: c.nominal_tau,
+                glr: c.glr,
+                reason: c.reason(&th),
+            }
+        })
+        .collect()
+}
+
+fn no_update(input: &Path, summary: &ReplaySummary) -> ReplayError {
+    let c = &summary.counters;
+    ReplayError::NothingToProcess {
+        file: input.to_path_buf(),
+        reason: format!(
+            "no aid update could be made from {} message(s) on {} and {} \
+             (INS accepted {}, rejected {}; aid rejected {}; undecodable {}); output written to {}",
+            summary.input_messages,
+            summary.ins_topic,
+            summary.aid_topic,
+            c.ins.accepted,
+            c.ins.rejected(),
+            c.aid.rejected(),
+            c.ins.decode_error + c.aid.decode_error,
+            summary.output.display()
+        ),
+    }
+}

@@ -1,0 +1,199 @@
+//! The summary of a replay: level changes, final identification, counters, and what
+//! went wrong with the bag, printed as text or serialised as JSON.
+
+use std::path::PathBuf;
+
+use crate::estimation::estimator::InputCounters;
+use crate::estimation::health::Level;
+use crate::io::topics;
+
+/// A level change, for the summary.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LevelChange {
+    /// Seconds from the first message's log time to the change's stamp.
+    pub t_s: f64,
+    /// Stamp, ns.
+    pub stamp_ns: i64,
+    /// "east" or "north".
+    pub channel: &'static str,
+    /// Previous level.
+    pub from: Level,
+    /// New level.
+    pub to: Level,
+    /// Why.
+    pub reason: String,
+}
+
+/// One channel's identified model at the end, with its interval.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct FinalChannel {
+    /// "east" or "north".
+    pub channel: &'static str,
+    /// Level.
+    pub level: Level,
+    /// Identified sigma_w, deg/h.
+    pub sigma_w_deg_h: f64,
+    /// Its interval, deg/h.
+    pub sigma_w_interval_deg_h: [f64; 2],
+    /// Identified tau_w, s.
+    pub tau_w_s: f64,
+    /// Its interval, s.
+    pub tau_w_interval_s: [f64; 2],
+    /// Nominal sigma_w, deg/h.
+    pub nominal_sigma_w_deg_h: f64,
+    /// Nominal tau_w, s.
+    pub nominal_tau_w_s: f64,
+    /// GLR statistic.
+    pub glr: f64,
+    /// Reason for the level.
+    pub reason: String,
+}
+
+/// What [`replay`] did.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ReplaySummary {
+    /// Input bag.
+    pub input: PathBuf,
+    /// The `.mcap` written.
+    pub output: PathBuf,
+    /// INS topic used.
+    pub ins_topic: String,
+    /// Aid topic used.
+    pub aid_topic: String,
+    /// Messages read from the bag (all topics).
+    pub messages_read: u64,
+    /// Messages on the input topics.
+    pub input_messages: u64,
+    /// `/ins_health/state` messages written.
+    pub states: u64,
+    /// `/diagnostics` messages written.
+    pub diagnostics: u64,
+    /// `/ins_health/nominal` messages written (0 without `with_nominal`).
+    pub nominal: u64,
+    /// Message time covered, s.
+    pub duration_s: f64,
+    /// Level changes, in order.
+    pub level_changes: Vec<LevelChange>,
+    /// Final identification per channel.
+    pub channels: Vec<FinalChannel>,
+    /// Input counters at the end.
+    pub counters: InputCounters,
+    /// Undecodable messages (the first few quoted, with file, topic and position).
+    pub decode_errors: Vec<String>,
+    /// Problems with the bag: damage and notes from the reader.
+    pub bag_notes: Vec<String>,
+}
+
+fn fmt_t(t: f64) -> String {
+    let s = t.max(0.0);
+    format!(
+        "{:02}:{:02}:{:06.3}",
+        (s / 3600.0) as u64,
+        ((s % 3600.0) / 60.0) as u64,
+        s % 60.0
+    )
+}
+
+impl std::fmt::Display for ReplaySummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        writeln!(
+            f,
+            "replay of {} -> {}",
+            self.input.display(),
+            self.output.display()
+        )?;
+        writeln!(
+            f,
+            "  {} messages read, {} on {} and {}, {:.1} s of message time; wrote {} states, {} diagnostics",
+            self.messages_read,
+            self.input_messages,
+            self.ins_topic,
+            self.aid_topic,
+            self.duration_s,
+            self.states,
+            self.diagnostics
+        )?;
+        if self.nominal > 0 {
+            writeln!(
+                f,
+                "  wrote {} plain nominal filter estimates ({})",
+                self.nominal,
+                topics::NOMINAL
+            )?;
+        }
+        writeln!(
+            f,
+            "level changes (time from start, channel, from -> to, reason):"
+        )?;
+        if self.level_changes.is_empty() {
+            writeln!(f, "  none")?;
+        }
+        for c in &self.level_changes {
+            writeln!(
+                f,
+                "  {} {:5} {} -> {}: {}",
+                fmt_t(c.t_s),
+                c.channel,
+                c.from,
+                c.to,
+                c.reason
+            )?;
+        }
+        writeln!(f, "final identified gyro drift (95% intervals):")?;
+        for c in &self.channels {
+            writeln!(
+                f,
+                "  {:5} {:5} sigma_w {:.3} deg/h [{:.3}, {:.3}], tau_w {:.0} s [{:.0}, {:.0}] (nominal {:.3} deg/h, {:.0} s; GLR {:.1})",
+                c.channel,
+                c.level.name(),
+                c.sigma_w_deg_h,
+                c.sigma_w_interval_deg_h[0],
+                c.sigma_w_interval_deg_h[1],
+                c.tau_w_s,
+                c.tau_w_interval_s[0],
+                c.tau_w_interval_s[1],
+                c.nominal_sigma_w_deg_h,
+                c.nominal_tau_w_s,
+                c.glr
+            )?;
+        }
+        writeln!(f, "inputs:")?;
+        for (name, n) in [("INS", &self.counters.ins), ("aid", &self.counters.aid)] {
+            write!(
+                f,
+                "  {name}: {} accepted, {} rejected",
+                n.accepted,
+                n.rejected()
+            )?;
+            let reasons = n.by_reason();
+            let parts: Vec<String> = reasons
+                .iter()
+                .filter(|r| r.1 > 0)
+                .map(|(r, v)| format!("{r} {v}"))
+                .collect();
+            if parts.is_empty() {
+                writeln!(f)?;
+            } else {
+                writeln!(f, " ({})", parts.join(", "))?;
+            }
+        }
+        writeln!(
+            f,
+            "  resets {}, aid gaps {}",
+            self.counters.resets, self.counters.gaps
+        )?;
+        if !self.decode_errors.is_empty() {
+            writeln!(f, "undecodable messages:")?;
+            for e in &self.decode_errors {
+                writeln!(f, "  {e}")?;
+            }
+        }
+        if !self.bag_notes.is_empty() {
+            writeln!(f, "bag reader notes:")?;
+            for n in &self.bag_notes {
+                writeln!(f, "  {n}")?;
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,808 @@
+//! The paper's modules M5-M6: on-line interval identification of the gyro-drift model
+//! `(tau_w, sigma_w)` by a bank of fixed-parameter Kalman cells.
+//!
+//! The paper adds correction matrices `dA(tau)`, `dG(tau, sigma)` to the a-priori model
+//! (eq. 11) and identifies them from the observations. Here the interval box
+//! `[tau_min, tau_max] x [sigma_min, sigma_max]` is covered by a log-spaced grid of
+//! cells, each an ordinary M1-M4 filter ([`crate::estimation::kalman::Cell`]) with its own fixed
+//! model, plus one cell with the nominal model. Per aid sample every cell yields the
+//! innovation log-likelihood `l = -1/2 (ln 2 pi S + nu^2 / S)`, accumulated as
+//!
+//! - `L_c += l` (cumulative: identification, GLR against the nominal cell), and
+//! - `L_f = lambda L_f + l`, `lambda = exp(-dt / T_f)` (forgetting: mixture weights
+//!   that follow a drift model that changes in flight).
+//!
+//! The output state is the mixture `x = sum w x_c`, `P = sum w (P_c + dx dx^T)` with
+//! `w_c ~ exp(L_f,c - max L_f)`. The identified parameters are the peak of `L_c`,
+//! refined by a separable 3-point parabola in `(ln tau, ln sigma)`, and the 95 %
+//! identified interval is the bounding box of the cells with
+//! `2 (max L_c - L_c) <= chi2_2(0.95)`, padded by one cell. The interval corrections of
+//! the paper are `d_tau = tau_hat - tau_m`, `d_sigma = sigma_hat - sigma_m`.
+//!
+//! Why a grid and not a gradient method: the likelihood surface has a long ridge
+//! (`q = 2 sigma^2 / tau` is identified within an hour, `tau` and `sigma` separately
+//! only over tens of hours), and a grid gives the interval directly and cannot diverge.
+
+use nalgebra::{Matrix4, Vector4};
+
+use crate::estimation::kalman::{
+    Innovation, KalmanError, StepKey, Track, initial_covariance, propagate_state,
+};
+use crate::estimation::model::{DV, DW, Discrete, GyroModel, LoopModel, Scaling};
+
+/// Number of discretisations kept (one per distinct dt seen recently).
+const CACHE_SLOTS: usize = 8;
+
+/// Observations beyond this magnitude (m/s) cannot be velocity errors of an INS.
+pub const MAX_OBSERVATION: f64 = 1e4;
+
+/// Configuration of a bank (SI).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BankConfig {
+    /// Shared loop model (g, R, accelerometer).
+    pub model: LoopModel,
+    /// The a-priori gyro model (the nominal cell).
+    pub nominal: GyroModel,
+    /// Grid of correlation times, s, increasing.
+    pub taus: Vec<f64>,
+    /// Grid of drift standard deviations, rad/s, increasing.
+    pub sigmas: Vec<f64>,
+    /// Initial velocity error SD, m/s.
+    pub initial_velocity_sigma: f64,
+    /// Initial tilt SD, rad.
+    pub initial_tilt_sigma: f64,
+    /// Forgetting time constant T_f, s.
+    pub forgetting_time: f64,
+    /// Interval threshold on `2 (max L_c - L_c)`.
+    pub interval_chi2: f64,
+    /// Relative per-step change under which a cell freezes its gain.
+    pub gain_freeze_tolerance: f64,
+    /// Mixture weights below this are dropped.
+    pub weight_floor: f64,
+}
+
+/// `n` log-spaced values from `lo` to `hi` inclusive.
+pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    let (a, b) = (lo.ln(), hi.ln());
+    (0..n)
+        .map(|i| match i {
+            0 => lo,
+            i if i + 1 == n => hi,
+            i => (a + (b - a) * i as f64 / (n - 1) as f64).exp(),
+        })
+        .collect()
+}
+
+/// Most channels one bank carries on one set of covariance tracks.
+pub const MAX_COLUMNS: usize = 2;
+
+/// The outcome of one aid sample.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BankStep {
+    /// Every cell updated. `selected[c]` is the innovation of column c's selected cell
+    /// (largest forgetting likelihood before the step).
+    Updated {
+        /// Per column.
+        selected: [Innovation; MAX_COLUMNS],
+    },
+    /// The selected cells' normalised innovations exceeded the gate: every cell was
+    /// predicted and none updated.
+    Gated {
+        /// Per column.
+        selected: [Innovation; MAX_COLUMNS],
+    },
+    /// The columns disagree on the gate: nothing was changed; [`Bank::split`] the bank
+    /// and step each column on its own.
+    NeedsSplit,
+}
+
+/// Identified gyro-drift model and its 95 % interval (SI).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Identification {
+    /// Identified correlation time, s.
+    pub tau: f64,
+    /// Interval on tau, s.
+    pub tau_lo: f64,
+    /// Interval on tau, s.
+    pub tau_hi: f64,
+    /// Identified drift SD, rad/s.
+    pub sigma: f64,
+    /// Interval on sigma, rad/s.
+    pub sigma_lo: f64,
+    /// Interval on sigma, rad/s.
+    pub sigma_hi: f64,
+    /// Identified q = 2 sigma^2 / tau, rad^2/s^3.
+    pub q: f64,
+    /// Interval on q over the cells of the region, rad^2/s^3.
+    pub q_lo: f64,
+    /// Interval on q, rad^2/s^3.
+    pub q_hi: f64,
+    /// Correction to the nominal tau, `tau_hat - tau_m`, s.
+    pub d_tau: f64,
+    /// Correction to the nominal sigma, `sigma_hat - sigma_m`, rad/s.
+    pub d_sigma: f64,
+    /// The best cell lies on the boundary of the box.
+    pub at_edge: bool,
+    /// The identified region touches the boundary of the box: the interval is open
+    /// on that side.
+    pub region_at_edge: bool,
+}
+
+#[derive(Debug, Clone)]
+struct CacheSlot {
+    dt_ns: i64,
+    /// One per tau row, then the nominal tau.
+    rows: Vec<Discrete>,
+    /// Forgetting factor exp(-dt / T_f).
+    lambda: f64,
+}
+
+/// The identification bank of one channel, or of several channels that share it.
+///
+/// The covariance recursion of a cell does not depend on the data, only on the steps
+/// and the observation noise. Channels observed at the same stamps with the same noise
+/// (east and north from one aid) therefore share each cell's covariance track and keep
+/// their own states and likelihoods: a bank with `columns` states per cell. When the
+/// channels stop agreeing (different noise, a sample gated on one channel only), the
+/// owner splits the bank into one bank per column and carries on; results are the
+/// same either way, to the last bit.
+#[derive(Debug, Clone)]
+pub struct Bank {
+    cfg: BankConfig,
+    columns: usize,
+    /// Covariance tracks: grid cells row-major over (tau, sigma), then the nominal cell.
+    tracks: Vec<Track>,
+    /// State of each cell, per column (internal units).
+    x: Vec<[Vector4<f64>; MAX_COLUMNS]>,
+    /// Discretisation row of each cell.
+    row: Vec<u16>,
+    /// Cumulative log-likelihood L_c per cell, per column.
+    lc: Vec<[f64; MAX_COLUMNS]>,
+    /// Forgetting log-likelihood L_f per cell, per column.
+    lf: Vec<[f64; MAX_COLUMNS]>,
+    /// Per column, the cell with the largest L_f.
+    best_f: [usize; MAX_COLUMNS],
+    cache: Vec<CacheSlot>,
+    steps: u64,
+}
+
+impl Bank {
+    /// A one-channel bank at the initial state.
+    pub fn new(cfg: BankConfig) -> Self {
+        Self::with_columns(cfg, 1)
+    }
+
+    /// A bank for `columns` channels (1 or [`MAX_COLUMNS`]; clamped) sharing
+    /// covariance tracks.
+    pub fn with_columns(cfg: BankConfig, columns: usize) -> Self {
+        let columns = columns.clamp(1, MAX_COLUMNS);
+        let n = cfg.taus.len() * cfg.sigmas.len() + 1;
+        let mut tracks = Vec::with_capacity(n);
+        let mut row = Vec::with_capacity(n);
+        let p0 = |sigma: f64| {
+            initial_covariance(
+                &cfg.model,
+                cfg.initial_velocity_sigma,
+                cfg.initial_tilt_sigma,
+                sigma,
+            )
+        };
+        let cells = cfg
+            .taus
+            .iter()
+            .enumerate()
+            .flat_map(|(i, _)| cfg.sigmas.iter().map(move |&s| (i, s)))
+            .chain(std::iter::once((cfg.taus.len(), cfg.nominal.sigma)));
+        for (i, sigma) in cells {
+            tracks.push(Track::new(
+                p0(sigma),
+                sigma * Scaling::D[DW],
+                cfg.gain_freeze_tolerance,
+            ));
+            row.push(i as u16);
+        }
+        Self {
+            cfg,
+            columns,
+            tracks,
+            x: vec![[Vector4::zeros(); MAX_COLUMNS]; n],
+            row,
+            lc: vec![[0.0; MAX_COLUMNS]; n],
+            lf: vec![[0.0; MAX_COLUMNS]; n],
+            best_f: [n - 1; MAX_COLUMNS],
+            cache: Vec::with_capacity(CACHE_SLOTS),
+            steps: 0,
+        }
+    }
+
+    /// One single-column bank per column, each exactly the bank that column would
+    /// have had on its own.
+    pub fn split(&self) -> Vec<Bank> {
+        (0..self.columns)
+            .map(|c| Bank {
+                cfg: self.cfg.clone(),
+                columns: 1,
+                tracks: self.tracks.clone(),
+                x: self.x.iter().map(|x| [x[c], Vector4::zeros()]).collect(),
+                row: self.row.clone(),
+                lc: self.lc.iter().map(|l| [l[c], 0.0]).collect(),
+                lf: self.lf.iter().map(|l| [l[c], 0.0]).collect(),
+                best_f: [self.best_f[c], 0],
+                cache: self.cache.clone(),
+                steps: self.steps,
+            })
+            .collect()
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &BankConfig {
+        &self.cfg
+    }
+
+    /// Channels carried.
+    pub fn columns(&self) -> usize {
+        self.columns
+    }
+
+    /// Number of cells, the nominal one included.
+    pub fn len(&self) -> usize {
+        self.tracks.len()
+    }
+
+    /// Always false: a bank has at least its nominal cell.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Index of the nominal cell.
+    pub fn nominal_index(&self) -> usize {
+        self.tracks.len() - 1
+    }
+
+    /// Number of aid samples processed.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Cells currently running on a frozen gain.
+    pub fn frozen_cells(&self) -> usize {
+        self.tracks.iter().filter(|c| c.is_frozen()).count()
+    }
+
+    fn slot(&mut self, dt_ns: i64) -> usize {
+        if let Some(i) = self.cache.iter().position(|s| s.dt_ns == dt_ns) {
+            return i;
+        }
+        let dt = crate::estimation::units::ns_to_s(dt_ns);
+        let model = self.cfg.model;
+        let rows = self
+            .cfg
+            .taus
+            .iter()
+            .chain(std::iter::once(&self.cfg.nominal.tau))
+            .map(|&tau| model.discretize(tau, dt))
+            .collect();
+        let slot = CacheSlot {
+            dt_ns,
+            rows,
+            lambda: (-dt / self.cfg.forgetting_time).exp(),
+        };
+        if self.cache.len() < CACHE_SLOTS {
+            self.cache.push(slot);
+            self.cache.len() - 1
+        } else {
+            // Replace the slot used longest ago: slots are kept most-recent-first.
+            self.cache.pop();
+            self.cache.insert(0, slot);
+            0
+        }
+    }
+
+    /// One aid sample: predict every cell over `dt_ns`, gate each column on its
+    /// selected cell, update every cell with `z[c]` (m/s) and the common noise
+    /// variance `r` ((m/s)^2), accumulate the likelihoods.
+    ///
+    /// # Errors
+    /// [`KalmanError::NonFinite`] for a non-finite or absurd `z` or `r`, a negative
+    /// step, or fewer observations than columns; nothing is changed then.
+    /// [`KalmanError::NotPositiveDefinite`] if a cell's innovation variance is not
+    /// positive (not reachable with `r > 0`: `S >= r`).
+    pub fn step(
+        &mut self,
+        dt_ns: i64,
+        z: &[f64],
+        r: f64,
+        gate: f64,
+    ) -> Result<BankStep, KalmanError> {
+        let cols = self.columns;
+        let bad_z = z.len() < cols
+            || z[..cols]
+                .iter()
+                .any(|v| !v.is_finite() || v.abs() > MAX_OBSERVATION);
+        if bad_z || !r.is_finite() || r <= 0.0 || dt_ns < 0 {
+            return Err(KalmanError::NonFinite {
+                z: z.iter()
+                    .copied()
+                    .find(|v| !v.is_finite())
+                    .unwrap_or(f64::NAN),
+                r,
+            });
+        }
+        let slot_i = self.slot(dt_ns);
+        let key = StepKey {
+            dt_ns,
+            r_bits: r.to_bits(),
+        };
+        let slot = &self.cache[slot_i];
+        // Gate: each column on its selected cell, before anything changes.
+        let mut selected = [Innovation { nu: 0.0, s: 1.0 }; MAX_COLUMNS];
+        let mut pass = [true; MAX_COLUMNS];
+        for c in 0..cols {
+            let i = self.best_f[c];
+            let d = &slot.rows[self.row[i] as usize];
+            let x = propagate_state(&d.phi, &self.x[i][c]);
+            selected[c] = Innovation {
+                nu: z[c] - x[DV],
+                s: self.tracks[i].peek_s(d, key, r),
+            };
+            pass[c] = selected[c].normalised().abs() <= gate;
+        }
+        if pass[..cols].iter().any(|&p| p != pass[0]) {
+            return Ok(BankStep::NeedsSplit);
+        }
+        let lambda = slot.lambda;
+        if !pass[0] {
+            for (i, track) in self.tracks.iter_mut().enumerate() {
+                let d = &slot.rows[self.row[i] as usize];
+                track.predict(d, key, r);
+                track.skip_update();
+                for x in &mut self.x[i][..cols] {
+                    *x = propagate_state(&d.phi, x);
+                }
+                // Forgetting is in time: it goes on without evidence (the same factor
+                // for every cell keeps the selected cell), so a gated sample amounts
+                // to a missing one.
+                for f in &mut self.lf[i][..cols] {
+                    *f *= lambda;
+                }
+            }
+            return Ok(BankStep::Gated { selected });
+        }
+        let mut best = [(0usize, f64::NEG_INFINITY); MAX_COLUMNS];
+        let mut failure = None;
+        for (i, track) in self.tracks.iter_mut().enumerate() {
+            let d = &slot.rows[self.row[i] as usize];
+            track.predict(d, key, r);
+            let gain = match track.update() {
+                Ok(g) => g,
+                Err(e) => {
+                    failure = Some(e);
+                    for x in &mut self.x[i][..cols] {
+                        *x = propagate_state(&d.phi, x);
+                    }
+                    continue;
+                }
+            };
+            let (xs, lc, lf) = (&mut self.x[i], &mut self.lc[i], &mut self.lf[i]);
+            for c in 0..cols {
+                let x = propagate_state(&d.phi, &xs[c]);
+                let nu = z[c] - x[DV];
+                xs[c] = x + gain.k * nu;
+                let l = gain.log_likelihood(nu);
+                lc[c] += l;
+                let f = lambda * lf[c] + l;
+                lf[c] = f;
+                if f > best[c].1 {
+                    best[c] = (i, f);
+                }
+            }
+        }
+        for (b, &(i, _)) in self.best_f.iter_mut().zip(&best[..cols]) {
+            *b = i;
+        }
+        self.steps += 1;
+        match failure {
+            Some(e) => Err(e),
+            None => Ok(BankStep::Updated { selected }),
+        }
+    }
+
+    /// Mixture weights of column `c`: `w_c ~ exp(L_f,c - max L_f)`, small ones
+    /// dropped. Returns `(index, weight)` pairs summing to 1.
+    pub fn weights(&self, c: usize) -> Vec<(usize, f64)> {
+        let max = self.lf[self.best_f[c]][c];
+        let floor = self.cfg.weight_floor.ln();
+        let mut w: Vec<(usize, f64)> = self
+            .lf
+            .iter()
+            .enumerate()
+            .filter_map(|(i, l)| {
+                let d = l[c] - max;
+                (d >= floor).then(|| (i, d.exp()))
+            })
+            .collect();
+        let sum: f64 = w.iter().map(|p| p.1).sum();
+        w.iter_mut().for_each(|p| p.1 /= sum);
+        w
+    }
+
+    /// Mixture state and covariance of column `c`, SI:
+    /// `x = sum w x_c`, `P = sum w (P_c + (x_c - x)(x_c - x)^T)`.
+    pub fn mixture(&self, c: usize) -> (Vector4<f64>, Matrix4<f64>) {
+        let w = self.weights(c);
+        let x: Vector4<f64> = w.iter().map(|&(i, wi)| self.x[i][c] * wi).sum();
+        // Upper triangle only, mirrored: exactly symmetric and half the work.
+        let mut p = Matrix4::zeros();
+        for &(i, wi) in &w {
+            let dx = self.x[i][c] - x;
+            let pc = self.tracks[i].p();
+            for a in 0..4 {
+                for b in a..4 {
+                    p[(a, b)] += wi * (pc[(a, b)] + dx[a] * dx[b]);
+                }
+            }
+        }
+        for a in 0..4 {
+            for b in 0..a {
+                p[(a, b)] = p[(b, a)];
+            }
+        }
+        (Scaling::state_to_si(&x), Scaling::cov_to_si(&p))
+    }
+
+    /// The GLR statistic of the nominal model for column `c`:
+    /// `2 (max L_c - L_nominal)`.
+    pub fn glr(&self, c: usize) -> f64 {
+        let max = self
+            .lc
+            .iter()
+            .map(|l| l[c])
+            .fold(f64::NEG_INFINITY, f64::max);
+        2.0 * (max - self.lc[self.nominal_index()][c])
+    }
+
+    /// Subtracts the maxima from `L_c` and `L_f`, which leaves every difference (and so
+    /// every output) unchanged and keeps the sums in range over long flights.
+    pub fn renormalise(&mut self) {
+        for l in [&mut self.lc, &mut self.lf] {
+            for c in 0..self.columns {
+                let max = l.iter().map(|v| v[c]).fold(f64::NEG_INFINITY, f64::max);
+                if max.is_finite() {
+                    l.iter_mut().for_each(|v| v[c] -= max);
+                }
+            }
+        }
+    }
+
+    /// M6: the identified model of column `c` and its interval from the cumulative
+    /// likelihood.
+    pub fn identify(&self, c: usize) -> Identification {
+        let (nt, ns) = (self.cfg.taus.len(), self.cfg.sigmas.len());
+        let l: Vec<f64> = self.lc[..nt * ns].iter().map(|v| v[c]).collect();
+        let at = |i: usize, j: usize| l[i * ns + j];
+        let (mut bi, mut bj, mut best) = (0, 0, f64::NEG_INFINITY);
+        for i in 0..nt {
+            for j in 0..ns {
+                if at(i, j) > best {
+                    (bi, bj, best) = (i, j, at(i, j));
+                }
+            }
+        }
+        let tau = parabolic_peak(&self.cfg.taus, bi, |k| at(k, bj));
+        let sigma = parabolic_peak(&self.cfg.sigmas, bj, |k| at(bi, k));
+        // Region: cells within the chi-square threshold, dilated by one cell.
+        let inside: Vec<bool> = l
+            .iter()
+            .map(|&v| 2.0 * (best - v) <= self.cfg.interval_chi2)
+            .collect();
+        let (mut i_lo, mut i_hi, mut j_lo, mut j_hi) = (bi, bi, bj, bj);
+        let (mut q_lo, mut q_hi) = (f64::INFINITY, 0.0_f64);
+        for i in 0..nt {
+            for j in 0..ns {
+                let near = (i.saturating_sub(1)..=(i + 1).min(nt - 1)).any(|a| {
+                    (j.saturating_sub(1)..=(j + 1).min(ns - 1)).any(|b| inside[a * ns + b])
+                });
+                if !near {
+                    continue;
+                }
+                i_lo = i_lo.min(i);
+                i_hi = i_hi.max(i);
+                j_lo = j_lo.min(j);
+                j_hi = j_hi.max(j);
+                let q = GyroModel {
+                    tau: self.cfg.taus[i],
+                    sigma: self.cfg.sigmas[j],
+                }
+                .q();
+                q_lo = q_lo.min(q);
+                q_hi = q_hi.max(q);
+            }
+        }
+        let q = GyroModel { tau, sigma }.q();
+        Identification {
+            tau,
+            tau_lo: self.cfg.taus[i_lo].min(tau),
+            tau_hi: self.cfg.taus[i_hi].max(tau),
+            sigma,
+            sigma_lo: self.cfg.sigmas[j_lo].min(sigma),
+            sigma_hi: self.cfg.sigmas[j_hi].max(sigma),
+            q,
+            q_lo: q_lo.min(q),
+            q_hi: q_hi.max(q),
+            d_tau: tau - self.cfg.nominal.tau,
+            d_sigma: sigma - self.cfg.nominal.sigma,
+            at_edge: bi == 0 || bi == nt - 1 || bj == 0 || bj == ns - 1,
+            region_at_edge: i_lo == 0 || i_hi == nt - 1 || j_lo == 0 || j_hi == ns - 1,
+        }
+    }
+}
+
+/// Peak of a log-spaced 1-D profile: a parabola through the best point and its two
+/// neighbours in the log of the grid value; the grid value itself at an edge.
+fn parabolic_peak(grid: &[f64], k: usize, value: impl Fn(usize) -> f64) -> f64 {
+    if k == 0 || k + 1 >= grid.len() {
+        return grid[k];
+    }
+    let (lm, l0, lp) = (value(k - 1), value(k), value(k + 1));
+    let (um, u0, up) = (grid[k - 1].ln(), grid[k].ln(), grid[k + 1].ln());
+    let curvature = lm - 2.0 * l0 + lp;
+    if !curvature.is_finite() || curvature >= 0.0 {
+        return grid[k];
+    }
+    // Uniform spacing in ln: offset in units of the half-step.
+    let h = 0.5 * (up - um);
+    let offset = (0.5 * h * (lm - lp) / curvature).clamp(-0.5 * (u0 - um), 0.5 * (up - u0));
+    (u0 + offset).exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimation::units::{DEG_PER_HOUR, MILLI_G};
+
+    pub(crate) fn paper_config(nominal: GyroModel) -> BankConfig {
+        BankConfig {
+            model: LoopModel {
+                gravity: 9.80665,
+                earth_radius: 6.371e6,
+                accel_sigma: 0.1 * MILLI_G,
+                accel_tau: 1200.0,
+            },
+            nominal,
+            taus: log_grid(60.0, 36000.0, 13),
+            sigmas: log_grid(0.001 * DEG_PER_HOUR, 10.0 * DEG_PER_HOUR, 17),
+            initial_velocity_sigma: 0.3,
+            initial_tilt_sigma: 3e-4,
+            forgetting_time: 3600.0,
+            interval_chi2: 5.99,
+            gain_freeze_tolerance: 1e-9,
+            weight_floor: 1e-12,
+        }
+    }
+
+    #[test]
+    fn log_grid_hits_its_ends_and_is_geometric() {
+        let g = log_grid(60.0, 36000.0, 13);
+        assert_eq!(g.len(), 13);
+        assert_eq!(g[0], 60.0);
+        assert_eq!(g[12], 36000.0);
+        let r = g[1] / g[0];
+        for w in g.windows(2) {
+            assert!((w[1] / w[0] - r).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn parabola_finds_the_peak_of_a_quadratic_in_log() {
+        let grid = log_grid(1.0, 1e4, 9);
+        let peak: f64 = 37.0;
+        let f = |k: usize| -(grid[k].ln() - peak.ln()).powi(2);
+        let k = (0..9).max_by(|&a, &b| f(a).total_cmp(&f(b))).unwrap();
+        let got = parabolic_peak(&grid, k, f);
+        assert!((got / peak - 1.0).abs() < 1e-12, "{got}");
+        assert_eq!(parabolic_peak(&grid, 0, f), 1.0);
+    }
+
+    #[test]
+    fn bank_has_the_grid_plus_the_nominal_cell() {
+        let bank = Bank::new(paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        }));
+        assert_eq!(bank.len(), 13 * 17 + 1);
+        let w = bank.weights(0);
+        let sum: f64 = w.iter().map(|p| p.1).sum();
+        assert!((sum - 1.0).abs() < 1e-12);
+        assert_eq!(bank.glr(0), 0.0);
+    }
+
+    #[test]
+    fn bad_observations_change_nothing() {
+        let mut bank = Bank::new(paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        }));
+        bank.step(100_000_000, &[0.01], 0.01, 6.0).unwrap();
+        let before = bank.mixture(0);
+        for (z, r) in [
+            (f64::NAN, 0.01),
+            (0.0, f64::INFINITY),
+            (1e300, 0.01),
+            (0.0, -1.0),
+            (0.0, 0.0),
+        ] {
+            assert!(bank.step(100_000_000, &[z], r, 6.0).is_err());
+        }
+        assert_eq!(bank.mixture(0), before);
+        assert_eq!(bank.steps(), 1);
+    }
+
+    #[test]
+    fn an_outlier_is_gated_and_only_predicted() {
+        let mut bank = Bank::new(paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        }));
+        for _ in 0..100 {
+            bank.step(100_000_000, &[0.0], 0.01, 6.0).unwrap();
+        }
+        let glr = bank.glr(0);
+        let step = bank.step(100_000_000, &[100.0], 0.01, 6.0).unwrap();
+        assert!(matches!(step, BankStep::Gated { selected } if selected[0].normalised() > 6.0));
+        assert_eq!(bank.glr(0), glr);
+        assert_eq!(bank.steps(), 100);
+    }
+
+    /// Forgetting runs on through a gated sample: gating one is the same as not
+    /// having it (the forgetting likelihoods, hence the mixture weights, used to keep
+    /// the gated step's decay, 1e-6 off in the mixture state).
+    #[test]
+    fn a_gated_sample_is_a_missing_sample() {
+        let cfg = paper_config(GyroModel {
+            tau: 3600.0,
+            sigma: DEG_PER_HOUR,
+        });
+        let (mut gated, mut missing) = (Bank::new(cfg.clone()), Bank::new(cfg));
+        let z = |k: i32| 0.05 * f64::from(k % 7 - 3);
+        for k in 0..200 {
+            gated.step(100_000_000, &[z(k)], 0.01, 6.0).unwrap();
+            missing.step(100_000_000, &[z(k)], 0.01, 6.0).unwrap();
+        }
+        let step = gated.step(100_000_000, &[100.0], 0.01, 6.0).unwrap();
+        assert!(matches!(step, BankStep::Gated { .. }));
+        gated.step(100_000_000, &[0.1], 0.01, 6.0).unwrap();
+        missing.step(200_000_000, &[0.1], 0.01, 6.0).unwrap();
+        for (a, b) in gated.lf.iter().zip(&missing.lf) {
+            assert!(
+                (a[0] - b[0]).abs() <= 1e-12 * b[0].abs().max(1.0),
+                "{a:?} {b:?}"
+            );
+        }
+        let ((xa, _), (xb, _)) = (gated.mixture(0), missing.mixture(0));
+        assert!((xa - xb).norm() <= 1e-12 * xb.norm(), "{xa} {xb}");
+    }
+}
+
+#[cfg(test)]
+mod shared_tests {
+    use super::tests::paper_config;
+    use super::*;
+    use crate::estimation::units::DEG_PER_HOUR;
+
+    /// Two channels on shared tracks give bit-identical results to two banks of one
+    /// channel each, and so does a bank split half-way.
+    #[test]
+    fn shared_split_and_single_banks_agree_bitwise() {
+        let cfg = paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        });
+        let mut shared = Bank::with_columns(cfg.clone(), 2);
+        let mut singles = [Bank::new(cfg.clone()), Bank::new(cfg)];
+        let mut split: Option<Vec<Bank>> = None;
+        // No gating here: the point is equivalence, not outliers.
+        const GATE: f64 = 1e9;
+        let mut z = [0.0_f64; 2];
+        for k in 0..3000 {
+            let t = k as f64 * 0.1;
+            z = [
+                0.99 * z[0] + 0.02 * (t * 0.3).sin(),
+                0.98 * z[1] + 0.03 * (t * 0.17).cos(),
+            ];
+            let dt = if k % 500 == 7 {
+                200_000_000
+            } else {
+                100_000_000
+            };
+            for (c, b) in singles.iter_mut().enumerate() {
+                b.step(dt, &z[c..], 0.01, GATE).unwrap();
+            }
+            if k == 1500 {
+                split = Some(shared.split());
+            }
+            match &mut split {
+                None => assert!(matches!(
+                    shared.step(dt, &z, 0.01, GATE).unwrap(),
+                    BankStep::Updated { .. }
+                )),
+                Some(bs) => {
+                    for (c, b) in bs.iter_mut().enumerate() {
+                        b.step(dt, &z[c..], 0.01, GATE).unwrap();
+                    }
+                }
+            }
+        }
+        let bs = split.unwrap();
+        for c in 0..2 {
+            assert_eq!(bs[c].mixture(0), singles[c].mixture(0));
+            assert_eq!(bs[c].glr(0), singles[c].glr(0));
+            assert_eq!(bs[c].identify(0), singles[c].identify(0));
+        }
+    }
+
+    #[test]
+    fn disagreeing_gates_ask_for_a_split_and_change_nothing() {
+        let cfg = paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        });
+        let mut bank = Bank::with_columns(cfg, 2);
+        for _ in 0..50 {
+            bank.step(100_000_000, &[0.0, 0.0], 0.01, 6.0).unwrap();
+        }
+        let before = (bank.mixture(0), bank.mixture(1), bank.steps());
+        assert_eq!(
+            bank.step(100_000_000, &[0.0, 50.0], 0.01, 6.0).unwrap(),
+            BankStep::NeedsSplit
+        );
+        assert_eq!((bank.mixture(0), bank.mixture(1), bank.steps()), before);
+    }
+}
+
+#[cfg(test)]
+mod properties {
+    use super::tests::paper_config;
+    use super::*;
+    use crate::estimation::units::DEG_PER_HOUR;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+
+        /// For any finite observations: the mixture weights sum to 1, the mixture
+        /// covariance is symmetric positive definite, the identified interval holds the
+        /// point estimate, and q lies in its interval.
+        #[test]
+        fn bank_outputs_are_coherent(
+            zs in proptest::collection::vec((-5.0f64..5.0, -5.0f64..5.0), 1..120),
+            dt_ms in 20u32..5_000,
+            gate in 1.0f64..100.0,
+        ) {
+            let mut bank = Bank::with_columns(
+                paper_config(GyroModel { tau: 360.0, sigma: 0.01 * DEG_PER_HOUR }),
+                2,
+            );
+            for (a, b) in zs {
+                let step = bank.step(i64::from(dt_ms) * 1_000_000, &[a, b], 0.01, gate).unwrap();
+                if step == BankStep::NeedsSplit {
+                    let bs = bank.split();
+                    prop_assert_eq!(bs.len(), 2);
+                    bank = bs.into_iter().next().unwrap();
+                }
+            }
+            for c in 0..bank.columns() {
+                let sum: f64 = bank.weights(c).iter().map(|w| w.1).sum();
+                prop_assert!((sum - 1.0).abs() < 1e-12);
+                let (x, p) = bank.mixture(c);
+                prop_assert!(x.iter().all(|v| v.is_finite()));
+                prop_assert_eq!(p, p.transpose());
+                prop_assert!(p.cholesky().is_some());
+                let id = bank.identify(c);
+                prop_assert!(id.tau_lo <= id.tau && id.tau <= id.tau_hi);
+                prop_assert!(id.sigma_lo <= id.sigma && id.sigma <= id.sigma_hi);
+                prop_assert!(id.q_lo <= id.q && id.q <= id.q_hi);
+                prop_assert!(bank.glr(c) >= 0.0);
+            }
+        }
+    }
+}

@@ -1,0 +1,465 @@
+//! Input alignment: INS and aid samples in any order in, aid samples paired with the
+//! INS velocity interpolated at their stamps out, and every sample that cannot be used
+//! rejected with its reason.
+//!
+//! This is the part of the estimator that deals with time as real inputs bring it:
+//! rates that differ, messages that arrive late, out of order, twice or not at all,
+//! and clocks that jump. It knows nothing of the filters: it turns each input into a
+//! sequence of [`Step`]s that the estimator then applies in order.
+//!
+//! # Rules
+//! - INS samples are kept for `ins_buffer` (and at most [`MAX_INS_SAMPLES`]). An INS
+//!   sample older than the newest may still be inserted while it is newer than the last
+//!   aid already paired.
+//! - An aid sample waits (at most `max_pending_aid`, the oldest dropped beyond) until
+//!   the INS has a sample at or after its stamp; the INS velocity is then interpolated
+//!   linearly at the aid stamp, unless the two INS samples around it are more than
+//!   `ins_max_gap` apart (an INS gap) or the stamp is older than the buffer.
+//! - Duplicate stamps and stamps older than what was already used are rejected.
+//! - A sample more than `time_jump_reset` behind the newest stamp is *held*: either a
+//!   late message (one delayed sample, a short backlog) or the start of a new timeline
+//!   (a bag looping, a simulator restarting). When the held samples span
+//!   `time_jump_reset` of their own time, or [`MAX_JUMP_HOLD`] came in a row, the jump
+//!   is confirmed: a [`Step::Reset`], then the held samples are aligned on the new
+//!   timeline. A sample on the old timeline before that refutes the jump and the held
+//!   ones are rejected as late (`backwards`): one delayed message never wipes the
+//!   identification.
+
+use std::collections::VecDeque;
+
+use super::{Input, RejectReason, Source, VelocitySample};
+use crate::estimation::bank::MAX_OBSERVATION;
+use crate::estimation::params::EstimatorParams;
+use crate::estimation::units::{ns_to_s, s_to_ns};
+
+/// A backward jump is confirmed when the samples behind the newest stamp span
+/// `time_jump_reset` of their own time, or when this many have come in a row.
+pub const MAX_JUMP_HOLD: usize = 1024;
+
+/// Largest number of INS samples buffered, whatever their stamps (a 2 s buffer at
+/// 1 kHz is 2000).
+pub const MAX_INS_SAMPLES: usize = 8192;
+
+/// What aligning one input produced, in the order the estimator must apply it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Step {
+    /// An INS sample was taken into the buffer.
+    InsAccepted,
+    /// An aid sample with the INS east/north velocity (m/s) at its stamp.
+    Pair {
+        /// The aid sample.
+        aid: VelocitySample,
+        /// INS velocity interpolated at `aid.stamp_ns`, east and north, m/s.
+        ins: [f64; 2],
+    },
+    /// A sample was not used.
+    Rejected {
+        /// Which input.
+        source: Source,
+        /// Its stamp, ns.
+        stamp_ns: i64,
+        /// Why.
+        reason: RejectReason,
+    },
+    /// Message time reached `t_ns` (after an accepted sample).
+    Time(i64),
+    /// A backward time jump was confirmed: everything before it is gone (the waiting
+    /// aid samples counted in `dropped_aid`); the filters must restart.
+    Reset {
+        /// Stamp of the first sample of the new timeline, ns.
+        stamp_ns: i64,
+        /// How far back it jumped, s.
+        jump_s: f64,
+        /// Aid samples that were waiting and are dropped.
+        dropped_aid: u64,
+    },
+}
+
+/// The alignment state: INS history, waiting aid samples, samples behind a suspected
+/// jump.
+#[derive(Debug, Clone)]
+pub struct Aligner {
+    ins: VecDeque<(i64, [f64; 2])>,
+    pending: VecDeque<VelocitySample>,
+    /// Samples more than `time_jump_reset` behind the newest stamp, held until the jump
+    /// is confirmed or refuted. At most [`MAX_JUMP_HOLD`].
+    held: Vec<Input>,
+    /// Stamp of the last aid sample paired, ns.
+    last_aid_ns: Option<i64>,
+    ins_buffer_ns: i64,
+    ins_max_gap_ns: i64,
+    time_jump_ns: i64,
+    max_pending: usize,
+}
+
+impl Aligner {
+    /// An empty aligner with the buffer, gap, jump and queue limits of `p`.
+    pub fn new(p: &EstimatorParams) -> Self {
+        Self {
+            ins: VecDeque::new(),
+            pending: VecDeque::new(),
+            held: Vec::new(),
+            last_aid_ns: None,
+            ins_buffer_ns: s_to_ns(p.ins_buffer),
+            ins_max_gap_ns: s_to_ns(p.ins_max_gap),
+            time_jump_ns: s_to_ns(p.time_jump_reset),
+            max_pending: p.max_pending_aid,
+        }
+    }
+
+    /// Samples held: INS buffer and aid queue lengths.
+    pub fn buffered(&self) -> (usize, usize) {
+        (self.ins.len(), self.pending.len())
+    }
+
+    /// Inputs taken but not yet used or rejected: `(INS, aid)`. Aid samples waiting for
+    /// their INS partner, and samples behind a suspected backward jump.
+    pub fn waiting(&self) -> (usize, usize) {
+        let held_aid = self
+            .held
+            .iter()
+            .filter(|i| matches!(i, Input::Aid(_)))
+            .count();
+        (self.held.len() - held_aid, self.pending.len() + held_aid)
+    }
+
+    /// Forgets everything; returns how many samples were still waiting (INS, aid), so
+    /// that the caller can count them as dropped.
+    pub fn reset(&mut self) -> (u64, u64) {
+        let (ins, aid) = self.waiting();
+        self.ins.clear();
+        self.pending.clear();
+        self.held.clear();
+        self.last_aid_ns = None;
+        (ins as u64, aid as u64)
+    }
+
+    /// Aligns one input, appending what it produced to `out`.
+    pub fn push(&mut self, input: Input, out: &mut Vec<Step>) {
+        match input {
+            Input::Ins(s) => self.push_ins(s, out),
+            Input::Aid(s) => self.push_aid(s, out),
+        }
+    }
+
+    fn push_ins(&mut self, s: VelocitySample, out: &mut Vec<Step>) {
+        let t = s.stamp_ns;
+        if !finite(&s) {
+            return reject(out, Source::Ins, t, RejectReason::NonFinite);
+        }
+        let newest_ins = self.ins.back().map(|e| e.0);
+        if !self.screen_jump(Input::Ins(s), newest_ins.max(self.last_aid_ns), out) {
+            return;
+        }
+        let v = s.east_north();
+        match self.ins.back() {
+            Some(&(last, _)) if t == last => {
+                return reject(out, Source::Ins, t, RejectReason::Duplicate);
+            }
+            Some(&(last, _)) if t < last => {
+                if self.last_aid_ns.is_some_and(|a| t <= a) {
+                    return reject(out, Source::Ins, t, RejectReason::Backwards);
+                }
+                match self.ins.binary_search_by_key(&t, |e| e.0) {
+                    Ok(_) => return reject(out, Source::Ins, t, RejectReason::Duplicate),
+                    Err(i) => self.ins.insert(i, (t, v)),
+                }
+            }
+            _ => self.ins.push_back((t, v)),
+        }
+        out.push(Step::InsAccepted);
+        self.trim_ins();
+        self.release_pending(out);
+        out.push(Step::Time(t));
+    }
+
+    fn push_aid(&mut self, s: VelocitySample, out: &mut Vec<Step>) {
+        let t = s.stamp_ns;
+        if !finite(&s) {
+            return reject(out, Source::Aid, t, RejectReason::NonFinite);
+        }
+        let newest_aid = self
+            .pending
+            .back()
+            .map(|p| p.stamp_ns)
+            .max(self.last_aid_ns);
+        if !self.screen_jump(Input::Aid(s), newest_aid, out) {
+            return;
+        }
+        if let Some(last) = self.last_aid_ns {
+            if t == last {
+                return reject(out, Source::Aid, t, RejectReason::Duplicate);
+            }
+            if t < last {
+                return reject(out, Source::Aid, t, RejectReason::Backwards);
+            }
+        }
+        match self.pending.binary_search_by_key(&t, |p| p.stamp_ns) {
+            Ok(_) => return reject(out, Source::Aid, t, RejectReason::Duplicate),
+            Err(i) => self.pending.insert(i, s),
+        }
+        if self.pending.len() > self.max_pending
+            && let Some(old) = self.pending.pop_front()
+        {
+            reject(out, Source::Aid, old.stamp_ns, RejectReason::Overflow);
+        }
+        self.release_pending(out);
+        out.push(Step::Time(t));
+    }
+
+    /// Screens a sample against the newest stamp `reference`: true when the caller goes
+    /// on with it, false when it was taken here (held, or the jump it confirmed has
+    /// been handled and the held samples re-aligned).
+    fn screen_jump(&mut self, input: Input, reference: Option<i64>, out: &mut Vec<Step>) -> bool {
+        let stamp_ns = input.stamp_ns();
+        let behind = reference.is_some_and(|r| stamp_ns < r.saturating_sub(self.time_jump_ns));
+        if !behind {
+            for late in std::mem::take(&mut self.held) {
+                let source = match late {
+                    Input::Ins(_) => Source::Ins,
+                    Input::Aid(_) => Source::Aid,
+                };
+                reject(out, source, late.stamp_ns(), RejectReason::Backwards);
+            }
+            return true;
+        }
+        self.held.push(input);
+        let (lo, hi) = self
+            .held
+            .iter()
+            .map(Input::stamp_ns)
+            .fold((i64::MAX, i64::MIN), |(lo, hi), t| (lo.min(t), hi.max(t)));
+        if hi.saturating_sub(lo) < self.time_jump_ns && self.held.len() < MAX_JUMP_HOLD {
+            return false;
+        }
+        let held = std::mem::take(&mut self.held);
+        let first = held[0].stamp_ns();
+        let (_, dropped_aid) = self.reset();
+        out.push(Step::Reset {
+            stamp_ns: first,
+            jump_s: ns_to_s(reference.unwrap_or(first).saturating_sub(first)),
+            dropped_aid,
+        });
+        for i in held {
+            self.push(i, out);
+        }
+        false
+    }
+
+    fn trim_ins(&mut self) {
+        let Some(&(newest, _)) = self.ins.back() else {
+            return;
+        };
+        // Keep one sample older than the window so an aid at its start can still be
+        // interpolated.
+        while self.ins.len() > 2 && self.ins[1].0 < newest.saturating_sub(self.ins_buffer_ns) {
+            self.ins.pop_front();
+        }
+        while self.ins.len() > MAX_INS_SAMPLES {
+            self.ins.pop_front();
+        }
+    }
+
+    /// Pairs every waiting aid sample the INS now covers, oldest first.
+    fn release_pending(&mut self, out: &mut Vec<Step>) {
+        while let Some(&aid) = self.pending.front() {
+            let t = aid.stamp_ns;
+            let (Some(&(first, _)), Some(&(newest, _))) = (self.ins.front(), self.ins.back())
+            else {
+                return;
+            };
+            if newest < t {
+                return;
+            }
+            self.pending.pop_front();
+            if t < first {
+                reject(out, Source::Aid, t, RejectReason::OutOfBuffer);
+                continue;
+            }
+            let Some(ins) = self.interpolate(t) else {
+                reject(out, Source::Aid, t, RejectReason::InsGap);
+                continue;
+            };
+            self.last_aid_ns = Some(t);
+            out.push(Step::Pair { aid, ins });
+        }
+    }
+
+    /// INS east/north velocity at `t` (within the buffer), or None across a gap.
+    fn interpolate(&self, t: i64) -> Option<[f64; 2]> {
+        let i = match self.ins.binary_search_by_key(&t, |e| e.0) {
+            Ok(i) => return Some(self.ins[i].1),
+            Err(i) => i,
+        };
+        let (t0, v0) = self.ins[i - 1];
+        let (t1, v1) = self.ins[i];
+        if t1.saturating_sub(t0) > self.ins_max_gap_ns {
+            return None;
+        }
+        // Both differences fit: t0 < t < t1 and t1 - t0 <= ins_max_gap.
+        let a = (t - t0) as f64 / (t1 - t0) as f64;
+        Some([v0[0] + a * (v1[0] - v0[0]), v0[1] + a * (v1[1] - v0[1])])
+    }
+}
+
+fn finite(s: &VelocitySample) -> bool {
+    s.velocity
+        .iter()
+        .all(|v| v.is_finite() && v.abs() < MAX_OBSERVATION)
+}
+
+fn reject(out: &mut Vec<Step>, source: Source, stamp_ns: i64, reason: RejectReason) {
+    out.push(Step::Rejected {
+        source,
+        stamp_ns,
+        reason,
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::estimation::params::Frame;
+
+    const MS: i64 = 1_000_000;
+    const T0: i64 = 1_000_000_000_000;
+
+    fn sample(stamp_ns: i64, v: f64) -> VelocitySample {
+        VelocitySample {
+            stamp_ns,
+            velocity: [v, 2.0 * v, 0.0],
+            frame: Frame::Enu,
+            variance: None,
+        }
+    }
+
+    fn push(a: &mut Aligner, input: Input) -> Vec<Step> {
+        let mut out = Vec::new();
+        a.push(input, &mut out);
+        out
+    }
+
+    fn pairs(steps: &[Step]) -> Vec<(i64, [f64; 2])> {
+        steps
+            .iter()
+            .filter_map(|s| match s {
+                Step::Pair { aid, ins } => Some((aid.stamp_ns, *ins)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn rejected(steps: &[Step]) -> Vec<(Source, RejectReason)> {
+        steps
+            .iter()
+            .filter_map(|s| match s {
+                Step::Rejected { source, reason, .. } => Some((*source, *reason)),
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// An aid sample waits for the INS to pass its stamp, then pairs with the velocity
+    /// interpolated there; the steps come in the order the estimator must apply them.
+    #[test]
+    fn an_aid_waits_for_the_ins_and_pairs_interpolated() {
+        let mut a = Aligner::new(&EstimatorParams::default());
+        assert_eq!(
+            push(&mut a, Input::Ins(sample(T0, 10.0))),
+            [Step::InsAccepted, Step::Time(T0)]
+        );
+        let s = push(&mut a, Input::Aid(sample(T0 + 5 * MS, 0.0)));
+        assert_eq!(s, [Step::Time(T0 + 5 * MS)]);
+        assert_eq!(a.waiting(), (0, 1));
+        let s = push(&mut a, Input::Ins(sample(T0 + 20 * MS, 12.0)));
+        assert_eq!(s[0], Step::InsAccepted);
+        assert_eq!(pairs(&s), [(T0 + 5 * MS, [10.5, 21.0])]);
+        assert_eq!(s.last(), Some(&Step::Time(T0 + 20 * MS)));
+        assert_eq!(a.waiting(), (0, 0));
+    }
+
+    /// Late INS samples are inserted where they belong until an aid has used the time.
+    #[test]
+    fn out_of_order_ins_is_inserted_until_an_aid_used_the_time() {
+        let mut a = Aligner::new(&EstimatorParams::default());
+        push(&mut a, Input::Ins(sample(T0, 0.0)));
+        push(&mut a, Input::Ins(sample(T0 + 40 * MS, 4.0)));
+        // Between the two, before any aid: inserted.
+        let s = push(&mut a, Input::Ins(sample(T0 + 20 * MS, 100.0)));
+        assert_eq!(s[0], Step::InsAccepted);
+        let s = push(&mut a, Input::Aid(sample(T0 + 30 * MS, 0.0)));
+        assert_eq!(pairs(&s), [(T0 + 30 * MS, [52.0, 104.0])]);
+        // Now older than the last aid: backwards.
+        let s = push(&mut a, Input::Ins(sample(T0 + 25 * MS, 0.0)));
+        assert_eq!(rejected(&s), [(Source::Ins, RejectReason::Backwards)]);
+        let s = push(&mut a, Input::Ins(sample(T0 + 20 * MS, 0.0)));
+        assert_eq!(rejected(&s), [(Source::Ins, RejectReason::Backwards)]);
+    }
+
+    /// One late message is rejected without a reset; a timeline that really went back
+    /// (samples behind spanning `time_jump_reset`) resets and is then aligned afresh.
+    #[test]
+    fn a_late_message_is_rejected_and_a_real_jump_resets() {
+        let mut a = Aligner::new(&EstimatorParams::default());
+        for k in 0..100 {
+            push(&mut a, Input::Ins(sample(T0 + k * 20 * MS, 1.0)));
+        }
+        let late = push(&mut a, Input::Ins(sample(T0 - 5_000 * MS, 1.0)));
+        assert!(late.is_empty(), "held, not yet judged: {late:?}");
+        assert_eq!(a.waiting(), (1, 0));
+        let s = push(&mut a, Input::Ins(sample(T0 + 2_000 * MS, 1.0)));
+        assert_eq!(rejected(&s), [(Source::Ins, RejectReason::Backwards)]);
+        assert_eq!(s[1], Step::InsAccepted);
+        // A loop: one hour back, for longer than time_jump_reset.
+        let back = T0 - 3_600_000 * MS;
+        push(&mut a, Input::Aid(sample(T0 + 2_010 * MS, 0.0)));
+        let mut steps = Vec::new();
+        for k in 0..=50 {
+            a.push(Input::Ins(sample(back + k * 20 * MS, 3.0)), &mut steps);
+        }
+        let resets: Vec<&Step> = steps
+            .iter()
+            .filter(|s| matches!(s, Step::Reset { .. }))
+            .collect();
+        assert_eq!(resets.len(), 1, "{steps:?}");
+        assert!(matches!(
+            resets[0],
+            Step::Reset { stamp_ns, dropped_aid: 1, jump_s }
+                if *stamp_ns == back && (*jump_s - 3602.0).abs() < 0.1
+        ));
+        // Every held sample is used on the new timeline.
+        let accepted = steps.iter().filter(|s| **s == Step::InsAccepted).count();
+        assert_eq!(accepted, 51);
+        assert_eq!(a.buffered(), (51, 0));
+    }
+
+    /// An aid across an INS gap, outside the buffer, or beyond the queue is rejected;
+    /// nothing is lost silently.
+    #[test]
+    fn gaps_buffer_and_queue_limits() {
+        let p = EstimatorParams {
+            max_pending_aid: 2,
+            ..EstimatorParams::default()
+        };
+        let mut a = Aligner::new(&p);
+        push(&mut a, Input::Ins(sample(T0, 0.0)));
+        push(&mut a, Input::Aid(sample(T0 + 100 * MS, 0.0)));
+        let s = push(&mut a, Input::Ins(sample(T0 + 1_000 * MS, 0.0)));
+        assert_eq!(rejected(&s), [(Source::Aid, RejectReason::InsGap)]);
+        for k in 0..3 {
+            let s = push(&mut a, Input::Aid(sample(T0 + (5_000 + k) * MS, 0.0)));
+            let want = if k == 2 {
+                vec![(Source::Aid, RejectReason::Overflow)]
+            } else {
+                vec![]
+            };
+            assert_eq!(rejected(&s), want);
+        }
+        let mut b = Aligner::new(&p);
+        push(&mut b, Input::Ins(sample(T0 + 1_000 * MS, 0.0)));
+        let s = push(&mut b, Input::Aid(sample(T0, 0.0)));
+        assert_eq!(rejected(&s), [(Source::Aid, RejectReason::OutOfBuffer)]);
+        assert_eq!(a.reset(), (0, 2));
+        assert_eq!(a.buffered(), (0, 0));
+    }
+}

@@ -1,0 +1,343 @@
+//! The estimator's API types: inputs, rejection reasons and counters, what a channel
+//! reports at an aid update (with the reason text of its level), and the events.
+
+use nalgebra::{Matrix4, Vector4};
+
+use crate::estimation::bank::Identification;
+use crate::estimation::health::{Flags, Level};
+use crate::estimation::params::Frame;
+use crate::estimation::units::DEG_PER_HOUR;
+
+/// A velocity sample from the INS or the aid.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct VelocitySample {
+    /// Stamp, ns (ROS time).
+    pub stamp_ns: i64,
+    /// Velocity in `frame`, m/s.
+    pub velocity: [f64; 3],
+    /// Frame of `velocity`.
+    pub frame: Frame,
+    /// Variances of the two horizontal components in `frame` order ((m/s)^2), when the
+    /// message carried a covariance.
+    pub variance: Option<[f64; 2]>,
+}
+
+impl VelocitySample {
+    /// East and north components, m/s.
+    pub fn east_north(&self) -> [f64; 2] {
+        match self.frame {
+            Frame::Enu => [self.velocity[0], self.velocity[1]],
+            Frame::Ned => [self.velocity[1], self.velocity[0]],
+        }
+    }
+
+    /// East and north variances when valid (finite, positive), (m/s)^2.
+    pub fn east_north_variance(&self) -> Option<[f64; 2]> {
+        let v = self.variance?;
+        let v = match self.frame {
+            Frame::Enu => v,
+            Frame::Ned => [v[1], v[0]],
+        };
+        v.iter().all(|x| x.is_finite() && *x > 0.0).then_some(v)
+    }
+}
+
+/// Which input a sample came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Source {
+    /// The INS velocity.
+    Ins,
+    /// The aid velocity.
+    Aid,
+}
+
+/// An input to the estimator.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Input {
+    /// INS velocity.
+    Ins(VelocitySample),
+    /// Aid velocity.
+    Aid(VelocitySample),
+}
+
+impl Input {
+    /// The sample's stamp, ns.
+    #[must_use]
+    pub fn stamp_ns(&self) -> i64 {
+        match self {
+            Input::Ins(s) | Input::Aid(s) => s.stamp_ns,
+        }
+    }
+}
+
+/// Why an input was not used.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, thiserror::Error)]
+#[serde(rename_all = "snake_case")]
+pub enum RejectReason {
+    /// A velocity or stamp is NaN, infinite or out of range.
+    #[error("non-finite or out-of-range value")]
+    NonFinite,
+    /// The same stamp was seen already.
+    #[error("duplicate stamp")]
+    Duplicate,
+    /// The stamp is older than what was already used, by less than the reset jump.
+    #[error("stamp goes backwards")]
+    Backwards,
+    /// The aid stamp is older than the INS buffer (or was dropped by a reset).
+    #[error("aid stamp outside the INS buffer")]
+    OutOfBuffer,
+    /// The INS samples around the aid stamp are further apart than `ins_max_gap`.
+    #[error("INS gap around the aid stamp")]
+    InsGap,
+    /// The innovation exceeds the gate.
+    #[error("innovation beyond the gate")]
+    Outlier,
+    /// The aid queue was full; the oldest waiting aid was dropped.
+    #[error("aid queue overflow")]
+    Overflow,
+    /// The message could not be decoded (counted by the adapters).
+    #[error("message does not decode")]
+    DecodeError,
+}
+
+/// Accepted and rejected counts of one input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct InputCount {
+    /// Samples used.
+    pub accepted: u64,
+    /// Non-finite values.
+    pub non_finite: u64,
+    /// Duplicate stamps.
+    pub duplicate: u64,
+    /// Backward stamps.
+    pub backwards: u64,
+    /// Outside the INS buffer.
+    pub out_of_buffer: u64,
+    /// Across an INS gap.
+    pub ins_gap: u64,
+    /// Beyond the innovation gate.
+    pub outlier: u64,
+    /// Dropped from a full queue.
+    pub overflow: u64,
+    /// Undecodable messages.
+    pub decode_error: u64,
+}
+
+impl InputCount {
+    /// Counts one rejection.
+    pub fn reject(&mut self, reason: RejectReason) {
+        *match reason {
+            RejectReason::NonFinite => &mut self.non_finite,
+            RejectReason::Duplicate => &mut self.duplicate,
+            RejectReason::Backwards => &mut self.backwards,
+            RejectReason::OutOfBuffer => &mut self.out_of_buffer,
+            RejectReason::InsGap => &mut self.ins_gap,
+            RejectReason::Outlier => &mut self.outlier,
+            RejectReason::Overflow => &mut self.overflow,
+            RejectReason::DecodeError => &mut self.decode_error,
+        } += 1;
+    }
+
+    /// Rejection counts by reason, with a human-readable name each.
+    pub fn by_reason(&self) -> [(&'static str, u64); 8] {
+        [
+            ("non-finite", self.non_finite),
+            ("duplicate", self.duplicate),
+            ("backwards", self.backwards),
+            ("out of buffer", self.out_of_buffer),
+            ("INS gap", self.ins_gap),
+            ("outlier", self.outlier),
+            ("overflow", self.overflow),
+            ("decode error", self.decode_error),
+        ]
+    }
+
+    /// All rejections.
+    pub fn rejected(&self) -> u64 {
+        self.non_finite
+            + self.duplicate
+            + self.backwards
+            + self.out_of_buffer
+            + self.ins_gap
+            + self.outlier
+            + self.overflow
+            + self.decode_error
+    }
+}
+
+/// Counts of both inputs since start (kept across resets).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct InputCounters {
+    /// INS input.
+    pub ins: InputCount,
+    /// Aid input.
+    pub aid: InputCount,
+    /// Resets on a backward time jump.
+    pub resets: u64,
+    /// Aid gaps longer than `aid_timeout` predicted across.
+    pub gaps: u64,
+}
+
+impl InputCounters {
+    /// The count of `source`.
+    pub fn of(&mut self, source: Source) -> &mut InputCount {
+        match source {
+            Source::Ins => &mut self.ins,
+            Source::Aid => &mut self.aid,
+        }
+    }
+}
+
+/// Channel names.
+pub const AXES: [&str; 2] = ["east", "north"];
+
+/// What one channel reports at an aid update (SI).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ChannelOutput {
+    /// Mixture state `[dV m/s, delta rad, da m/s^2, dw rad/s]`.
+    pub state: [f64; 4],
+    /// Mixture covariance, row-major, SI.
+    pub covariance: [f64; 16],
+    /// Observation `z = V_INS - V_aid` used, m/s.
+    pub observation: f64,
+    /// Observation noise variance used, (m/s)^2.
+    pub observation_variance: f64,
+    /// Innovation of the selected cell, m/s.
+    pub innovation: f64,
+    /// Its predicted SD sqrt(S), m/s.
+    pub innovation_sigma: f64,
+    /// The sample passed the gate and updated the bank.
+    pub updated: bool,
+    /// Identified model and interval.
+    pub identification: Identification,
+    /// The nominal (a-priori) model.
+    pub nominal_tau: f64,
+    /// The nominal sigma, rad/s.
+    pub nominal_sigma: f64,
+    /// GLR statistic.
+    pub glr: f64,
+    /// Block-NIS statistic.
+    pub nis_block: f64,
+    /// Flags.
+    pub flags: Flags,
+    /// Level.
+    pub level: Level,
+}
+
+impl ChannelOutput {
+    /// The state as a vector.
+    pub fn state_vector(&self) -> Vector4<f64> {
+        Vector4::from_column_slice(&self.state)
+    }
+
+    /// The covariance as a matrix.
+    pub fn covariance_matrix(&self) -> Matrix4<f64> {
+        Matrix4::from_row_slice(&self.covariance)
+    }
+
+    /// Human-readable reason for the level.
+    pub fn reason(&self, thresholds: &Thresholds) -> String {
+        let id = &self.identification;
+        let mut parts = Vec::new();
+        if self.flags.stale {
+            parts.push(format!(
+                "no aid update for more than {:.1} s",
+                thresholds.aid_timeout
+            ));
+        }
+        if self.flags.output_inconsistent {
+            parts.push(format!(
+                "output inconsistent: block NIS {:.1} > {:.2}",
+                self.nis_block, thresholds.nis_raise
+            ));
+        }
+        if self.flags.model_mismatch {
+            parts.push(format!(
+                "gyro drift differs from the nominal model (GLR {:.1} > {:.1}): identified sigma_w {:.3} deg/h [{:.3}, {:.3}], tau_w {:.0} s [{:.0}, {:.0}] vs nominal {:.3} deg/h, {:.0} s",
+                self.glr,
+                thresholds.glr,
+                id.sigma / DEG_PER_HOUR,
+                id.sigma_lo / DEG_PER_HOUR,
+                id.sigma_hi / DEG_PER_HOUR,
+                id.tau,
+                id.tau_lo,
+                id.tau_hi,
+                self.nominal_sigma / DEG_PER_HOUR,
+                self.nominal_tau,
+            ));
+        }
+        if self.flags.param_at_edge {
+            parts.push(format!(
+                "identified model at the edge of the box (sigma_w {:.3} deg/h, tau_w {:.0} s): the truth may lie outside it",
+                id.sigma / DEG_PER_HOUR,
+                id.tau
+            ));
+        }
+        if parts.is_empty() {
+            "consistent with the nominal gyro model".into()
+        } else {
+            parts.join("; ")
+        }
+    }
+}
+
+/// Thresholds quoted in reasons.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Thresholds {
+    /// s.
+    pub aid_timeout: f64,
+    /// GLR threshold.
+    pub glr: f64,
+    /// Block-NIS raise threshold.
+    pub nis_raise: f64,
+}
+
+/// Both channels at one aid update.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Update {
+    /// Aid stamp, ns.
+    pub stamp_ns: i64,
+    /// East, north.
+    pub channels: [ChannelOutput; 2],
+    /// Worst channel level.
+    pub level: Level,
+    /// Counters at this update.
+    pub counters: InputCounters,
+}
+
+/// Something the estimator produced.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// An aid sample was processed.
+    Update(Box<Update>),
+    /// An input was not used.
+    Rejected {
+        /// Which input.
+        source: Source,
+        /// Its stamp, ns.
+        stamp_ns: i64,
+        /// Why.
+        reason: RejectReason,
+    },
+    /// A channel's level changed (`channel` 0 east, 1 north).
+    LevelChanged {
+        /// Message time of the change, ns.
+        stamp_ns: i64,
+        /// Channel index.
+        channel: usize,
+        /// Previous level.
+        from: Level,
+        /// New level.
+        to: Level,
+        /// Why, in words.
+        reason: String,
+    },
+    /// A backward time jump reset the estimator.
+    Reset {
+        /// Stamp that caused it, ns.
+        stamp_ns: i64,
+        /// How far back it jumped, s.
+        jump_s: f64,
+    },
+}

@@ -1,0 +1,550 @@
+//! The estimator's parameters, each declared once.
+//!
+//! [`declare_params!`] turns one declaration per parameter (its doc line, type,
+//! default, SI unit, range check and an optional alternative unit) into the struct
+//! field, the group's `Default`, and one row of the group's [`Spec`] table. Everything
+//! else reads that table: the parameters-file layer (`crate::params`) reads YAML and
+//! `-p` overrides through it, validates each field with [`check_value`], and generates
+//! the README's parameter table and `config/ins_health.yaml` from it. Nothing about a
+//! parameter is written twice.
+//!
+//! This module is part of the core and depends on nothing above it: the file layer
+//! converts into [`EstimatorParams`]; the estimator never sees YAML.
+//!
+//! Every quantity is SI (m, s, rad, m/s, m/s^2, rad/s). A key may carry another unit as
+//! a suffix ([`Alt`]: `sigma_w_nominal_deg_h`, `accel_sigma_mg`,
+//! `initial_tilt_sigma_mrad`); the loader converts at the boundary.
+
+use crate::estimation::model::{GyroModel, LoopModel};
+use crate::estimation::units::{DEG_PER_HOUR, MILLI_G, MILLIRAD};
+
+/// A documented unit-suffix form of a key: `<key><suffix>` in `unit`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Alt {
+    /// Appended to the key, e.g. `_deg_h`.
+    pub suffix: &'static str,
+    /// The unit of that form, e.g. `deg/h`.
+    pub unit: &'static str,
+    /// SI value = value in this unit * factor.
+    pub factor: f64,
+}
+
+/// Degrees per hour, for drift rates given in rad/s.
+pub const DEG_H: Alt = Alt {
+    suffix: "_deg_h",
+    unit: "deg/h",
+    factor: DEG_PER_HOUR,
+};
+/// Milli-g, for accelerations given in m/s^2.
+pub const MG: Alt = Alt {
+    suffix: "_mg",
+    unit: "mg",
+    factor: MILLI_G,
+};
+/// Milliradians, for angles given in rad.
+pub const MRAD: Alt = Alt {
+    suffix: "_mrad",
+    unit: "mrad",
+    factor: MILLIRAD,
+};
+
+/// The range rule of one parameter on its own (rules between parameters are in each
+/// group's `validate`).
+#[derive(Debug, Clone, Copy)]
+pub enum Check {
+    /// Finite and > 0.
+    Positive,
+    /// Finite and >= 0.
+    NonNegative,
+    /// 0 < x < 1.
+    OpenUnit,
+    /// `min <= n <= max`.
+    Count {
+        /// Smallest allowed.
+        min: usize,
+        /// Largest allowed.
+        max: usize,
+    },
+    /// A string accepted by this function (e.g. a ROS topic name), which says why not.
+    Name(fn(&str) -> Result<(), String>),
+    /// Anything of the right type.
+    Any,
+}
+
+/// A parameter whose value is one of a few names (a frame, a message type, a model).
+pub trait Choice {
+    /// The parameter-file spelling of the current value.
+    fn as_str(&self) -> &'static str;
+    /// Sets the value from its spelling; false when `text` names no choice.
+    fn set_str(&mut self, text: &str) -> bool;
+    /// Every spelling, for messages.
+    fn choices(&self) -> Vec<&'static str>;
+    /// Whether a parameters file writes the value in quotes (names with `/` do).
+    fn quoted(&self) -> bool {
+        false
+    }
+}
+
+/// Read access to one field, by kind.
+pub enum FieldRef<'a> {
+    /// A real number.
+    F64(&'a f64),
+    /// A count.
+    Usize(&'a usize),
+    /// A flag.
+    Bool(&'a bool),
+    /// Free text or a name.
+    Str(&'a String),
+    /// One of a few names.
+    Choice(&'a dyn Choice),
+}
+
+/// Write access to one field, by kind.
+pub enum FieldMut<'a> {
+    /// A real number.
+    F64(&'a mut f64),
+    /// A count.
+    Usize(&'a mut usize),
+    /// A flag.
+    Bool(&'a mut bool),
+    /// Free text or a name.
+    Str(&'a mut String),
+    /// One of a few names.
+    Choice(&'a mut dyn Choice),
+}
+
+/// The field types a parameter may have.
+pub trait ParamType {
+    /// Read access.
+    fn field_ref(&self) -> FieldRef<'_>;
+    /// Write access.
+    fn field_mut(&mut self) -> FieldMut<'_>;
+}
+
+macro_rules! plain_param_type {
+    ($($ty:ty => $kind:ident),+) => {$(
+        impl ParamType for $ty {
+            fn field_ref(&self) -> FieldRef<'_> {
+                FieldRef::$kind(self)
+            }
+            fn field_mut(&mut self) -> FieldMut<'_> {
+                FieldMut::$kind(self)
+            }
+        }
+    )+};
+}
+plain_param_type!(f64 => F64, usize => Usize, bool => Bool, String => Str);
+
+/// Makes a [`Choice`] type usable as a parameter.
+macro_rules! choice_param_type {
+    ($($ty:ty),+) => {$(
+        impl $crate::estimation::params::ParamType for $ty {
+            fn field_ref(&self) -> $crate::estimation::params::FieldRef<'_> {
+                $crate::estimation::params::FieldRef::Choice(self)
+            }
+            fn field_mut(&mut self) -> $crate::estimation::params::FieldMut<'_> {
+                $crate::estimation::params::FieldMut::Choice(self)
+            }
+        }
+    )+};
+}
+pub(crate) use choice_param_type;
+
+/// One parameter of a group `G`: what the file layer needs to read, check, document
+/// and write it.
+pub struct Spec<G: 'static> {
+    /// The key in a parameters file (SI form), the field's name.
+    pub key: &'static str,
+    /// SI unit (`"-"` dimensionless, `"count"`, `"bool"`, `"topic"`, ...).
+    pub unit: &'static str,
+    /// One line: what the parameter is (the field doc's first line).
+    pub doc: &'static str,
+    /// Range rule.
+    pub check: Check,
+    /// Documented unit-suffix form.
+    pub alt: Option<Alt>,
+    /// `config/ins_health.yaml` writes the value in the [`Alt`] unit.
+    pub file_in_alt: bool,
+    /// Heading of the section this parameter opens in `config/ins_health.yaml`.
+    pub section: Option<&'static str>,
+    /// The field.
+    pub get: for<'a> fn(&'a G) -> FieldRef<'a>,
+    /// The field, mutably.
+    pub set: for<'a> fn(&'a mut G) -> FieldMut<'a>,
+}
+
+impl<G> std::fmt::Debug for Spec<G> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Spec").field("key", &self.key).finish()
+    }
+}
+
+/// Declares a group of parameters: the struct (with each field's doc, unit and default
+/// in its rustdoc), its `Default`, and `const SPECS: &[Spec<Self>]` in declaration
+/// order. Each parameter:
+///
+/// ```text
+/// [section "Heading";]
+/// /// One-line meaning (the table's text).
+/// /// More lines for rustdoc only.
+/// name: Type = default_expr; unit "m/s", check Check [, alt ALT [in_file]];
+/// ```
+macro_rules! declare_params {
+    (
+        $(#[$meta:meta])*
+        $vis:vis struct $name:ident {
+            $(
+                $(section $section:literal;)?
+                #[doc = $summary:literal]
+                $(#[doc = $more:literal])*
+                $field:ident : $ty:ty = $default:expr;
+                unit $unit:literal, check $check:expr
+                $(, alt $alt:expr $(=> $in_file:ident)?)?;
+            )+
+        }
+    ) => {
+        $(#[$meta])*
+        $vis struct $name {
+            $(
+                #[doc = $summary]
+                #[doc = ""]
+                #[doc = concat!("Unit: `", $unit, "`; default `", stringify!($default), "`.")]
+                $(#[doc = $more])*
+                pub $field: $ty,
+            )+
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                Self { $($field: $default,)+ }
+            }
+        }
+
+        impl $name {
+            /// Every parameter of the group, in file order.
+            pub const SPECS: &'static [$crate::estimation::params::Spec<$name>] = &[$(
+                $crate::estimation::params::Spec {
+                    key: stringify!($field),
+                    unit: $unit,
+                    doc: $summary,
+                    check: $check,
+                    alt: declare_params!(@alt $($alt)?),
+                    file_in_alt: declare_params!(@in_file $($($in_file)?)?),
+                    section: declare_params!(@section $($section)?),
+                    get: |p| $crate::estimation::params::ParamType::field_ref(&p.$field),
+                    set: |p| $crate::estimation::params::ParamType::field_mut(&mut p.$field),
+                },
+            )+];
+        }
+    };
+    (@alt) => { None };
+    (@alt $alt:expr) => { Some($alt) };
+    (@in_file) => { false };
+    (@in_file $x:ident) => { true };
+    (@section) => { None };
+    (@section $s:literal) => { Some($s) };
+}
+pub(crate) use declare_params;
+
+/// A parameter value that its own rule (or a rule between parameters) refuses.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("parameter '{key}': {reason}")]
+pub struct InvalidParam {
+    /// The key (SI form).
+    pub key: String,
+    /// What is wrong, with the value.
+    pub reason: String,
+}
+
+/// Checks one value against its rule; `unit` is the unit the value is expressed in
+/// (quoted in the message).
+///
+/// # Errors
+/// Why the value is refused, e.g. `must be a finite number > 0 s, got -5`.
+pub fn check_value(check: Check, value: &FieldRef<'_>, unit: &str) -> Result<(), String> {
+    let unit_sp = if unit == "-" {
+        String::new()
+    } else {
+        format!(" {unit}")
+    };
+    match (check, value) {
+        (Check::Positive, FieldRef::F64(x)) if !(x.is_finite() && **x > 0.0) => {
+            Err(format!("must be a finite number > 0{unit_sp}, got {x}"))
+        }
+        (Check::NonNegative, FieldRef::F64(x)) if !(x.is_finite() && **x >= 0.0) => {
+            Err(format!("must be a finite number >= 0{unit_sp}, got {x}"))
+        }
+        (Check::OpenUnit, FieldRef::F64(x)) if !(**x > 0.0 && **x < 1.0) => {
+            Err(format!("must be > 0 and < 1, got {x}"))
+        }
+        (Check::Count { min, max }, FieldRef::Usize(n)) if **n < min || **n > max => {
+            Err(format!("must be an integer in {min}..={max}, got {n}"))
+        }
+        (Check::Name(valid), FieldRef::Str(s)) => valid(s),
+        _ => Ok(()),
+    }
+}
+
+/// Checks every field of a group on its own rule.
+///
+/// # Errors
+/// [`InvalidParam`] naming the first offending key.
+pub fn validate_fields<G>(group: &G, specs: &[Spec<G>]) -> Result<(), InvalidParam> {
+    for s in specs {
+        check_value(s.check, &(s.get)(group), s.unit).map_err(|reason| InvalidParam {
+            key: s.key.to_owned(),
+            reason,
+        })?;
+    }
+    Ok(())
+}
+
+/// Checks `lo < hi` (`strict`) or `lo <= hi`, naming `lo` in the error.
+///
+/// # Errors
+/// [`InvalidParam`] on `lo`'s key when the order does not hold.
+pub fn ordered(
+    lo: (&str, f64),
+    hi: (&str, f64),
+    strict: bool,
+    show: impl Fn(f64) -> String,
+) -> Result<(), InvalidParam> {
+    let ((lo, lo_v), (hi, hi_v)) = (lo, hi);
+    if (strict && lo_v < hi_v) || (!strict && lo_v <= hi_v) {
+        return Ok(());
+    }
+    let op = if strict { "<" } else { "<=" };
+    Err(InvalidParam {
+        key: lo.to_owned(),
+        reason: format!("must be {op} {hi} ({}), got {}", show(hi_v), show(lo_v)),
+    })
+}
+
+/// Frame convention of the incoming velocity vectors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Frame {
+    /// East, North, Up (REP 103 navigation frame).
+    #[default]
+    Enu,
+    /// North, East, Down (aerospace convention); converted to ENU on input.
+    Ned,
+}
+
+impl Frame {
+    /// The parameter-file spelling: `"enu"` or `"ned"`.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Frame::Enu => "enu",
+            Frame::Ned => "ned",
+        }
+    }
+
+    /// Parses `"enu"` / `"ned"` (case-insensitive).
+    pub fn parse(text: &str) -> Option<Self> {
+        match text.to_ascii_lowercase().as_str() {
+            "enu" => Some(Frame::Enu),
+            "ned" => Some(Frame::Ned),
+            _ => None,
+        }
+    }
+}
+
+impl Choice for Frame {
+    fn as_str(&self) -> &'static str {
+        Frame::as_str(*self)
+    }
+    fn set_str(&mut self, text: &str) -> bool {
+        Frame::parse(text).map(|f| *self = f).is_some()
+    }
+    fn choices(&self) -> Vec<&'static str> {
+        vec!["enu", "ned"]
+    }
+}
+choice_param_type!(Frame);
+
+use Check::{NonNegative, OpenUnit, Positive};
+
+const fn count(min: usize, max: usize) -> Check {
+    Check::Count { min, max }
+}
+
+declare_params! {
+    /// The estimator's model and algorithm parameters (all SI).
+    #[derive(Debug, Clone, PartialEq, serde::Serialize)]
+    pub struct EstimatorParams {
+        section "Schuler-loop error model";
+        /// Gravity g in the Schuler loop.
+        gravity: f64 = 9.80665;
+        unit "m/s^2", check Positive;
+        /// Earth radius R in the Schuler loop.
+        earth_radius: f64 = 6.371e6;
+        unit "m", check Positive;
+        /// Accelerometer error standard deviation sigma_a (known to the filter).
+        accel_sigma: f64 = 0.1 * MILLI_G;
+        unit "m/s^2", check Positive, alt MG => in_file;
+        /// Accelerometer error correlation time tau_a.
+        accel_tau: f64 = 1200.0;
+        unit "s", check Positive;
+        /// Nominal (a-priori) gyro drift correlation time tau_m.
+        tau_w_nominal: f64 = 3600.0;
+        unit "s", check Positive;
+        /// Nominal (a-priori) gyro drift standard deviation sigma_m.
+        sigma_w_nominal: f64 = DEG_PER_HOUR;
+        unit "rad/s", check Positive, alt DEG_H => in_file;
+        /// Initial velocity error standard deviation.
+        initial_velocity_sigma: f64 = 0.3;
+        unit "m/s", check Positive;
+        /// Initial tilt (vertical deflection) standard deviation.
+        initial_tilt_sigma: f64 = 0.3 * MILLIRAD;
+        unit "rad", check Positive, alt MRAD => in_file;
+        /// Aid velocity noise standard deviation when the message carries no valid covariance.
+        aid_velocity_sigma: f64 = 0.1;
+        unit "m/s", check Positive;
+
+        section "identification box (log-spaced grid of drift models)";
+        /// Lower edge of the identification box for tau_w.
+        tau_w_min: f64 = 60.0;
+        unit "s", check Positive;
+        /// Upper edge of the identification box for tau_w (> tau_w_min).
+        tau_w_max: f64 = 36000.0;
+        unit "s", check Positive;
+        /// Lower edge of the identification box for sigma_w.
+        sigma_w_min: f64 = 0.001 * DEG_PER_HOUR;
+        unit "rad/s", check Positive, alt DEG_H => in_file;
+        /// Upper edge of the identification box for sigma_w (> sigma_w_min).
+        sigma_w_max: f64 = 10.0 * DEG_PER_HOUR;
+        unit "rad/s", check Positive, alt DEG_H => in_file;
+        /// Number of log-spaced tau_w cells (3..=200).
+        tau_w_cells: usize = 13;
+        unit "count", check count(3, 200);
+        /// Number of log-spaced sigma_w cells (3..=200).
+        sigma_w_cells: usize = 17;
+        unit "count", check count(3, 200);
+        /// Time constant of the forgetting log-likelihood that weights the mixture.
+        forgetting_time: f64 = 3600.0;
+        unit "s", check Positive;
+        /// Period of the parameter identification (peak interpolation, interval).
+        identify_period: f64 = 10.0;
+        unit "s", check Positive;
+        /// Chi-square threshold of the identified interval (2 dof; 5.99 is 95%).
+        interval_chi2: f64 = 5.99;
+        unit "-", check Positive;
+        /// GLR threshold of the model-mismatch flag: 2 (max L_c - L_nominal).
+        ///
+        /// Not chi2_2 at a fixed sample (13.8 at 1e-3): the statistic is watched at every
+        /// sample for hours, and the chance that it ever crosses a level grows with the
+        /// flight's length (measured: 2 of 88 eight-hour channel-runs with a correct
+        /// model crossed 13.8, the highest at 21.3). 30 keeps that below about 1e-3 per
+        /// 8 h flight and delays the detection of the paper's mismatch by about 10 s.
+        glr_threshold: f64 = 30.0;
+        unit "-", check Positive;
+
+        section "block-NIS consistency test, parameter at the edge";
+        /// Length of one block of the block-NIS test.
+        nis_block_length: f64 = 10.0;
+        unit "s", check Positive;
+        /// Number of blocks summed in the block-NIS statistic (its chi-square dof).
+        nis_blocks: usize = 6;
+        unit "count", check count(1, 10_000);
+        /// Block-NIS raise threshold (chi2_6 at 1 - 1e-4 by default).
+        nis_raise_threshold: f64 = 27.86;
+        unit "-", check Positive;
+        /// Block-NIS clear threshold (< nis_raise_threshold).
+        nis_clear_threshold: f64 = 5.35;
+        unit "-", check Positive;
+        /// Consecutive blocks above the raise threshold to raise the flag.
+        nis_raise_count: usize = 2;
+        unit "count", check count(1, 1_000_000);
+        /// Consecutive blocks below the clear threshold to clear the flag.
+        nis_clear_count: usize = 3;
+        unit "count", check count(1, 1_000_000);
+        /// Time the best cell must sit on the box boundary before the edge flag.
+        edge_persistence: f64 = 600.0;
+        unit "s", check NonNegative;
+
+        section "input handling";
+        /// No aid update for longer than this (message time) makes a channel STALE.
+        aid_timeout: f64 = 2.0;
+        unit "s", check Positive;
+        /// Innovation gate: |nu| / sqrt(S) beyond this rejects the aid sample.
+        innovation_gate: f64 = 6.0;
+        unit "-", check Positive;
+        /// A stamp going backwards by more than this resets the estimator; smaller backward steps are rejected.
+        time_jump_reset: f64 = 1.0;
+        unit "s", check Positive;
+        /// Length of INS history kept for interpolation.
+        ins_buffer: f64 = 2.0;
+        unit "s", check Positive;
+        /// Largest INS sample interval that may be interpolated across (<= ins_buffer).
+        ins_max_gap: f64 = 0.5;
+        unit "s", check Positive;
+        /// Largest number of aid samples waiting for INS coverage (1..=100000).
+        max_pending_aid: usize = 64;
+        unit "count", check count(1, 100_000);
+        /// Relative change of gain and innovation variance under which a cell freezes its gain (steady state).
+        ///
+        /// Only while dt and r stay the same; 0 never freezes.
+        gain_freeze_tolerance: f64 = 1e-8;
+        unit "-", check NonNegative;
+        /// Mixture weights below this are dropped (0 < weight_floor < 1).
+        weight_floor: f64 = 1e-12;
+        unit "-", check OpenUnit;
+    }
+}
+
+impl EstimatorParams {
+    /// The part of the paper's model every cell shares: g, R and the accelerometer
+    /// error (eqs. 6, 9, 10).
+    pub fn loop_model(&self) -> LoopModel {
+        LoopModel {
+            gravity: self.gravity,
+            earth_radius: self.earth_radius,
+            accel_sigma: self.accel_sigma,
+            accel_tau: self.accel_tau,
+        }
+    }
+
+    /// The nominal (a-priori) gyro-drift model `(tau_m, sigma_m)`.
+    pub fn nominal_gyro(&self) -> GyroModel {
+        GyroModel {
+            tau: self.tau_w_nominal,
+            sigma: self.sigma_w_nominal,
+        }
+    }
+
+    /// Checks every estimator parameter on its own and against the others.
+    ///
+    /// # Errors
+    /// [`InvalidParam`] naming the first offending key.
+    pub fn validate(&self) -> Result<(), InvalidParam> {
+        validate_fields(self, Self::SPECS)?;
+        let seconds = |x: f64| format!("{x} s");
+        let rad_s = |x: f64| format!("{x:e} rad/s = {} deg/h", x / DEG_PER_HOUR);
+        let plain = |x: f64| format!("{x}");
+        ordered(
+            ("tau_w_min", self.tau_w_min),
+            ("tau_w_max", self.tau_w_max),
+            true,
+            seconds,
+        )?;
+        ordered(
+            ("sigma_w_min", self.sigma_w_min),
+            ("sigma_w_max", self.sigma_w_max),
+            true,
+            rad_s,
+        )?;
+        ordered(
+            ("nis_clear_threshold", self.nis_clear_threshold),
+            ("nis_raise_threshold", self.nis_raise_threshold),
+            true,
+            plain,
+        )?;
+        ordered(
+            ("ins_max_gap", self.ins_max_gap),
+            ("ins_buffer", self.ins_buffer),
+            false,
+            seconds,
+        )
+    }
+}

@@ -1,0 +1,850 @@
+//! Bag reader: a bare `.mcap` file or a rosbag2 directory, read from the start record by
+//! record (no summary or index needed), so a truncated file still yields every complete
+//! chunk before the damage.
+
+use std::collections::{BTreeMap, HashMap};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use mcap::records::Record;
+
+use super::error::BagError;
+use super::metadata::BagMetadata;
+use crate::io::msgs::normalize_type_name;
+
+/// Largest uncompressed chunk accepted (bags here are tens of MB).
+const MAX_CHUNK: u64 = 1 << 30;
+
+const OP_HEADER: u8 = 0x01;
+const OP_FOOTER: u8 = 0x02;
+const OP_SCHEMA: u8 = 0x03;
+const OP_CHANNEL: u8 = 0x04;
+const OP_MESSAGE: u8 = 0x05;
+const OP_CHUNK: u8 = 0x06;
+const OP_METADATA: u8 = 0x0C;
+
+/// One message, in log-time order.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BagMessage {
+    /// Topic name.
+    pub topic: Arc<str>,
+    /// Full type name (`pkg/msg/Type`, normalised).
+    pub type_name: Arc<str>,
+    /// Log time (ns since epoch).
+    pub log_time: u64,
+    /// Publish time (ns since epoch).
+    pub publish_time: u64,
+    /// Sequence number of the MCAP message record.
+    pub sequence: u32,
+    /// CDR payload with its encapsulation header.
+    pub data: Vec<u8>,
+}
+
+/// A topic found in the bag.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TopicSummary {
+    /// Topic name.
+    pub name: String,
+    /// Full type name (`pkg/msg/Type`, normalised).
+    pub type_name: String,
+    /// Messages read.
+    pub message_count: u64,
+    /// The `ros2msg` schema text.
+    pub schema_text: String,
+    /// `offered_qos_profiles` channel metadata (YAML text).
+    pub offered_qos_profiles: String,
+    /// `topic_type_hash` channel metadata (may be empty).
+    pub type_hash: String,
+}
+
+/// Kind of a [`ReadNote`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NoteKind {
+    /// A directory has no `metadata.yaml`.
+    MetadataMissing,
+    /// `metadata.yaml` could not be parsed.
+    MetadataUnreadable,
+    /// `metadata.yaml` disagrees with the MCAP content (topics, types, counts, files).
+    MetadataMismatch,
+    /// An old-style type name `pkg/Type` was normalised to `pkg/msg/Type`.
+    TypeNameNormalized,
+    /// A channel was skipped (service events, unknown schema or message encoding, no
+    /// schema).
+    ChannelSkipped,
+    /// A message referenced a channel that was never defined; skipped.
+    UnknownChannel,
+    /// The header's profile is not `ros2`.
+    NotRos2Profile,
+}
+
+/// Something the reader skipped or normalised, and why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReadNote {
+    /// File concerned.
+    pub file: PathBuf,
+    /// Topic concerned, if any.
+    pub topic: Option<String>,
+    /// Kind.
+    pub kind: NoteKind,
+    /// Human-readable explanation.
+    pub message: String,
+}
+
+impl std::fmt::Display for ReadNote {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: ", self.file.display())?;
+        if let Some(t) = &self.topic {
+            write!(f, "{t}: ")?;
+        }
+        f.write_str(&self.message)
+    }
+}
+
+/// A bag read into memory.
+#[derive(Debug, Default)]
+pub struct BagReader {
+    files: Vec<PathBuf>,
+    topics: Vec<TopicSummary>,
+    messages: Vec<BagMessage>,
+    notes: Vec<ReadNote>,
+    damage: Vec<BagError>,
+    metadata: Option<BagMetadata>,
+    embedded_metadata: Vec<String>,
+    skipped_topics: Vec<String>,
+}
+
+struct SchemaRec {
+    name: String,
+    encoding: String,
+    data: Vec<u8>,
+}
+
+struct ChannelRec {
+    /// `None` when the channel is skipped.
+    usable: Option<(Arc<str>, Arc<str>)>,
+}
+
+struct FileState<'a> {
+    path: &'a Path,
+    schemas: HashMap<u16, SchemaRec>,
+    channels: HashMap<u16, ChannelRec>,
+    warned_unknown: Vec<u16>,
+}
+
+impl BagReader {
+    /// Opens a bag and fails on any damage (truncation, corrupt record).
+    ///
+    /// # Errors
+    /// The first [`BagError`] met; see also [`Self::open_recover`].
+    pub fn open(path: impl AsRef<Path>) -> Result<Self, BagError> {
+        let mut reader = Self::open_recover(path)?;
+        if reader.damage.is_empty() {
+            Ok(reader)
+        } else {
+            Err(reader.damage.remove(0))
+        }
+    }
+
+    /// Opens a bag and keeps what is readable: messages of every complete chunk (and loose
+    /// message record) before damage in a file. The damage is listed in [`Self::damage`].
+    ///
+    /// # Errors
+    /// [`BagError::Io`] if a file cannot be read, [`BagError::NotMcap`] for a file that is
+    /// not MCAP, [`BagError::NoMcapFiles`] for a directory without `.mcap` files.
+    pub fn open_recover(path: impl AsRef<Path>) -> Result<Self, BagError> {
+        let path = path.as_ref();
+        let mut reader = Self::default();
+        if path.is_dir() {
+            reader.files = reader.find_files(path)?;
+        } else {
+            reader.files = vec![path.to_path_buf()];
+        }
+        let mut topics: BTreeMap<String, TopicSummary> = BTreeMap::new();
+        for file in reader.files.clone() {
+            let bytes = std::fs::read(&file).map_err(|source| BagError::Io {
+                path: file.clone(),
+                what: "reading MCAP file",
+                source,
+            })?;
+            if let Err(e) = reader.read_file(&file, &bytes, &mut topics) {
+                if matches!(e, BagError::NotMcap { .. }) {
+                    return Err(e);
+                }
+                reader.damage.push(e);
+            }
+        }
+        reader.topics = topics.into_values().collect();
+        reader.messages.sort_by_key(|m| m.log_time);
+        reader.check_metadata();
+        Ok(reader)
+    }
+
+    /// Reads one MCAP file held in memory, keeping what is readable (as
+    /// [`Self::open_recover`] does for a file): `label` names it in notes and errors.
+    ///
+    /// # Errors
+    /// [`BagError::NotMcap`] for bytes that are not MCAP; other damage is listed in
+    /// [`Self::damage`].
+    pub fn from_bytes(bytes: &[u8], label: impl AsRef<Path>) -> Result<Self, BagError> {
+        let file = label.as_ref().to_path_buf();
+        let mut reader = Self {
+            files: vec![file.clone()],
+            ..Self::default()
+        };
+        let mut topics: BTreeMap<String, TopicSummary> = BTreeMap::new();
+        if let Err(e) = reader.read_file(&file, bytes, &mut topics) {
+            if matches!(e, BagError::NotMcap { .. }) {
+                return Err(e);
+            }
+            reader.damage.push(e);
+        }
+        reader.topics = topics.into_values().collect();
+        reader.messages.sort_by_key(|m| m.log_time);
+        Ok(reader)
+    }
+
+    fn note(&mut self, file: &Path, topic: Option<&str>, kind: NoteKind, message: String) {
+        self.notes.push(ReadNote {
+            file: file.to_path_buf(),
+            topic: topic.map(str::to_string),
+            kind,
+            message,
+        });
+    }
+
+    fn find_files(&mut self, dir: &Path) -> Result<Vec<PathBuf>, BagError> {
+        let meta_path = dir.join("metadata.yaml");
+        let mut files = Vec::new();
+        if meta_path.is_file() {
+            let text = std::fs::read_to_string(&meta_path).map_err(|source| BagError::Io {
+                path: meta_path.clone(),
+                what: "reading metadata.yaml",
+                source,
+            })?;
+            match BagMetadata::parse(&text) {
+                Ok(meta) => {
+                    for rel in &meta.relative_file_paths {
+                        let p = dir.join(rel);
+                        if p.is_file() {
+                            files.push(p);
+                        } else {
+                            self.note(
+                                &meta_path,
+                                None,
+                                NoteKind::MetadataMismatch,
+                                format!("listed file {rel} does not exist"),
+                            );
+                        }
+                    }
+                    self.metadata = Some(meta);
+                }
+                Err(e) => self.note(
+                    &meta_path,
+                    None,
+                    NoteKind::MetadataUnreadable,
+                    format!("cannot parse metadata.yaml ({e}); reading the .mcap files found"),
+                ),
+            }
+        } else {
+            self.note(
+                dir,
+                None,
+                NoteKind::MetadataMissing,
+                "no metadata.yaml; reading the .mcap files found".to_string(),
+            );
+        }
+        if files.is_empty() {
+            let entries = std::fs::read_dir(dir).map_err(|source| BagError::Io {
+                path: dir.to_path_buf(),
+                what: "listing bag directory",
+                source,
+            })?;
+            let mut found: Vec<PathBuf> = entries
+                .filter_map(Result::ok)
+                .map(|e| e.path())
+                .filter(|p| p.extension().is_some_and(|x| x == "mcap") && p.is_file())
+                .collect();
+            found.sort();
+            if self.metadata.is_some() && !found.is_empty() {
+                self.note(
+                    &meta_path,
+                    None,
+                    NoteKind::MetadataMismatch,
+                    "metadata.yaml names no existing file; reading the .mcap files found"
+                        .to_string(),
+                );
+            }
+            files = found;
+        }
+        if files.is_empty() {
+            return Err(BagError::NoMcapFiles {
+                path: dir.to_path_buf(),
+            });
+        }
+        Ok(files)
+    }
+
+    fn check_metadata(&mut self) {
+        let Some(meta) = self.metadata.clone() else {
+            return;
+        };
+        let file = self
+            .files
+            .first()
+            .and_then(|f| f.parent())
+            .map_or_else(PathBuf::new, |d| d.join("metadata.yaml"));
+        for t in &meta.topics {
+            if self.skipped_topics.contains(&t.name) {
+                continue;
+            }
+            let found = self.topics.iter().find(|s| s.name == t.name);
+            let msg = match found {
+                None if t.message_count > 0 => Some(format!(
+                    "lists {} message(s) of {} but the MCAP has none readable",
+                    t.message_count, t.type_name
+                )),
+                Some(s) if normalize_type_name(&t.type_name) != s.type_name => Some(format!(
+                    "type {} in metadata.yaml, {} in the MCAP",
+                    t.type_name, s.type_name
+                )),
+                Some(s) if s.message_count != t.message_count => Some(format!(
+                    "{} message(s) in metadata.yaml, {} read",
+                    t.message_count, s.message_count
+                )),
+                _ => None,
+            };
+            if let Some(msg) = msg {
+                self.note(&file, Some(&t.name), NoteKind::MetadataMismatch, msg);
+            }
+        }
+        for s in self.topics.clone() {
+            if !meta.topics.iter().any(|t| t.name == s.name) {
+                self.note(
+                    &file,
+                    Some(&s.name),
+                    NoteKind::MetadataMismatch,
+                    "topic is in the MCAP but not in metadata.yaml".to_string(),
+                );
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_lines)]
+    fn read_file(
+        &mut self,
+        path: &Path,
+        bytes: &[u8],
+        topics: &mut BTreeMap<String, TopicSummary>,
+    ) -> Result<(), BagError> {
+        let magic = mcap::MAGIC;
+        if bytes.len() < magic.len() {
+            if magic.starts_with(bytes) && !bytes.is_empty() {
+                return Err(BagError::Truncated {
+                    path: path.to_path_buf(),
+                    offset: 0,
+                    record: 0,
+                    needed: magic.len() as u64,
+                    available: bytes.len() as u64,
+                });
+            }
+            return Err(BagError::NotMcap {
+                path: path.to_path_buf(),
+            });
+        }
+        if &bytes[..magic.len()] != magic {
+            return Err(BagError::NotMcap {
+                path: path.to_path_buf(),
+            });
+        }
+        let mut state = FileState {
+            path,
+            schemas: HashMap::new(),
+            channels: HashMap::new(),
+            warned_unknown: Vec::new(),
+        };
+        let mut pos = magic.len();
+        let mut record: u64 = 0;
+        loop {
+            let remaining = bytes.len() - pos;
+            if remaining == 0 {
+                return Err(BagError::Truncated {
+                    path: path.to_path_buf(),
+                    offset: pos as u64,
+                    record,
+                    needed: 9,
+                    available: 0,
+                });
+            }
+            if remaining < 9 {
+                return Err(BagError::Truncated {
+                    path: path.to_path_buf(),
+                    offset: pos as u64,
+                    record,
+                    needed: 9,
+                    available: remaining as u64,
+                });
+            }
+            let opcode = bytes[pos];
+            let mut len_bytes = [0u8; 8];
+            len_bytes.copy_from_slice(&bytes[pos + 1..pos + 9]);
+            let len = u64::from_le_bytes(len_bytes);
+            if len > (remaining - 9) as u64 {
+                return Err(BagError::Truncated {
+                    path: path.to_path_buf(),
+                    offset: pos as u64,
+                    record,
+                    needed: len.saturating_add(9),
+                    available: remaining as u64,
+                });
+            }
+            // len fits in the buffer, hence in usize
+            let body = &bytes[pos + 9..pos + 9 + len as usize];
+            let corrupt = |what: String| BagError::Corrupt {
+                path: path.to_path_buf(),
+                offset: pos as u64,
+                record,
+                opcode,
+                what,
+            };
+            check_lengths(opcode, body).map_err(corrupt)?;
+            match opcode {
+                OP_HEADER => match mcap::parse_record(opcode, body) {
+                    Ok(Record::Header(h)) => {
+                        if h.profile != "ros2" {
+                            self.note(
+                                path,
+                                None,
+                                NoteKind::NotRos2Profile,
+                                format!("profile is {:?}, not \"ros2\"", h.profile),
+                            );
+                        }
+                    }
+                    Ok(_) => {}
+                    Err(e) => return Err(corrupt(format!("header: {e}"))),
+                },
+                OP_FOOTER => {
+                    let end = pos + 9 + len as usize;
+                    let tail = &bytes[end..];
+                    if tail.len() < magic.len() {
+                        return Err(BagError::Truncated {
+                            path: path.to_path_buf(),
+                            offset: end as u64,
+                            record: record + 1,
+                            needed: magic.len() as u64,
+                            available: tail.len() as u64,
+                        });
+                    }
+                    if &tail[..magic.len()] != magic {
+                        return Err(corrupt("footer not followed by the MCAP magic".into()));
+                    }
+                    return Ok(());
+                }
+                OP_SCHEMA | OP_CHANNEL | OP_MESSAGE => {
+                    let mut pending = Vec::new();
+                    self.handle_record(&mut state, opcode, body, topics, &mut pending)
+                        .map_err(corrupt)?;
+                    self.commit(topics, pending);
+                }
+                OP_CHUNK => {
+                    let mut pending = Vec::new();
+                    self.handle_chunk(&mut state, body, topics, &mut pending)
+                        .map_err(corrupt)?;
+                    self.commit(topics, pending);
+                }
+                OP_METADATA => match mcap::parse_record(opcode, body) {
+                    Ok(Record::Metadata(m)) => {
+                        if m.name == "rosbag2"
+                            && let Some(text) = m.metadata.get("serialized_metadata")
+                        {
+                            self.embedded_metadata.push(text.clone());
+                        }
+                    }
+                    Ok(_) => {}
+                    Err(e) => return Err(corrupt(format!("metadata: {e}"))),
+                },
+                _ => {}
+            }
+            pos += 9 + len as usize;
+            record += 1;
+        }
+    }
+
+    /// Keeps the messages of a record or chunk that was read whole, and counts them. A
+    /// chunk damaged half way is dropped whole, counts included (they used to be
+    /// counted as they were parsed, so a damaged chunk left counts without messages).
+    fn commit(&mut self, topics: &mut BTreeMap<String, TopicSummary>, pending: Vec<BagMessage>) {
+        for m in &pending {
+            if let Some(t) = topics.get_mut(&*m.topic) {
+                t.message_count += 1;
+            }
+        }
+        self.messages.extend(pending);
+    }
+
+    fn handle_chunk(
+        &mut self,
+        state: &mut FileState<'_>,
+        body: &[u8],
+        topics: &mut BTreeMap<String, TopicSummary>,
+        pending: &mut Vec<BagMessage>,
+    ) -> Result<(), String> {
+        let (header, data) = match mcap::parse_record(OP_CHUNK, body) {
+            Ok(Record::Chunk { header, data }) => (header, data),
+            Ok(_) => return Err("not a chunk".into()),
+            Err(e) => return Err(format!("chunk: {e}")),
+        };
+        if header.uncompressed_size > MAX_CHUNK {
+            return Err(format!(
+                "chunk claims {} bytes uncompressed (limit {MAX_CHUNK})",
+                header.uncompressed_size
+            ));
+        }
+        let size = usize::try_from(header.uncompressed_size).map_err(|e| e.to_string())?;
+        // The header's size is a claim, not a fact: a damaged or hostile chunk of a few
+        // bytes can say 1 GiB. Decompress as a stream, reading at most size + 1 bytes,
+        // into a buffer that grows with what actually comes out.
+        let inflate = |reader: &mut dyn Read, what: &str| -> Result<Vec<u8>, String> {
+            let mut out = Vec::with_capacity(size.min(data.len().saturating_mul(16) + 4096));
+            reader
+                .take(header.uncompressed_size + 1)
+                .read_to_end(&mut out)
+                .map_err(|e| format!("{what} decompression failed: {e}"))?;
+            Ok(out)
+        };
+        let owned;
+        let content: &[u8] = match header.compression.as_str() {
+            "" => &data,
+            "zstd" => {
+                let mut decoder = zstd::stream::read::Decoder::with_buffer(&data[..])
+                    .map_err(|e| format!("zstd decompression failed: {e}"))?;
+                owned = inflate(&mut decoder, "zstd")?;
+                &owned
+            }
+            "lz4" => {
+                let mut decoder = lz4::Decoder::new(&data[..])
+                    .map_err(|e| format!("lz4 decompression failed: {e}"))?;
+                owned = inflate(&mut decoder, "lz4")?;
+                &owned
+            }
+            other => return Err(format!("unsupported chunk compression {other:?}")),
+        };
+        if content.len() != size {
+            return Err(format!(
+                "chunk holds {} bytes uncompressed, header says {size}",
+                content.len()
+            ));
+        }
+        if header.uncompressed_crc != 0 {
+            let crc = crc32fast::hash(content);
+            if crc != header.uncompressed_crc {
+                return Err(format!(
+                    "chunk CRC mismatch (stored {:08x}, computed {crc:08x})",
+                    header.uncompressed_crc
+                ));
+            }
+        }
+        let mut pos = 0usize;
+        while pos < content.len() {
+            let rest = content.len() - pos;
+            if rest < 9 {
+                return Err(format!("chunk ends inside a record at chunk offset {pos}"));
+            }
+            let opcode = content[pos];
+            let mut len_bytes = [0u8; 8];
+            len_bytes.copy_from_slice(&content[pos + 1..pos + 9]);
+            let len = u64::from_le_bytes(len_bytes);
+            if len > (rest - 9) as u64 {
+                return Err(format!(
+                    "record at chunk offset {pos} (opcode {opcode:#04x}) runs past the chunk end"
+                ));
+            }
+            let inner = &content[pos + 9..pos + 9 + len as usize];
+            if matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
+                self.handle_record(state, opcode, inner, topics, pending)
+                    .map_err(|e| format!("at chunk offset {pos}: {e}"))?;
+            }
+            pos += 9 + len as usize;
+        }
+        Ok(())
+    }
+
+    fn handle_record(
+        &mut self,
+        state: &mut FileState<'_>,
+        opcode: u8,
+        body: &[u8],
+        topics: &mut BTreeMap<String, TopicSummary>,
+        pending: &mut Vec<BagMessage>,
+    ) -> Result<(), String> {
+        check_lengths(opcode, body)?;
+        let rec = mcap::parse_record(opcode, body).map_err(|e| e.to_string())?;
+        match rec {
+            Record::Schema { header, data } => {
+                state.schemas.entry(header.id).or_insert(SchemaRec {
+                    name: header.name,
+                    encoding: header.encoding,
+                    data: data.into_owned(),
+                });
+            }
+            Record::Channel(ch) => {
+                if state.channels.contains_key(&ch.id) {
+                    return Ok(());
+                }
+                let usable = self.channel_usable(state, &ch, topics);
+                state.channels.insert(ch.id, ChannelRec { usable });
+            }
+            Record::Message { header, data } => match state.channels.get(&header.channel_id) {
+                Some(ChannelRec {
+                    usable: Some((topic, type_name)),
+                }) => {
+                    pending.push(BagMessage {
+                        topic: topic.clone(),
+                        type_name: type_name.clone(),
+                        log_time: header.log_time,
+                        publish_time: header.publish_time,
+                        sequence: header.sequence,
+                        data: data.into_owned(),
+                    });
+                }
+                Some(ChannelRec { usable: None }) => {}
+                None => {
+                    if !state.warned_unknown.contains(&header.channel_id) {
+                        state.warned_unknown.push(header.channel_id);
+                        let path = state.path.to_path_buf();
+                        self.note(
+                            &path,
+                            None,
+                            NoteKind::UnknownChannel,
+                            format!(
+                                "message(s) on undefined channel {} skipped",
+                                header.channel_id
+                            ),
+                        );
+                    }
+                }
+            },
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn channel_usable(
+        &mut self,
+        state: &FileState<'_>,
+        ch: &mcap::records::Channel,
+        topics: &mut BTreeMap<String, TopicSummary>,
+    ) -> Option<(Arc<str>, Arc<str>)> {
+        let path = state.path.to_path_buf();
+        let skip = |reader: &mut Self, why: String| {
+            reader.skipped_topics.push(ch.topic.clone());
+            reader.note(&path, Some(&ch.topic), NoteKind::ChannelSkipped, why);
+            None
+        };
+        if ch.message_encoding != "cdr" {
+            return skip(
+                self,
+                format!(
+                    "message encoding {:?} is not cdr; skipped",
+                    ch.message_encoding
+                ),
+            );
+        }
+        let Some(schema) = state.schemas.get(&ch.schema_id) else {
+            return skip(
+                self,
+                format!("schema {} is not defined; channel skipped", ch.schema_id),
+            );
+        };
+        if schema.encoding != "ros2msg" {
+            return skip(
+                self,
+                format!(
+                    "schema encoding {:?} is not ros2msg (only .msg text is supported); skipped",
+                    schema.encoding
+                ),
+            );
+        }
+        if schema.name.contains("/srv/")
+            || schema.name.contains("/action/")
+            || ch.topic.ends_with("/_service_event")
+        {
+            return skip(
+                self,
+                format!("service/action channel ({}); skipped", schema.name),
+            );
+        }
+        let type_name = normalize_type_name(&schema.name);
+        if type_name.split('/').count() != 3 {
+            return skip(
+                self,
+                format!("type name {:?} is not pkg/msg/Type", schema.name),
+            );
+        }
+        if type_name != schema.name {
+            self.note(
+                &path,
+                Some(&ch.topic),
+                NoteKind::TypeNameNormalized,
+                format!("old-style type name {} read as {type_name}", schema.name),
+            );
+        }
+        let entry = topics
+            .entry(ch.topic.clone())
+            .or_insert_with(|| TopicSummary {
+                name: ch.topic.clone(),
+                type_name: type_name.clone(),
+                message_count: 0,
+                schema_text: String::from_utf8_lossy(&schema.data).into_owned(),
+                offered_qos_profiles: ch
+                    .metadata
+                    .get("offered_qos_profiles")
+                    .cloned()
+                    .unwrap_or_default(),
+                type_hash: ch
+                    .metadata
+                    .get("topic_type_hash")
+                    .cloned()
+                    .unwrap_or_default(),
+            });
+        if entry.type_name != type_name {
+            let first = entry.type_name.clone();
+            return skip(
+                self,
+                format!("type {type_name} differs from {first} seen before on the topic"),
+            );
+        }
+        Some((Arc::from(ch.topic.as_str()), Arc::from(type_name.as_str())))
+    }
+
+    /// The `.mcap` files read.
+    #[must_use]
+    pub fn files(&self) -> &[PathBuf] {
+        &self.files
+    }
+
+    /// Topics with readable messages' counts, sorted by name.
+    #[must_use]
+    pub fn topics(&self) -> &[TopicSummary] {
+        &self.topics
+    }
+
+    /// The topic named `name`.
+    #[must_use]
+    pub fn topic(&self, name: &str) -> Option<&TopicSummary> {
+        self.topics.iter().find(|t| t.name == name)
+    }
+
+    /// Messages in log-time order (file order among equal times).
+    #[must_use]
+    pub fn messages(&self) -> &[BagMessage] {
+        &self.messages
+    }
+
+    /// Takes the messages.
+    #[must_use]
+    pub fn into_messages(self) -> Vec<BagMessage> {
+        self.messages
+    }
+
+    /// What was skipped or normalised.
+    #[must_use]
+    pub fn notes(&self) -> &[ReadNote] {
+        &self.notes
+    }
+
+    /// Damage met (empty for an intact bag); only [`Self::open_recover`] returns a reader
+    /// with damage.
+    #[must_use]
+    pub fn damage(&self) -> &[BagError] {
+        &self.damage
+    }
+
+    /// The parsed `metadata.yaml` of a directory bag.
+    #[must_use]
+    pub fn metadata(&self) -> Option<&BagMetadata> {
+        self.metadata.as_ref()
+    }
+
+    /// `serialized_metadata` texts of the MCAP `rosbag2` metadata records.
+    #[must_use]
+    pub fn embedded_metadata(&self) -> &[String] {
+        &self.embedded_metadata
+    }
+}
+
+/// Checks that every length-prefixed string (and string map) in the fixed part of a record
+/// fits in the record, before the record is handed to the mcap crate's parser (which would
+/// otherwise reserve memory for a corrupt length).
+fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), String> {
+    struct Cur<'a> {
+        body: &'a [u8],
+        pos: usize,
+    }
+    impl Cur<'_> {
+        fn skip(&mut self, n: usize) -> Result<(), String> {
+            if self.body.len() - self.pos < n {
+                return Err(format!(
+                    "field at record byte {} needs {n} bytes, {} left",
+                    self.pos,
+                    self.body.len() - self.pos
+                ));
+            }
+            self.pos += n;
+            Ok(())
+        }
+        fn u32(&mut self) -> Result<usize, String> {
+            let at = self.pos;
+            self.skip(4)?;
+            let mut b = [0u8; 4];
+            b.copy_from_slice(&self.body[at..at + 4]);
+            usize::try_from(u32::from_le_bytes(b)).map_err(|e| e.to_string())
+        }
+        fn string(&mut self) -> Result<(), String> {
+            let n = self.u32()?;
+            self.skip(n)
+        }
+        fn map(&mut self) -> Result<(), String> {
+            let n = self.u32()?;
+            let end = self.pos.checked_add(n).ok_or("map length overflows")?;
+            if end > self.body.len() {
+                return Err(format!("map of {n} bytes runs past the record end"));
+            }
+            while self.pos < end {
+                self.string()?;
+                self.string()?;
+            }
+            if self.pos != end {
+                return Err("map entries run past the map length".into());
+            }
+            Ok(())
+        }
+    }
+    let mut c = Cur { body, pos: 0 };
+    match opcode {
+        OP_HEADER => {
+            c.string()?;
+            c.string()
+        }
+        OP_SCHEMA => {
+            c.skip(2)?;
+            c.string()?;
+            c.string()
+        }
+        OP_CHANNEL => {
+            c.skip(4)?;
+            c.string()?;
+            c.string()?;
+            c.map()
+        }
+        OP_CHUNK => {
+            c.skip(8 + 8 + 8 + 4)?;
+            c.string()
+        }
+        OP_METADATA => {
+            c.string()?;
+            c.map()
+        }
+        _ => Ok(()),
+    }
+}

@@ -1,0 +1,607 @@
+//! Bag tests: write/read round trips, rosbag2 fixtures, damaged files, metadata format.
+
+use std::path::{Path, PathBuf};
+
+use super::*;
+use crate::io::msgs::{
+    self, Header, InsHealth, RosMsg, Time, Twist, TwistStamped, Vector3, decode_cdr,
+    split_schema_text, type_hash_with,
+};
+
+fn fixtures() -> PathBuf {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/rosbag2");
+    assert!(
+        dir.is_dir(),
+        "fixture directory {} is missing: clone the repo with shared/ as a sibling",
+        dir.display()
+    );
+    dir
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("ins-health-bag-tests-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("tmp dir");
+    let p = dir.join(name);
+    let _ = std::fs::remove_dir_all(&p);
+    let _ = std::fs::remove_file(&p);
+    p
+}
+
+fn twist(i: u64) -> TwistStamped {
+    TwistStamped {
+        header: Header {
+            stamp: Time::from_nanos(i64::try_from(i).unwrap_or(0)),
+            frame_id: "enu".into(),
+        },
+        twist: Twist {
+            linear: Vector3 {
+                x: i as f64,
+                y: -(i as f64),
+                z: 0.5,
+            },
+            angular: Vector3::default(),
+        },
+    }
+}
+
+const T0: u64 = 1_700_000_000_000_000_000;
+
+/// Writes 200 TwistStamped on /ins/velocity and 20 InsHealth on /ins_health.
+fn write_sample(path: &Path, compression: Compression, layout: Layout) -> Summary {
+    let mut w = BagWriter::create(
+        path,
+        Options {
+            compression,
+            layout,
+            chunk_size: Some(4096),
+            ..Options::default()
+        },
+    )
+    .expect("create");
+    let vel = w
+        .add_topic_for::<TwistStamped>("/ins/velocity", &[Qos::default()])
+        .expect("topic");
+    let health = w
+        .add_topic_for::<InsHealth>("/ins_health", &[Qos::default()])
+        .expect("topic");
+    for i in 0..200u64 {
+        let t = T0 + i * 10_000_000;
+        w.write_msg(vel, t, t, &twist(t)).expect("write");
+        if i % 10 == 9 {
+            let h = InsHealth {
+                level: InsHealth::OK,
+                message: format!("ok {i}"),
+                ..InsHealth::default()
+            };
+            w.write_msg(health, t + 1, t, &h).expect("write");
+        }
+    }
+    w.finish().expect("finish")
+}
+
+#[test]
+fn write_and_read_every_compression_and_layout() {
+    for compression in [Compression::None, Compression::Lz4, Compression::Zstd] {
+        for layout in [Layout::Bare, Layout::Rosbag2Dir] {
+            let name = format!("rt_{compression:?}_{layout:?}");
+            let path = tmp(&if layout == Layout::Bare {
+                format!("{name}.mcap")
+            } else {
+                name.clone()
+            });
+            let summary = write_sample(&path, compression, layout);
+            assert_eq!(summary.metadata.message_count, 220);
+            if layout == Layout::Rosbag2Dir {
+                assert_eq!(summary.mcap_path, path.join(format!("{name}_0.mcap")));
+                assert!(path.join("metadata.yaml").is_file());
+            }
+            let reader = BagReader::open(&path).expect("open");
+            assert!(reader.notes().is_empty(), "{:?}", reader.notes());
+            assert_eq!(reader.topics().len(), 2);
+            let vel = reader.topic("/ins/velocity").expect("topic");
+            assert_eq!(vel.type_name, "geometry_msgs/msg/TwistStamped");
+            assert_eq!(vel.message_count, 200);
+            assert_eq!(
+                vel.schema_text,
+                msgs::schema_text(TwistStamped::TYPE_NAME).expect("schema")
+            );
+            assert_eq!(
+                vel.type_hash,
+                msgs::type_hash(TwistStamped::TYPE_NAME).expect("hash")
+            );
+            assert_eq!(
+                vel.offered_qos_profiles,
+                qos::qos_channel_metadata(&[Qos::default()])
+            );
+            assert_eq!(reader.topic("/ins_health").expect("t").message_count, 20);
+            let msgs = reader.messages();
+            assert_eq!(msgs.len(), 220);
+            assert!(msgs.windows(2).all(|w| w[0].log_time <= w[1].log_time));
+            let first: TwistStamped = decode_cdr(&msgs[0].data).expect("decode");
+            assert_eq!(first, twist(T0));
+            let h: InsHealth = decode_cdr(
+                &msgs
+                    .iter()
+                    .find(|m| &*m.topic == "/ins_health")
+                    .expect("health")
+                    .data,
+            )
+            .expect("decode");
+            assert_eq!(h.message, "ok 9");
+            assert_eq!(reader.embedded_metadata().len(), 1);
+            assert_eq!(
+                reader.embedded_metadata()[0],
+                summary.metadata.body_yaml("")
+            );
+            if layout == Layout::Rosbag2Dir {
+                let meta = reader.metadata().expect("metadata");
+                assert_eq!(meta, &parsed_back(&summary.metadata));
+            }
+        }
+    }
+}
+
+/// What parsing the written YAML gives back (QoS come back as text).
+fn parsed_back(written: &BagMetadata) -> BagMetadata {
+    let mut m = BagMetadata::parse(&written.to_yaml()).expect("parse");
+    for t in &mut m.topics {
+        t.offered_qos_text.clear();
+    }
+    let mut w = written.clone();
+    for t in &mut w.topics {
+        t.offered_qos_profiles.clear();
+    }
+    assert_eq!(m, w);
+    BagMetadata::parse(&written.to_yaml()).expect("parse")
+}
+
+#[test]
+fn metadata_yaml_format() {
+    let path = tmp("meta_fmt");
+    let summary = write_sample(&path, Compression::Zstd, Layout::Rosbag2Dir);
+    let text = std::fs::read_to_string(path.join("metadata.yaml")).expect("read");
+    assert!(text.starts_with("rosbag2_bagfile_information:\n  version: 9\n"));
+    for needle in [
+        "  storage_identifier: mcap\n",
+        "  message_count: 220\n",
+        "    - topic_metadata:\n        name: /ins/velocity\n",
+        "        type: geometry_msgs/msg/TwistStamped\n",
+        "        serialization_format: cdr\n",
+        "        offered_qos_profiles:\n          - history: keep_last\n            depth: 10\n            reliability: reliable\n            durability: volatile\n            deadline:\n              sec: 9223372036\n              nsec: 854775807\n",
+        "            liveliness: automatic\n",
+        "            avoid_ros_namespace_conventions: false\n        type_description_hash: RIHS01_",
+        "      message_count: 200\n",
+        "  compression_format: \"\"\n  compression_mode: \"\"\n",
+        "  relative_file_paths:\n    - meta_fmt_0.mcap\n",
+        "  files:\n    - path: meta_fmt_0.mcap\n",
+        "  custom_data: ~\n  ros_distro: jazzy\n",
+    ] {
+        assert!(text.contains(needle), "missing {needle:?} in\n{text}");
+    }
+    let parsed = BagMetadata::parse(&text).expect("parse");
+    assert!(
+        parsed.topics[0].offered_qos_text.contains("keep_last"),
+        "v9 QoS list is read back: {:?}",
+        parsed.topics[0].offered_qos_text
+    );
+    let fixture = std::fs::read_to_string(fixtures().join("cdr_test/metadata.yaml")).expect("read");
+    let parsed = BagMetadata::parse(&fixture).expect("parse fixture");
+    assert_eq!(parsed.version, 7);
+    assert!(
+        parsed.topics[0]
+            .offered_qos_text
+            .starts_with("- history: 3\n")
+    );
+    assert_eq!(
+        summary.metadata.duration_ns,
+        199 * 10_000_000 + 1,
+        "duration spans first to last log time"
+    );
+    assert_eq!(summary.metadata.starting_time_ns, T0);
+    // channel metadata QoS text: rosbag2's YAML dump, no trailing newline
+    let q = qos::qos_channel_metadata(&[Qos::default()]);
+    assert_eq!(
+        q,
+        "- history: keep_last\n  depth: 10\n  reliability: reliable\n  durability: volatile\n  \
+         deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    \
+         nsec: 854775807\n  liveliness: automatic\n  liveliness_lease_duration:\n    sec: \
+         9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false"
+    );
+}
+
+#[test]
+fn empty_bag_is_valid() {
+    let path = tmp("empty.mcap");
+    let mut w = BagWriter::create(
+        &path,
+        Options {
+            layout: Layout::Bare,
+            ..Options::default()
+        },
+    )
+    .expect("create");
+    w.add_topic_for::<TwistStamped>("/v", &[]).expect("topic");
+    let s = w.finish().expect("finish");
+    assert_eq!(s.metadata.starting_time_ns, i64::MAX.unsigned_abs());
+    let r = BagReader::open(&path).expect("open");
+    assert_eq!(r.messages().len(), 0);
+    assert_eq!(r.topic("/v").expect("topic").message_count, 0);
+}
+
+#[test]
+fn topic_conflict_and_unknown_topic() {
+    let path = tmp("conflict.mcap");
+    let mut w = BagWriter::create(
+        &path,
+        Options {
+            layout: Layout::Bare,
+            ..Options::default()
+        },
+    )
+    .expect("create");
+    let a = w.add_topic_for::<TwistStamped>("/v", &[]).expect("topic");
+    assert_eq!(
+        w.add_topic_for::<TwistStamped>("/v", &[]).expect("again"),
+        a
+    );
+    assert!(matches!(
+        w.add_topic_for::<InsHealth>("/v", &[]),
+        Err(BagError::TopicConflict { .. })
+    ));
+    assert!(matches!(
+        BagWriter::create(tmp("exists").parent().expect("p"), Options::default()),
+        Err(BagError::Exists { .. })
+    ));
+    w.finish().expect("finish");
+}
+
+struct Fixture {
+    path: &'static str,
+    topics: &'static [(&'static str, &'static str, u64)],
+    notes: &'static [NoteKind],
+}
+
+const FIXTURES: &[Fixture] = &[
+    Fixture {
+        path: "talker",
+        topics: &[
+            ("/parameter_events", "rcl_interfaces/msg/ParameterEvent", 0),
+            ("/rosout", "rcl_interfaces/msg/Log", 10),
+            ("/topic", "std_msgs/msg/String", 10),
+        ],
+        notes: &[],
+    },
+    Fixture {
+        path: "talker/talker.mcap",
+        topics: &[
+            ("/parameter_events", "rcl_interfaces/msg/ParameterEvent", 0),
+            ("/rosout", "rcl_interfaces/msg/Log", 10),
+            ("/topic", "std_msgs/msg/String", 10),
+        ],
+        notes: &[],
+    },
+    Fixture {
+        path: "cdr_test",
+        topics: &[
+            ("/array_topic", "test_msgs/msg/Arrays", 4),
+            ("/test_topic", "test_msgs/msg/BasicTypes", 3),
+        ],
+        notes: &[],
+    },
+    Fixture {
+        path: "seek",
+        topics: &[("topic1", "test_msgs/msg/BasicTypes", 5)],
+        notes: &[NoteKind::TypeNameNormalized],
+    },
+    Fixture {
+        path: "svc",
+        topics: &[
+            (
+                "/events/write_split",
+                "rosbag2_interfaces/msg/WriteSplitEvent",
+                0,
+            ),
+            ("/test_topic1", "test_msgs/msg/Strings", 1),
+            ("/test_topic2", "test_msgs/msg/Strings", 1),
+        ],
+        notes: &[NoteKind::ChannelSkipped, NoteKind::ChannelSkipped],
+    },
+    Fixture {
+        path: "only_topics.mcap",
+        topics: &[
+            (
+                "/events/write_split",
+                "rosbag2_interfaces/msg/WriteSplitEvent",
+                0,
+            ),
+            ("/parameter_events", "rcl_interfaces/msg/ParameterEvent", 7),
+            ("/rosout", "rcl_interfaces/msg/Log", 0),
+        ],
+        notes: &[],
+    },
+];
+
+#[test]
+fn reads_every_rosbag2_fixture() {
+    let dir = fixtures();
+    for f in FIXTURES {
+        let path = dir.join(f.path);
+        let r = BagReader::open(&path).unwrap_or_else(|e| panic!("{}: {e}", f.path));
+        let got: Vec<(&str, &str, u64)> = r
+            .topics()
+            .iter()
+            .map(|t| (t.name.as_str(), t.type_name.as_str(), t.message_count))
+            .collect();
+        assert_eq!(got, f.topics, "{}", f.path);
+        let kinds: Vec<NoteKind> = r.notes().iter().map(|n| n.kind).collect();
+        assert_eq!(kinds, f.notes, "{}: {:?}", f.path, r.notes());
+        let total: u64 = f.topics.iter().map(|t| t.2).sum();
+        assert_eq!(r.messages().len() as u64, total, "{}", f.path);
+        assert!(
+            r.messages()
+                .windows(2)
+                .all(|w| w[0].log_time <= w[1].log_time)
+        );
+        // every directory's metadata.yaml parses and agrees on the usable topics
+        if let Some(meta) = r.metadata() {
+            for (name, ty, count) in f.topics {
+                let t = meta
+                    .topics
+                    .iter()
+                    .find(|t| t.name == *name)
+                    .unwrap_or_else(|| panic!("{}: {name} not in metadata", f.path));
+                assert_eq!(msgs::normalize_type_name(&t.type_name), *ty);
+                assert_eq!(t.message_count, *count);
+            }
+        }
+    }
+}
+
+#[test]
+fn std_msgs_string_fixture_decodes() {
+    #[derive(serde::Deserialize)]
+    struct RosString {
+        data: String,
+    }
+    let r = BagReader::open(fixtures().join("talker")).expect("open");
+    let first = r
+        .messages()
+        .iter()
+        .find(|m| &*m.topic == "/topic")
+        .expect("msg");
+    let s: RosString = decode_cdr(&first.data).expect("decode");
+    assert_eq!(s.data, "Hello, world! 0");
+}
+
+#[test]
+fn type_hash_matches_rosbag2_for_nested_fixture_types() {
+    // Log (constants, nested Time) and ParameterEvent (nested arrays of nested types).
+    let r = BagReader::open(fixtures().join("only_topics.mcap")).expect("open");
+    let mut checked = 0;
+    for t in r.topics() {
+        let parts = split_schema_text(&t.type_name, &t.schema_text);
+        let hash = type_hash_with(&t.type_name, &|name| parts.get(name).cloned())
+            .unwrap_or_else(|e| panic!("{}: {e}", t.name));
+        assert_eq!(hash, t.type_hash, "{}", t.type_name);
+        checked += 1;
+    }
+    assert_eq!(checked, 3);
+}
+
+#[test]
+fn truncated_files_yield_complete_chunks_and_a_typed_error() {
+    let path = tmp("trunc_src.mcap");
+    write_sample(&path, Compression::Zstd, Layout::Bare);
+    let full = std::fs::read(&path).expect("read");
+    let whole = BagReader::open(&path).expect("open").into_messages();
+    let cut_path = tmp("trunc_cut.mcap");
+    let mut saw_partial = false;
+    let step = (full.len() / 97).max(1);
+    let mut cuts: Vec<usize> = (0..full.len()).step_by(step).collect();
+    cuts.extend([1, 7, 8, 9, 16, full.len() - 1, full.len() - 8]);
+    for cut in cuts {
+        std::fs::write(&cut_path, &full[..cut]).expect("write");
+        match BagReader::open_recover(&cut_path) {
+            Ok(r) => {
+                assert_eq!(r.damage().len(), 1, "cut {cut}");
+                let msg = r.damage()[0].to_string();
+                assert!(msg.contains("trunc_cut.mcap"), "{msg}");
+                assert!(
+                    matches!(r.damage()[0], BagError::Truncated { .. }),
+                    "cut {cut}: {msg}"
+                );
+                // the messages read are a prefix (in file order) of the whole bag's
+                let n = r.messages().len();
+                assert!(n <= whole.len());
+                let mut got: Vec<_> = r.messages().to_vec();
+                got.sort_by_key(|m| (m.log_time, m.topic.clone()));
+                let mut expect: Vec<_> = whole
+                    .iter()
+                    .filter(|m| got.iter().any(|g| g == *m))
+                    .cloned()
+                    .collect();
+                expect.sort_by_key(|m| (m.log_time, m.topic.clone()));
+                assert_eq!(got, expect, "cut {cut}");
+                if n > 0 && n < whole.len() {
+                    saw_partial = true;
+                }
+                assert!(BagReader::open(&cut_path).is_err());
+            }
+            Err(BagError::NotMcap { .. }) => assert!(cut == 0, "cut {cut}"),
+            Err(e) => panic!("cut {cut}: unexpected {e}"),
+        }
+    }
+    assert!(saw_partial, "some cut must keep the chunks before it");
+}
+
+#[test]
+fn corrupt_files_are_typed_errors() {
+    let path = tmp("corrupt_src.mcap");
+    write_sample(&path, Compression::Zstd, Layout::Bare);
+    let full = std::fs::read(&path).expect("read");
+    let bad = tmp("corrupt_bad.mcap");
+    // flip bytes across the file; never a panic, always Ok-with-damage or a typed error
+    let mut damaged = 0;
+    for i in (0..full.len()).step_by(37) {
+        let mut bytes = full.clone();
+        bytes[i] ^= 0xA5;
+        std::fs::write(&bad, &bytes).expect("write");
+        match BagReader::open_recover(&bad) {
+            Ok(r) => {
+                if !r.damage().is_empty() {
+                    damaged += 1;
+                }
+                // A chunk damaged half way is dropped whole: the per-topic counts are
+                // the messages kept (found by the bag_reader fuzzer).
+                let counted: u64 = r.topics().iter().map(|t| t.message_count).sum();
+                assert_eq!(counted, r.messages().len() as u64, "offset {i}: counts");
+            }
+            Err(BagError::NotMcap { .. }) => assert!(i < 8),
+            Err(e) => panic!("offset {i}: unexpected {e}"),
+        }
+    }
+    assert!(damaged > 0);
+    // garbage and empty input
+    std::fs::write(&bad, b"not an mcap file at all").expect("write");
+    assert!(matches!(
+        BagReader::open(&bad),
+        Err(BagError::NotMcap { .. })
+    ));
+    std::fs::write(&bad, b"").expect("write");
+    assert!(matches!(
+        BagReader::open(&bad),
+        Err(BagError::NotMcap { .. })
+    ));
+    // a flipped byte inside the first chunk (record #1, right after the header record)
+    // is reported with the chunk's offset and record index
+    let mut bytes = full.clone();
+    let header_len = 9 + u64_at(&bytes, 9) as usize;
+    let chunk_at = 8 + header_len;
+    assert_eq!(
+        bytes[chunk_at], 0x06,
+        "first record after the header is a chunk"
+    );
+    let chunk_len = u64_at(&bytes, chunk_at + 1) as usize;
+    bytes[chunk_at + 9 + chunk_len - 10] ^= 0xFF;
+    std::fs::write(&bad, &bytes).expect("write");
+    let r = BagReader::open_recover(&bad).expect("open");
+    match &r.damage()[0] {
+        BagError::Corrupt {
+            offset,
+            record,
+            opcode,
+            ..
+        } => {
+            assert_eq!(*offset, chunk_at as u64);
+            assert_eq!(*record, 1);
+            assert_eq!(*opcode, 0x06);
+        }
+        other => panic!("unexpected {other}"),
+    }
+    assert!(
+        r.damage()[0]
+            .to_string()
+            .contains(&format!("offset {chunk_at}"))
+    );
+}
+
+/// Regression, found by the `bag_reader` fuzzer: a chunk that parsed half way before
+/// its damage showed left its messages counted in the topic summary but not kept.
+#[test]
+fn a_chunk_damaged_half_way_is_dropped_with_its_counts() {
+    let bytes = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/fixtures/fuzz/bag_reader-counts-5924b385.mcap"),
+    )
+    .expect("fixture");
+    let r = BagReader::from_bytes(&bytes, "fuzz.mcap").expect("readable up to the damage");
+    let counted: u64 = r.topics().iter().map(|t| t.message_count).sum();
+    assert_eq!(counted, r.messages().len() as u64);
+    assert!(!r.damage().is_empty());
+}
+
+/// A chunk whose header claims far more uncompressed bytes than its data holds is
+/// damage, found by decompressing as a stream: the claimed size is never allocated up
+/// front (a 40-byte chunk could otherwise make the reader reserve 1 GiB).
+#[test]
+fn chunk_claiming_a_huge_uncompressed_size_is_damage() {
+    for (compression, name) in [(Compression::Zstd, "zstd"), (Compression::Lz4, "lz4")] {
+        let path = tmp(&format!("huge_src_{name}.mcap"));
+        write_sample(&path, compression, Layout::Bare);
+        let mut bytes = std::fs::read(&path).expect("read");
+        let header_len = 9 + u64_at(&bytes, 9) as usize;
+        let chunk_at = 8 + header_len;
+        assert_eq!(
+            bytes[chunk_at], 0x06,
+            "first record after the header is a chunk"
+        );
+        // chunk body: start u64, end u64, uncompressed_size u64, crc u32, ...
+        let claimed: u64 = 900 << 20;
+        bytes[chunk_at + 9 + 16..chunk_at + 9 + 24].copy_from_slice(&claimed.to_le_bytes());
+        let bad = tmp(&format!("huge_bad_{name}.mcap"));
+        std::fs::write(&bad, &bytes).expect("write");
+        let r = BagReader::open_recover(&bad).expect("open");
+        let damage = r
+            .damage()
+            .first()
+            .map(ToString::to_string)
+            .unwrap_or_default();
+        assert!(
+            damage.contains(&format!("header says {claimed}")),
+            "{name}: {damage}"
+        );
+    }
+}
+
+#[test]
+fn corrupt_string_lengths_are_rejected_before_parsing() {
+    let path = tmp("len_src.mcap");
+    write_sample(&path, Compression::None, Layout::Bare);
+    let mut bytes = std::fs::read(&path).expect("read");
+    // header record: opcode at 8, body at 17; profile string length at 17..21
+    assert_eq!(bytes[8], 0x01);
+    bytes[17..21].copy_from_slice(&0xFFFF_FFF0u32.to_le_bytes());
+    let bad = tmp("len_bad.mcap");
+    std::fs::write(&bad, &bytes).expect("write");
+    match BagReader::open(&bad) {
+        Err(BagError::Corrupt {
+            offset: 8,
+            record: 0,
+            opcode: 0x01,
+            ..
+        }) => {}
+        other => panic!("unexpected {other:?}"),
+    }
+}
+
+fn u64_at(bytes: &[u8], at: usize) -> u64 {
+    let mut b = [0u8; 8];
+    b.copy_from_slice(&bytes[at..at + 8]);
+    u64::from_le_bytes(b)
+}
+
+#[test]
+fn directory_without_metadata_or_with_bad_metadata() {
+    let dir = tmp("nometa");
+    write_sample(&dir, Compression::Lz4, Layout::Rosbag2Dir);
+    std::fs::remove_file(dir.join("metadata.yaml")).expect("rm");
+    let r = BagReader::open(&dir).expect("open");
+    assert_eq!(r.messages().len(), 220);
+    assert_eq!(r.notes()[0].kind, NoteKind::MetadataMissing);
+
+    std::fs::write(
+        dir.join("metadata.yaml"),
+        "rosbag2_bagfile_information: [oops\n",
+    )
+    .expect("write");
+    let r = BagReader::open(&dir).expect("open");
+    assert_eq!(r.messages().len(), 220);
+    assert_eq!(r.notes()[0].kind, NoteKind::MetadataUnreadable);
+
+    let empty = tmp("emptydir");
+    std::fs::create_dir_all(&empty).expect("mkdir");
+    assert!(matches!(
+        BagReader::open(&empty),
+        Err(BagError::NoMcapFiles { .. })
+    ));
+}

@@ -1,0 +1,483 @@
+//! Conversions between the estimator's types and ROS messages: input messages to
+//! [`VelocitySample`]s, an [`Update`] to `InsHealth` and to `diagnostic_msgs`.
+//!
+//! Pure functions, shared by `replay` and the live node (through
+//! [`crate::io::pipeline::Pipeline`]), and the other way for `simulate` and tests:
+//! samples to input messages ([`encode_velocity`]), the simulator's truth to `SimTruth`.
+
+use crate::estimation::estimator::{
+    AXES, ChannelOutput, InputCount, InputCounters, Thresholds, Update, VelocitySample,
+};
+use crate::estimation::health::Level;
+use crate::estimation::units::DEG_PER_HOUR;
+use crate::io::msgs::{
+    self, ChannelHealth, ChannelTruth, DiagnosticArray, DiagnosticStatus, Header, KeyValue,
+    Odometry, SimTruth, Time, Twist, TwistStamped, TwistWithCovariance, TwistWithCovarianceStamped,
+    Vector3, Vector3Stamped,
+};
+use crate::params::{Frame, VelocityMsgType};
+use crate::sim::{SimConfig, Truth};
+
+/// `frame_id` of the `InsHealth` header: the navigation frame the channels are in.
+pub const HEALTH_FRAME_ID: &str = "enu";
+
+/// Name prefix of every diagnostic status.
+pub const DIAGNOSTIC_PREFIX: &str = "ins_health";
+
+/// An input message that could not be turned into a sample.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot decode {type_name}: {source}")]
+pub struct DecodeError {
+    /// ROS type the bytes were decoded as.
+    pub type_name: &'static str,
+    /// Cause.
+    pub source: msgs::CdrError,
+}
+
+/// Variances of the x and y velocities from a 6x6 row-major twist covariance, when both
+/// are known: finite and > 0 (ROS marks an unknown covariance with -1 or all zeros).
+fn xy_variance(cov: &[f64; 36]) -> Option<[f64; 2]> {
+    let v = [cov[0], cov[7]];
+    v.iter().all(|x| x.is_finite() && *x > 0.0).then_some(v)
+}
+
+fn sample(
+    header: &Header,
+    v: &Vector3,
+    frame: Frame,
+    variance: Option<[f64; 2]>,
+) -> VelocitySample {
+    VelocitySample {
+        stamp_ns: header.stamp.as_nanos(),
+        velocity: [v.x, v.y, v.z],
+        frame,
+        variance,
+    }
+}
+
+/// Decodes a CDR message of type `ty` into a velocity sample in `frame`: the linear
+/// twist of a `TwistStamped`, `TwistWithCovarianceStamped` or `Odometry` (with the x,y
+/// covariance when valid), the vector of a `Vector3Stamped`. The stamp is the header's.
+///
+/// # Errors
+/// [`DecodeError`] when the bytes are not a CDR message of that type.
+pub fn decode_velocity(
+    ty: VelocityMsgType,
+    frame: Frame,
+    cdr: &[u8],
+) -> Result<VelocitySample, DecodeError> {
+    let err = |source| DecodeError {
+        type_name: ty.ros_name(),
+        source,
+    };
+    Ok(match ty {
+        VelocityMsgType::TwistStamped => {
+            let m: TwistStamped = msgs::decode_cdr(cdr).map_err(err)?;
+            sample(&m.header, &m.twist.linear, frame, None)
+        }
+        VelocityMsgType::TwistWithCovarianceStamped => {
+            let m: TwistWithCovarianceStamped = msgs::decode_cdr(cdr).map_err(err)?;
+            sample(
+                &m.header,
+                &m.twist.twist.linear,
+                frame,
+                xy_variance(&m.twist.covariance),
+            )
+        }
+        VelocityMsgType::Vector3Stamped => {
+            let m: Vector3Stamped = msgs::decode_cdr(cdr).map_err(err)?;
+            sample(&m.header, &m.vector, frame, None)
+        }
+        VelocityMsgType::Odometry => {
+            let m: Odometry = msgs::decode_cdr(cdr).map_err(err)?;
+            sample(
+                &m.header,
+                &m.twist.twist.linear,
+                frame,
+                xy_variance(&m.twist.covariance),
+            )
+        }
+    })
+}
+
+fn count_msg(c: &InputCount) -> msgs::InputCount {
+    msgs::InputCount {
+        accepted: c.accepted,
+        non_finite: c.non_finite,
+        duplicate: c.duplicate,
+        backwards: c.backwards,
+        out_of_buffer: c.out_of_buffer,
+        ins_gap: c.ins_gap,
+        outlier: c.outlier,
+        overflow: c.overflow,
+        decode_error: c.decode_error,
+    }
+}
+
+/// The counters as a message.
+pub fn counters_msg(c: &InputCounters) -> msgs::InputCounters {
+    msgs::InputCounters {
+        ins: count_msg(&c.ins),
+        aid: count_msg(&c.aid),
+        resets: c.resets,
+        gaps: c.gaps,
+    }
+}
+
+/// One channel as a `ChannelHealth`, with `message` its reason (from
+/// [`ChannelOutput::reason`]: formatting it is costly, so callers compute it once).
+pub fn channel_msg(
+    axis: &str,
+    o: &ChannelOutput,
+    thresholds: &Thresholds,
+    message: String,
+) -> ChannelHealth {
+    let id = &o.identification;
+    ChannelHealth {
+        axis: axis.to_string(),
+        state: o.state,
+        covariance: o.covariance,
+        tau_w: id.tau,
+        tau_w_lo: id.tau_lo,
+        tau_w_hi: id.tau_hi,
+        sigma_w: id.sigma,
+        sigma_w_lo: id.sigma_lo,
+        sigma_w_hi: id.sigma_hi,
+        tau_w_nominal: o.nominal_tau,
+        sigma_w_nominal: o.nominal_sigma,
+        d_tau_w: id.d_tau,
+        d_sigma_w: id.d_sigma,
+        q_w: id.q,
+        q_w_lo: id.q_lo,
+        q_w_hi: id.q_hi,
+        glr: o.glr,
+        glr_threshold: thresholds.glr,
+        nis_block: o.nis_block,
+        nis_threshold: thresholds.nis_raise,
+        innovation: o.innovation,
+        innovation_sigma: o.innovation_sigma,
+        model_mismatch: o.flags.model_mismatch,
+        output_inconsistent: o.flags.output_inconsistent,
+        param_at_edge: o.flags.param_at_edge,
+        stale: o.flags.stale,
+        level: o.level.as_u8(),
+        message,
+    }
+}
+
+/// Index of the worst channel (east on a tie).
+fn worst(u: &Update) -> usize {
+    usize::from(u.channels[1].level > u.channels[0].level)
+}
+
+/// An update as `ins_health_msgs/msg/InsHealth`: header stamp the aid stamp, frame
+/// [`HEALTH_FRAME_ID`]; message the worst channel's reason. `reasons` are the
+/// channels' [`ChannelOutput::reason`]s.
+pub fn health_msg(u: &Update, thresholds: &Thresholds, reasons: &[String; 2]) -> msgs::InsHealth {
+    let channels: Vec<ChannelHealth> = u
+        .channels
+        .iter()
+        .zip(crate::estimation::estimator::AXES)
+        .zip(reasons)
+        .map(|((o, axis), r)| channel_msg(axis, o, thresholds, r.clone()))
+        .collect();
+    let w = worst(u);
+    let message = format!(
+        "{}: {}",
+        crate::estimation::estimator::AXES[w],
+        channels[w].message
+    );
+    msgs::InsHealth {
+        header: Header {
+            stamp: Time::from_nanos(u.stamp_ns),
+            frame_id: HEALTH_FRAME_ID.to_string(),
+        },
+        level: u.level.as_u8(),
+        message,
+        channels,
+        inputs: counters_msg(&u.counters),
+    }
+}
+
+fn kv(key: &str, value: impl std::fmt::Display) -> KeyValue {
+    KeyValue {
+        key: key.to_string(),
+        value: value.to_string(),
+    }
+}
+
+/// What the diagnostics report of one channel: its current level and reason (they can
+/// change without an update, e.g. STALE) and its latest update, if any.
+#[derive(Debug, Clone, Copy)]
+pub struct ChannelStatus<'a> {
+    /// Current level.
+    pub level: Level,
+    /// Current reason.
+    pub reason: &'a str,
+    /// Latest output.
+    pub output: Option<&'a ChannelOutput>,
+}
+
+fn channel_status(axis: &str, s: &ChannelStatus<'_>, hardware_id: &str) -> DiagnosticStatus {
+    let mut values = Vec::new();
+    if let Some(o) = s.output {
+        let id = &o.identification;
+        let dh = |x: f64| x / DEG_PER_HOUR;
+        values.extend([
+            kv("sigma_w [deg/h]", format!("{:.4}", dh(id.sigma))),
+            kv(
+                "sigma_w 95% interval [deg/h]",
+                format!("[{:.4}, {:.4}]", dh(id.sigma_lo), dh(id.sigma_hi)),
+            ),
+            kv("tau_w [s]", format!("{:.0}", id.tau)),
+            kv(
+                "tau_w 95% interval [s]",
+                format!("[{:.0}, {:.0}]", id.tau_lo, id.tau_hi),
+            ),
+            kv(
+                "nominal sigma_w [deg/h]",
+                format!("{:.4}", dh(o.nominal_sigma)),
+            ),
+            kv("nominal tau_w [s]", format!("{:.0}", o.nominal_tau)),
+            kv("GLR", format!("{:.2}", o.glr)),
+            kv("block NIS", format!("{:.2}", o.nis_block)),
+            kv("tilt [mrad]", format!("{:.4}", o.state[1] * 1e3)),
+            kv(
+                "tilt sigma [mrad]",
+                format!("{:.4}", o.covariance[5].max(0.0).sqrt() * 1e3),
+            ),
+            kv("gyro drift [deg/h]", format!("{:.4}", dh(o.state[3]))),
+            kv("innovation [m/s]", format!("{:.4}", o.innovation)),
+            kv(
+                "innovation sigma [m/s]",
+                format!("{:.4}", o.innovation_sigma),
+            ),
+            kv("model mismatch", o.flags.model_mismatch),
+            kv("output inconsistent", o.flags.output_inconsistent),
+            kv("param at edge", o.flags.param_at_edge),
+            kv("stale", s.level == Level::Stale),
+        ]);
+    }
+    DiagnosticStatus {
+        level: s.level.as_u8(),
+        name: format!("{DIAGNOSTIC_PREFIX}: {axis} channel"),
+        message: s.reason.to_string(),
+        hardware_id: hardware_id.to_string(),
+        values,
+    }
+}
+
+fn inputs_status(c: &InputCounters, hardware_id: &str) -> DiagnosticStatus {
+    let mut values = Vec::new();
+    for (name, n) in [("INS", &c.ins), ("aid", &c.aid)] {
+        values.push(kv(&format!("{name} accepted"), n.accepted));
+        for (reason, v) in n.by_reason() {
+            values.push(kv(&format!("{name} rejected: {reason}"), v));
+        }
+    }
+    values.push(kv("resets", c.resets));
+    values.push(kv("aid gaps", c.gaps));
+    let rejected = c.ins.rejected() + c.aid.rejected();
+    let level = if rejected > 0 && c.aid.accepted == 0 {
+        Level::Error
+    } else {
+        Level::Ok
+    };
+    DiagnosticStatus {
+        level: level.as_u8(),
+        name: format!("{DIAGNOSTIC_PREFIX}: inputs"),
+        message: format!(
+            "INS {} accepted, {} rejected; aid {} accepted, {} rejected",
+            c.ins.accepted,
+            c.ins.rejected(),
+            c.aid.accepted,
+            c.aid.rejected()
+        ),
+        hardware_id: hardware_id.to_string(),
+        values,
+    }
+}
+
+/// A `diagnostic_msgs/DiagnosticArray` at `stamp_ns`: one status per channel
+/// (`ins_health: east channel`, `ins_health: north channel`) and `ins_health: inputs`.
+pub fn diagnostics_msg(
+    stamp_ns: i64,
+    channels: &[ChannelStatus<'_>; 2],
+    counters: &InputCounters,
+    hardware_id: &str,
+) -> DiagnosticArray {
+    let mut status: Vec<DiagnosticStatus> = channels
+        .iter()
+        .zip(crate::estimation::estimator::AXES)
+        .map(|(s, axis)| channel_status(axis, s, hardware_id))
+        .collect();
+    status.push(inputs_status(counters, hardware_id));
+    DiagnosticArray {
+        header: Header {
+            stamp: Time::from_nanos(stamp_ns),
+            frame_id: String::new(),
+        },
+        status,
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// Core samples to messages (simulate, tests)
+
+/// A header with `stamp_ns` and `frame_id`.
+pub fn header(stamp_ns: i64, frame_id: &str) -> Header {
+    Header {
+        stamp: Time::from_nanos(stamp_ns),
+        frame_id: frame_id.to_string(),
+    }
+}
+
+/// A sample as a CDR message of type `ty`, the velocity expressed in `frame` (the
+/// simulator's samples are ENU). The covariance, where the type has one, is unknown
+/// (-1), as the simulator's aid noise is the estimator's `aid_velocity_sigma`.
+///
+/// # Errors
+/// [`msgs::CdrError`] if encoding fails.
+pub fn encode_velocity(
+    ty: VelocityMsgType,
+    frame: Frame,
+    s: &VelocitySample,
+) -> Result<Vec<u8>, msgs::CdrError> {
+    let v = s.velocity;
+    let linear = match frame {
+        Frame::Enu => Vector3 {
+            x: v[0],
+            y: v[1],
+            z: v[2],
+        },
+        Frame::Ned => Vector3 {
+            x: v[1],
+            y: v[0],
+            z: -v[2],
+        },
+    };
+    let h = header(s.stamp_ns, frame.as_str());
+    let twist = Twist {
+        linear,
+        ..Twist::default()
+    };
+    let mut cov = [0.0; 36];
+    cov[0] = -1.0;
+    let twc = TwistWithCovariance {
+        twist,
+        covariance: cov,
+    };
+    match ty {
+        VelocityMsgType::TwistStamped => msgs::encode_cdr(&TwistStamped { header: h, twist }),
+        VelocityMsgType::TwistWithCovarianceStamped => {
+            msgs::encode_cdr(&TwistWithCovarianceStamped {
+                header: h,
+                twist: twc,
+            })
+        }
+        VelocityMsgType::Vector3Stamped => msgs::encode_cdr(&Vector3Stamped {
+            header: h,
+            vector: linear,
+        }),
+        VelocityMsgType::Odometry => msgs::encode_cdr(&Odometry {
+            header: h,
+            child_frame_id: "base_link".into(),
+            twist: twc,
+            ..Odometry::default()
+        }),
+    }
+}
+
+/// The truth at an aid sample as a `SimTruth`.
+pub fn truth_msg(t: &Truth, cfg: &SimConfig) -> SimTruth {
+    let ch = |axis: &str, x: &nalgebra::Vector4<f64>| ChannelTruth {
+        axis: axis.to_string(),
+        state: [x[0], x[1], x[2], x[3]],
+        tau_w: cfg.gyro.tau,
+        sigma_w: cfg.gyro.sigma,
+    };
+    SimTruth {
+        header: header(t.stamp_ns, "enu"),
+        channels: vec![ch(AXES[0], &t.east), ch(AXES[1], &t.north)],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::msgs::{Twist, TwistWithCovariance, encode_cdr};
+
+    #[test]
+    fn decodes_each_type_and_covariance_rules() {
+        let header = Header {
+            stamp: Time::from_nanos(1_500_000_000),
+            frame_id: "enu".into(),
+        };
+        let lin = Vector3 {
+            x: 1.0,
+            y: 2.0,
+            z: 3.0,
+        };
+        let ts = TwistStamped {
+            header: header.clone(),
+            twist: Twist {
+                linear: lin,
+                ..Twist::default()
+            },
+        };
+        let s = decode_velocity(
+            VelocityMsgType::TwistStamped,
+            Frame::Ned,
+            &encode_cdr(&ts).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(s.stamp_ns, 1_500_000_000);
+        assert_eq!(s.velocity, [1.0, 2.0, 3.0]);
+        assert_eq!(s.frame, Frame::Ned);
+        let mut cov = [0.0; 36];
+        cov[0] = 0.04;
+        cov[7] = 0.09;
+        let tc = TwistWithCovarianceStamped {
+            header: header.clone(),
+            twist: TwistWithCovariance {
+                twist: Twist {
+                    linear: lin,
+                    ..Twist::default()
+                },
+                covariance: cov,
+            },
+        };
+        let bytes = encode_cdr(&tc).unwrap();
+        let s = decode_velocity(
+            VelocityMsgType::TwistWithCovarianceStamped,
+            Frame::Enu,
+            &bytes,
+        )
+        .unwrap();
+        assert_eq!(s.variance, Some([0.04, 0.09]));
+        let mut unknown = tc.clone();
+        unknown.twist.covariance[0] = -1.0;
+        let bytes = encode_cdr(&unknown).unwrap();
+        let s = decode_velocity(
+            VelocityMsgType::TwistWithCovarianceStamped,
+            Frame::Enu,
+            &bytes,
+        )
+        .unwrap();
+        assert_eq!(s.variance, None);
+        let v3 = Vector3Stamped {
+            header,
+            vector: lin,
+        };
+        let s = decode_velocity(
+            VelocityMsgType::Vector3Stamped,
+            Frame::Enu,
+            &encode_cdr(&v3).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(s.velocity, [1.0, 2.0, 3.0]);
+        let err =
+            decode_velocity(VelocityMsgType::Odometry, Frame::Enu, &[0, 1, 0, 0, 1]).unwrap_err();
+        assert!(err.to_string().contains("nav_msgs/msg/Odometry"), "{err}");
+    }
+}

@@ -1,0 +1,396 @@
+//! The message pipeline: serialized ROS messages in, ROS messages and events out. The
+//! one place where `replay` and the live node turn topics into estimator inputs.
+//!
+//! Sans-I/O and deterministic: [`Pipeline::on_message`] takes a topic, a time (a bag's
+//! log time, or the node's receive time) and the CDR bytes, and returns what to publish.
+//! Nothing reads a clock: the same messages at the same times give the same outputs.
+//!
+//! # Topic names
+//! Parameters may give relative names (`ins/velocity`); bags record absolute ones
+//! (`/ins/velocity`). A relative name is resolved in the root namespace, i.e. as
+//! `/` + name, which is what a node started without a namespace resolves it to. A
+//! node in a namespace resolves its names itself and may pass them absolute.
+//!
+//! # Diagnostics
+//! A `DiagnosticArray` is produced when `diagnostics_period` of message time has passed
+//! since the previous one (the time given to [`Pipeline::on_message`] or
+//! [`Pipeline::on_time`]) and whenever a channel's level changes.
+
+use crate::estimation::bank::Identification;
+use crate::estimation::estimator::{
+    ChannelOutput, Estimator, Event, Input, RejectReason, Source, Thresholds, Update,
+};
+use crate::estimation::health::{Flags, Level};
+use crate::estimation::units::s_to_ns;
+use crate::io::convert::{self, ChannelStatus};
+use crate::io::msgs::{DiagnosticArray, InsHealth};
+use crate::io::topics::resolve_in_root;
+use crate::params::{ParamError, Params, VelocityMsgType};
+
+/// Something the pipeline produced, in order.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Output {
+    /// `/ins_health/state`, at every aid update.
+    State(Box<InsHealth>),
+    /// `/diagnostics`.
+    Diagnostics(DiagnosticArray),
+    /// A channel's level changed.
+    LevelChanged {
+        /// Message time of the change (stamp time base), ns.
+        stamp_ns: i64,
+        /// Channel index (0 east, 1 north).
+        channel: usize,
+        /// Previous level.
+        from: Level,
+        /// New level.
+        to: Level,
+        /// Why, in words.
+        reason: String,
+    },
+    /// A decoded input was not used by the estimator.
+    Rejected {
+        /// Which input.
+        source: Source,
+        /// Stamp, ns.
+        stamp_ns: i64,
+        /// Why.
+        reason: RejectReason,
+    },
+    /// An input message could not be decoded (counted as `decode_error`).
+    DecodeError {
+        /// Which input.
+        source: Source,
+        /// Topic, as given.
+        topic: String,
+        /// Time given with the message, ns.
+        time_ns: i64,
+        /// What went wrong.
+        error: String,
+    },
+    /// A backward time jump reset the estimator.
+    Reset {
+        /// Stamp that caused it, ns.
+        stamp_ns: i64,
+        /// Jump, s.
+        jump_s: f64,
+    },
+}
+
+/// The pipeline: decoders for the two input topics, the estimator, the message builders.
+#[derive(Debug, Clone)]
+pub struct Pipeline {
+    estimator: Estimator,
+    thresholds: Thresholds,
+    ins_topic: String,
+    aid_topic: String,
+    ins_type: VelocityMsgType,
+    aid_type: VelocityMsgType,
+    params: Params,
+    diag_period_ns: i64,
+    next_diag_ns: Option<i64>,
+    last: Option<Box<Update>>,
+    levels: [Level; 2],
+    reasons: [String; 2],
+    reason_key: [Option<(Flags, Identification, Level)>; 2],
+    reason_at_ns: [Option<i64>; 2],
+    kept: Option<Vec<Update>>,
+}
+
+impl Pipeline {
+    /// A pipeline for `params`.
+    ///
+    /// # Errors
+    /// [`ParamError`] when the parameters do not validate.
+    pub fn new(params: &Params) -> Result<Self, ParamError> {
+        params.validate()?;
+        let estimator = Estimator::new(&params.estimator);
+        Ok(Self {
+            thresholds: estimator.thresholds(),
+            estimator,
+            ins_topic: resolve_in_root(&params.io.ins_topic),
+            aid_topic: resolve_in_root(&params.io.aid_topic),
+            ins_type: params.io.ins_type,
+            aid_type: params.io.aid_type,
+            diag_period_ns: s_to_ns(params.io.diagnostics_period).max(1),
+            params: params.clone(),
+            next_diag_ns: None,
+            last: None,
+            levels: [Level::Ok; 2],
+            reasons: std::array::from_fn(|_| "no aid update yet".to_string()),
+            reason_key: [None; 2],
+            reason_at_ns: [None; 2],
+            kept: None,
+        })
+    }
+
+    /// The resolved INS topic (absolute).
+    pub fn ins_topic(&self) -> &str {
+        &self.ins_topic
+    }
+
+    /// The resolved aid topic (absolute).
+    pub fn aid_topic(&self) -> &str {
+        &self.aid_topic
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The estimator (read-only).
+    pub fn estimator(&self) -> &Estimator {
+        &self.estimator
+    }
+
+    /// Thresholds quoted in reasons.
+    pub fn thresholds(&self) -> &Thresholds {
+        &self.thresholds
+    }
+
+    /// The latest update.
+    pub fn last_update(&self) -> Option<&Update> {
+        self.last.as_deref()
+    }
+
+    /// Keep a copy of every estimator [`Update`] (for [`Pipeline::take_updates`]), or
+    /// stop keeping them. Off by default.
+    pub fn keep_updates(&mut self, on: bool) {
+        self.kept = on.then(Vec::new);
+    }
+
+    /// The updates made since the previous call, in order (empty unless
+    /// [`Pipeline::keep_updates`] is on).
+    pub fn take_updates(&mut self) -> Vec<Update> {
+        self.kept.as_mut().map(std::mem::take).unwrap_or_default()
+    }
+
+    /// Which input `topic` is (relative names resolved as in [`resolve_in_root`]).
+    pub fn source_of(&self, topic: &str) -> Option<Source> {
+        let matches = |t: &str| topic == t || (!topic.starts_with('/') && topic == &t[1..]);
+        if matches(&self.ins_topic) {
+            Some(Source::Ins)
+        } else if matches(&self.aid_topic) {
+            Some(Source::Aid)
+        } else {
+            None
+        }
+    }
+
+    /// Takes one serialized message of `topic` at `time_ns` (log or receive time);
+    /// returns what to publish and report. Topics other than the two inputs are ignored.
+    pub fn on_message(&mut self, topic: &str, time_ns: i64, cdr: &[u8]) -> Vec<Output> {
+        let mut out = Vec::new();
+        let Some(source) = self.source_of(topic) else {
+            return out;
+        };
+        let (ty, frame) = match source {
+            Source::Ins => (self.ins_type, self.params.io.ins_frame),
+            Source::Aid => (self.aid_type, self.params.io.aid_frame),
+        };
+        match convert::decode_velocity(ty, frame, cdr) {
+            Ok(sample) => {
+                let input = match source {
+                    Source::Ins => Input::Ins(sample),
+                    Source::Aid => Input::Aid(sample),
+                };
+                let events = self.estimator.push(input);
+                self.handle(events, &mut out, time_ns);
+            }
+            Err(e) => {
+                self.estimator.count_decode_error(source);
+                out.push(Output::DecodeError {
+                    source,
+                    topic: topic.to_string(),
+                    time_ns,
+                    error: e.to_string(),
+                });
+            }
+        }
+        self.periodic(time_ns, &mut out);
+        out
+    }
+
+    /// Time has reached `now_ns` (the node's timer) without a message: channels may go
+    /// STALE, periodic diagnostics may be due. `now_ns` is in the stamp time base.
+    pub fn on_time(&mut self, now_ns: i64) -> Vec<Output> {
+        let mut out = Vec::new();
+        let events = self.estimator.tick(now_ns);
+        self.handle(events, &mut out, now_ns);
+        self.periodic(now_ns, &mut out);
+        out
+    }
+
+    fn handle(&mut self, events: Vec<Event>, out: &mut Vec<Output>, time_ns: i64) {
+        let mut changed = false;
+        for e in events {
+            match e {
+                Event::Update(u) => {
+                    for k in 0..2 {
+                        let c = &u.channels[k];
+                        self.levels[k] = c.level;
+                        // Formatting a reason costs more than the estimator's step:
+                        // redo it when its flags or identification change, else once
+                        // a diagnostics period (the GLR and NIS it quotes lag by at
+                        // most that).
+                        let key = (c.flags, c.identification, c.level);
+                        let due = self.reason_at_ns[k]
+                            .is_none_or(|t| time_ns.saturating_sub(t) >= self.diag_period_ns);
+                        if due || self.reason_key[k] != Some(key) {
+                            self.reasons[k] = c.reason(&self.thresholds);
+                            self.reason_key[k] = Some(key);
+                            self.reason_at_ns[k] = Some(time_ns);
+                        }
+                    }
+                    out.push(Output::State(Box::new(convert::health_msg(
+                        &u,
+                        &self.thresholds,
+                        &self.reasons,
+                    ))));
+                    if let Some(k) = &mut self.kept {
+                        k.push(*u);
+                    }
+                    self.last = Some(u);
+                }
+                Event::LevelChanged {
+                    stamp_ns,
+                    channel,
+                    from,
+                    to,
+                    reason,
+                } => {
+                    changed = true;
+                    if let (Some(l), Some(r)) =
+                        (self.levels.get_mut(channel), self.reasons.get_mut(channel))
+                    {
+                        *l = to;
+                        r.clone_from(&reason);
+                    }
+                    out.push(Output::LevelChanged {
+                        stamp_ns,
+                        channel,
+                        from,
+                        to,
+                        reason,
+                    });
+                }
+                Event::Rejected {
+                    source,
+                    stamp_ns,
+                    reason,
+                } => out.push(Output::Rejected {
+                    source,
+                    stamp_ns,
+                    reason,
+                }),
+                Event::Reset { stamp_ns, jump_s } => out.push(Output::Reset { stamp_ns, jump_s }),
+            }
+        }
+        if changed {
+            // Level changes are reported at once, after the update that carries them.
+            out.push(Output::Diagnostics(self.diagnostics(time_ns)));
+            self.next_diag_ns = Some(time_ns.saturating_add(self.diag_period_ns));
+        }
+    }
+
+    fn periodic(&mut self, time_ns: i64, out: &mut Vec<Output>) {
+        let next = *self.next_diag_ns.get_or_insert(time_ns);
+        if time_ns >= next {
+            out.push(Output::Diagnostics(self.diagnostics(time_ns)));
+            // Catch up on a gap without a burst: the next one is a period after now.
+            let mut n = next.saturating_add(self.diag_period_ns);
+            if n <= time_ns {
+                n = time_ns.saturating_add(self.diag_period_ns);
+            }
+            self.next_diag_ns = Some(n);
+        }
+    }
+
+    /// The diagnostics now, stamped `time_ns`.
+    pub fn diagnostics(&self, time_ns: i64) -> DiagnosticArray {
+        let output =
+            |k: usize| -> Option<&ChannelOutput> { self.last.as_deref().map(|u| &u.channels[k]) };
+        let channels = [0, 1].map(|k| ChannelStatus {
+            level: self.levels[k],
+            reason: &self.reasons[k],
+            output: output(k),
+        });
+        convert::diagnostics_msg(
+            time_ns,
+            &channels,
+            self.estimator.counters(),
+            &self.params.io.hardware_id,
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::msgs::{Header, Time, Twist, TwistStamped, Vector3, encode_cdr};
+    use crate::sim::{SimConfig, SimEvent, Simulator};
+
+    fn twist(s: &crate::estimation::estimator::VelocitySample) -> Vec<u8> {
+        let m = TwistStamped {
+            header: Header {
+                stamp: Time::from_nanos(s.stamp_ns),
+                frame_id: "enu".into(),
+            },
+            twist: Twist {
+                linear: Vector3 {
+                    x: s.velocity[0],
+                    y: s.velocity[1],
+                    z: s.velocity[2],
+                },
+                ..Twist::default()
+            },
+        };
+        encode_cdr(&m).unwrap()
+    }
+
+    #[test]
+    fn resolves_relative_names() {
+        assert_eq!(resolve_in_root("ins/velocity"), "/ins/velocity");
+        assert_eq!(resolve_in_root("/a/b"), "/a/b");
+        let p = Pipeline::new(&Params::default()).unwrap();
+        assert_eq!(p.source_of("/ins/velocity"), Some(Source::Ins));
+        assert_eq!(p.source_of("aid/velocity"), Some(Source::Aid));
+        assert_eq!(p.source_of("/other"), None);
+    }
+
+    #[test]
+    fn states_diagnostics_and_decode_errors() {
+        let mut p = Pipeline::new(&Params::default()).unwrap();
+        let (mut states, mut diags, mut errors) = (0, 0, 0);
+        for ev in Simulator::new(SimConfig::paper(20.0, 1)) {
+            let (topic, s) = match ev {
+                SimEvent::Ins(s) => ("/ins/velocity", s),
+                SimEvent::Aid(s, _) => ("/aid/velocity", s),
+            };
+            for o in p.on_message(topic, s.stamp_ns, &twist(&s)) {
+                match o {
+                    Output::State(h) => {
+                        states += 1;
+                        assert_eq!(h.channels.len(), 2);
+                    }
+                    Output::Diagnostics(d) => {
+                        diags += 1;
+                        assert_eq!(d.status.len(), 3);
+                        assert_eq!(d.status[0].name, "ins_health: east channel");
+                    }
+                    _ => {}
+                }
+            }
+        }
+        for o in p.on_message("/aid/velocity", 0, &[0, 1, 0, 0, 7]) {
+            if let Output::DecodeError { source, .. } = o {
+                assert_eq!(source, Source::Aid);
+                errors += 1;
+            }
+        }
+        assert_eq!(states, 201);
+        assert!((20..=22).contains(&diags), "{diags}");
+        assert_eq!(errors, 1);
+        assert_eq!(p.estimator().counters().aid.decode_error, 1);
+    }
+}

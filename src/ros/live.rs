@@ -1,0 +1,631 @@
+//! `ins-health play` and `ins-health record`: bags to and from DDS, on ros2-client /
+//! RustDDS, with the node's discovery settings (loopback only unless told otherwise).
+//!
+//! Messages travel as raw CDR ([`RawCdr`]): play publishes the recorded bytes of any
+//! type under the recorded type name, record stores the received bytes as they are.
+//! RustDDS writes its own encapsulation header (CDR little-endian); a recorded message
+//! whose header is not little-endian CDR is skipped with a note (re-encoding it would
+//! need the type). Record assumes received samples are little-endian CDR (what every
+//! DDS implementation on x86/ARM writes) and stores them with the `00 01 00 00` header.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use futures::stream::{LocalBoxStream, SelectAll, StreamExt};
+use ros2_client::{
+    Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    qos::{History, Reliability, WhenFull},
+};
+use serde::de::{DeserializeSeed, SeqAccess, Visitor};
+use serde::ser::SerializeTuple;
+
+use crate::io::bag::{BagError, BagReader, BagWriter, Compression, Layout, Options, Qos};
+use crate::io::msgs::{self, RosMsg};
+use crate::ros::discovery::DiscoveryConfig;
+use crate::ros::message_type_name;
+
+/// Errors of `play` and `record`.
+#[derive(Debug, thiserror::Error)]
+pub enum LiveError {
+    /// The bag cannot be read or written.
+    #[error(transparent)]
+    Bag(#[from] BagError),
+    /// A DDS entity could not be created.
+    #[error("DDS: {0}")]
+    Dds(String),
+    /// Bad usage (option values, unknown topic types).
+    #[error("{0}")]
+    Usage(String),
+    /// The runtime or the signal handlers could not be set up.
+    #[error("runtime: {0}")]
+    Runtime(#[from] std::io::Error),
+    /// Bad discovery environment.
+    #[error(transparent)]
+    Discovery(#[from] crate::ros::discovery::DiscoveryError),
+}
+
+fn dds<E: fmt::Debug>(what: &str) -> impl FnOnce(E) -> LiveError + '_ {
+    move |e| LiveError::Dds(format!("{what}: {e:?}"))
+}
+
+/// A serialized message body (CDR, without the 4-byte encapsulation header), sent and
+/// received as it is whatever its type.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct RawCdr(pub Vec<u8>);
+
+impl serde::Serialize for RawCdr {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        // A tuple of octets: no length prefix, no alignment.
+        let mut t = s.serialize_tuple(self.0.len())?;
+        for b in &self.0 {
+            t.serialize_element(b)?;
+        }
+        t.end()
+    }
+}
+
+/// Reads every remaining octet of a sample as a [`RawCdr`].
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RawSeed;
+
+struct RawVisitor;
+
+impl<'de> Visitor<'de> for RawVisitor {
+    type Value = RawCdr;
+    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str("octets")
+    }
+    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<RawCdr, A::Error> {
+        let mut v = Vec::with_capacity(256);
+        // The CDR deserializer fails at the end of the input: that is the end.
+        while let Ok(Some(b)) = seq.next_element::<u8>() {
+            v.push(b);
+        }
+        Ok(RawCdr(v))
+    }
+}
+
+impl<'de> DeserializeSeed<'de> for RawSeed {
+    type Value = RawCdr;
+    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<RawCdr, D::Error> {
+        d.deserialize_tuple(usize::MAX, RawVisitor)
+    }
+}
+
+fn ros_name(topic: &str) -> Result<Name, LiveError> {
+    let abs = crate::io::topics::resolve_in_root(topic);
+    Name::parse(&abs).map_err(|e| LiveError::Usage(format!("bad topic name '{abs}': {e:?}")))
+}
+
+fn make_node(name: &str) -> Result<(Context, Node), LiveError> {
+    let discovery = DiscoveryConfig::from_env()?;
+    for w in &discovery.warnings {
+        tracing::warn!("{w}");
+    }
+    tracing::info!("{}", discovery.describe());
+    let participant = discovery
+        .participant_builder()
+        .build()
+        .map_err(dds("domain participant"))?;
+    let context = Context::from_domain_participant(participant).map_err(dds("context"))?;
+    let node_name = NodeName::new("/", name).map_err(dds("node name"))?;
+    let node = context
+        .new_node(node_name, NodeOptions::new().enable_rosout(false))
+        .map_err(dds("node"))?;
+    Ok((context, node))
+}
+
+fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+/// The DDS QoS of a recorded `offered_qos_profiles` text (first profile): reliability
+/// and keep-last depth; sensor data (best effort, keep last 5) when there is none.
+#[must_use]
+pub fn qos_from_recorded(offered: &str) -> QosProfile {
+    let mut depth = 5;
+    let mut best_effort = true;
+    if offered.contains("reliability") {
+        best_effort = offered.contains("best_effort");
+        depth = offered
+            .lines()
+            .find_map(|l| l.trim().trim_start_matches("- ").strip_prefix("depth:"))
+            .and_then(|v| v.trim().parse::<usize>().ok())
+            .filter(|d| *d > 0)
+            .unwrap_or(10);
+    }
+    let q = QosProfile::publisher_default().history(History::KeepLast { depth });
+    if best_effort {
+        q.reliability(Reliability::BestEffort)
+    } else {
+        q.reliability(Reliability::Reliable {
+            when_full: WhenFull::DEFAULT,
+        })
+    }
+}
+
+// ---------------------------------------------------------------------------------------
+// play
+
+/// How to play a bag.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlayOptions {
+    /// Speed factor on the recorded timing; `0` = as fast as `max_rate` allows.
+    pub rate: f64,
+    /// Messages per second at most (every mode; bounds `rate 0`).
+    pub max_rate: f64,
+    /// Publish `/clock` (`rosgraph_msgs/msg/Clock`) at `clock_hz` of bag time.
+    pub clock: bool,
+    /// `/clock` rate, Hz of bag time.
+    pub clock_hz: f64,
+    /// Play again from the start at the end (until killed).
+    pub repeat: bool,
+    /// Play only messages with a log time within this many seconds of the first.
+    pub until_s: Option<f64>,
+    /// Seconds between creating the publishers and the first message (discovery).
+    pub delay_s: f64,
+}
+
+impl Default for PlayOptions {
+    fn default() -> Self {
+        PlayOptions {
+            rate: 1.0,
+            max_rate: 5000.0,
+            clock: false,
+            clock_hz: 100.0,
+            repeat: false,
+            until_s: None,
+            delay_s: 2.0,
+        }
+    }
+}
+
+/// What `play` did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PlaySummary {
+    /// Messages published per topic.
+    pub published: BTreeMap<String, u64>,
+    /// Clock messages published.
+    pub clock: u64,
+    /// Notes (skipped topics or messages).
+    pub notes: Vec<String>,
+    /// Wall time of the publishing, s.
+    pub wall_s: f64,
+}
+
+/// Plays `bag`: every topic under its recorded type, with its recorded QoS (or sensor
+/// data QoS when none is recorded), at the recorded timing scaled by `rate`.
+///
+/// # Errors
+/// [`LiveError::Bag`] if the bag cannot be read, [`LiveError::Usage`] for bad options, [`LiveError::Dds`].
+pub fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveError> {
+    if !(opts.rate.is_finite() && opts.rate >= 0.0) {
+        return Err(LiveError::Usage(format!(
+            "--rate must be >= 0, got {}",
+            opts.rate
+        )));
+    }
+    if !(opts.max_rate.is_finite() && opts.max_rate > 0.0) {
+        return Err(LiveError::Usage("--max-rate must be > 0".into()));
+    }
+    let reader = BagReader::open_recover(bag)?;
+    let mut summary = PlaySummary::default();
+    summary
+        .notes
+        .extend(reader.damage().iter().map(ToString::to_string));
+    let (context, mut node) = make_node("ins_health_play")?;
+    let mut pubs: BTreeMap<String, Publisher<RawCdr>> = BTreeMap::new();
+    for t in reader.topics() {
+        if t.type_name.split('/').count() != 3 {
+            summary.notes.push(format!(
+                "{}: type '{}' is not pkg/msg/Type: skipped",
+                t.name, t.type_name
+            ));
+            continue;
+        }
+        let qos = qos_from_recorded(&t.offered_qos_profiles);
+        let topic = node
+            .create_topic(&ros_name(&t.name)?, message_type_name(&t.type_name), &qos)
+            .map_err(dds("create topic"))?;
+        let p = node
+            .create_publisher::<RawCdr>(&topic, Some(qos))
+            .map_err(dds("create publisher"))?;
+        pubs.insert(t.name.clone(), p);
+    }
+    let clock_pub: Option<Publisher<crate::ros::Clock>> = if opts.clock {
+        let qos = QosProfile::publisher_default().reliability(Reliability::BestEffort);
+        let topic = node
+            .create_topic(
+                &ros_name("/clock")?,
+                message_type_name(crate::ros::Clock::TYPE_NAME),
+                &qos,
+            )
+            .map_err(dds("create topic"))?;
+        Some(
+            node.create_publisher(&topic, Some(qos))
+                .map_err(dds("create publisher"))?,
+        )
+    } else {
+        None
+    };
+
+    // Let discovery match the endpoints first (ros2-client's graph queries need a
+    // spinner; a fixed, bounded delay is enough on loopback).
+    std::thread::sleep(Duration::from_secs_f64(opts.delay_s.clamp(0.0, 600.0)));
+
+    let messages = reader.messages();
+    let first = messages.first().map_or(0, |m| m.log_time);
+    let limit = opts
+        .until_s
+        .map(|s| first.saturating_add((s.max(0.0) * 1e9) as u64));
+    let min_gap = Duration::from_secs_f64(1.0 / opts.max_rate);
+    let clock_period = (1e9 / opts.clock_hz.max(0.001)) as u64;
+    let start = Instant::now();
+    let mut skipped_header = 0u64;
+    loop {
+        let round = Instant::now();
+        let mut next_at = round;
+        let mut last_clock: Option<u64> = None;
+        for m in messages {
+            if limit.is_some_and(|l| m.log_time > l) {
+                break;
+            }
+            let Some(p) = pubs.get(&*m.topic) else {
+                continue;
+            };
+            // Pacing: recorded timing scaled, at most max_rate.
+            let mut at = next_at;
+            if opts.rate > 0.0 {
+                let rel = Duration::from_secs_f64(
+                    m.log_time.saturating_sub(first) as f64 / 1e9 / opts.rate,
+                );
+                at = at.max(round + rel);
+            }
+            let now = Instant::now();
+            if at > now {
+                std::thread::sleep(at - now);
+            }
+            next_at = at.max(Instant::now()) + min_gap;
+            if let Some(c) = &clock_pub
+                && last_clock.is_none_or(|l| m.log_time >= l.saturating_add(clock_period))
+            {
+                let t = i64::try_from(m.log_time).unwrap_or(i64::MAX);
+                let clock = crate::ros::Clock {
+                    clock: msgs::Time::from_nanos(t),
+                };
+                if c.publish(clock).is_ok() {
+                    summary.clock += 1;
+                }
+                last_clock = Some(m.log_time);
+            }
+            let Some((head, body)) = m.data.split_at_checked(4) else {
+                skipped_header += 1;
+                continue;
+            };
+            if head[..2] != [0, 1] {
+                skipped_header += 1;
+                continue;
+            }
+            match p.publish(RawCdr(body.to_vec())) {
+                Ok(()) => *summary.published.entry(m.topic.to_string()).or_default() += 1,
+                Err(e) => tracing::warn!("{}: publish failed: {e:?}", m.topic),
+            }
+        }
+        if !opts.repeat || messages.is_empty() {
+            break;
+        }
+    }
+    if skipped_header > 0 {
+        summary.notes.push(format!(
+            "{skipped_header} message(s) not in little-endian CDR were skipped"
+        ));
+    }
+    summary.wall_s = start.elapsed().as_secs_f64();
+    // Reliable writers: give the last samples time to be acknowledged.
+    std::thread::sleep(Duration::from_millis(300));
+    drop(pubs);
+    drop(clock_pub);
+    drop(node);
+    drop(context);
+    Ok(summary)
+}
+
+// ---------------------------------------------------------------------------------------
+// record
+
+/// Types of the topics `record` knows without `--type`.
+pub const KNOWN_TOPICS: &[(&str, &str)] = &[
+    ("/ins_health/state", crate::io::msgs::InsHealth::TYPE_NAME),
+    ("/diagnostics", crate::io::msgs::DiagnosticArray::TYPE_NAME),
+    ("/ins/velocity", crate::io::msgs::TwistStamped::TYPE_NAME),
+    ("/aid/velocity", crate::io::msgs::TwistStamped::TYPE_NAME),
+    ("/sim/truth", crate::io::msgs::SimTruth::TYPE_NAME),
+    ("/clock", crate::ros::Clock::TYPE_NAME),
+];
+
+/// How long `record` waits for the graph to show the type of a topic given without one.
+pub const DISCOVERY_WAIT: Duration = Duration::from_secs(5);
+
+/// `pkg::msg::dds_::Type_` (the DDS type name of a ROS 2 message) as `pkg/msg/Type`.
+#[must_use]
+pub fn ros_type_from_dds(dds: &str) -> Option<String> {
+    let (pkg, rest) = dds.split_once("::msg::dds_::")?;
+    let name = rest.strip_suffix('_')?;
+    (!pkg.is_empty() && !name.is_empty() && !name.contains("::"))
+        .then(|| format!("{pkg}/msg/{name}"))
+}
+
+/// The types of `topics` as the DDS graph announces them (the publishers' SEDP), polled
+/// until all are known or `wait` has passed.
+///
+/// # Errors
+/// [`LiveError::Usage`] naming the topics still unknown after `wait`, or announced with
+/// two different types.
+async fn types_from_graph(
+    context: &Context,
+    topics: &[String],
+    wait: Duration,
+) -> Result<Vec<(String, String)>, LiveError> {
+    let deadline = tokio::time::Instant::now() + wait;
+    loop {
+        let graph = context.discovered_topics();
+        let mut found = Vec::new();
+        let mut missing = Vec::new();
+        for name in topics {
+            let dds_name = format!("rt{name}");
+            let mut types: Vec<String> = graph
+                .iter()
+                .filter(|t| t.name == dds_name)
+                .filter_map(|t| ros_type_from_dds(&t.type_name))
+                .collect();
+            types.sort();
+            types.dedup();
+            match types.as_slice() {
+                [ty] => found.push((name.clone(), ty.clone())),
+                [] => missing.push(name.clone()),
+                many => {
+                    return Err(LiveError::Usage(format!(
+                        "{name} is published with several types ({}): give --type {name}=pkg/msg/Type",
+                        many.join(", ")
+                    )));
+                }
+            }
+        }
+        if missing.is_empty() {
+            for (name, ty) in &found {
+                tracing::info!("{name}: type {ty} (from the graph)");
+            }
+            return Ok(found);
+        }
+        if tokio::time::Instant::now() >= deadline {
+            return Err(LiveError::Usage(format!(
+                "type of {} unknown: no publisher seen within {} s; give --type TOPIC=pkg/msg/Type",
+                missing.join(", "),
+                wait.as_secs_f64()
+            )));
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+}
+
+/// How to record.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordOptions {
+    /// Output rosbag2 directory (must not exist).
+    pub output: PathBuf,
+    /// Topics.
+    pub topics: Vec<String>,
+    /// `TOPIC=TYPE` for topics not in [`KNOWN_TOPICS`] (or to override them).
+    pub types: Vec<(String, String)>,
+    /// Target uncompressed chunk size, bytes.
+    pub chunk_size: u64,
+    /// A chunk is closed and flushed at least this often, s.
+    pub flush_s: f64,
+    /// Stop by itself after this long, s (else at SIGINT/SIGTERM).
+    pub duration_s: Option<f64>,
+}
+
+/// What `record` wrote.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RecordSummary {
+    /// The `.mcap` file.
+    pub mcap_path: PathBuf,
+    /// Messages per topic.
+    pub messages: BTreeMap<String, u64>,
+}
+
+fn sensor_like(type_name: &str, topic: &str) -> bool {
+    topic == "/clock"
+        || matches!(
+            type_name,
+            "geometry_msgs/msg/TwistStamped"
+                | "geometry_msgs/msg/TwistWithCovarianceStamped"
+                | "geometry_msgs/msg/Vector3Stamped"
+                | "nav_msgs/msg/Odometry"
+        )
+}
+
+/// Records `opts.topics` into a rosbag2 directory (MCAP, zstd, chunks of
+/// `chunk_size` flushed at least every `flush_s`), log time = receive time, until
+/// SIGINT/SIGTERM (or `duration_s`). Velocity topics and `/clock` are subscribed best
+/// effort (they are published so), the others reliable with a deep history.
+///
+/// # Errors
+/// [`LiveError::Usage`] for a topic of unknown type, [`LiveError::Bag`] when the bag
+/// cannot be written, [`LiveError::Dds`], [`LiveError::Runtime`].
+pub fn record(opts: &RecordOptions) -> Result<RecordSummary, LiveError> {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    rt.block_on(record_async(opts))
+}
+
+async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> {
+    use tokio::signal::unix::{SignalKind, signal};
+    let mut sigint = signal(SignalKind::interrupt())?;
+    let mut sigterm = signal(SignalKind::terminate())?;
+    if opts.topics.is_empty() {
+        return Err(LiveError::Usage("no topic to record".into()));
+    }
+    let (context, mut node) = make_node("ins_health_record")?;
+    let mut typed = Vec::new();
+    let mut unknown = Vec::new();
+    for t in &opts.topics {
+        let name = crate::io::topics::resolve_in_root(t);
+        let ty = opts
+            .types
+            .iter()
+            .find(|(n, _)| crate::io::topics::resolve_in_root(n) == name)
+            .map(|(_, ty)| msgs::normalize_type_name(ty))
+            .or_else(|| {
+                KNOWN_TOPICS
+                    .iter()
+                    .find(|(n, _)| *n == name)
+                    .map(|(_, ty)| (*ty).to_string())
+            });
+        match ty {
+            Some(ty) => typed.push((name, ty)),
+            None => unknown.push(name),
+        }
+    }
+    if !unknown.is_empty() {
+        typed.extend(types_from_graph(&context, &unknown, DISCOVERY_WAIT).await?);
+    }
+    let mut w = BagWriter::create(
+        &opts.output,
+        Options {
+            compression: Compression::Zstd,
+            layout: Layout::Rosbag2Dir,
+            chunk_size: Some(opts.chunk_size.max(1024)),
+            ..Options::default()
+        },
+    )?;
+    let mut subs = Vec::new();
+    let mut ids = Vec::new();
+    for (name, ty) in &typed {
+        let sensor = sensor_like(ty, name);
+        let qos = if sensor {
+            QosProfile::subscription_default()
+                .reliability(Reliability::BestEffort)
+                .history(History::KeepLast { depth: 100 })
+        } else {
+            QosProfile::subscription_default()
+                .reliability(Reliability::Reliable {
+                    when_full: WhenFull::DEFAULT,
+                })
+                .history(History::KeepLast { depth: 1000 })
+        };
+        let topic = node
+            .create_topic(&ros_name(name)?, message_type_name(ty), &qos)
+            .map_err(dds("create topic"))?;
+        let sub = node
+            .create_subscription::<RawCdr>(&topic, Some(qos))
+            .map_err(dds("create subscription"))?;
+        let schema = msgs::schema_text(ty).unwrap_or_default();
+        let recorded_qos = if sensor {
+            crate::io::bag::Qos::sensor_data()
+        } else {
+            Qos::default()
+        };
+        ids.push(w.add_topic(name, ty, &schema, &[recorded_qos])?);
+        subs.push(sub);
+    }
+    let mut streams: SelectAll<LocalBoxStream<'_, (usize, Option<RawCdr>)>> = SelectAll::new();
+    for (i, s) in subs.iter().enumerate() {
+        streams.push(
+            s.async_stream_seed(RawSeed)
+                .map(move |r| (i, r.ok().map(|(m, _)| m)))
+                .boxed_local(),
+        );
+    }
+    let mut flush = tokio::time::interval(Duration::from_secs_f64(opts.flush_s.max(0.05)));
+    let stop = async {
+        match opts.duration_s {
+            Some(d) => tokio::time::sleep(Duration::from_secs_f64(d.max(0.0))).await,
+            None => futures::future::pending::<()>().await,
+        }
+    };
+    tokio::pin!(stop);
+    let mut counts: BTreeMap<String, u64> = BTreeMap::new();
+    tracing::info!(
+        "recording {} topic(s) to {}",
+        typed.len(),
+        opts.output.display()
+    );
+    loop {
+        tokio::select! {
+            Some((i, m)) = streams.next() => {
+                let (Some(m), Some(id), Some((name, _))) = (m, ids.get(i), typed.get(i)) else {
+                    continue;
+                };
+                let t = now_ns();
+                let mut data = Vec::with_capacity(m.0.len() + 4);
+                data.extend_from_slice(&[0, 1, 0, 0]);
+                data.extend_from_slice(&m.0);
+                w.write(*id, t, t, &data)?;
+                *counts.entry(name.clone()).or_default() += 1;
+            }
+            _ = flush.tick() => w.flush()?,
+            _ = sigint.recv() => break,
+            _ = sigterm.recv() => break,
+            () = &mut stop => break,
+        }
+    }
+    drop(streams);
+    let summary = w.finish()?;
+    drop(subs);
+    drop(node);
+    drop(context);
+    Ok(RecordSummary {
+        mcap_path: summary.mcap_path,
+        messages: counts,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dds_type_names_back_to_ros() {
+        assert_eq!(
+            ros_type_from_dds("geometry_msgs::msg::dds_::TwistStamped_").as_deref(),
+            Some("geometry_msgs/msg/TwistStamped")
+        );
+        for bad in [
+            "",
+            "geometry_msgs::msg::TwistStamped",
+            "::msg::dds_::X_",
+            "a::msg::dds_::_",
+            "a::msg::dds_::b::c_",
+        ] {
+            assert_eq!(ros_type_from_dds(bad), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn raw_roundtrip_through_cdr() {
+        let m = crate::io::msgs::TwistStamped::default();
+        let cdr = msgs::encode_cdr(&m).unwrap_or_default();
+        let raw = RawCdr(cdr[4..].to_vec());
+        let body = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&raw).unwrap_or_default();
+        assert_eq!(body, &cdr[4..]);
+        let mut de = cdr_encoding::CdrDeserializer::<byteorder::LittleEndian>::new(&body);
+        let back = RawSeed.deserialize(&mut de).unwrap_or_default();
+        assert_eq!(back, raw);
+    }
+
+    #[test]
+    fn qos_of_recorded_profiles() {
+        let q = |t: &str| format!("{:?}", qos_from_recorded(t));
+        let be = q("- history: keep_last\n  depth: 5\n  reliability: best_effort\n");
+        assert!(be.contains("BestEffort") && be.contains("depth: 5"), "{be}");
+        let r = q("- history: keep_last\n  depth: 10\n  reliability: reliable\n");
+        assert!(r.contains("Reliable") && r.contains("depth: 10"), "{r}");
+        assert!(q("").contains("BestEffort"));
+    }
+}

@@ -1,0 +1,789 @@
+//! The live ROS 2 node `ins_health` on ros2-client / RustDDS: transport, ROS arguments,
+//! clock and signals. The estimator glue is a [`NodePipeline`] that the caller passes
+//! in; [`LivePipeline`] puts the replay's [`crate::io::pipeline::Pipeline`] behind it, so the
+//! node and `replay` turn the same messages into the same states.
+//!
+//! Topics (names resolved against the namespace and the `-r` rules):
+//! - subscribes `ins_topic` and `aid_topic` (default `ins/velocity`, `aid/velocity`)
+//!   with the types of `ins_type`/`aid_type`, QoS sensor data (best effort, keep last 5);
+//! - subscribes `/clock` (`rosgraph_msgs/msg/Clock`, best effort) when `use_sim_time`;
+//! - publishes `ins_health/state` (`ins_health_msgs/msg/InsHealth`, reliable, keep last
+//!   10) and `/diagnostics` (`diagnostic_msgs/msg/DiagnosticArray`, reliable, keep last
+//!   10) with what the pipeline returns.
+//!
+//! The pipeline gets every input message as CDR bytes (with the encapsulation header)
+//! and the node's time (ROS time: `/clock` with `use_sim_time`, else the system clock),
+//! and a call to [`NodePipeline::on_time`] every [`TICK`]. A message that does not
+//! decode reaches it as an empty slice, so it can count a decode error.
+//!
+//! SIGINT/SIGTERM: [`NodePipeline::on_shutdown`]'s outputs (final diagnostics) are
+//! published, the node leaves the graph, and the process exits 0 within 1 s (a watchdog
+//! ends it at [`SHUTDOWN_DEADLINE`] if RustDDS is slow to stop).
+
+use std::time::Duration;
+
+use futures::stream::{LocalBoxStream, SelectAll, StreamExt};
+use ros2_client::{
+    Context, Name, Node, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile,
+    Subscription,
+    qos::{History, Reliability, WhenFull},
+};
+
+use crate::io::msgs::{
+    self, DiagnosticArray, InsHealth, Odometry, RosMsg, TwistStamped, TwistWithCovarianceStamped,
+    Vector3Stamped,
+};
+use crate::io::pipeline::{self, Pipeline};
+use crate::params::{ParamError, Params, VelocityMsgType};
+use crate::ros::args::{RosArgs, RosArgsError};
+use crate::ros::discovery::{DiscoveryConfig, DiscoveryError};
+use crate::ros::{Clock, message_type_name};
+
+/// Default node name.
+pub const NODE_NAME: &str = "ins_health";
+/// State topic (relative: under the node's namespace).
+pub const STATE_TOPIC: &str = "ins_health/state";
+/// Diagnostics topic.
+pub const DIAGNOSTICS_TOPIC: &str = "/diagnostics";
+/// Period of [`NodePipeline::on_time`] calls (wall clock).
+pub const TICK: Duration = Duration::from_millis(100);
+/// After a signal, the process exits at the latest this long after it.
+pub const SHUTDOWN_DEADLINE: Duration = Duration::from_millis(900);
+/// Time given to RustDDS to send the final outputs before the node is dropped.
+const FLUSH: Duration = Duration::from_millis(150);
+
+/// Something the pipeline wants published.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Output {
+    /// On `ins_health/state`.
+    State(InsHealth),
+    /// On `/diagnostics`.
+    Diagnostics(DiagnosticArray),
+}
+
+/// The estimator glue the node drives; sans-I/O.
+pub trait NodePipeline {
+    /// One message on an input topic. `topic` is the name as configured in the
+    /// parameters (`params.io.ins_topic` or `params.io.aid_topic`, before namespace
+    /// and remapping); `time_ns` the node's ROS time at receipt; `cdr` the serialized
+    /// message with its 4-byte encapsulation header, empty if it did not decode.
+    fn on_message(&mut self, topic: &str, time_ns: i64, cdr: &[u8]) -> Vec<Output>;
+    /// Called every [`TICK`] with the node's ROS time.
+    fn on_time(&mut self, now_ns: i64) -> Vec<Output>;
+    /// Called once at SIGINT/SIGTERM; returns the final outputs (e.g. diagnostics).
+    fn on_shutdown(&mut self, now_ns: i64) -> Vec<Output> {
+        let _ = now_ns;
+        Vec::new()
+    }
+}
+
+/// Errors of the node.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    /// Bad ROS arguments.
+    #[error(transparent)]
+    RosArgs(#[from] RosArgsError),
+    /// Bad parameters.
+    #[error(transparent)]
+    Params(#[from] ParamError),
+    /// Bad discovery environment.
+    #[error(transparent)]
+    Discovery(#[from] DiscoveryError),
+    /// A name ros2-client does not accept.
+    #[error("invalid ROS name '{name}': {reason}")]
+    Name {
+        /// The name.
+        name: String,
+        /// Why.
+        reason: String,
+    },
+    /// Creating a DDS entity failed.
+    #[error("DDS: {0}")]
+    Dds(String),
+    /// The async runtime or the signal handlers could not be set up.
+    #[error("runtime: {0}")]
+    Runtime(#[from] std::io::Error),
+}
+
+fn dds<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
+    move |e| NodeError::Dds(format!("{what}: {e}"))
+}
+
+/// Everything the node needs to start.
+#[derive(Debug, Clone)]
+pub struct NodeSetup {
+    /// Parameters (files, then `-p`, validated).
+    pub params: Params,
+    /// ROS arguments (names, remaps).
+    pub ros_args: RosArgs,
+    /// Discovery settings.
+    pub discovery: DiscoveryConfig,
+}
+
+impl NodeSetup {
+    /// Builds the setup from ROS arguments and the process environment: loads every
+    /// `--params-file` in order for the node's fully qualified name, then applies each
+    /// `-p`, then validates.
+    ///
+    /// # Errors
+    /// [`NodeError::Params`] or [`NodeError::Discovery`].
+    pub fn from_ros_args(ros_args: RosArgs) -> Result<NodeSetup, NodeError> {
+        let params = load_params(&ros_args)?;
+        let discovery = DiscoveryConfig::from_env()?;
+        Ok(NodeSetup {
+            params,
+            ros_args,
+            discovery,
+        })
+    }
+}
+
+/// Parameters from the ROS arguments: defaults, each `--params-file`, each `-p`.
+///
+/// # Errors
+/// [`NodeError::Params`] naming the file or `-p` at fault.
+pub fn load_params(ros_args: &RosArgs) -> Result<Params, NodeError> {
+    let fqn = ros_args.node_fqn(NODE_NAME);
+    let mut params = Params::default();
+    for f in &ros_args.params_files {
+        params.apply_yaml_file(f, &fqn)?;
+    }
+    for (k, v) in &ros_args.params {
+        params.apply_override(k, v, "-p")?;
+    }
+    params.validate()?;
+    Ok(params)
+}
+
+/// Sets up `tracing` with RustDDS's `log` records bridged in. The filter is `RUST_LOG`
+/// when set, else the `--log-level` settings, else `info`; unless the filter names them,
+/// RustDDS is held at `error` (it warns about every same-host reader proxy it cannot
+/// route to yet) and ros2-client at `warn`.
+pub fn init_logging(ros_args: &RosArgs) {
+    use tracing_subscriber::EnvFilter;
+    let base = std::env::var("RUST_LOG")
+        .ok()
+        .filter(|s| !s.trim().is_empty())
+        .or_else(|| ros_args.log_filter())
+        .unwrap_or_else(|| "info".into());
+    let mut directives = Vec::new();
+    for (target, level) in [
+        ("rustdds", "error"),
+        ("ros2_client", "warn"),
+        ("ros2_client::distributions", "error"),
+    ] {
+        if !base.contains(target) {
+            directives.push(format!("{target}={level}"));
+        }
+    }
+    directives.push(base);
+    let filter = EnvFilter::try_new(directives.join(","))
+        .unwrap_or_else(|_| EnvFilter::new("info,rustdds=warn,ros2_client=warn"));
+    // A second call (tests) keeps the first subscriber.
+    // Colours only on a terminal: journald, log files and pipes get plain text.
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .try_init();
+}
+
+fn sensor_qos() -> QosProfile {
+    QosProfile::subscription_default().history(History::KeepLast { depth: 5 })
+}
+
+fn state_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::DEFAULT,
+        })
+        .history(History::KeepLast { depth: 10 })
+}
+
+fn ros_name(absolute: &str) -> Result<Name, NodeError> {
+    Name::parse(absolute).map_err(|e| NodeError::Name {
+        name: absolute.to_owned(),
+        reason: format!("{e:?}"),
+    })
+}
+
+/// A subscription of any message type, read as re-encoded CDR.
+trait CdrSource {
+    fn cdr_stream(&self) -> LocalBoxStream<'_, Vec<u8>>;
+}
+
+impl<M: RosMsg + 'static> CdrSource for Subscription<M> {
+    fn cdr_stream(&self) -> LocalBoxStream<'_, Vec<u8>> {
+        self.async_stream()
+            .map(|r| match r {
+                Ok((m, _info)) => msgs::encode_cdr(&m).unwrap_or_else(|e| {
+                    tracing::warn!("re-encoding a received message failed: {e}");
+                    Vec::new()
+                }),
+                Err(e) => {
+                    tracing::debug!("received a message that does not decode: {e:?}");
+                    Vec::new()
+                }
+            })
+            .boxed_local()
+    }
+}
+
+fn subscribe<M: RosMsg + 'static>(
+    node: &mut Node,
+    name: &Name,
+    qos: &QosProfile,
+) -> Result<Box<dyn CdrSource>, NodeError> {
+    let topic = node
+        .create_topic(name, message_type_name(M::TYPE_NAME), qos)
+        .map_err(dds("create topic"))?;
+    let sub = node
+        .create_subscription::<M>(&topic, Some(qos.clone()))
+        .map_err(dds("create subscription"))?;
+    Ok(Box::new(sub))
+}
+
+fn subscribe_velocity(
+    node: &mut Node,
+    name: &Name,
+    ty: VelocityMsgType,
+) -> Result<Box<dyn CdrSource>, NodeError> {
+    let qos = sensor_qos();
+    match ty {
+        VelocityMsgType::TwistStamped => subscribe::<TwistStamped>(node, name, &qos),
+        VelocityMsgType::TwistWithCovarianceStamped => {
+            subscribe::<TwistWithCovarianceStamped>(node, name, &qos)
+        }
+        VelocityMsgType::Vector3Stamped => subscribe::<Vector3Stamped>(node, name, &qos),
+        VelocityMsgType::Odometry => subscribe::<Odometry>(node, name, &qos),
+    }
+}
+
+/// The node's notion of time: the system clock, or the latest `/clock` value.
+#[derive(Debug, Clone, Copy)]
+struct NodeClock {
+    sim: bool,
+    sim_now_ns: i64,
+}
+
+impl NodeClock {
+    fn now_ns(&self) -> i64 {
+        if self.sim {
+            self.sim_now_ns
+        } else {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+        }
+    }
+}
+
+struct Outputs {
+    state: Publisher<InsHealth>,
+    diagnostics: Publisher<DiagnosticArray>,
+}
+
+impl Outputs {
+    async fn publish(&self, outputs: Vec<Output>) {
+        for o in outputs {
+            let r = match o {
+                Output::State(m) => self.state.async_publish(m).await.map_err(|e| e.to_string()),
+                Output::Diagnostics(m) => self
+                    .diagnostics
+                    .async_publish(m)
+                    .await
+                    .map_err(|e| e.to_string()),
+            };
+            if let Err(e) = r {
+                tracing::warn!("publish failed: {e}");
+            }
+        }
+    }
+}
+
+/// Runs the node until SIGINT or SIGTERM. `make_pipeline` gets the final parameters.
+///
+/// # Errors
+/// [`NodeError`] if the participant, the node, a topic or the signal handlers cannot be
+/// created. Once running, problems are logged and the node goes on.
+pub fn run<P, F>(setup: NodeSetup, make_pipeline: F) -> Result<(), NodeError>
+where
+    P: NodePipeline,
+    F: FnOnce(&Params) -> P,
+{
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let local = tokio::task::LocalSet::new();
+    local.block_on(&rt, run_async(setup, make_pipeline))
+}
+
+async fn run_async<P, F>(setup: NodeSetup, make_pipeline: F) -> Result<(), NodeError>
+where
+    P: NodePipeline,
+    F: FnOnce(&Params) -> P,
+{
+    use tokio::signal::unix::{SignalKind, signal};
+    // Signal handlers first, so that an early Ctrl-C is not the default kill.
+    let mut sigint = signal(SignalKind::interrupt())?;
+    let mut sigterm = signal(SignalKind::terminate())?;
+
+    let NodeSetup {
+        params,
+        ros_args,
+        discovery,
+    } = setup;
+    for w in &discovery.warnings {
+        tracing::warn!("{w}");
+    }
+    tracing::info!(
+        "{}; ROS {} wire conventions",
+        discovery.describe(),
+        ros2_client::COMPILED_ROS_DISTRO
+    );
+    let participant = discovery
+        .participant_builder()
+        .build()
+        .map_err(dds("domain participant"))?;
+    let context = Context::from_domain_participant(participant).map_err(dds("context"))?;
+    let node_name =
+        NodeName::new(ros_args.namespace(), ros_args.node_name(NODE_NAME)).map_err(|e| {
+            NodeError::Name {
+                name: ros_args.node_fqn(NODE_NAME),
+                reason: format!("{e:?}"),
+            }
+        })?;
+    let options = NodeOptions::new().enable_rosout(true).declare_parameter(
+        "use_sim_time",
+        ParameterValue::Boolean(params.io.use_sim_time),
+    );
+    let mut node = context
+        .new_node(node_name, options)
+        .map_err(|e| NodeError::Dds(format!("node: {e:?}")))?;
+
+    let resolve = |name: &str| -> Result<Name, NodeError> {
+        ros_name(&ros_args.resolve_topic(NODE_NAME, name)?)
+    };
+    let ins_name = resolve(&params.io.ins_topic)?;
+    let aid_name = resolve(&params.io.aid_topic)?;
+    let state_name = resolve(STATE_TOPIC)?;
+    let diag_name = resolve(DIAGNOSTICS_TOPIC)?;
+
+    let inputs: Vec<(String, Box<dyn CdrSource>)> = vec![
+        (
+            params.io.ins_topic.clone(),
+            subscribe_velocity(&mut node, &ins_name, params.io.ins_type)?,
+        ),
+        (
+            params.io.aid_topic.clone(),
+            subscribe_velocity(&mut node, &aid_name, params.io.aid_type)?,
+        ),
+    ];
+    let clock_sub: Option<Box<dyn CdrSource>> = if params.io.use_sim_time {
+        Some(subscribe::<Clock>(
+            &mut node,
+            &ros_name("/clock")?,
+            &QosProfile::subscription_default(),
+        )?)
+    } else {
+        None
+    };
+
+    let qos = state_qos();
+    let state_topic = node
+        .create_topic(&state_name, message_type_name(InsHealth::TYPE_NAME), &qos)
+        .map_err(dds("create topic"))?;
+    let diag_topic = node
+        .create_topic(
+            &diag_name,
+            message_type_name(DiagnosticArray::TYPE_NAME),
+            &qos,
+        )
+        .map_err(dds("create topic"))?;
+    let outputs = Outputs {
+        state: node
+            .create_publisher(&state_topic, Some(qos.clone()))
+            .map_err(dds("create publisher"))?,
+        diagnostics: node
+            .create_publisher(&diag_topic, Some(qos.clone()))
+            .map_err(dds("create publisher"))?,
+    };
+
+    let spinner = node.spinner().map_err(dds("spinner"))?;
+    let mut spin = tokio::task::spawn_local(async move {
+        if let Err(e) = spinner.spin().await {
+            tracing::warn!("ros2-client spinner stopped: {e}");
+        }
+    });
+
+    let mut pipeline = make_pipeline(&params);
+    let mut clock = NodeClock {
+        sim: params.io.use_sim_time,
+        sim_now_ns: 0,
+    };
+    // Input index (into `inputs`) or usize::MAX for /clock.
+    let mut streams: SelectAll<LocalBoxStream<'_, (usize, Vec<u8>)>> = SelectAll::new();
+    for (i, (_, s)) in inputs.iter().enumerate() {
+        streams.push(s.cdr_stream().map(move |b| (i, b)).boxed_local());
+    }
+    if let Some(c) = &clock_sub {
+        streams.push(c.cdr_stream().map(|b| (usize::MAX, b)).boxed_local());
+    }
+    let mut tick = tokio::time::interval(TICK);
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    tracing::info!(
+        "node {} up: {} [{}] and {} [{}] -> {}, {}",
+        node.fully_qualified_name(),
+        ins_name,
+        params.io.ins_type.ros_name(),
+        aid_name,
+        params.io.aid_type.ros_name(),
+        state_name,
+        diag_name
+    );
+
+    // From a sample handed to this task to its state handed to DDS, us: the node's own
+    // share of the end-to-end latency (the rest is the DDS transport), logged at exit.
+    let mut processing = hdrhistogram::Histogram::<u64>::new(3).ok();
+    let signal_name = loop {
+        tokio::select! {
+            Some((i, bytes)) = streams.next() => {
+                let received = std::time::Instant::now();
+                if i == usize::MAX {
+                    match msgs::decode_cdr::<Clock>(&bytes) {
+                        Ok(c) => clock.sim_now_ns = c.clock.as_nanos(),
+                        Err(e) => tracing::debug!("bad /clock message: {e}"),
+                    }
+                    continue;
+                }
+                let now = clock.now_ns();
+                if let Some((topic, _)) = inputs.get(i) {
+                    let out = pipeline.on_message(topic, now, &bytes);
+                    let state = out.iter().any(|o| matches!(o, Output::State(_)));
+                    outputs.publish(out).await;
+                    if let (true, Some(h)) = (state, processing.as_mut()) {
+                        let us = u64::try_from(received.elapsed().as_micros()).unwrap_or(u64::MAX);
+                        h.saturating_record(us.max(1));
+                    }
+                }
+            }
+            _ = tick.tick() => {
+                let out = pipeline.on_time(clock.now_ns());
+                outputs.publish(out).await;
+            }
+            _ = sigint.recv() => break "SIGINT",
+            _ = sigterm.recv() => break "SIGTERM",
+        }
+    };
+
+    // Whatever happens below, the process is gone within the deadline.
+    std::thread::spawn(|| {
+        std::thread::sleep(SHUTDOWN_DEADLINE);
+        std::process::exit(0);
+    });
+    tracing::info!("{signal_name}: shutting down");
+    if let Some(h) = processing.filter(|h| !h.is_empty()) {
+        tracing::info!(
+            "{} states; sample received -> state published, in the node: p50 {} us, p99 {} us, max {} us",
+            h.len(),
+            h.value_at_quantile(0.5),
+            h.value_at_quantile(0.99),
+            h.max()
+        );
+    }
+    let out = pipeline.on_shutdown(clock.now_ns());
+    outputs.publish(out).await;
+    tokio::time::sleep(FLUSH).await;
+    drop(streams);
+    drop(outputs);
+    drop(inputs);
+    drop(clock_sub);
+    // Dropping the node tells its spinner to stop; let the spinner drop its readers while
+    // the participant is still alive (aborting it first made the node's drop log an
+    // error: the spinner's stop channel was already closed).
+    drop(node);
+    if tokio::time::timeout(FLUSH, &mut spin).await.is_err() {
+        spin.abort();
+        let _ = spin.await;
+    }
+    drop(context);
+    tracing::info!("node stopped");
+    Ok(())
+}
+
+// ---------------------------------------------------------------------------------------
+// The pipeline behind the node.
+
+/// [`Pipeline`] as the node's [`NodePipeline`].
+///
+/// # Time
+/// The pipeline works in the stamp time base (replay passes a bag's log time, which for
+/// our bags is the stamp). So that the node gives the same states as `replay` for the
+/// same messages, the time passed with a message is **the newest input stamp seen so
+/// far** (including this message's; a stamp more than `time_jump_reset` older than it
+/// starts the count again, as the estimator resets then), not the receive time.
+///
+/// The timer ([`NodePipeline::on_time`], every [`TICK`]) needs a "now" in the stamp
+/// base for STALE detection when inputs stop:
+/// - with `use_sim_time`, the node's time is `/clock` and is passed as it is (nothing
+///   happens before the first `/clock`);
+/// - otherwise the node's time is the system clock and is mapped onto the stamps:
+///   `now = newest stamp + (wall now - wall time at which that stamp arrived)`. While
+///   inputs flow this is the newest stamp plus less than a tick; when the aid stalls but
+///   the INS goes on the newest stamp still advances, and when everything stops wall
+///   time carries it on, so a channel goes STALE `aid_timeout` after its last aid
+///   either way (give or take a tick). Played faster than real time, wall time between
+///   messages is smaller still, so the mapping never runs ahead of the stamps by more
+///   than a tick of wall time.
+#[derive(Debug)]
+pub struct LivePipeline {
+    pipeline: Pipeline,
+    sim_time: bool,
+    jump_ns: i64,
+    /// Newest input stamp, and the node time (wall or sim) at which it arrived.
+    newest: Option<(i64, i64)>,
+}
+
+impl LivePipeline {
+    /// The pipeline for `params`.
+    ///
+    /// # Errors
+    /// [`ParamError`] when the parameters do not validate.
+    pub fn new(params: &Params) -> Result<Self, ParamError> {
+        Ok(LivePipeline {
+            pipeline: Pipeline::new(params)?,
+            sim_time: params.io.use_sim_time,
+            jump_ns: crate::estimation::units::s_to_ns(params.estimator.time_jump_reset).max(1),
+            newest: None,
+        })
+    }
+
+    /// The inner pipeline (read-only).
+    #[must_use]
+    pub fn pipeline(&self) -> &Pipeline {
+        &self.pipeline
+    }
+
+    /// The time in the stamp base that [`NodePipeline::on_time`] maps `now_ns` to, if any.
+    #[must_use]
+    pub fn stamp_time(&self, now_ns: i64) -> Option<i64> {
+        if self.sim_time {
+            return (now_ns > 0).then_some(now_ns);
+        }
+        let (stamp, at) = self.newest?;
+        Some(stamp.saturating_add(now_ns.saturating_sub(at).max(0)))
+    }
+
+    fn convert(&self, outputs: Vec<pipeline::Output>) -> Vec<Output> {
+        let mut out = Vec::new();
+        for o in outputs {
+            match o {
+                pipeline::Output::State(h) => out.push(Output::State(*h)),
+                pipeline::Output::Diagnostics(d) => out.push(Output::Diagnostics(d)),
+                pipeline::Output::LevelChanged {
+                    channel,
+                    from,
+                    to,
+                    reason,
+                    ..
+                } => tracing::info!(
+                    "{} channel: {from} -> {to}: {reason}",
+                    crate::estimation::estimator::AXES
+                        .get(channel)
+                        .copied()
+                        .unwrap_or("?")
+                ),
+                pipeline::Output::Rejected {
+                    source,
+                    stamp_ns,
+                    reason,
+                } => tracing::debug!("{source:?} input at {stamp_ns} ns rejected: {reason:?}"),
+                pipeline::Output::DecodeError { topic, error, .. } => {
+                    tracing::debug!("{topic}: message does not decode: {error}");
+                }
+                pipeline::Output::Reset { stamp_ns, jump_s } => {
+                    tracing::warn!(
+                        "time jumped back {jump_s:.3} s at {stamp_ns} ns: estimator reset"
+                    );
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The header stamp of a serialized input (every velocity type starts with a
+/// `std_msgs/Header`): the `Time` right after the 4-byte encapsulation header.
+fn header_stamp_ns(cdr: &[u8]) -> Option<i64> {
+    let sec: [u8; 4] = cdr.get(4..8)?.try_into().ok()?;
+    let nsec: [u8; 4] = cdr.get(8..12)?.try_into().ok()?;
+    let (sec, nsec) = match cdr.get(1)? {
+        1 | 3 => (i32::from_le_bytes(sec), u32::from_le_bytes(nsec)),
+        0 | 2 => (i32::from_be_bytes(sec), u32::from_be_bytes(nsec)),
+        _ => return None,
+    };
+    Some(i64::from(sec) * 1_000_000_000 + i64::from(nsec))
+}
+
+impl NodePipeline for LivePipeline {
+    fn on_message(&mut self, topic: &str, time_ns: i64, cdr: &[u8]) -> Vec<Output> {
+        let stamp = header_stamp_ns(cdr);
+        if let Some(s) = stamp {
+            let advance = match self.newest {
+                None => true,
+                Some((n, _)) => s > n || s < n.saturating_sub(self.jump_ns),
+            };
+            if advance {
+                self.newest = Some((s, time_ns));
+            }
+        }
+        // An undecodable message still counts, at the newest stamp (or the node's time).
+        let t = self.newest.map_or(time_ns, |(n, _)| n);
+        let out = self.pipeline.on_message(topic, t, cdr);
+        self.convert(out)
+    }
+
+    fn on_time(&mut self, now_ns: i64) -> Vec<Output> {
+        match self.stamp_time(now_ns) {
+            Some(t) => {
+                let out = self.pipeline.on_time(t);
+                self.convert(out)
+            }
+            None => Vec::new(),
+        }
+    }
+
+    fn on_shutdown(&mut self, now_ns: i64) -> Vec<Output> {
+        let t = self
+            .stamp_time(now_ns)
+            .or(self.newest.map(|(n, _)| n))
+            .unwrap_or(now_ns);
+        let mut d = self.pipeline.diagnostics(t);
+        for s in &mut d.status {
+            s.message.push_str(" (node shutting down)");
+        }
+        vec![Output::Diagnostics(d)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::msgs::{Header, Time, Twist, Vector3, encode_cdr};
+    use crate::sim::{SimConfig, SimEvent, Simulator};
+
+    fn twist(stamp_ns: i64, v: [f64; 3]) -> Vec<u8> {
+        let m = TwistStamped {
+            header: Header {
+                stamp: Time::from_nanos(stamp_ns),
+                frame_id: "enu".into(),
+            },
+            twist: Twist {
+                linear: Vector3 {
+                    x: v[0],
+                    y: v[1],
+                    z: v[2],
+                },
+                ..Twist::default()
+            },
+        };
+        encode_cdr(&m).unwrap_or_default()
+    }
+
+    #[test]
+    fn stamp_from_cdr() {
+        assert_eq!(
+            header_stamp_ns(&twist(12_345_678_901, [0.0; 3])),
+            Some(12_345_678_901)
+        );
+        assert_eq!(header_stamp_ns(&[0, 1, 0, 0, 1]), None);
+        assert_eq!(header_stamp_ns(&[]), None);
+    }
+
+    /// Same messages, node time anything: the same states as the pipeline fed log time
+    /// (= stamps) like replay does.
+    #[test]
+    fn live_equals_replay_states() {
+        let params = Params::default();
+        let mut replay = Pipeline::new(&params).unwrap();
+        let mut live = LivePipeline::new(&params).unwrap();
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        let mut wall = 1_000_000_000_000_i64;
+        for ev in Simulator::new(SimConfig::paper(120.0, 3)) {
+            let (topic, s) = match ev {
+                SimEvent::Ins(s) => ("/ins/velocity", s),
+                SimEvent::Aid(s, _) => ("aid/velocity", s),
+            };
+            let cdr = twist(s.stamp_ns, s.velocity);
+            for o in replay.on_message(topic, s.stamp_ns, &cdr) {
+                if let pipeline::Output::State(h) = o {
+                    a.push(*h);
+                }
+            }
+            wall += 7_000_000; // played faster than real time
+            for o in live.on_message(topic, wall, &cdr) {
+                if let Output::State(h) = o {
+                    b.push(h);
+                }
+            }
+            let _ = live.on_time(wall + 1_000_000);
+        }
+        assert!(a.len() > 1000);
+        assert_eq!(a, b);
+    }
+
+    /// Aid stops, INS goes on: STALE within aid_timeout (+ a tick); everything stops:
+    /// wall time carries the mapping on.
+    #[test]
+    fn stale_when_aid_stalls() {
+        let params = Params::default();
+        let timeout = crate::estimation::units::s_to_ns(params.estimator.aid_timeout);
+        let stale = |out: &[Output]| {
+            out.iter().any(|o| {
+                matches!(o, Output::Diagnostics(d)
+                    if d.status.iter().any(|s| s.level == crate::estimation::health::Level::Stale.as_u8()))
+            })
+        };
+        for ins_goes_on in [true, false] {
+            let mut live = LivePipeline::new(&params).unwrap();
+            let mut stale_at = None;
+            let mut last_aid = 0;
+            let mut t0 = None;
+            let wall0 = 5_000_000_000_000_i64;
+            let mut wall = wall0;
+            for ev in Simulator::new(SimConfig::paper(60.0, 4)) {
+                let (topic, s) = match ev {
+                    SimEvent::Ins(s) => ("/ins/velocity", s),
+                    SimEvent::Aid(s, _) => ("/aid/velocity", s),
+                };
+                let aid = topic.starts_with("/aid");
+                let t0 = *t0.get_or_insert(s.stamp_ns);
+                if s.stamp_ns - t0 > 30_000_000_000 && (aid || !ins_goes_on) {
+                    continue;
+                }
+                if aid {
+                    last_aid = s.stamp_ns;
+                }
+                wall = wall0 + (s.stamp_ns - t0);
+                let mut out = live.on_message(topic, wall, &twist(s.stamp_ns, s.velocity));
+                out.extend(live.on_time(wall));
+                if stale_at.is_none() && stale(&out) {
+                    stale_at = live.stamp_time(wall);
+                }
+            }
+            for k in 0..100 {
+                let now = wall + k * 100_000_000;
+                let out = live.on_time(now);
+                if stale_at.is_none() && stale(&out) {
+                    stale_at = live.stamp_time(now);
+                }
+            }
+            let t = stale_at.unwrap_or(i64::MAX);
+            assert!(
+                t - last_aid <= timeout + 200_000_000,
+                "ins_goes_on {ins_goes_on}: stale {} ns after the last aid",
+                t.saturating_sub(last_aid)
+            );
+        }
+    }
+}
