@@ -57,11 +57,6 @@ impl Scaling {
     /// Diagonal of D (internal units per SI unit).
     pub const D: [f64; N] = [1.0, 1.0 / MILLIRAD, 1.0 / MILLI_G, 1.0 / DEG_PER_HOUR];
 
-    /// SI state to internal units.
-    pub fn state_to_scaled(x: &Vector4<f64>) -> Vector4<f64> {
-        Vector4::from_fn(|i, _| x[i] * Self::D[i])
-    }
-
     /// Internal state to SI.
     pub fn state_to_si(x: &Vector4<f64>) -> Vector4<f64> {
         Vector4::from_fn(|i, _| x[i] / Self::D[i])
@@ -70,11 +65,6 @@ impl Scaling {
     /// Internal covariance to SI: `D^-1 P D^-1`.
     pub fn cov_to_si(p: &Matrix4<f64>) -> Matrix4<f64> {
         Matrix4::from_fn(|i, j| p[(i, j)] / (Self::D[i] * Self::D[j]))
-    }
-
-    /// SI covariance to internal units: `D P D`.
-    pub fn cov_to_scaled(p: &Matrix4<f64>) -> Matrix4<f64> {
-        Matrix4::from_fn(|i, j| p[(i, j)] * Self::D[i] * Self::D[j])
     }
 }
 

@@ -1,0 +1,251 @@
+//! Tests of modules M5-M6: the grid, the peak, gating, shared and split banks equal to
+//! separate ones, and a property test of the outputs.
+
+mod grid {
+    use super::super::*;
+    use crate::estimation::units::{DEG_PER_HOUR, MILLI_G};
+
+    pub(crate) fn paper_config(nominal: GyroModel) -> BankConfig {
+        BankConfig {
+            model: LoopModel {
+                gravity: 9.80665,
+                earth_radius: 6.371e6,
+                accel_sigma: 0.1 * MILLI_G,
+                accel_tau: 1200.0,
+            },
+            nominal,
+            taus: log_grid(60.0, 36000.0, 13),
+            sigmas: log_grid(0.001 * DEG_PER_HOUR, 10.0 * DEG_PER_HOUR, 17),
+            initial_velocity_sigma: 0.3,
+            initial_tilt_sigma: 3e-4,
+            forgetting_time: 3600.0,
+            interval_chi2: 5.99,
+            gain_freeze_tolerance: 1e-9,
+            weight_floor: 1e-12,
+        }
+    }
+
+    #[test]
+    fn log_grid_hits_its_ends_and_is_geometric() {
+        let g = log_grid(60.0, 36000.0, 13);
+        assert_eq!(g.len(), 13);
+        assert_eq!(g[0], 60.0);
+        assert_eq!(g[12], 36000.0);
+        let r = g[1] / g[0];
+        for w in g.windows(2) {
+            assert!((w[1] / w[0] - r).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn parabola_finds_the_peak_of_a_quadratic_in_log() {
+        let grid = log_grid(1.0, 1e4, 9);
+        let peak: f64 = 37.0;
+        let f = |k: usize| -(grid[k].ln() - peak.ln()).powi(2);
+        let k = (0..9).max_by(|&a, &b| f(a).total_cmp(&f(b))).unwrap();
+        let got = parabolic_peak(&grid, k, f);
+        assert!((got / peak - 1.0).abs() < 1e-12, "{got}");
+        assert_eq!(parabolic_peak(&grid, 0, f), 1.0);
+    }
+
+    #[test]
+    fn bank_has_the_grid_plus_the_nominal_cell() {
+        let bank = Bank::new(paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        }));
+        assert_eq!(bank.len(), 13 * 17 + 1);
+        let w = bank.weights(0);
+        let sum: f64 = w.iter().map(|p| p.1).sum();
+        assert!((sum - 1.0).abs() < 1e-12);
+        assert_eq!(bank.glr(0), 0.0);
+    }
+
+    #[test]
+    fn bad_observations_change_nothing() {
+        let mut bank = Bank::new(paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        }));
+        bank.step(100_000_000, &[0.01], 0.01, 6.0).unwrap();
+        let before = bank.mixture(0);
+        for (z, r) in [
+            (f64::NAN, 0.01),
+            (0.0, f64::INFINITY),
+            (1e300, 0.01),
+            (0.0, -1.0),
+            (0.0, 0.0),
+        ] {
+            assert!(bank.step(100_000_000, &[z], r, 6.0).is_err());
+        }
+        assert_eq!(bank.mixture(0), before);
+        assert_eq!(bank.steps(), 1);
+    }
+
+    #[test]
+    fn an_outlier_is_gated_and_only_predicted() {
+        let mut bank = Bank::new(paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        }));
+        for _ in 0..100 {
+            bank.step(100_000_000, &[0.0], 0.01, 6.0).unwrap();
+        }
+        let glr = bank.glr(0);
+        let step = bank.step(100_000_000, &[100.0], 0.01, 6.0).unwrap();
+        assert!(matches!(step, BankStep::Gated { selected } if selected[0].normalised() > 6.0));
+        assert_eq!(bank.glr(0), glr);
+        assert_eq!(bank.steps(), 100);
+    }
+
+    /// Forgetting runs on through a gated sample: gating one is the same as not
+    /// having it (the forgetting likelihoods, hence the mixture weights, used to keep
+    /// the gated step's decay, 1e-6 off in the mixture state).
+    #[test]
+    fn a_gated_sample_is_a_missing_sample() {
+        let cfg = paper_config(GyroModel {
+            tau: 3600.0,
+            sigma: DEG_PER_HOUR,
+        });
+        let (mut gated, mut missing) = (Bank::new(cfg.clone()), Bank::new(cfg));
+        let z = |k: i32| 0.05 * f64::from(k % 7 - 3);
+        for k in 0..200 {
+            gated.step(100_000_000, &[z(k)], 0.01, 6.0).unwrap();
+            missing.step(100_000_000, &[z(k)], 0.01, 6.0).unwrap();
+        }
+        let step = gated.step(100_000_000, &[100.0], 0.01, 6.0).unwrap();
+        assert!(matches!(step, BankStep::Gated { .. }));
+        gated.step(100_000_000, &[0.1], 0.01, 6.0).unwrap();
+        missing.step(200_000_000, &[0.1], 0.01, 6.0).unwrap();
+        for (a, b) in gated.lf.iter().zip(&missing.lf) {
+            assert!(
+                (a[0] - b[0]).abs() <= 1e-12 * b[0].abs().max(1.0),
+                "{a:?} {b:?}"
+            );
+        }
+        let ((xa, _), (xb, _)) = (gated.mixture(0), missing.mixture(0));
+        assert!((xa - xb).norm() <= 1e-12 * xb.norm(), "{xa} {xb}");
+    }
+}
+
+mod shared_tests {
+    use super::super::*;
+    use super::grid::paper_config;
+    use crate::estimation::units::DEG_PER_HOUR;
+
+    /// Two channels on shared tracks give bit-identical results to two banks of one
+    /// channel each, and so does a bank split half-way.
+    #[test]
+    fn shared_split_and_single_banks_agree_bitwise() {
+        let cfg = paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        });
+        let mut shared = Bank::with_columns(cfg.clone(), 2);
+        let mut singles = [Bank::new(cfg.clone()), Bank::new(cfg)];
+        let mut split: Option<Vec<Bank>> = None;
+        // No gating here: the point is equivalence, not outliers.
+        const GATE: f64 = 1e9;
+        let mut z = [0.0_f64; 2];
+        for k in 0..3000 {
+            let t = k as f64 * 0.1;
+            z = [
+                0.99 * z[0] + 0.02 * (t * 0.3).sin(),
+                0.98 * z[1] + 0.03 * (t * 0.17).cos(),
+            ];
+            let dt = if k % 500 == 7 {
+                200_000_000
+            } else {
+                100_000_000
+            };
+            for (c, b) in singles.iter_mut().enumerate() {
+                b.step(dt, &z[c..], 0.01, GATE).unwrap();
+            }
+            if k == 1500 {
+                split = Some(shared.split());
+            }
+            match &mut split {
+                None => assert!(matches!(
+                    shared.step(dt, &z, 0.01, GATE).unwrap(),
+                    BankStep::Updated { .. }
+                )),
+                Some(bs) => {
+                    for (c, b) in bs.iter_mut().enumerate() {
+                        b.step(dt, &z[c..], 0.01, GATE).unwrap();
+                    }
+                }
+            }
+        }
+        let bs = split.unwrap();
+        for c in 0..2 {
+            assert_eq!(bs[c].mixture(0), singles[c].mixture(0));
+            assert_eq!(bs[c].glr(0), singles[c].glr(0));
+            assert_eq!(bs[c].identify(0), singles[c].identify(0));
+        }
+    }
+
+    #[test]
+    fn disagreeing_gates_ask_for_a_split_and_change_nothing() {
+        let cfg = paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        });
+        let mut bank = Bank::with_columns(cfg, 2);
+        for _ in 0..50 {
+            bank.step(100_000_000, &[0.0, 0.0], 0.01, 6.0).unwrap();
+        }
+        let before = (bank.mixture(0), bank.mixture(1), bank.steps());
+        assert_eq!(
+            bank.step(100_000_000, &[0.0, 50.0], 0.01, 6.0).unwrap(),
+            BankStep::NeedsSplit
+        );
+        assert_eq!((bank.mixture(0), bank.mixture(1), bank.steps()), before);
+    }
+}
+
+mod properties {
+    use super::super::*;
+    use super::grid::paper_config;
+    use crate::estimation::units::DEG_PER_HOUR;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+
+        /// For any finite observations: the mixture weights sum to 1, the mixture
+        /// covariance is symmetric positive definite, the identified interval holds the
+        /// point estimate, and q lies in its interval.
+        #[test]
+        fn bank_outputs_are_coherent(
+            zs in proptest::collection::vec((-5.0f64..5.0, -5.0f64..5.0), 1..120),
+            dt_ms in 20u32..5_000,
+            gate in 1.0f64..100.0,
+        ) {
+            let mut bank = Bank::with_columns(
+                paper_config(GyroModel { tau: 360.0, sigma: 0.01 * DEG_PER_HOUR }),
+                2,
+            );
+            for (a, b) in zs {
+                let step = bank.step(i64::from(dt_ms) * 1_000_000, &[a, b], 0.01, gate).unwrap();
+                if step == BankStep::NeedsSplit {
+                    let bs = bank.split();
+                    prop_assert_eq!(bs.len(), 2);
+                    bank = bs.into_iter().next().unwrap();
+                }
+            }
+            for c in 0..bank.columns() {
+                let sum: f64 = bank.weights(c).iter().map(|w| w.1).sum();
+                prop_assert!((sum - 1.0).abs() < 1e-12);
+                let (x, p) = bank.mixture(c);
+                prop_assert!(x.iter().all(|v| v.is_finite()));
+                prop_assert_eq!(p, p.transpose());
+                prop_assert!(p.cholesky().is_some());
+                let id = bank.identify(c);
+                prop_assert!(id.tau_lo <= id.tau && id.tau <= id.tau_hi);
+                prop_assert!(id.sigma_lo <= id.sigma && id.sigma <= id.sigma_hi);
+                prop_assert!(id.q_lo <= id.q && id.q <= id.q_hi);
+                prop_assert!(bank.glr(c) >= 0.0);
+            }
+        }
+    }
+}
