@@ -13,16 +13,11 @@ use std::time::Duration;
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use ins_health::estimator::{Estimator, Input};
 use ins_health::evaluate::Scenario;
-use ins_health::sim::{SimEvent, Simulator};
+use ins_health::sim::Simulator;
 
 fn inputs(hours: f64, seed: u64) -> (Scenario, Vec<Input>) {
     let s = Scenario::paper(hours, seed);
-    let v = Simulator::new(s.sim.clone())
-        .map(|e| match e {
-            SimEvent::Ins(s) => Input::Ins(s),
-            SimEvent::Aid(s, _) => Input::Aid(s),
-        })
-        .collect();
+    let v = Simulator::new(s.sim.clone()).map(|e| e.input()).collect();
     (s, v)
 }
 

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use ins_health::estimator::{Estimator, Input};
 use ins_health::params::Params;
-use ins_health::sim::{SimConfig, SimEvent, Simulator};
+use ins_health::sim::{SimConfig, Simulator};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
@@ -19,12 +19,7 @@ fn main() {
     let rate: f64 = args.get(2).and_then(|a| a.parse().ok()).unwrap_or(50.0);
     let mut cfg = SimConfig::paper(hours * 3600.0, 1);
     cfg.ins_rate = rate;
-    let inputs: Vec<Input> = Simulator::new(cfg)
-        .map(|e| match e {
-            SimEvent::Ins(s) => Input::Ins(s),
-            SimEvent::Aid(s, _) => Input::Aid(s),
-        })
-        .collect();
+    let inputs: Vec<Input> = Simulator::new(cfg).map(|e| e.input()).collect();
     let mut p = match args.get(3) {
         Some(f) => match Params::from_yaml_file(std::path::Path::new(f), "ins_health") {
             Ok(p) => p,

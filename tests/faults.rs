@@ -16,7 +16,7 @@ use ins_health::health::Level;
 use ins_health::msgs::{InsHealth, decode_cdr};
 use ins_health::params::{EstimatorParams, Params};
 use ins_health::replay::{self, BagOutput, ReplayOptions, ReplaySummary};
-use ins_health::sim::{SimConfig, SimEvent, Simulator};
+use ins_health::sim::{SimConfig, Simulator};
 use ins_health::simulate::{self, SimulateOptions};
 
 /// One second, ns.
@@ -49,10 +49,7 @@ fn secs(t: i64) -> f64 {
 
 fn simulate(duration: f64) -> Vec<Input> {
     Simulator::new(sim_config(duration))
-        .map(|e| match e {
-            SimEvent::Ins(s) => Input::Ins(s),
-            SimEvent::Aid(s, _) => Input::Aid(s),
-        })
+        .map(|e| e.input())
         .collect()
 }
 

@@ -328,7 +328,7 @@ impl Pipeline {
 mod tests {
     use super::*;
     use crate::io::msgs::{Header, Time, Twist, TwistStamped, Vector3, encode_cdr};
-    use crate::sim::{SimConfig, SimEvent, Simulator};
+    use crate::sim::{SimConfig, Simulator};
 
     fn twist(s: &crate::estimation::estimator::VelocitySample) -> Vec<u8> {
         let m = TwistStamped {
@@ -363,10 +363,7 @@ mod tests {
         let mut p = Pipeline::new(&Params::default()).unwrap();
         let (mut states, mut diags, mut errors) = (0, 0, 0);
         for ev in Simulator::new(SimConfig::paper(20.0, 1)) {
-            let (topic, s) = match ev {
-                SimEvent::Ins(s) => ("/ins/velocity", s),
-                SimEvent::Aid(s, _) => ("/aid/velocity", s),
-            };
+            let (topic, s) = ev.on_default_topic();
             for o in p.on_message(topic, s.stamp_ns, &twist(&s)) {
                 match o {
                     Output::State(h) => {

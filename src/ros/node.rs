@@ -670,7 +670,7 @@ impl NodePipeline for LivePipeline {
 mod tests {
     use super::*;
     use crate::io::msgs::{Header, Time, Twist, Vector3, encode_cdr};
-    use crate::sim::{SimConfig, SimEvent, Simulator};
+    use crate::sim::{SimConfig, Simulator};
 
     fn twist(stamp_ns: i64, v: [f64; 3]) -> Vec<u8> {
         let m = TwistStamped {
@@ -710,10 +710,7 @@ mod tests {
         let (mut a, mut b) = (Vec::new(), Vec::new());
         let mut wall = 1_000_000_000_000_i64;
         for ev in Simulator::new(SimConfig::paper(120.0, 3)) {
-            let (topic, s) = match ev {
-                SimEvent::Ins(s) => ("/ins/velocity", s),
-                SimEvent::Aid(s, _) => ("aid/velocity", s),
-            };
+            let (topic, s) = ev.on_default_topic();
             let cdr = twist(s.stamp_ns, s.velocity);
             for o in replay.on_message(topic, s.stamp_ns, &cdr) {
                 if let pipeline::Output::State(h) = o {
@@ -752,10 +749,7 @@ mod tests {
             let wall0 = 5_000_000_000_000_i64;
             let mut wall = wall0;
             for ev in Simulator::new(SimConfig::paper(60.0, 4)) {
-                let (topic, s) = match ev {
-                    SimEvent::Ins(s) => ("/ins/velocity", s),
-                    SimEvent::Aid(s, _) => ("/aid/velocity", s),
-                };
+                let (topic, s) = ev.on_default_topic();
                 let aid = topic.starts_with("/aid");
                 let t0 = *t0.get_or_insert(s.stamp_ns);
                 if s.stamp_ns - t0 > 30_000_000_000 && (aid || !ins_goes_on) {

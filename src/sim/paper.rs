@@ -14,7 +14,7 @@ use rand::{Rng, RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::estimation::estimator::VelocitySample;
+use crate::estimation::estimator::{Input, VelocitySample};
 use crate::estimation::model::{GyroModel, LoopModel};
 use crate::estimation::params::Frame;
 use crate::estimation::units::{DEG_PER_HOUR, MILLI_G, MILLIRAD};
@@ -93,6 +93,25 @@ pub enum SimEvent {
     Ins(VelocitySample),
     /// Aid velocity, ENU, and the truth at its stamp.
     Aid(VelocitySample, Truth),
+}
+
+impl SimEvent {
+    /// The estimator input this event is (the truth stays with the event).
+    pub fn input(&self) -> Input {
+        match *self {
+            SimEvent::Ins(s) => Input::Ins(s),
+            SimEvent::Aid(s, _) => Input::Aid(s),
+        }
+    }
+
+    /// The topic (absolute, the default names) and the sample: what a bag or the live
+    /// node would carry.
+    pub fn on_default_topic(&self) -> (&'static str, VelocitySample) {
+        match *self {
+            SimEvent::Ins(s) => ("/ins/velocity", s),
+            SimEvent::Aid(s, _) => ("/aid/velocity", s),
+        }
+    }
 }
 
 /// Vehicle profile: heading, speed and climb rate follow a sequence of manoeuvres.
