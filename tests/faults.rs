@@ -7,6 +7,10 @@
 //! [`replay::replay`], so the replay adapter is covered too. The ramp-rate sweep is
 //! `#[ignore]`d (`cargo test --release --test faults -- --ignored --nocapture`).
 
+mod common;
+
+use common::scratch;
+
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -873,15 +877,6 @@ fn ramp_rate_sweep() {
 // ---------------------------------------------------------------------------------------
 // Through a bag and `replay`
 
-fn scratch(name: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("target")
-        .join("test-faults")
-        .join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn bare(path: PathBuf) -> BagOutput {
     BagOutput {

@@ -17,6 +17,10 @@
 //! `INS_HEALTH_LIVE_SECONDS` (default 600) sets how much of the bag is played;
 //! `INS_HEALTH_LIVE_OUT=DIR` keeps the recorded bag at `DIR` (which must not exist).
 
+mod common;
+
+use common::root;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -28,9 +32,6 @@ use ins_health::pipeline::{Output, Pipeline};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 /// A network namespace with only `lo` up, deleted on drop.
 pub struct Netns(String);
@@ -170,7 +171,7 @@ pub fn replay_states(bag: &Path, params: &Params, seconds: f64) -> Vec<InsHealth
 
 #[test]
 #[ignore = "needs root: creates a network namespace and runs DDS inside it"]
-fn live_equals_replay() -> Result<(), Box<dyn std::error::Error>> {
+fn dds_live_equals_replay() -> Result<(), Box<dyn std::error::Error>> {
     if !is_root() {
         eprintln!("SKIPPED live_equals_replay: not root (it needs `ip netns add`)");
         return Ok(());
@@ -311,7 +312,7 @@ fn twist_cdr(stamp_ns: i64, v: f64) -> Vec<u8> {
 /// keeps running (exits 0 at SIGTERM), counts the bad samples, and reports STALE.
 #[test]
 #[ignore = "needs root: creates a network namespace and runs DDS inside it"]
-fn bad_input_on_the_wire() -> Result<(), Box<dyn std::error::Error>> {
+fn dds_bad_input_on_the_wire() -> Result<(), Box<dyn std::error::Error>> {
     use ins_health::bag::{BagWriter, Options};
     use ins_health::msgs::{DiagnosticArray, TwistStamped};
     if !is_root() {
@@ -420,7 +421,7 @@ fn bad_input_on_the_wire() -> Result<(), Box<dyn std::error::Error>> {
 /// and the states the node published before the kill must equal that replay's.
 #[test]
 #[ignore = "needs root: creates a network namespace and runs DDS inside it"]
-fn killed_recorder_leaves_a_replayable_bag() -> Result<(), Box<dyn std::error::Error>> {
+fn dds_killed_recorder_leaves_a_replayable_bag() -> Result<(), Box<dyn std::error::Error>> {
     if !is_root() {
         eprintln!("SKIPPED killed_recorder_leaves_a_replayable_bag: not root");
         return Ok(());
@@ -558,7 +559,7 @@ fn proc_usage(pid: u32) -> Option<(u64, u64, u64)> {
 /// 4 MB of RSS a fifth of the way in).
 #[test]
 #[ignore = "needs root: creates a network namespace and runs DDS inside it; long"]
-fn soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
+fn dds_soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
     if !is_root() {
         eprintln!("SKIPPED soak_200hz_one_hour: not root");
         return Ok(());
@@ -670,7 +671,7 @@ fn soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
 /// with that type and its schema.
 #[test]
 #[ignore = "needs root: creates a network namespace and runs DDS inside it"]
-fn record_takes_unknown_types_from_the_graph() -> Result<(), Box<dyn std::error::Error>> {
+fn dds_record_takes_unknown_types_from_the_graph() -> Result<(), Box<dyn std::error::Error>> {
     use ins_health::bag::{BagWriter, Options};
     use ins_health::msgs::TwistStamped;
     if !is_root() {

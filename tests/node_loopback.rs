@@ -55,7 +55,7 @@ fn twist(stamp_ns: i64, vx: f64, vy: f64) -> TwistStamped {
 
 #[test]
 #[ignore = "opens UDP sockets on loopback; run in a network namespace (see the file doc)"]
-fn node_publishes_health_over_loopback() -> Result<(), Box<dyn std::error::Error>> {
+fn dds_node_publishes_health_over_loopback() -> Result<(), Box<dyn std::error::Error>> {
     let domain = 100 + u16::try_from(std::process::id() % 100)?;
     let child = Command::new(env!("CARGO_BIN_EXE_ins-health"))
         .args(["node", "--ros-args", "-p", "aid_timeout:=5.0"])

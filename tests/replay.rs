@@ -3,6 +3,10 @@
 //! The two 1 h replays take a few seconds in the test profile (opt-level 1); each runs
 //! once per process and is shared by the tests that look at it.
 
+mod common;
+
+use common::{root, scratch};
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::OnceLock;
@@ -17,17 +21,7 @@ use ins_health::simulate::{self, SimulateOptions};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
-/// A fresh scratch directory under the target directory.
-fn scratch(name: &str) -> PathBuf {
-    let d = root().join("target").join("test-replay").join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 fn bare(path: PathBuf) -> BagOutput {
     BagOutput {

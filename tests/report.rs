@@ -2,6 +2,10 @@
 //! rendered into a scratch directory; the files must be valid PNG and SVG of sensible
 //! size, and the summary table must quote the bag's last `/ins_health/state`.
 
+mod common;
+
+use common::{root, scratch};
+
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
@@ -13,16 +17,7 @@ use ins_health::report::{self, ReportSummary, decimate};
 use ins_health::topics::{NOMINAL as NOMINAL_TOPIC, STATE_IN_BAG as STATE_TOPIC};
 use ins_health::units::DEG_PER_HOUR;
 
-fn root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
-fn scratch(name: &str) -> PathBuf {
-    let d = root().join("target").join("test-report").join(name);
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 struct Rendered {
     bag: PathBuf,

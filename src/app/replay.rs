@@ -10,7 +10,7 @@ mod summary;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::estimation::estimator::{AXES, Source};
+use crate::estimation::estimator::{AXES, Event, Source};
 use crate::estimation::units::{DEG_PER_HOUR, ns_to_s};
 use crate::io::bag::{
     BagError, BagMessage, BagReader, BagWriter, Compression, Layout, Options, Qos, TopicId,
@@ -343,13 +343,13 @@ impl Outputs {
                         .map_err(ReplayError::Write)?;
                     summary.diagnostics += 1;
                 }
-                Output::LevelChanged {
+                Output::Event(Event::LevelChanged {
                     stamp_ns,
                     channel,
                     from,
                     to,
                     reason,
-                } => summary.level_changes.push(LevelChange {
+                }) => summary.level_changes.push(LevelChange {
                     t_s: ns_to_s(stamp_ns - i64::try_from(errors.start_ns).unwrap_or(0)),
                     stamp_ns,
                     channel: AXES.get(channel).copied().unwrap_or("?"),
@@ -360,7 +360,7 @@ impl Outputs {
                 Output::DecodeError { topic, error, .. } => {
                     errors.quote(summary, source, m, &topic, &error);
                 }
-                Output::Rejected { .. } | Output::Reset { .. } => {}
+                Output::Event(_) => {}
             }
         }
         if let Some((id, filters)) = &mut self.nominal {

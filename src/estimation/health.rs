@@ -39,6 +39,14 @@ pub enum Level {
 }
 
 impl Level {
+    /// Every level, in increasing byte order.
+    pub const ALL: [Level; 4] = [Level::Ok, Level::Warn, Level::Error, Level::Stale];
+
+    /// The level of a `diagnostic_msgs` byte, None for an unknown one.
+    pub fn from_u8(b: u8) -> Option<Level> {
+        Self::ALL.into_iter().find(|l| l.as_u8() == b)
+    }
+
     /// The `diagnostic_msgs` byte.
     pub fn as_u8(self) -> u8 {
         self as u8

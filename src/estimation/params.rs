@@ -1,6 +1,6 @@
 //! The estimator's parameters, each declared once.
 //!
-//! [`declare_params!`] turns one declaration per parameter (its doc line, type,
+//! `declare_params!` turns one declaration per parameter (its doc line, type,
 //! default, SI unit, range check and an optional alternative unit) into the struct
 //! field, the group's `Default`, and one row of the group's [`Spec`] table. Everything
 //! else reads that table: the parameters-file layer (`crate::params`) reads YAML and

@@ -18,7 +18,7 @@
 
 use crate::estimation::bank::Identification;
 use crate::estimation::estimator::{
-    ChannelOutput, Estimator, Event, Input, RejectReason, Source, Thresholds, Update,
+    ChannelOutput, Estimator, Event, Input, Source, Thresholds, Update,
 };
 use crate::estimation::health::{Flags, Level};
 use crate::estimation::units::s_to_ns;
@@ -34,28 +34,9 @@ pub enum Output {
     State(Box<InsHealth>),
     /// `/diagnostics`.
     Diagnostics(DiagnosticArray),
-    /// A channel's level changed.
-    LevelChanged {
-        /// Message time of the change (stamp time base), ns.
-        stamp_ns: i64,
-        /// Channel index (0 east, 1 north).
-        channel: usize,
-        /// Previous level.
-        from: Level,
-        /// New level.
-        to: Level,
-        /// Why, in words.
-        reason: String,
-    },
-    /// A decoded input was not used by the estimator.
-    Rejected {
-        /// Which input.
-        source: Source,
-        /// Stamp, ns.
-        stamp_ns: i64,
-        /// Why.
-        reason: RejectReason,
-    },
+    /// What the estimator reported besides its updates (which become
+    /// [`Output::State`]): a level change, a rejected input, a reset.
+    Event(Event),
     /// An input message could not be decoded (counted as `decode_error`).
     DecodeError {
         /// Which input.
@@ -66,13 +47,6 @@ pub enum Output {
         time_ns: i64,
         /// What went wrong.
         error: String,
-    },
-    /// A backward time jump reset the estimator.
-    Reset {
-        /// Stamp that caused it, ns.
-        stamp_ns: i64,
-        /// Jump, s.
-        jump_s: f64,
     },
 }
 
@@ -253,37 +227,21 @@ impl Pipeline {
                     self.last = Some(u);
                 }
                 Event::LevelChanged {
-                    stamp_ns,
                     channel,
-                    from,
                     to,
-                    reason,
+                    ref reason,
+                    ..
                 } => {
                     changed = true;
                     if let (Some(l), Some(r)) =
                         (self.levels.get_mut(channel), self.reasons.get_mut(channel))
                     {
                         *l = to;
-                        r.clone_from(&reason);
+                        r.clone_from(reason);
                     }
-                    out.push(Output::LevelChanged {
-                        stamp_ns,
-                        channel,
-                        from,
-                        to,
-                        reason,
-                    });
+                    out.push(Output::Event(e));
                 }
-                Event::Rejected {
-                    source,
-                    stamp_ns,
-                    reason,
-                } => out.push(Output::Rejected {
-                    source,
-                    stamp_ns,
-                    reason,
-                }),
-                Event::Reset { stamp_ns, jump_s } => out.push(Output::Reset { stamp_ns, jump_s }),
+                Event::Rejected { .. } | Event::Reset { .. } => out.push(Output::Event(e)),
             }
         }
         if changed {

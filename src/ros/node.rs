@@ -29,6 +29,7 @@ use ros2_client::{
     qos::{History, Reliability, WhenFull},
 };
 
+use crate::estimation::estimator::{AXES, Event};
 use crate::io::msgs::{
     self, DiagnosticArray, InsHealth, Odometry, RosMsg, TwistStamped, TwistWithCovarianceStamped,
     Vector3Stamped,
@@ -580,31 +581,29 @@ impl LivePipeline {
             match o {
                 pipeline::Output::State(h) => out.push(Output::State(*h)),
                 pipeline::Output::Diagnostics(d) => out.push(Output::Diagnostics(d)),
-                pipeline::Output::LevelChanged {
+                pipeline::Output::Event(Event::LevelChanged {
                     channel,
                     from,
                     to,
                     reason,
                     ..
-                } => tracing::info!(
+                }) => tracing::info!(
                     "{} channel: {from} -> {to}: {reason}",
-                    crate::estimation::estimator::AXES
-                        .get(channel)
-                        .copied()
-                        .unwrap_or("?")
+                    AXES.get(channel).copied().unwrap_or("?")
                 ),
-                pipeline::Output::Rejected {
+                pipeline::Output::Event(Event::Rejected {
                     source,
                     stamp_ns,
                     reason,
-                } => tracing::debug!("{source:?} input at {stamp_ns} ns rejected: {reason:?}"),
-                pipeline::Output::DecodeError { topic, error, .. } => {
-                    tracing::debug!("{topic}: message does not decode: {error}");
-                }
-                pipeline::Output::Reset { stamp_ns, jump_s } => {
+                }) => tracing::debug!("{source:?} input at {stamp_ns} ns rejected: {reason:?}"),
+                pipeline::Output::Event(Event::Reset { stamp_ns, jump_s }) => {
                     tracing::warn!(
                         "time jumped back {jump_s:.3} s at {stamp_ns} ns: estimator reset"
                     );
+                }
+                pipeline::Output::Event(Event::Update(_)) => {}
+                pipeline::Output::DecodeError { topic, error, .. } => {
+                    tracing::debug!("{topic}: message does not decode: {error}");
                 }
             }
         }

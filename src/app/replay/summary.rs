@@ -49,7 +49,7 @@ pub struct FinalChannel {
     pub reason: String,
 }
 
-/// What [`replay`] did.
+/// What [`super::replay`] did.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct ReplaySummary {
     /// Input bag.
