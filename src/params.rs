@@ -61,7 +61,7 @@ pub enum VelocityMsgType {
 
 impl VelocityMsgType {
     /// All variants, in documentation order.
-    pub const ALL: [VelocityMsgType; 4] = [
+    pub(crate) const ALL: [VelocityMsgType; 4] = [
         VelocityMsgType::TwistStamped,
         VelocityMsgType::TwistWithCovarianceStamped,
         VelocityMsgType::Vector3Stamped,
@@ -69,7 +69,7 @@ impl VelocityMsgType {
     ];
 
     /// The full ROS type name, e.g. `"geometry_msgs/msg/TwistStamped"`.
-    pub fn ros_name(self) -> &'static str {
+    pub(crate) fn ros_name(self) -> &'static str {
         match self {
             VelocityMsgType::TwistStamped => "geometry_msgs/msg/TwistStamped",
             VelocityMsgType::TwistWithCovarianceStamped => {
@@ -82,7 +82,7 @@ impl VelocityMsgType {
 
     /// Parses a full ROS type name, with or without the `/msg/` part
     /// (`"nav_msgs/msg/Odometry"` or `"nav_msgs/Odometry"`). Case-sensitive, as ROS is.
-    pub fn parse(text: &str) -> Option<Self> {
+    pub(crate) fn parse(text: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|t| {
             let full = t.ros_name();
             text == full || text == full.replacen("/msg/", "/", 1)
@@ -393,8 +393,9 @@ impl From<InvalidParam> for ParamError {
 }
 
 impl ParamError {
+    #[cfg(test)]
     /// The parameter key the error is about, when there is one.
-    pub fn key(&self) -> Option<&str> {
+    pub(crate) fn key(&self) -> Option<&str> {
         match self {
             ParamError::Structure { key, .. }
             | ParamError::UnknownKey { key, .. }
@@ -696,7 +697,11 @@ impl Params {
     /// # Errors
     /// [`ParamError::Read`] if the file cannot be read; otherwise as
     /// [`Params::apply_yaml_str`].
-    pub fn apply_yaml_file(&mut self, path: &Path, node_name: &str) -> Result<(), ParamError> {
+    pub(crate) fn apply_yaml_file(
+        &mut self,
+        path: &Path,
+        node_name: &str,
+    ) -> Result<(), ParamError> {
         let name = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|error| ParamError::Read {
             path: name.clone(),
@@ -710,7 +715,7 @@ impl Params {
     ///
     /// # Errors
     /// As [`Params::from_yaml_str`], except that cross-parameter rules are not checked.
-    pub fn apply_yaml_str(
+    pub(crate) fn apply_yaml_str(
         &mut self,
         text: &str,
         source_name: &str,
@@ -794,7 +799,7 @@ impl Params {
     /// # Errors
     /// [`ParamError::UnknownKey`], [`ParamError::Syntax`], [`ParamError::WrongType`]
     /// or [`ParamError::InvalidValue`], each naming `source` and the key.
-    pub fn apply_override(
+    pub(crate) fn apply_override(
         &mut self,
         key: &str,
         value: &str,

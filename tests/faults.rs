@@ -877,7 +877,6 @@ fn ramp_rate_sweep() {
 // ---------------------------------------------------------------------------------------
 // Through a bag and `replay`
 
-
 fn bare(path: PathBuf) -> BagOutput {
     BagOutput {
         path,

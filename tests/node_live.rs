@@ -32,7 +32,6 @@ use ins_health::pipeline::{Output, Pipeline};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
 
-
 /// A network namespace with only `lo` up, deleted on drop.
 pub struct Netns(String);
 

@@ -21,8 +21,6 @@ use ins_health::simulate::{self, SimulateOptions};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
 
-
-
 fn bare(path: PathBuf) -> BagOutput {
     BagOutput {
         path,

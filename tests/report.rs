@@ -17,8 +17,6 @@ use ins_health::report::{self, ReportSummary, decimate};
 use ins_health::topics::{NOMINAL as NOMINAL_TOPIC, STATE_IN_BAG as STATE_TOPIC};
 use ins_health::units::DEG_PER_HOUR;
 
-
-
 struct Rendered {
     bag: PathBuf,
     dir: PathBuf,

@@ -18,7 +18,7 @@ use crate::params::EstimatorParams;
 use crate::sim::{SimConfig, SimEvent, Simulator, Truth};
 
 /// Metrics start "after 2 h" at this time, s.
-pub const SETTLED_AFTER: f64 = 7200.0;
+pub(crate) const SETTLED_AFTER: f64 = 7200.0;
 
 /// NEES is sampled every this many seconds for the Monte Carlo mean.
 pub const NEES_PERIOD: f64 = 1.0;
@@ -74,11 +74,6 @@ impl FilterRun {
                 .unwrap_or(f64::INFINITY);
             self.nees.push(nees);
         }
-    }
-
-    /// RMS tilt error after 2 h, rad.
-    pub fn rms_settled(&self) -> f64 {
-        (self.sq_err_settled / self.samples_settled.max(1) as f64).sqrt()
     }
 }
 
@@ -162,7 +157,7 @@ impl Scenario {
 }
 
 /// Runs one flight of `scenario`.
-pub fn run(scenario: &Scenario) -> Run {
+pub(crate) fn run(scenario: &Scenario) -> Run {
     let started = std::time::Instant::now();
     let p = &scenario.params;
     let sim = Simulator::new(scenario.sim.clone());
@@ -269,7 +264,7 @@ pub fn monte_carlo(make: impl Fn(u64) -> Scenario + Sync, seed: u64, runs: usize
 
 /// Chi-square quantile by the Wilson-Hilferty approximation (relative error < 1e-3 for
 /// dof >= 10), for the NEES band: `z` is the standard normal quantile.
-pub fn chi2_quantile(dof: f64, z: f64) -> f64 {
+pub(crate) fn chi2_quantile(dof: f64, z: f64) -> f64 {
     let a = 2.0 / (9.0 * dof);
     dof * (1.0 - a + z * a.sqrt()).powi(3)
 }

@@ -34,11 +34,11 @@ use crate::estimation::model::{DV, DW, Discrete, GyroModel, LoopModel, Scaling};
 const CACHE_SLOTS: usize = 8;
 
 /// Observations beyond this magnitude (m/s) cannot be velocity errors of an INS.
-pub const MAX_OBSERVATION: f64 = 1e4;
+pub(crate) const MAX_OBSERVATION: f64 = 1e4;
 
 /// Configuration of a bank (SI).
 #[derive(Debug, Clone, PartialEq)]
-pub struct BankConfig {
+pub(crate) struct BankConfig {
     /// Shared loop model (g, R, accelerometer).
     pub model: LoopModel,
     /// The a-priori gyro model (the nominal cell).
@@ -62,7 +62,7 @@ pub struct BankConfig {
 }
 
 /// `n` log-spaced values from `lo` to `hi` inclusive.
-pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+pub(crate) fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     let (a, b) = (lo.ln(), hi.ln());
     (0..n)
         .map(|i| match i {
@@ -74,11 +74,11 @@ pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
 }
 
 /// Most channels one bank carries on one set of covariance tracks.
-pub const MAX_COLUMNS: usize = 2;
+pub(crate) const MAX_COLUMNS: usize = 2;
 
 /// The outcome of one aid sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum BankStep {
+pub(crate) enum BankStep {
     /// Every cell updated. `selected[c]` is the innovation of column c's selected cell
     /// (largest forgetting likelihood before the step).
     Updated {
@@ -147,7 +147,7 @@ struct CacheSlot {
 /// owner splits the bank into one bank per column and carries on; results are the
 /// same either way, to the last bit.
 #[derive(Debug, Clone)]
-pub struct Bank {
+pub(crate) struct Bank {
     cfg: BankConfig,
     columns: usize,
     /// Covariance tracks: grid cells row-major over (tau, sigma), then the nominal cell.
@@ -167,14 +167,15 @@ pub struct Bank {
 }
 
 impl Bank {
+    #[cfg(test)]
     /// A one-channel bank at the initial state.
-    pub fn new(cfg: BankConfig) -> Self {
+    pub(crate) fn new(cfg: BankConfig) -> Self {
         Self::with_columns(cfg, 1)
     }
 
     /// A bank for `columns` channels (1 or [`MAX_COLUMNS`]; clamped) sharing
     /// covariance tracks.
-    pub fn with_columns(cfg: BankConfig, columns: usize) -> Self {
+    pub(crate) fn with_columns(cfg: BankConfig, columns: usize) -> Self {
         let columns = columns.clamp(1, MAX_COLUMNS);
         let n = cfg.taus.len() * cfg.sigmas.len() + 1;
         let mut tracks = Vec::with_capacity(n);
@@ -217,7 +218,7 @@ impl Bank {
 
     /// One single-column bank per column, each exactly the bank that column would
     /// have had on its own.
-    pub fn split(&self) -> Vec<Bank> {
+    pub(crate) fn split(&self) -> Vec<Bank> {
         (0..self.columns)
             .map(|c| Bank {
                 cfg: self.cfg.clone(),
@@ -235,32 +236,30 @@ impl Bank {
     }
 
     /// The configuration.
-    pub fn config(&self) -> &BankConfig {
+    pub(crate) fn config(&self) -> &BankConfig {
         &self.cfg
     }
 
+    #[cfg(test)]
     /// Channels carried.
-    pub fn columns(&self) -> usize {
+    pub(crate) fn columns(&self) -> usize {
         self.columns
     }
 
+    #[cfg(test)]
     /// Number of cells, the nominal one included.
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.tracks.len()
     }
 
-    /// Always false: a bank has at least its nominal cell.
-    pub fn is_empty(&self) -> bool {
-        false
-    }
-
     /// Index of the nominal cell.
-    pub fn nominal_index(&self) -> usize {
+    pub(crate) fn nominal_index(&self) -> usize {
         self.tracks.len() - 1
     }
 
+    #[cfg(test)]
     /// Number of aid samples processed.
-    pub fn steps(&self) -> u64 {
+    pub(crate) fn steps(&self) -> u64 {
         self.steps
     }
 
@@ -303,7 +302,7 @@ impl Bank {
     /// nothing is changed then.
     /// [`KalmanError::NotPositiveDefinite`] if a cell's innovation variance is not
     /// positive (not reachable with `r > 0`: `S >= r`).
-    pub fn step(
+    pub(crate) fn step(
         &mut self,
         dt_ns: i64,
         z: &[f64],
@@ -410,7 +409,7 @@ impl Bank {
 
     /// Mixture weights of column `c`: `w_c ~ exp(L_f,c - max L_f)`, small ones
     /// dropped. Returns `(index, weight)` pairs summing to 1.
-    pub fn weights(&self, c: usize) -> Vec<(usize, f64)> {
+    pub(crate) fn weights(&self, c: usize) -> Vec<(usize, f64)> {
         let max = self.lf[self.best_f[c]][c];
         let floor = self.cfg.weight_floor.ln();
         let mut w: Vec<(usize, f64)> = self
@@ -429,7 +428,7 @@ impl Bank {
 
     /// Mixture state and covariance of column `c`, SI:
     /// `x = sum w x_c`, `P = sum w (P_c + (x_c - x)(x_c - x)^T)`.
-    pub fn mixture(&self, c: usize) -> (Vector4<f64>, Matrix4<f64>) {
+    pub(crate) fn mixture(&self, c: usize) -> (Vector4<f64>, Matrix4<f64>) {
         let w = self.weights(c);
         let x: Vector4<f64> = w.iter().map(|&(i, wi)| self.x[i][c] * wi).sum();
         // Upper triangle only, mirrored: exactly symmetric and half the work.
@@ -453,7 +452,7 @@ impl Bank {
 
     /// The GLR statistic of the nominal model for column `c`:
     /// `2 (max L_c - L_nominal)`.
-    pub fn glr(&self, c: usize) -> f64 {
+    pub(crate) fn glr(&self, c: usize) -> f64 {
         let max = self
             .lc
             .iter()
@@ -464,7 +463,7 @@ impl Bank {
 
     /// Subtracts the maxima from `L_c` and `L_f`, which leaves every difference (and so
     /// every output) unchanged and keeps the sums in range over long flights.
-    pub fn renormalise(&mut self) {
+    pub(crate) fn renormalise(&mut self) {
         for l in [&mut self.lc, &mut self.lf] {
             for c in 0..self.columns {
                 let max = l.iter().map(|v| v[c]).fold(f64::NEG_INFINITY, f64::max);
@@ -477,7 +476,7 @@ impl Bank {
 
     /// M6: the identified model of column `c` and its interval from the cumulative
     /// likelihood.
-    pub fn identify(&self, c: usize) -> Identification {
+    pub(crate) fn identify(&self, c: usize) -> Identification {
         let (nt, ns) = (self.cfg.taus.len(), self.cfg.sigmas.len());
         let l: Vec<f64> = self.lc[..nt * ns].iter().map(|v| v[c]).collect();
         let at = |i: usize, j: usize| l[i * ns + j];

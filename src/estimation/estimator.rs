@@ -48,7 +48,7 @@ pub use types::{
 
 /// An aid gap longer than this (one day, ns) is not predicted across: the filters
 /// restart, counted as a reset.
-pub const MAX_PREDICTION_NS: i64 = 86_400_000_000_000;
+pub(crate) const MAX_PREDICTION_NS: i64 = 86_400_000_000_000;
 
 /// The innovation of a sample that did not reach a bank (a reset, a level report).
 const NO_INNOVATION: Innovation = Innovation {
@@ -89,7 +89,7 @@ pub struct Estimator {
 impl BankConfig {
     /// The bank of `p`: the loop and nominal models, the log grid over the box, the
     /// initial uncertainty and the identification settings.
-    pub fn from_params(p: &EstimatorParams) -> Self {
+    pub(crate) fn from_params(p: &EstimatorParams) -> Self {
         Self {
             model: p.loop_model(),
             nominal: p.nominal_gyro(),
@@ -130,18 +130,13 @@ impl Estimator {
         }
     }
 
-    /// The parameters.
-    pub fn params(&self) -> &EstimatorParams {
-        &self.params
-    }
-
     /// Counters since start.
     pub fn counters(&self) -> &InputCounters {
         &self.counters
     }
 
     /// Thresholds quoted in reasons.
-    pub fn thresholds(&self) -> Thresholds {
+    pub(crate) fn thresholds(&self) -> Thresholds {
         Thresholds {
             aid_timeout: self.params.aid_timeout,
             glr: self.params.glr_threshold,
@@ -149,13 +144,14 @@ impl Estimator {
         }
     }
 
+    #[cfg(test)]
     /// Whether the channels still share their covariance tracks.
-    pub fn channels_share_covariance(&self) -> bool {
+    pub(crate) fn channels_share_covariance(&self) -> bool {
         matches!(self.banks, Banks::Shared(_))
     }
 
     /// Current level of channel `i`.
-    pub fn channel_level(&self, i: usize) -> Level {
+    pub(crate) fn channel_level(&self, i: usize) -> Level {
         self.channels[i].level
     }
 
@@ -176,7 +172,7 @@ impl Estimator {
     }
 
     /// Counts an input that an adapter could not decode.
-    pub fn count_decode_error(&mut self, source: Source) {
+    pub(crate) fn count_decode_error(&mut self, source: Source) {
         self.counters.of(source).reject(RejectReason::DecodeError);
     }
 

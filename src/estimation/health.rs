@@ -40,20 +40,20 @@ pub enum Level {
 
 impl Level {
     /// Every level, in increasing byte order.
-    pub const ALL: [Level; 4] = [Level::Ok, Level::Warn, Level::Error, Level::Stale];
+    pub(crate) const ALL: [Level; 4] = [Level::Ok, Level::Warn, Level::Error, Level::Stale];
 
     /// The level of a `diagnostic_msgs` byte, None for an unknown one.
-    pub fn from_u8(b: u8) -> Option<Level> {
+    pub(crate) fn from_u8(b: u8) -> Option<Level> {
         Self::ALL.into_iter().find(|l| l.as_u8() == b)
     }
 
     /// The `diagnostic_msgs` byte.
-    pub fn as_u8(self) -> u8 {
+    pub(crate) fn as_u8(self) -> u8 {
         self as u8
     }
 
     /// Upper-case name as diagnostic tools print it.
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             Level::Ok => "OK",
             Level::Warn => "WARN",
@@ -71,7 +71,7 @@ impl std::fmt::Display for Level {
 
 /// Thresholds of the monitor, ns where a time.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HealthConfig {
+pub(crate) struct HealthConfig {
     /// GLR threshold.
     pub glr_threshold: f64,
     /// Block length, ns.
@@ -123,7 +123,7 @@ pub struct Flags {
 
 impl Flags {
     /// The level these flags mean.
-    pub fn level(&self) -> Level {
+    pub(crate) fn level(&self) -> Level {
         if self.stale {
             Level::Stale
         } else if self.output_inconsistent {
@@ -138,7 +138,7 @@ impl Flags {
 
 /// Health monitor of one channel.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Monitor {
+pub(crate) struct Monitor {
     cfg: HealthConfig,
     flags: Flags,
     glr: f64,
@@ -158,7 +158,7 @@ pub struct Monitor {
 
 impl Monitor {
     /// A monitor with nothing seen yet.
-    pub fn new(cfg: HealthConfig) -> Self {
+    pub(crate) fn new(cfg: HealthConfig) -> Self {
         Self {
             cfg,
             flags: Flags::default(),
@@ -177,32 +177,34 @@ impl Monitor {
     }
 
     /// Current flags.
-    pub fn flags(&self) -> Flags {
+    pub(crate) fn flags(&self) -> Flags {
         self.flags
     }
 
     /// Latest GLR statistic.
-    pub fn glr(&self) -> f64 {
+    pub(crate) fn glr(&self) -> f64 {
         self.glr
     }
 
     /// Latest block-NIS statistic T (0 until enough blocks).
-    pub fn nis(&self) -> f64 {
+    pub(crate) fn nis(&self) -> f64 {
         self.nis
     }
 
+    #[cfg(test)]
     /// When the mismatch flag rose, ns.
-    pub fn mismatch_since_ns(&self) -> Option<i64> {
+    pub(crate) fn mismatch_since_ns(&self) -> Option<i64> {
         self.mismatch_since_ns
     }
 
+    #[cfg(test)]
     /// Since when the best cell has been on the boundary, ns.
-    pub fn edge_since_ns(&self) -> Option<i64> {
+    pub(crate) fn edge_since_ns(&self) -> Option<i64> {
         self.edge_since_ns
     }
 
     /// Stamp of the last aid update that passed the gate, ns.
-    pub fn last_update_ns(&self) -> Option<i64> {
+    pub(crate) fn last_update_ns(&self) -> Option<i64> {
         self.last_update_ns
     }
 
@@ -214,7 +216,7 @@ impl Monitor {
     /// gated for longer than the timeout (frozen, drifted off, or a filter stuck after a
     /// clock step) makes the channel STALE instead of leaving it at OK. Time without
     /// updates does not count towards the edge persistence.
-    pub fn on_update(&mut self, t_ns: i64, e: Option<f64>, glr: f64) {
+    pub(crate) fn on_update(&mut self, t_ns: i64, e: Option<f64>, glr: f64) {
         if e.is_some() {
             if let (Some(last), Some(since)) = (self.last_update_ns, self.edge_since_ns.as_mut()) {
                 let gap = t_ns.saturating_sub(last);
@@ -274,7 +276,7 @@ impl Monitor {
     }
 
     /// A new identification at `t_ns`: whether the best cell is on the box boundary.
-    pub fn on_identify(&mut self, t_ns: i64, at_edge: bool) {
+    pub(crate) fn on_identify(&mut self, t_ns: i64, at_edge: bool) {
         if at_edge {
             let since = *self.edge_since_ns.get_or_insert(t_ns);
             self.flags.param_at_edge = t_ns.saturating_sub(since) > self.cfg.edge_persistence_ns;

@@ -33,7 +33,7 @@ const FREEZE_AFTER: u32 = 20;
 
 /// A Kalman step could not be taken; the cell's state is unchanged.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-pub enum KalmanError {
+pub(crate) enum KalmanError {
     /// The observation is NaN or infinite, or beyond what an INS velocity error can be
     /// ([`crate::estimation::bank::MAX_OBSERVATION`]).
     #[error("observation z = {z} m/s is not finite or out of range")]
@@ -72,7 +72,7 @@ pub enum KalmanError {
 /// Identifies a discretisation: step in ns and the observation variance's bits.
 /// Frozen gains are valid only for the key they converged under.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct StepKey {
+pub(crate) struct StepKey {
     /// Step length, ns.
     pub dt_ns: i64,
     /// `r.to_bits()`.
@@ -81,7 +81,7 @@ pub struct StepKey {
 
 /// Innovation of one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Innovation {
+pub(crate) struct Innovation {
     /// `nu = z - H x-`, m/s.
     pub nu: f64,
     /// `S = H P- H^T + r`, (m/s)^2.
@@ -89,15 +89,16 @@ pub struct Innovation {
 }
 
 impl Innovation {
+    #[cfg(test)]
     /// Gaussian log-likelihood of the innovation, `-1/2 (ln 2 pi S + nu^2 / S)`.
     #[inline]
-    pub fn log_likelihood(&self) -> f64 {
+    pub(crate) fn log_likelihood(&self) -> f64 {
         -0.5 * (LN_2PI + self.s.ln() + self.nu * self.nu / self.s)
     }
 
     /// Normalised innovation `nu / sqrt(S)`.
     #[inline]
-    pub fn normalised(&self) -> f64 {
+    pub(crate) fn normalised(&self) -> f64 {
         self.nu / self.s.sqrt()
     }
 }
@@ -113,7 +114,7 @@ enum Phase {
 
 /// The gain of one update: what a state needs from its covariance track.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Gain {
+pub(crate) struct Gain {
     /// Kalman gain K (internal units per m/s).
     pub k: Vector4<f64>,
     /// Innovation variance S, (m/s)^2.
@@ -125,7 +126,7 @@ pub struct Gain {
 impl Gain {
     /// Log-likelihood of innovation `nu` (m/s): `-1/2 (ln 2 pi S + nu^2 / S)`.
     #[inline]
-    pub fn log_likelihood(&self, nu: f64) -> f64 {
+    pub(crate) fn log_likelihood(&self, nu: f64) -> f64 {
         -(self.half_ln_2pi_s + 0.5 * nu * nu / self.s)
     }
 }
@@ -135,7 +136,7 @@ impl Gain {
 /// apart from the state: channels observed at the same stamps with the same noise
 /// share one track, and a converged track freezes its gain.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Track {
+pub(crate) struct Track {
     /// Current P (prior or posterior per `phase`); while frozen, the steady-state
     /// posterior.
     p: Matrix4<f64>,
@@ -160,7 +161,7 @@ impl Track {
     /// A track at covariance `p0` (internal units) for drift sigma `sigma_scaled`
     /// (deg/h). `freeze_tolerance` is the relative change of gain and innovation
     /// variance under which the gain freezes (0 never freezes).
-    pub fn new(p0: Matrix4<f64>, sigma_scaled: f64, freeze_tolerance: f64) -> Self {
+    pub(crate) fn new(p0: Matrix4<f64>, sigma_scaled: f64, freeze_tolerance: f64) -> Self {
         Self {
             p: p0,
             p_prior: p0,
@@ -182,7 +183,7 @@ impl Track {
 
     /// Covariance of the current estimate (internal units).
     #[inline]
-    pub fn p(&self) -> &Matrix4<f64> {
+    pub(crate) fn p(&self) -> &Matrix4<f64> {
         match (self.frozen, self.phase) {
             (Some(_), Phase::Prior) => &self.p_prior,
             _ => &self.p,
@@ -191,23 +192,15 @@ impl Track {
 
     /// Whether the gain is frozen at its steady state.
     #[inline]
-    pub fn is_frozen(&self) -> bool {
+    #[cfg(test)]
+    pub(crate) fn is_frozen(&self) -> bool {
         self.frozen.is_some()
-    }
-
-    /// Innovation variance of the predicted state, (m/s)^2.
-    #[inline]
-    pub fn s(&self) -> f64 {
-        match self.frozen {
-            Some(_) => self.gain.s,
-            None => self.p[(DV, DV)] + self.r,
-        }
     }
 
     /// The innovation variance S ((m/s)^2) that [`Track::predict`] with these
     /// arguments would give, without changing anything (call it between steps).
     #[inline]
-    pub fn peek_s(&self, d: &Discrete, key: StepKey, r: f64) -> f64 {
+    pub(crate) fn peek_s(&self, d: &Discrete, key: StepKey, r: f64) -> f64 {
         if self.frozen == Some(key) {
             return self.gain.s;
         }
@@ -217,7 +210,7 @@ impl Track {
     /// M2: `P- = Phi P+ Phi^T + Qd` over step `d`; `key` names the step and the
     /// observation variance `r` ((m/s)^2) the update will use.
     #[inline]
-    pub fn predict(&mut self, d: &Discrete, key: StepKey, r: f64) {
+    pub(crate) fn predict(&mut self, d: &Discrete, key: StepKey, r: f64) {
         self.r = r;
         self.phase = Phase::Prior;
         if self.frozen != Some(key) {
@@ -242,7 +235,7 @@ impl Track {
     /// [`KalmanError::NotPositiveDefinite`] when `S <= 0`; the track is then left at
     /// its prior, exactly as after [`Track::skip_update`].
     #[inline]
-    pub fn update(&mut self) -> Result<Gain, KalmanError> {
+    pub(crate) fn update(&mut self) -> Result<Gain, KalmanError> {
         if self.frozen.is_some() {
             self.phase = Phase::Posterior;
             return Ok(self.gain);
@@ -279,7 +272,7 @@ impl Track {
     /// The observation is missing (gated out, invalid): the prior becomes the
     /// posterior. A frozen track thaws, because its covariance now differs from the
     /// steady state.
-    pub fn skip_update(&mut self) {
+    pub(crate) fn skip_update(&mut self) {
         if self.phase != Phase::Prior {
             return;
         }
@@ -321,7 +314,7 @@ pub struct Cell {
 impl Cell {
     /// A cell at state `x0` with covariance `p0` (internal units) and drift sigma
     /// `sigma_scaled` (deg/h); see [`Track::new`] for `freeze_tolerance`.
-    pub fn new(
+    pub(crate) fn new(
         x0: Vector4<f64>,
         p0: Matrix4<f64>,
         sigma_scaled: f64,
@@ -335,34 +328,27 @@ impl Cell {
 
     /// State estimate (internal units).
     #[inline]
-    pub fn x(&self) -> &Vector4<f64> {
+    pub(crate) fn x(&self) -> &Vector4<f64> {
         &self.x
     }
 
     /// Covariance of the current estimate (internal units).
     #[inline]
-    pub fn p(&self) -> &Matrix4<f64> {
+    pub(crate) fn p(&self) -> &Matrix4<f64> {
         self.track.p()
     }
 
+    #[cfg(test)]
     /// Whether the cell runs on a frozen steady-state gain.
-    pub fn is_frozen(&self) -> bool {
+    pub(crate) fn is_frozen(&self) -> bool {
         self.track.is_frozen()
     }
 
     /// M1-M2: propagate state and covariance over one step `d`; `key` names the step
     /// and the observation variance `r` ((m/s)^2) the update will use.
-    pub fn predict(&mut self, d: &Discrete, key: StepKey, r: f64) {
+    pub(crate) fn predict(&mut self, d: &Discrete, key: StepKey, r: f64) {
         self.x = propagate_state(&d.phi, &self.x);
         self.track.predict(d, key, r);
-    }
-
-    /// M3: innovation of observation `z` (m/s) against the predicted state.
-    pub fn innovation(&self, z: f64) -> Innovation {
-        Innovation {
-            nu: z - self.x[DV],
-            s: self.track.s(),
-        }
     }
 
     /// M3-M4: gain and update with observation `z` (m/s); returns the innovation and
@@ -373,7 +359,7 @@ impl Cell {
     /// [`KalmanError::BadVariance`] for a bad observation variance, and
     /// [`KalmanError::NotPositiveDefinite`] when `S <= 0`; the cell is then left at its
     /// prior, exactly as after [`Cell::skip_update`].
-    pub fn update(&mut self, z: f64) -> Result<(Innovation, f64), KalmanError> {
+    pub(crate) fn update(&mut self, z: f64) -> Result<(Innovation, f64), KalmanError> {
         if !z.is_finite() {
             self.track.skip_update();
             return Err(KalmanError::BadObservation { z });
@@ -384,8 +370,9 @@ impl Cell {
         Ok((Innovation { nu, s: gain.s }, gain.log_likelihood(nu)))
     }
 
+    #[cfg(test)]
     /// The observation is missing: the prior becomes the posterior.
-    pub fn skip_update(&mut self) {
+    pub(crate) fn skip_update(&mut self) {
         self.track.skip_update();
     }
 }
@@ -393,7 +380,7 @@ impl Cell {
 /// M1: `x- = Phi x+`. Rows DA and DW of Phi are diagonal (the sensor errors are
 /// Gauss-Markov, eqs. 6-7), which [`crate::estimation::model::LoopModel::discretize`] guarantees.
 #[inline]
-pub fn propagate_state(phi: &Matrix4<f64>, x: &Vector4<f64>) -> Vector4<f64> {
+pub(crate) fn propagate_state(phi: &Matrix4<f64>, x: &Vector4<f64>) -> Vector4<f64> {
     let row = |i: usize| {
         phi[(i, 0)] * x[0] + phi[(i, 1)] * x[1] + phi[(i, 2)] * x[2] + phi[(i, 3)] * x[3]
     };
@@ -403,7 +390,7 @@ pub fn propagate_state(phi: &Matrix4<f64>, x: &Vector4<f64>) -> Vector4<f64> {
 /// Initial covariance of a cell (internal units):
 /// `P0 = diag(sV0^2, sdelta0^2, sigma_a^2, sigma_w^2)`, the sensor errors from their
 /// steady-state distribution.
-pub fn initial_covariance(
+pub(crate) fn initial_covariance(
     model: &LoopModel,
     initial_velocity_sigma: f64,
     initial_tilt_sigma: f64,
@@ -422,7 +409,7 @@ pub fn initial_covariance(
 /// for the last step length. This is the "traditional" filter of the paper's Figs. 3-4
 /// when given the nominal model, and the clairvoyant bound when given the truth.
 #[derive(Debug, Clone)]
-pub struct FixedFilter {
+pub(crate) struct FixedFilter {
     model: LoopModel,
     gyro: GyroModel,
     cell: Cell,
@@ -432,7 +419,7 @@ pub struct FixedFilter {
 
 impl FixedFilter {
     /// A filter at the initial state.
-    pub fn new(
+    pub(crate) fn new(
         model: LoopModel,
         gyro: GyroModel,
         initial_velocity_sigma: f64,
@@ -463,7 +450,7 @@ impl FixedFilter {
     /// model, the clairvoyant filter on the truth): the estimator's loop model and
     /// initial uncertainty from `p`, drift model `gyro`, and exact (its gain never
     /// freezes: one cell, so it costs nothing).
-    pub fn reference(p: &EstimatorParams, gyro: GyroModel) -> Self {
+    pub(crate) fn reference(p: &EstimatorParams, gyro: GyroModel) -> Self {
         Self::new(
             p.loop_model(),
             gyro,
@@ -474,7 +461,7 @@ impl FixedFilter {
     }
 
     /// The gyro model.
-    pub fn gyro(&self) -> GyroModel {
+    pub(crate) fn gyro(&self) -> GyroModel {
         self.gyro
     }
 
@@ -483,7 +470,12 @@ impl FixedFilter {
     /// # Errors
     /// As [`Cell::update`]; also [`KalmanError::NegativeStep`] for a stamp before the
     /// previous one. The filter is left at its prior (or unchanged) then.
-    pub fn step(&mut self, stamp_ns: i64, z: f64, r: f64) -> Result<Innovation, KalmanError> {
+    pub(crate) fn step(
+        &mut self,
+        stamp_ns: i64,
+        z: f64,
+        r: f64,
+    ) -> Result<Innovation, KalmanError> {
         let dt_ns = self.last_ns.map_or(0, |l| stamp_ns.saturating_sub(l));
         if dt_ns < 0 {
             return Err(KalmanError::NegativeStep { dt_ns });
@@ -517,7 +509,7 @@ impl FixedFilter {
     }
 
     /// State and covariance, SI.
-    pub fn estimate(&self) -> (Vector4<f64>, Matrix4<f64>) {
+    pub(crate) fn estimate(&self) -> (Vector4<f64>, Matrix4<f64>) {
         (
             Scaling::state_to_si(self.cell.x()),
             Scaling::cov_to_si(self.cell.p()),

@@ -36,16 +36,16 @@ use nalgebra::{Matrix4, SMatrix, Vector4};
 use crate::estimation::units::{DEG_PER_HOUR, MILLI_G, MILLIRAD};
 
 /// State dimension of one channel.
-pub const N: usize = 4;
+pub(crate) const N: usize = 4;
 
 /// Index of the velocity error dV in the state.
-pub const DV: usize = 0;
+pub(crate) const DV: usize = 0;
 /// Index of the tilt delta in the state.
-pub const DELTA: usize = 1;
+pub(crate) const DELTA: usize = 1;
 /// Index of the accelerometer error da in the state.
-pub const DA: usize = 2;
+pub(crate) const DA: usize = 2;
 /// Index of the gyro drift dw in the state.
-pub const DW: usize = 3;
+pub(crate) const DW: usize = 3;
 
 /// Conversion between SI and the filters' internal units.
 ///
@@ -55,15 +55,15 @@ pub struct Scaling;
 
 impl Scaling {
     /// Diagonal of D (internal units per SI unit).
-    pub const D: [f64; N] = [1.0, 1.0 / MILLIRAD, 1.0 / MILLI_G, 1.0 / DEG_PER_HOUR];
+    pub(crate) const D: [f64; N] = [1.0, 1.0 / MILLIRAD, 1.0 / MILLI_G, 1.0 / DEG_PER_HOUR];
 
     /// Internal state to SI.
-    pub fn state_to_si(x: &Vector4<f64>) -> Vector4<f64> {
+    pub(crate) fn state_to_si(x: &Vector4<f64>) -> Vector4<f64> {
         Vector4::from_fn(|i, _| x[i] / Self::D[i])
     }
 
     /// Internal covariance to SI: `D^-1 P D^-1`.
-    pub fn cov_to_si(p: &Matrix4<f64>) -> Matrix4<f64> {
+    pub(crate) fn cov_to_si(p: &Matrix4<f64>) -> Matrix4<f64> {
         Matrix4::from_fn(|i, j| p[(i, j)] / (Self::D[i] * Self::D[j]))
     }
 }
@@ -93,7 +93,7 @@ pub struct GyroModel {
 impl GyroModel {
     /// Spectral parameter q = 2 sigma^2 / tau of the drift, rad^2/s^3: what a few
     /// hours of velocity data identify well.
-    pub fn q(&self) -> f64 {
+    pub(crate) fn q(&self) -> f64 {
         2.0 * self.sigma * self.sigma / self.tau
     }
 }
@@ -116,19 +116,20 @@ pub struct Discrete {
 impl Discrete {
     /// Process noise covariance for a drift of `sigma_scaled` deg/h.
     #[inline]
-    pub fn qd(&self, sigma_scaled: f64) -> Matrix4<f64> {
+    pub(crate) fn qd(&self, sigma_scaled: f64) -> Matrix4<f64> {
         self.qd_accel + self.qd_gyro_unit * (sigma_scaled * sigma_scaled)
     }
 }
 
 impl LoopModel {
+    #[cfg(test)]
     /// Schuler angular frequency w0 = sqrt(g / R), rad/s (eq. 1).
-    pub fn schuler_frequency(&self) -> f64 {
+    pub(crate) fn schuler_frequency(&self) -> f64 {
         (self.gravity / self.earth_radius).sqrt()
     }
 
     /// Continuous A (eq. 9) in SI.
-    pub fn a_si(&self, tau_w: f64) -> Matrix4<f64> {
+    pub(crate) fn a_si(&self, tau_w: f64) -> Matrix4<f64> {
         let mut a = Matrix4::zeros();
         a[(DV, DELTA)] = -self.gravity;
         a[(DV, DA)] = 1.0;
@@ -140,7 +141,7 @@ impl LoopModel {
     }
 
     /// Diagonal of `G G^T` (eq. 10) in SI.
-    pub fn ggt_diag_si(&self, gyro: GyroModel) -> Vector4<f64> {
+    pub(crate) fn ggt_diag_si(&self, gyro: GyroModel) -> Vector4<f64> {
         Vector4::new(
             0.0,
             0.0,
@@ -150,7 +151,7 @@ impl LoopModel {
     }
 
     /// Continuous A in internal units: `D A D^-1`.
-    pub fn a_scaled(&self, tau_w: f64) -> Matrix4<f64> {
+    pub(crate) fn a_scaled(&self, tau_w: f64) -> Matrix4<f64> {
         let a = self.a_si(tau_w);
         Matrix4::from_fn(|i, j| a[(i, j)] * Scaling::D[i] / Scaling::D[j])
     }
@@ -198,7 +199,11 @@ impl LoopModel {
 /// semi-definite. Such a step is composed of `2^n` equal steps of at most one decay
 /// time each: `Phi(2h) = Phi(h)^2`, `Qd(2h) = Phi(h) Qd(h) Phi(h)^T + Qd(h)`. Steps of
 /// at most one decay time (every aid interval) are computed directly, as before.
-pub fn van_loan(a: &Matrix4<f64>, w: &Matrix4<f64>, dt: f64) -> (Matrix4<f64>, Matrix4<f64>) {
+pub(crate) fn van_loan(
+    a: &Matrix4<f64>,
+    w: &Matrix4<f64>,
+    dt: f64,
+) -> (Matrix4<f64>, Matrix4<f64>) {
     let rate = (0..4).map(|i| a[(i, i)].abs()).fold(0.0, f64::max);
     let (mut h, mut n) = (dt, 0);
     while h * rate > 1.0 && n < 64 {

@@ -30,19 +30,19 @@ pub struct Alt {
 }
 
 /// Degrees per hour, for drift rates given in rad/s.
-pub const DEG_H: Alt = Alt {
+pub(crate) const DEG_H: Alt = Alt {
     suffix: "_deg_h",
     unit: "deg/h",
     factor: DEG_PER_HOUR,
 };
 /// Milli-g, for accelerations given in m/s^2.
-pub const MG: Alt = Alt {
+pub(crate) const MG: Alt = Alt {
     suffix: "_mg",
     unit: "mg",
     factor: MILLI_G,
 };
 /// Milliradians, for angles given in rad.
-pub const MRAD: Alt = Alt {
+pub(crate) const MRAD: Alt = Alt {
     suffix: "_mrad",
     unit: "mrad",
     factor: MILLIRAD,
@@ -222,7 +222,7 @@ macro_rules! declare_params {
 
         impl $name {
             /// Every parameter of the group, in file order.
-            pub const SPECS: &'static [$crate::estimation::params::Spec<$name>] = &[$(
+            pub(crate) const SPECS: &'static [$crate::estimation::params::Spec<$name>] = &[$(
                 $crate::estimation::params::Spec {
                     key: stringify!($field),
                     unit: $unit,
@@ -333,7 +333,7 @@ pub enum Frame {
 
 impl Frame {
     /// The parameter-file spelling: `"enu"` or `"ned"`.
-    pub fn as_str(self) -> &'static str {
+    pub(crate) fn as_str(self) -> &'static str {
         match self {
             Frame::Enu => "enu",
             Frame::Ned => "ned",
@@ -341,7 +341,7 @@ impl Frame {
     }
 
     /// Parses `"enu"` / `"ned"` (case-insensitive).
-    pub fn parse(text: &str) -> Option<Self> {
+    pub(crate) fn parse(text: &str) -> Option<Self> {
         match text.to_ascii_lowercase().as_str() {
             "enu" => Some(Frame::Enu),
             "ned" => Some(Frame::Ned),
@@ -496,7 +496,7 @@ declare_params! {
 impl EstimatorParams {
     /// The part of the paper's model every cell shares: g, R and the accelerometer
     /// error (eqs. 6, 9, 10).
-    pub fn loop_model(&self) -> LoopModel {
+    pub(crate) fn loop_model(&self) -> LoopModel {
         LoopModel {
             gravity: self.gravity,
             earth_radius: self.earth_radius,
@@ -506,7 +506,7 @@ impl EstimatorParams {
     }
 
     /// The nominal (a-priori) gyro-drift model `(tau_m, sigma_m)`.
-    pub fn nominal_gyro(&self) -> GyroModel {
+    pub(crate) fn nominal_gyro(&self) -> GyroModel {
         GyroModel {
             tau: self.tau_w_nominal,
             sigma: self.sigma_w_nominal,

@@ -19,15 +19,15 @@ use crate::params::{Frame, VelocityMsgType};
 use crate::sim::{SimConfig, Truth};
 
 /// `frame_id` of the `InsHealth` header: the navigation frame the channels are in.
-pub const HEALTH_FRAME_ID: &str = "enu";
+pub(crate) const HEALTH_FRAME_ID: &str = "enu";
 
 /// Name prefix of every diagnostic status.
-pub const DIAGNOSTIC_PREFIX: &str = "ins_health";
+pub(crate) const DIAGNOSTIC_PREFIX: &str = "ins_health";
 
 /// An input message that could not be turned into a sample.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot decode {type_name}: {source}")]
-pub struct DecodeError {
+pub(crate) struct DecodeError {
     /// ROS type the bytes were decoded as.
     pub type_name: &'static str,
     /// Cause.
@@ -61,7 +61,7 @@ fn sample(
 ///
 /// # Errors
 /// [`DecodeError`] when the bytes are not a CDR message of that type.
-pub fn decode_velocity(
+pub(crate) fn decode_velocity(
     ty: VelocityMsgType,
     frame: Frame,
     cdr: &[u8],
@@ -115,7 +115,7 @@ fn count_msg(c: &InputCount) -> msgs::InputCount {
 }
 
 /// The counters as a message.
-pub fn counters_msg(c: &InputCounters) -> msgs::InputCounters {
+pub(crate) fn counters_msg(c: &InputCounters) -> msgs::InputCounters {
     msgs::InputCounters {
         ins: count_msg(&c.ins),
         aid: count_msg(&c.aid),
@@ -126,7 +126,7 @@ pub fn counters_msg(c: &InputCounters) -> msgs::InputCounters {
 
 /// One channel as a `ChannelHealth`, with `message` its reason (from
 /// [`ChannelOutput::reason`]: formatting it is costly, so callers compute it once).
-pub fn channel_msg(
+pub(crate) fn channel_msg(
     axis: &str,
     o: &ChannelOutput,
     thresholds: &Thresholds,
@@ -173,7 +173,11 @@ fn worst(u: &Update) -> usize {
 /// An update as `ins_health_msgs/msg/InsHealth`: header stamp the aid stamp, frame
 /// [`HEALTH_FRAME_ID`]; message the worst channel's reason. `reasons` are the
 /// channels' [`ChannelOutput::reason`]s.
-pub fn health_msg(u: &Update, thresholds: &Thresholds, reasons: &[String; 2]) -> msgs::InsHealth {
+pub(crate) fn health_msg(
+    u: &Update,
+    thresholds: &Thresholds,
+    reasons: &[String; 2],
+) -> msgs::InsHealth {
     let channels: Vec<ChannelHealth> = u
         .channels
         .iter()
@@ -209,7 +213,7 @@ fn kv(key: &str, value: impl std::fmt::Display) -> KeyValue {
 /// What the diagnostics report of one channel: its current level and reason (they can
 /// change without an update, e.g. STALE) and its latest update, if any.
 #[derive(Debug, Clone, Copy)]
-pub struct ChannelStatus<'a> {
+pub(crate) struct ChannelStatus<'a> {
     /// Current level.
     pub level: Level,
     /// Current reason.
@@ -300,7 +304,7 @@ fn inputs_status(c: &InputCounters, hardware_id: &str) -> DiagnosticStatus {
 
 /// A `diagnostic_msgs/DiagnosticArray` at `stamp_ns`: one status per channel
 /// (`ins_health: east channel`, `ins_health: north channel`) and `ins_health: inputs`.
-pub fn diagnostics_msg(
+pub(crate) fn diagnostics_msg(
     stamp_ns: i64,
     channels: &[ChannelStatus<'_>; 2],
     counters: &InputCounters,
@@ -325,7 +329,7 @@ pub fn diagnostics_msg(
 // Core samples to messages (simulate, tests)
 
 /// A header with `stamp_ns` and `frame_id`.
-pub fn header(stamp_ns: i64, frame_id: &str) -> Header {
+pub(crate) fn header(stamp_ns: i64, frame_id: &str) -> Header {
     Header {
         stamp: Time::from_nanos(stamp_ns),
         frame_id: frame_id.to_string(),
@@ -389,7 +393,7 @@ pub fn encode_velocity(
 }
 
 /// The truth at an aid sample as a `SimTruth`.
-pub fn truth_msg(t: &Truth, cfg: &SimConfig) -> SimTruth {
+pub(crate) fn truth_msg(t: &Truth, cfg: &SimConfig) -> SimTruth {
     let ch = |axis: &str, x: &nalgebra::Vector4<f64>| ChannelTruth {
         axis: axis.to_string(),
         state: [x[0], x[1], x[2], x[3]],

@@ -6,6 +6,7 @@
 //! [`schema_text`] builds the schema that rosbag2 stores in an MCAP `Schema` record, and
 //! [`type_hash`] the `RIHS01_…` hash that rosbag2 stores as `topic_type_hash`.
 
+#[cfg(test)]
 use ::std::collections::BTreeMap;
 
 use serde::Serialize;
@@ -48,7 +49,7 @@ pub trait RosMsg: Serialize + DeserializeOwned {
 }
 
 /// Every message type this crate knows: (full type name, `.msg` text).
-pub const KNOWN_TYPES: &[(&str, &str)] = &[
+pub(crate) const KNOWN_TYPES: &[(&str, &str)] = &[
     (Time::TYPE_NAME, Time::DEFINITION),
     (Header::TYPE_NAME, Header::DEFINITION),
     (Vector3::TYPE_NAME, Vector3::DEFINITION),
@@ -86,7 +87,7 @@ pub const KNOWN_TYPES: &[(&str, &str)] = &[
 
 /// The `.msg` text of a known type; accepts `pkg/msg/Type` and the old `pkg/Type`.
 #[must_use]
-pub fn definition(type_name: &str) -> Option<&'static str> {
+pub(crate) fn definition(type_name: &str) -> Option<&'static str> {
     let full = normalize_type_name(type_name);
     KNOWN_TYPES
         .iter()
@@ -96,7 +97,7 @@ pub fn definition(type_name: &str) -> Option<&'static str> {
 
 /// `pkg/Type` → `pkg/msg/Type`; names that already have three parts are returned unchanged.
 #[must_use]
-pub fn normalize_type_name(type_name: &str) -> String {
+pub(crate) fn normalize_type_name(type_name: &str) -> String {
     let parts: Vec<&str> = type_name.split('/').collect();
     if parts.len() == 2 {
         format!("{}/msg/{}", parts[0], parts[1])
@@ -107,7 +108,7 @@ pub fn normalize_type_name(type_name: &str) -> String {
 
 /// `pkg/msg/Type` → `pkg/Type`, the form rosbag2 writes on `MSG:` lines.
 #[must_use]
-pub fn short_type_name(type_name: &str) -> String {
+pub(crate) fn short_type_name(type_name: &str) -> String {
     let parts: Vec<&str> = type_name.split('/').collect();
     if parts.len() == 3 {
         format!("{}/{}", parts[0], parts[2])
@@ -120,7 +121,7 @@ pub fn short_type_name(type_name: &str) -> String {
 // CDR
 
 /// CDR encapsulation header of little-endian plain CDR (`CDR_LE`).
-pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+pub(crate) const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
 
 /// Errors of [`encode_cdr`] and [`decode_cdr`].
 #[derive(Debug, thiserror::Error)]
@@ -213,7 +214,7 @@ pub mod fixed_array {
     ///
     /// # Errors
     /// Those of the serializer.
-    pub fn serialize<S: Serializer, T: Serialize, const N: usize>(
+    pub(crate) fn serialize<S: Serializer, T: Serialize, const N: usize>(
         value: &[T; N],
         serializer: S,
     ) -> Result<S::Ok, S::Error> {
@@ -250,7 +251,7 @@ pub mod fixed_array {
     ///
     /// # Errors
     /// Those of the deserializer, or a length error if fewer than `N` elements come.
-    pub fn deserialize<'de, D: Deserializer<'de>, T, const N: usize>(
+    pub(crate) fn deserialize<'de, D: Deserializer<'de>, T, const N: usize>(
         deserializer: D,
     ) -> Result<[T; N], D::Error>
     where
@@ -265,7 +266,7 @@ pub mod fixed_array {
 
 /// One field or constant of a `.msg` definition.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct MsgField {
+pub(crate) struct MsgField {
     /// Type as written, e.g. `float64[36]`, `std_msgs/Header`, `string<=22`.
     pub type_str: String,
     /// Field or constant name.
@@ -310,7 +311,7 @@ const PRIMITIVES: &[&str] = &[
 /// # Errors
 /// [`SchemaError::BadLine`] for a line that is not `TYPE NAME [DEFAULT]` or
 /// `TYPE NAME=VALUE`.
-pub fn parse_msg(type_name: &str, text: &str) -> Result<Vec<MsgField>, SchemaError> {
+pub(crate) fn parse_msg(type_name: &str, text: &str) -> Result<Vec<MsgField>, SchemaError> {
     let mut out = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = raw.trim();
@@ -458,10 +459,11 @@ fn collect_deps(
     Ok(())
 }
 
+#[cfg(test)]
 /// Splits a `ros2msg` schema text into (full type name → `.msg` text), the root under
 /// `root_type`. Dependencies are the sections after lines of 80 `=` and `MSG: pkg/Type`.
 #[must_use]
-pub fn split_schema_text(root_type: &str, schema: &str) -> BTreeMap<String, String> {
+pub(crate) fn split_schema_text(root_type: &str, schema: &str) -> BTreeMap<String, String> {
     let mut out = BTreeMap::new();
     let mut current = normalize_type_name(root_type);
     let mut buf = String::new();

@@ -107,35 +107,30 @@ impl Pipeline {
         &self.aid_topic
     }
 
-    /// The parameters.
-    pub fn params(&self) -> &Params {
-        &self.params
-    }
-
     /// The estimator (read-only).
     pub fn estimator(&self) -> &Estimator {
         &self.estimator
     }
 
     /// Thresholds quoted in reasons.
-    pub fn thresholds(&self) -> &Thresholds {
+    pub(crate) fn thresholds(&self) -> &Thresholds {
         &self.thresholds
     }
 
     /// The latest update.
-    pub fn last_update(&self) -> Option<&Update> {
+    pub(crate) fn last_update(&self) -> Option<&Update> {
         self.last.as_deref()
     }
 
     /// Keep a copy of every estimator [`Update`] (for [`Pipeline::take_updates`]), or
     /// stop keeping them. Off by default.
-    pub fn keep_updates(&mut self, on: bool) {
+    pub(crate) fn keep_updates(&mut self, on: bool) {
         self.kept = on.then(Vec::new);
     }
 
     /// The updates made since the previous call, in order (empty unless
     /// [`Pipeline::keep_updates`] is on).
-    pub fn take_updates(&mut self) -> Vec<Update> {
+    pub(crate) fn take_updates(&mut self) -> Vec<Update> {
         self.kept.as_mut().map(std::mem::take).unwrap_or_default()
     }
 
@@ -265,7 +260,7 @@ impl Pipeline {
     }
 
     /// The diagnostics now, stamped `time_ns`.
-    pub fn diagnostics(&self, time_ns: i64) -> DiagnosticArray {
+    pub(crate) fn diagnostics(&self, time_ns: i64) -> DiagnosticArray {
         let output =
             |k: usize| -> Option<&ChannelOutput> { self.last.as_deref().map(|u| &u.channels[k]) };
         let channels = [0, 1].map(|k| ChannelStatus {

@@ -12,7 +12,7 @@
 ///
 /// # Errors
 /// Why the token is not valid, in words.
-pub fn check_token(token: &str) -> Result<(), String> {
+pub(crate) fn check_token(token: &str) -> Result<(), String> {
     let Some(first) = token.chars().next() else {
         return Err("empty name token (repeated or trailing '/')".into());
     };
@@ -38,7 +38,7 @@ pub fn check_token(token: &str) -> Result<(), String> {
 ///
 /// # Errors
 /// Why the name is not valid, naming it.
-pub fn check_topic(name: &str) -> Result<(), String> {
+pub(crate) fn check_topic(name: &str) -> Result<(), String> {
     if name.is_empty() {
         return Err("must be a non-empty ROS topic name".into());
     }

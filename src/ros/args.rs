@@ -16,7 +16,7 @@ use std::path::PathBuf;
 
 /// Errors in ROS arguments.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-pub enum RosArgsError {
+pub(crate) enum RosArgsError {
     /// A flag that needs a value was last.
     #[error("ROS argument {flag} needs a value")]
     MissingValue {
@@ -55,7 +55,7 @@ pub enum RosArgsError {
 
 /// A remap rule `[node:]from:=to`.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Remap {
+pub(crate) struct Remap {
     /// Only for this node, when given.
     pub node: Option<String>,
     /// Name to match (as written).
@@ -66,7 +66,7 @@ pub struct Remap {
 
 /// A `--log-level` setting.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct LogLevel {
+pub(crate) struct LogLevel {
     /// Logger name (`None`: the default level).
     pub logger: Option<String>,
     /// `tracing` level name: `trace`, `debug`, `info`, `warn`, `error` or `off`.
@@ -75,7 +75,7 @@ pub struct LogLevel {
 
 /// Parsed ROS arguments.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct RosArgs {
+pub(crate) struct RosArgs {
     /// `--params-file` paths, in order.
     pub params_files: Vec<PathBuf>,
     /// `-p` overrides `(name, value)`, in order.
@@ -148,7 +148,7 @@ impl RosArgs {
     /// # Errors
     /// [`RosArgsError`] for a missing value, a `-p`/`-r` without `:=`, an unknown
     /// argument, an invalid `__ns`/`__node` or an unknown log level.
-    pub fn parse<S: AsRef<str>>(args: &[S]) -> Result<RosArgs, RosArgsError> {
+    pub(crate) fn parse<S: AsRef<str>>(args: &[S]) -> Result<RosArgs, RosArgsError> {
         let mut out = RosArgs::default();
         let mut it = args.iter().map(AsRef::as_ref);
         while let Some(flag) = it.next() {
@@ -216,26 +216,26 @@ impl RosArgs {
 
     /// The node's base name: `__node:=` or `default`.
     #[must_use]
-    pub fn node_name<'a>(&'a self, default: &'a str) -> &'a str {
+    pub(crate) fn node_name<'a>(&'a self, default: &'a str) -> &'a str {
         self.node_name.as_deref().unwrap_or(default)
     }
 
     /// The node's namespace: `__ns:=` or `/`.
     #[must_use]
-    pub fn namespace(&self) -> &str {
+    pub(crate) fn namespace(&self) -> &str {
         self.namespace.as_deref().unwrap_or("/")
     }
 
     /// Fully qualified node name, e.g. `/x/ins_health`.
     #[must_use]
-    pub fn node_fqn(&self, default_name: &str) -> String {
+    pub(crate) fn node_fqn(&self, default_name: &str) -> String {
         join(self.namespace(), self.node_name(default_name))
     }
 
     /// A `tracing` filter directive equivalent to the `--log-level` settings
     /// (`None` without any), e.g. `info,ins_health=debug`.
     #[must_use]
-    pub fn log_filter(&self) -> Option<String> {
+    pub(crate) fn log_filter(&self) -> Option<String> {
         if self.log_levels.is_empty() {
             return None;
         }
@@ -257,7 +257,11 @@ impl RosArgs {
     ///
     /// # Errors
     /// [`RosArgsError::BadName`] if the name, or the matched rule's target, is invalid.
-    pub fn resolve_topic(&self, default_node: &str, name: &str) -> Result<String, RosArgsError> {
+    pub(crate) fn resolve_topic(
+        &self,
+        default_node: &str,
+        name: &str,
+    ) -> Result<String, RosArgsError> {
         let ns = self.namespace();
         let node = self.node_name(default_node);
         let expanded = expand(ns, node, name)?;

@@ -23,7 +23,7 @@
 use std::net::{IpAddr, Ipv4Addr};
 
 /// Highest domain id whose RTPS ports fit in 16 bits.
-pub const MAX_DOMAIN_ID: u16 = 232;
+pub(crate) const MAX_DOMAIN_ID: u16 = 232;
 
 /// How far discovery reaches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -41,7 +41,7 @@ pub enum DiscoveryRange {
 impl DiscoveryRange {
     /// The ROS spelling.
     #[must_use]
-    pub fn as_str(self) -> &'static str {
+    pub(crate) fn as_str(self) -> &'static str {
         match self {
             DiscoveryRange::Off => "OFF",
             DiscoveryRange::Localhost => "LOCALHOST",
@@ -107,7 +107,7 @@ impl DiscoveryConfig {
     ///
     /// # Errors
     /// As [`DiscoveryConfig::from_lookup`].
-    pub fn from_env() -> Result<DiscoveryConfig, DiscoveryError> {
+    pub(crate) fn from_env() -> Result<DiscoveryConfig, DiscoveryError> {
         Self::from_lookup(|k| std::env::var(k).ok())
     }
 
@@ -118,7 +118,7 @@ impl DiscoveryConfig {
     /// [`DiscoveryError`] for a bad `ROS_DOMAIN_ID`, `ROS_AUTOMATIC_DISCOVERY_RANGE` or
     /// `ROS_LOCALHOST_ONLY`. Unlike ROS, which warns and falls back to its default, a bad
     /// value stops the node: the fallback would silently change the network exposure.
-    pub fn from_lookup(
+    pub(crate) fn from_lookup(
         get: impl Fn(&str) -> Option<String>,
     ) -> Result<DiscoveryConfig, DiscoveryError> {
         let var = |k: &str| {
@@ -201,7 +201,7 @@ impl DiscoveryConfig {
 
     /// Whether same-host SPDP over 127.0.0.1 is on (every range but `OFF`).
     #[must_use]
-    pub fn same_host_loopback(&self) -> bool {
+    pub(crate) fn same_host_loopback(&self) -> bool {
         self.range != DiscoveryRange::Off
     }
 
@@ -218,7 +218,7 @@ impl DiscoveryConfig {
 
     /// One line for the log.
     #[must_use]
-    pub fn describe(&self) -> String {
+    pub(crate) fn describe(&self) -> String {
         format!(
             "ROS_DOMAIN_ID={} discovery range {} ({})",
             self.domain_id,

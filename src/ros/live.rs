@@ -28,7 +28,7 @@ use crate::ros::message_type_name;
 
 /// Errors of `play` and `record`.
 #[derive(Debug, thiserror::Error)]
-pub enum LiveError {
+pub(crate) enum LiveError {
     /// The bag cannot be read or written.
     #[error(transparent)]
     Bag(#[from] BagError),
@@ -68,7 +68,7 @@ impl serde::Serialize for RawCdr {
 
 /// Reads every remaining octet of a sample as a [`RawCdr`].
 #[derive(Debug, Clone, Copy, Default)]
-pub struct RawSeed;
+pub(crate) struct RawSeed;
 
 struct RawVisitor;
 
@@ -126,7 +126,7 @@ fn now_ns() -> u64 {
 /// The DDS QoS of a recorded `offered_qos_profiles` text (first profile): reliability
 /// and keep-last depth; sensor data (best effort, keep last 5) when there is none.
 #[must_use]
-pub fn qos_from_recorded(offered: &str) -> QosProfile {
+pub(crate) fn qos_from_recorded(offered: &str) -> QosProfile {
     let mut depth = 5;
     let mut best_effort = true;
     if offered.contains("reliability") {
@@ -153,7 +153,7 @@ pub fn qos_from_recorded(offered: &str) -> QosProfile {
 
 /// How to play a bag.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlayOptions {
+pub(crate) struct PlayOptions {
     /// Speed factor on the recorded timing; `0` = as fast as `max_rate` allows.
     pub rate: f64,
     /// Messages per second at most (every mode; bounds `rate 0`).
@@ -186,7 +186,7 @@ impl Default for PlayOptions {
 
 /// What `play` did.
 #[derive(Debug, Clone, Default, PartialEq)]
-pub struct PlaySummary {
+pub(crate) struct PlaySummary {
     /// Messages published per topic.
     pub published: BTreeMap<String, u64>,
     /// Clock messages published.
@@ -202,7 +202,7 @@ pub struct PlaySummary {
 ///
 /// # Errors
 /// [`LiveError::Bag`] if the bag cannot be read, [`LiveError::Usage`] for bad options, [`LiveError::Dds`].
-pub fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveError> {
+pub(crate) fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveError> {
     if !(opts.rate.is_finite() && opts.rate >= 0.0) {
         return Err(LiveError::Usage(format!(
             "--rate must be >= 0, got {}",
@@ -338,7 +338,7 @@ pub fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveError> {
 // record
 
 /// Types of the topics `record` knows without `--type`.
-pub const KNOWN_TOPICS: &[(&str, &str)] = &[
+pub(crate) const KNOWN_TOPICS: &[(&str, &str)] = &[
     ("/ins_health/state", crate::io::msgs::InsHealth::TYPE_NAME),
     ("/diagnostics", crate::io::msgs::DiagnosticArray::TYPE_NAME),
     ("/ins/velocity", crate::io::msgs::TwistStamped::TYPE_NAME),
@@ -348,11 +348,11 @@ pub const KNOWN_TOPICS: &[(&str, &str)] = &[
 ];
 
 /// How long `record` waits for the graph to show the type of a topic given without one.
-pub const DISCOVERY_WAIT: Duration = Duration::from_secs(5);
+pub(crate) const DISCOVERY_WAIT: Duration = Duration::from_secs(5);
 
 /// `pkg::msg::dds_::Type_` (the DDS type name of a ROS 2 message) as `pkg/msg/Type`.
 #[must_use]
-pub fn ros_type_from_dds(dds: &str) -> Option<String> {
+pub(crate) fn ros_type_from_dds(dds: &str) -> Option<String> {
     let (pkg, rest) = dds.split_once("::msg::dds_::")?;
     let name = rest.strip_suffix('_')?;
     (!pkg.is_empty() && !name.is_empty() && !name.contains("::"))
@@ -414,7 +414,7 @@ async fn types_from_graph(
 
 /// How to record.
 #[derive(Debug, Clone, PartialEq)]
-pub struct RecordOptions {
+pub(crate) struct RecordOptions {
     /// Output rosbag2 directory (must not exist).
     pub output: PathBuf,
     /// Topics.
@@ -431,7 +431,7 @@ pub struct RecordOptions {
 
 /// What `record` wrote.
 #[derive(Debug, Clone, PartialEq)]
-pub struct RecordSummary {
+pub(crate) struct RecordSummary {
     /// The `.mcap` file.
     pub mcap_path: PathBuf,
     /// Messages per topic.
@@ -457,7 +457,7 @@ fn sensor_like(type_name: &str, topic: &str) -> bool {
 /// # Errors
 /// [`LiveError::Usage`] for a topic of unknown type, [`LiveError::Bag`] when the bag
 /// cannot be written, [`LiveError::Dds`], [`LiveError::Runtime`].
-pub fn record(opts: &RecordOptions) -> Result<RecordSummary, LiveError> {
+pub(crate) fn record(opts: &RecordOptions) -> Result<RecordSummary, LiveError> {
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()?;

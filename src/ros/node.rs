@@ -35,17 +35,14 @@ use crate::io::msgs::{
     Vector3Stamped,
 };
 use crate::io::pipeline::{self, Pipeline};
+use crate::io::topics;
 use crate::params::{ParamError, Params, VelocityMsgType};
 use crate::ros::args::{RosArgs, RosArgsError};
 use crate::ros::discovery::{DiscoveryConfig, DiscoveryError};
 use crate::ros::{Clock, message_type_name};
 
 /// Default node name.
-pub const NODE_NAME: &str = "ins_health";
-/// State topic (relative: under the node's namespace).
-pub const STATE_TOPIC: &str = "ins_health/state";
-/// Diagnostics topic.
-pub const DIAGNOSTICS_TOPIC: &str = "/diagnostics";
+pub(crate) const NODE_NAME: &str = "ins_health";
 /// Period of [`NodePipeline::on_time`] calls (wall clock).
 pub const TICK: Duration = Duration::from_millis(100);
 /// After a signal, the process exits at the latest this long after it.
@@ -80,7 +77,7 @@ pub trait NodePipeline {
 
 /// Errors of the node.
 #[derive(Debug, thiserror::Error)]
-pub enum NodeError {
+pub(crate) enum NodeError {
     /// Bad ROS arguments.
     #[error(transparent)]
     RosArgs(#[from] RosArgsError),
@@ -112,7 +109,7 @@ fn dds<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
 
 /// Everything the node needs to start.
 #[derive(Debug, Clone)]
-pub struct NodeSetup {
+pub(crate) struct NodeSetup {
     /// Parameters (files, then `-p`, validated).
     pub params: Params,
     /// ROS arguments (names, remaps).
@@ -128,7 +125,7 @@ impl NodeSetup {
     ///
     /// # Errors
     /// [`NodeError::Params`] or [`NodeError::Discovery`].
-    pub fn from_ros_args(ros_args: RosArgs) -> Result<NodeSetup, NodeError> {
+    pub(crate) fn from_ros_args(ros_args: RosArgs) -> Result<NodeSetup, NodeError> {
         let params = load_params(&ros_args)?;
         let discovery = DiscoveryConfig::from_env()?;
         Ok(NodeSetup {
@@ -143,7 +140,7 @@ impl NodeSetup {
 ///
 /// # Errors
 /// [`NodeError::Params`] naming the file or `-p` at fault.
-pub fn load_params(ros_args: &RosArgs) -> Result<Params, NodeError> {
+pub(crate) fn load_params(ros_args: &RosArgs) -> Result<Params, NodeError> {
     let fqn = ros_args.node_fqn(NODE_NAME);
     let mut params = Params::default();
     for f in &ros_args.params_files {
@@ -160,7 +157,7 @@ pub fn load_params(ros_args: &RosArgs) -> Result<Params, NodeError> {
 /// when set, else the `--log-level` settings, else `info`; unless the filter names them,
 /// RustDDS is held at `error` (it warns about every same-host reader proxy it cannot
 /// route to yet) and ros2-client at `warn`.
-pub fn init_logging(ros_args: &RosArgs) {
+pub(crate) fn init_logging(ros_args: &RosArgs) {
     use tracing_subscriber::EnvFilter;
     let base = std::env::var("RUST_LOG")
         .ok()
@@ -307,7 +304,7 @@ impl Outputs {
 /// # Errors
 /// [`NodeError`] if the participant, the node, a topic or the signal handlers cannot be
 /// created. Once running, problems are logged and the node goes on.
-pub fn run<P, F>(setup: NodeSetup, make_pipeline: F) -> Result<(), NodeError>
+pub(crate) fn run<P, F>(setup: NodeSetup, make_pipeline: F) -> Result<(), NodeError>
 where
     P: NodePipeline,
     F: FnOnce(&Params) -> P,
@@ -367,8 +364,8 @@ where
     };
     let ins_name = resolve(&params.io.ins_topic)?;
     let aid_name = resolve(&params.io.aid_topic)?;
-    let state_name = resolve(STATE_TOPIC)?;
-    let diag_name = resolve(DIAGNOSTICS_TOPIC)?;
+    let state_name = resolve(topics::STATE)?;
+    let diag_name = resolve(topics::DIAGNOSTICS)?;
 
     let inputs: Vec<(String, Box<dyn CdrSource>)> = vec![
         (
@@ -550,7 +547,7 @@ impl LivePipeline {
     ///
     /// # Errors
     /// [`ParamError`] when the parameters do not validate.
-    pub fn new(params: &Params) -> Result<Self, ParamError> {
+    pub(crate) fn new(params: &Params) -> Result<Self, ParamError> {
         Ok(LivePipeline {
             pipeline: Pipeline::new(params)?,
             sim_time: params.io.use_sim_time,
@@ -559,15 +556,9 @@ impl LivePipeline {
         })
     }
 
-    /// The inner pipeline (read-only).
-    #[must_use]
-    pub fn pipeline(&self) -> &Pipeline {
-        &self.pipeline
-    }
-
     /// The time in the stamp base that [`NodePipeline::on_time`] maps `now_ns` to, if any.
     #[must_use]
-    pub fn stamp_time(&self, now_ns: i64) -> Option<i64> {
+    pub(crate) fn stamp_time(&self, now_ns: i64) -> Option<i64> {
         if self.sim_time {
             return (now_ns > 0).then_some(now_ns);
         }

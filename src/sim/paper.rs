@@ -104,9 +104,10 @@ impl SimEvent {
         }
     }
 
+    #[cfg(test)]
     /// The topic (absolute, the default names) and the sample: what a bag or the live
     /// node would carry.
-    pub fn on_default_topic(&self) -> (&'static str, VelocitySample) {
+    pub(crate) fn on_default_topic(&self) -> (&'static str, VelocitySample) {
         match *self {
             SimEvent::Ins(s) => ("/ins/velocity", s),
             SimEvent::Aid(s, _) => ("/aid/velocity", s),
@@ -274,11 +275,6 @@ impl Simulator {
             pending_aid: None,
             cfg,
         }
-    }
-
-    /// The scenario.
-    pub fn config(&self) -> &SimConfig {
-        &self.cfg
     }
 
     fn stamp(&self, k: u64) -> i64 {

@@ -78,7 +78,7 @@ pub enum Step {
 /// The alignment state: INS history, waiting aid samples, samples behind a suspected
 /// jump.
 #[derive(Debug, Clone)]
-pub struct Aligner {
+pub(crate) struct Aligner {
     ins: VecDeque<(i64, [f64; 2])>,
     pending: VecDeque<VelocitySample>,
     /// Samples more than `time_jump_reset` behind the newest stamp, held until the jump
@@ -94,7 +94,7 @@ pub struct Aligner {
 
 impl Aligner {
     /// An empty aligner with the buffer, gap, jump and queue limits of `p`.
-    pub fn new(p: &EstimatorParams) -> Self {
+    pub(crate) fn new(p: &EstimatorParams) -> Self {
         Self {
             ins: VecDeque::new(),
             pending: VecDeque::new(),
@@ -108,13 +108,13 @@ impl Aligner {
     }
 
     /// Samples held: INS buffer and aid queue lengths.
-    pub fn buffered(&self) -> (usize, usize) {
+    pub(crate) fn buffered(&self) -> (usize, usize) {
         (self.ins.len(), self.pending.len())
     }
 
     /// Inputs taken but not yet used or rejected: `(INS, aid)`. Aid samples waiting for
     /// their INS partner, and samples behind a suspected backward jump.
-    pub fn waiting(&self) -> (usize, usize) {
+    pub(crate) fn waiting(&self) -> (usize, usize) {
         let held_aid = self
             .held
             .iter()
@@ -125,7 +125,7 @@ impl Aligner {
 
     /// Forgets everything; returns how many samples were still waiting (INS, aid), so
     /// that the caller can count them as dropped.
-    pub fn reset(&mut self) -> (u64, u64) {
+    pub(crate) fn reset(&mut self) -> (u64, u64) {
         let (ins, aid) = self.waiting();
         self.ins.clear();
         self.pending.clear();
@@ -135,7 +135,7 @@ impl Aligner {
     }
 
     /// Aligns one input, appending what it produced to `out`.
-    pub fn push(&mut self, input: Input, out: &mut Vec<Step>) {
+    pub(crate) fn push(&mut self, input: Input, out: &mut Vec<Step>) {
         match input {
             Input::Ins(s) => self.push_ins(s, out),
             Input::Aid(s) => self.push_aid(s, out),

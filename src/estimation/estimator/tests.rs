@@ -326,9 +326,7 @@ fn memory_is_bounded_whatever_the_input() {
     for k in 0..10_000 {
         est.push(aid(T0 + 10_000 * MS + k * MS, [0.0; 3]));
     }
-    assert_eq!(est.buffered().1, est.params().max_pending_aid);
-    assert_eq!(
-        est.counters().aid.overflow,
-        10_000 - est.params().max_pending_aid as u64
-    );
+    let max_pending = EstimatorParams::default().max_pending_aid;
+    assert_eq!(est.buffered().1, max_pending);
+    assert_eq!(est.counters().aid.overflow, 10_000 - max_pending as u64);
 }

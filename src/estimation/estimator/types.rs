@@ -24,7 +24,7 @@ pub struct VelocitySample {
 
 impl VelocitySample {
     /// East and north components, m/s.
-    pub fn east_north(&self) -> [f64; 2] {
+    pub(crate) fn east_north(&self) -> [f64; 2] {
         match self.frame {
             Frame::Enu => [self.velocity[0], self.velocity[1]],
             Frame::Ned => [self.velocity[1], self.velocity[0]],
@@ -32,7 +32,7 @@ impl VelocitySample {
     }
 
     /// East and north variances when valid (finite, positive), (m/s)^2.
-    pub fn east_north_variance(&self) -> Option<[f64; 2]> {
+    pub(crate) fn east_north_variance(&self) -> Option<[f64; 2]> {
         let v = self.variance?;
         let v = match self.frame {
             Frame::Enu => v,
@@ -64,7 +64,7 @@ pub enum Input {
 impl Input {
     /// The sample's stamp, ns.
     #[must_use]
-    pub fn stamp_ns(&self) -> i64 {
+    pub(crate) fn stamp_ns(&self) -> i64 {
         match self {
             Input::Ins(s) | Input::Aid(s) => s.stamp_ns,
         }
@@ -126,7 +126,7 @@ pub struct InputCount {
 
 impl InputCount {
     /// Counts one rejection.
-    pub fn reject(&mut self, reason: RejectReason) {
+    pub(crate) fn reject(&mut self, reason: RejectReason) {
         *match reason {
             RejectReason::NonFinite => &mut self.non_finite,
             RejectReason::Duplicate => &mut self.duplicate,
@@ -140,7 +140,7 @@ impl InputCount {
     }
 
     /// Rejection counts by reason, with a human-readable name each.
-    pub fn by_reason(&self) -> [(&'static str, u64); 8] {
+    pub(crate) fn by_reason(&self) -> [(&'static str, u64); 8] {
         [
             ("non-finite", self.non_finite),
             ("duplicate", self.duplicate),
@@ -181,7 +181,7 @@ pub struct InputCounters {
 
 impl InputCounters {
     /// The count of `source`.
-    pub fn of(&mut self, source: Source) -> &mut InputCount {
+    pub(crate) fn of(&mut self, source: Source) -> &mut InputCount {
         match source {
             Source::Ins => &mut self.ins,
             Source::Aid => &mut self.aid,
@@ -227,17 +227,17 @@ pub struct ChannelOutput {
 
 impl ChannelOutput {
     /// The state as a vector.
-    pub fn state_vector(&self) -> Vector4<f64> {
+    pub(crate) fn state_vector(&self) -> Vector4<f64> {
         Vector4::from_column_slice(&self.state)
     }
 
     /// The covariance as a matrix.
-    pub fn covariance_matrix(&self) -> Matrix4<f64> {
+    pub(crate) fn covariance_matrix(&self) -> Matrix4<f64> {
         Matrix4::from_row_slice(&self.covariance)
     }
 
     /// Human-readable reason for the level.
-    pub fn reason(&self, thresholds: &Thresholds) -> String {
+    pub(crate) fn reason(&self, thresholds: &Thresholds) -> String {
         let id = &self.identification;
         let mut parts = Vec::new();
         if self.flags.stale {

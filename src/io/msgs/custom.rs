@@ -8,22 +8,22 @@ use super::std::Header;
 use super::{RosMsg, fixed_array};
 
 /// `ins_health_msgs/msg/InsHealth` definition (`msg/msg/InsHealth.msg`).
-pub const INS_HEALTH_MSG: &str = include_str!("../../../msg/msg/InsHealth.msg");
+pub(crate) const INS_HEALTH_MSG: &str = include_str!("../../../msg/msg/InsHealth.msg");
 /// `ins_health_msgs/msg/ChannelHealth` definition.
-pub const CHANNEL_HEALTH_MSG: &str = include_str!("../../../msg/msg/ChannelHealth.msg");
+pub(crate) const CHANNEL_HEALTH_MSG: &str = include_str!("../../../msg/msg/ChannelHealth.msg");
 /// `ins_health_msgs/msg/InputCounters` definition.
-pub const INPUT_COUNTERS_MSG: &str = include_str!("../../../msg/msg/InputCounters.msg");
+pub(crate) const INPUT_COUNTERS_MSG: &str = include_str!("../../../msg/msg/InputCounters.msg");
 /// `ins_health_msgs/msg/InputCount` definition.
-pub const INPUT_COUNT_MSG: &str = include_str!("../../../msg/msg/InputCount.msg");
+pub(crate) const INPUT_COUNT_MSG: &str = include_str!("../../../msg/msg/InputCount.msg");
 /// `ins_health_msgs/msg/SimTruth` definition.
-pub const SIM_TRUTH_MSG: &str = include_str!("../../../msg/msg/SimTruth.msg");
+pub(crate) const SIM_TRUTH_MSG: &str = include_str!("../../../msg/msg/SimTruth.msg");
 /// `ins_health_msgs/msg/ChannelTruth` definition.
-pub const CHANNEL_TRUTH_MSG: &str = include_str!("../../../msg/msg/ChannelTruth.msg");
+pub(crate) const CHANNEL_TRUTH_MSG: &str = include_str!("../../../msg/msg/ChannelTruth.msg");
 
 /// `ins_health_msgs/msg/NominalEstimate` definition.
-pub const NOMINAL_ESTIMATE_MSG: &str = include_str!("../../../msg/msg/NominalEstimate.msg");
+pub(crate) const NOMINAL_ESTIMATE_MSG: &str = include_str!("../../../msg/msg/NominalEstimate.msg");
 /// `ins_health_msgs/msg/NominalChannel` definition.
-pub const NOMINAL_CHANNEL_MSG: &str = include_str!("../../../msg/msg/NominalChannel.msg");
+pub(crate) const NOMINAL_CHANNEL_MSG: &str = include_str!("../../../msg/msg/NominalChannel.msg");
 
 /// `ins_health_msgs/msg/InsHealth`: overall health with per-channel details.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]

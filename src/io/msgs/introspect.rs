@@ -6,7 +6,7 @@ use serde::ser::{self, Serialize};
 
 /// Shape of a serialized value.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Shape {
+pub(crate) enum Shape {
     Bool,
     U8,
     I8,
@@ -28,7 +28,7 @@ pub enum Shape {
 }
 
 #[derive(Debug)]
-pub struct Unsupported(String);
+pub(crate) struct Unsupported(String);
 
 impl std::fmt::Display for Unsupported {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -43,13 +43,13 @@ impl ser::Error for Unsupported {
 }
 
 /// Records the shape of `value`.
-pub fn shape_of<T: Serialize>(value: &T) -> Result<Shape, Unsupported> {
+pub(crate) fn shape_of<T: Serialize>(value: &T) -> Result<Shape, Unsupported> {
     value.serialize(ShapeSer)
 }
 
-pub struct ShapeSer;
+pub(crate) struct ShapeSer;
 
-pub struct Collect {
+pub(crate) struct Collect {
     kind: CollectKind,
     items: Vec<Shape>,
     fields: Vec<(String, Shape)>,

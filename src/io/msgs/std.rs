@@ -8,40 +8,40 @@ use serde::{Deserialize, Serialize};
 use super::{RosMsg, fixed_array};
 
 /// `builtin_interfaces/msg/Time` definition.
-pub const TIME_MSG: &str = "int32 sec\nuint32 nanosec\n";
+pub(crate) const TIME_MSG: &str = "int32 sec\nuint32 nanosec\n";
 /// `std_msgs/msg/Header` definition.
-pub const HEADER_MSG: &str = "builtin_interfaces/Time stamp\nstring frame_id\n";
+pub(crate) const HEADER_MSG: &str = "builtin_interfaces/Time stamp\nstring frame_id\n";
 /// `geometry_msgs/msg/Vector3` definition.
-pub const VECTOR3_MSG: &str = "float64 x\nfloat64 y\nfloat64 z\n";
+pub(crate) const VECTOR3_MSG: &str = "float64 x\nfloat64 y\nfloat64 z\n";
 /// `geometry_msgs/msg/Point` definition.
-pub const POINT_MSG: &str = "float64 x\nfloat64 y\nfloat64 z\n";
+pub(crate) const POINT_MSG: &str = "float64 x\nfloat64 y\nfloat64 z\n";
 /// `geometry_msgs/msg/Quaternion` definition.
-pub const QUATERNION_MSG: &str = "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n";
+pub(crate) const QUATERNION_MSG: &str = "float64 x 0\nfloat64 y 0\nfloat64 z 0\nfloat64 w 1\n";
 /// `geometry_msgs/msg/Pose` definition.
-pub const POSE_MSG: &str = "Point position\nQuaternion orientation\n";
+pub(crate) const POSE_MSG: &str = "Point position\nQuaternion orientation\n";
 /// `geometry_msgs/msg/PoseWithCovariance` definition.
-pub const POSE_WITH_COVARIANCE_MSG: &str = "Pose pose\nfloat64[36] covariance\n";
+pub(crate) const POSE_WITH_COVARIANCE_MSG: &str = "Pose pose\nfloat64[36] covariance\n";
 /// `geometry_msgs/msg/Twist` definition.
-pub const TWIST_MSG: &str = "Vector3 linear\nVector3 angular\n";
+pub(crate) const TWIST_MSG: &str = "Vector3 linear\nVector3 angular\n";
 /// `geometry_msgs/msg/TwistStamped` definition.
-pub const TWIST_STAMPED_MSG: &str = "std_msgs/Header header\nTwist twist\n";
+pub(crate) const TWIST_STAMPED_MSG: &str = "std_msgs/Header header\nTwist twist\n";
 /// `geometry_msgs/msg/TwistWithCovariance` definition.
-pub const TWIST_WITH_COVARIANCE_MSG: &str = "Twist twist\nfloat64[36] covariance\n";
+pub(crate) const TWIST_WITH_COVARIANCE_MSG: &str = "Twist twist\nfloat64[36] covariance\n";
 /// `geometry_msgs/msg/TwistWithCovarianceStamped` definition.
-pub const TWIST_WITH_COVARIANCE_STAMPED_MSG: &str =
+pub(crate) const TWIST_WITH_COVARIANCE_STAMPED_MSG: &str =
     "std_msgs/Header header\nTwistWithCovariance twist\n";
 /// `geometry_msgs/msg/Vector3Stamped` definition.
-pub const VECTOR3_STAMPED_MSG: &str = "std_msgs/Header header\nVector3 vector\n";
+pub(crate) const VECTOR3_STAMPED_MSG: &str = "std_msgs/Header header\nVector3 vector\n";
 /// `nav_msgs/msg/Odometry` definition.
-pub const ODOMETRY_MSG: &str = "std_msgs/Header header\nstring child_frame_id\n\
+pub(crate) const ODOMETRY_MSG: &str = "std_msgs/Header header\nstring child_frame_id\n\
 geometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n";
 /// `diagnostic_msgs/msg/DiagnosticArray` definition.
-pub const DIAGNOSTIC_ARRAY_MSG: &str = "std_msgs/Header header\nDiagnosticStatus[] status\n";
+pub(crate) const DIAGNOSTIC_ARRAY_MSG: &str = "std_msgs/Header header\nDiagnosticStatus[] status\n";
 /// `diagnostic_msgs/msg/DiagnosticStatus` definition.
-pub const DIAGNOSTIC_STATUS_MSG: &str = "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\n\n\
+pub(crate) const DIAGNOSTIC_STATUS_MSG: &str = "byte OK=0\nbyte WARN=1\nbyte ERROR=2\nbyte STALE=3\n\n\
 byte level\nstring name\nstring message\nstring hardware_id\nKeyValue[] values\n";
 /// `diagnostic_msgs/msg/KeyValue` definition.
-pub const KEY_VALUE_MSG: &str = "string key\nstring value\n";
+pub(crate) const KEY_VALUE_MSG: &str = "string key\nstring value\n";
 
 /// `builtin_interfaces/msg/Time`: seconds and nanoseconds since the epoch.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
