@@ -234,10 +234,9 @@ fn van_loan_step(a: &Matrix4<f64>, w: &Matrix4<f64>, dt: f64) -> (Matrix4<f64>, 
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn paper_loop() -> LoopModel {
+impl LoopModel {
+    /// The paper's loop for tests: g 9.80665 m/s^2, R 6371 km, accelerometer 0.1 mg, 1200 s.
+    pub(crate) fn paper() -> Self {
         LoopModel {
             gravity: 9.80665,
             earth_radius: 6.371e6,
@@ -245,12 +244,17 @@ mod tests {
             accel_tau: 1200.0,
         }
     }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
 
     /// A step of many decay times (a 1 h aid gap, tau_w 60 s) is positive semi-definite
     /// and the composition of its halves; a short step is computed as before.
     #[test]
     fn long_steps_stay_exact_and_positive() {
-        let m = paper_loop();
+        let m = LoopModel::paper();
         let a = m.a_scaled(60.0);
         let mut w = Matrix4::zeros();
         w[(DW, DW)] = 2.0 / 60.0;
@@ -273,7 +277,7 @@ mod tests {
 
     #[test]
     fn schuler_block_is_a_rotation_at_w0() {
-        let m = paper_loop();
+        let m = LoopModel::paper();
         let w0 = m.schuler_frequency();
         // Schuler period 84.4 min.
         assert!((2.0 * std::f64::consts::PI / w0 / 60.0 - 84.4).abs() < 0.1);
@@ -312,7 +316,7 @@ mod tests {
     /// Q' = A Q + Q A^T + G G^T must agree with the exact discretisation.
     #[test]
     fn discretisation_matches_fine_integration() {
-        let m = paper_loop();
+        let m = LoopModel::paper();
         let gyro = GyroModel {
             tau: 360.0,
             sigma: 0.5 * DEG_PER_HOUR,
@@ -353,7 +357,7 @@ mod tests {
 
     #[test]
     fn scaled_discretisation_equals_si() {
-        let m = paper_loop();
+        let m = LoopModel::paper();
         let gyro = GyroModel {
             tau: 3600.0,
             sigma: 2.0 * DEG_PER_HOUR,

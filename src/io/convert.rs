@@ -6,7 +6,7 @@
 //! samples to input messages ([`encode_velocity`]), the simulator's truth to `SimTruth`.
 
 use crate::estimation::estimator::{
-    AXES, ChannelOutput, InputCount, InputCounters, Thresholds, Update, VelocitySample,
+    AXES, ChannelOutput, InputCounters, Thresholds, Update, VelocitySample,
 };
 use crate::estimation::health::Level;
 use crate::estimation::units::DEG_PER_HOUR;
@@ -100,30 +100,6 @@ pub(crate) fn decode_velocity(
     })
 }
 
-fn count_msg(c: &InputCount) -> msgs::InputCount {
-    msgs::InputCount {
-        accepted: c.accepted,
-        non_finite: c.non_finite,
-        duplicate: c.duplicate,
-        backwards: c.backwards,
-        out_of_buffer: c.out_of_buffer,
-        ins_gap: c.ins_gap,
-        outlier: c.outlier,
-        overflow: c.overflow,
-        decode_error: c.decode_error,
-    }
-}
-
-/// The counters as a message.
-pub(crate) fn counters_msg(c: &InputCounters) -> msgs::InputCounters {
-    msgs::InputCounters {
-        ins: count_msg(&c.ins),
-        aid: count_msg(&c.aid),
-        resets: c.resets,
-        gaps: c.gaps,
-    }
-}
-
 /// One channel as a `ChannelHealth`, with `message` its reason (from
 /// [`ChannelOutput::reason`]: formatting it is costly, so callers compute it once).
 pub(crate) fn channel_msg(
@@ -199,7 +175,7 @@ pub(crate) fn health_msg(
         level: u.level.as_u8(),
         message,
         channels,
-        inputs: counters_msg(&u.counters),
+        inputs: u.counters,
     }
 }
 

@@ -3,16 +3,11 @@
 
 mod grid {
     use super::super::*;
-    use crate::estimation::units::{DEG_PER_HOUR, MILLI_G};
+    use crate::estimation::units::DEG_PER_HOUR;
 
     pub(crate) fn paper_config(nominal: GyroModel) -> BankConfig {
         BankConfig {
-            model: LoopModel {
-                gravity: 9.80665,
-                earth_radius: 6.371e6,
-                accel_sigma: 0.1 * MILLI_G,
-                accel_tau: 1200.0,
-            },
+            model: LoopModel::paper(),
             nominal,
             taus: log_grid(60.0, 36000.0, 13),
             sigmas: log_grid(0.001 * DEG_PER_HOUR, 10.0 * DEG_PER_HOUR, 17),

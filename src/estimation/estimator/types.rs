@@ -101,8 +101,9 @@ pub enum RejectReason {
     DecodeError,
 }
 
-/// Accepted and rejected counts of one input.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+/// Accepted and rejected counts of one input (also the message
+/// `ins_health_msgs/msg/InputCount`, field for field).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct InputCount {
     /// Samples used.
     pub accepted: u64,
@@ -166,8 +167,9 @@ impl InputCount {
     }
 }
 
-/// Counts of both inputs since start (kept across resets).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+/// Counts of both inputs since start (kept across resets; also the message
+/// `ins_health_msgs/msg/InputCounters`, field for field).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct InputCounters {
     /// INS input.
     pub ins: InputCount,

@@ -95,12 +95,7 @@ mod steps {
     /// A frozen cell gives the same estimates as one that keeps propagating P.
     #[test]
     fn frozen_gain_equals_full_recursion() {
-        let m = crate::estimation::model::LoopModel {
-            gravity: 9.80665,
-            earth_radius: 6.371e6,
-            accel_sigma: 1e-4 * 9.80665,
-            accel_tau: 1200.0,
-        };
+        let m = crate::estimation::model::LoopModel::paper();
         let d = m.discretize(360.0, 1.0);
         let p0 = Matrix4::from_diagonal(&Vector4::new(0.09, 0.09, 0.01, 1.0));
         let mut full = Cell::new(Vector4::zeros(), p0, 1.0, 0.0);
@@ -149,15 +144,6 @@ mod properties {
     use crate::estimation::model::LoopModel;
     use proptest::prelude::*;
 
-    fn paper_loop() -> LoopModel {
-        LoopModel {
-            gravity: 9.80665,
-            earth_radius: 6.371e6,
-            accel_sigma: 1e-4 * 9.80665,
-            accel_tau: 1200.0,
-        }
-    }
-
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(64))]
 
@@ -172,7 +158,7 @@ mod properties {
                 1..200,
             ),
         ) {
-            let m = paper_loop();
+            let m = LoopModel::paper();
             let p0 = initial_covariance(&m, 0.3, 3e-4, sigma * crate::estimation::units::DEG_PER_HOUR);
             let mut cell = Cell::new(Vector4::zeros(), p0, sigma, 1e-9);
             for (dt_ms, z, r, skip) in steps {

@@ -120,46 +120,15 @@ ros_msg!(
     CHANNEL_HEALTH_MSG
 );
 
-/// `ins_health_msgs/msg/InputCounters`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct InputCounters {
-    /// INS velocity input.
-    pub ins: InputCount,
-    /// Aiding velocity input.
-    pub aid: InputCount,
-    /// Filter resets.
-    pub resets: u64,
-    /// Gaps in the INS input.
-    pub gaps: u64,
-}
+/// `ins_health_msgs/msg/InputCounters` and `InputCount` are the estimator's own
+/// counters ([`crate::estimation::estimator::InputCounters`]): the message layout is
+/// theirs, field for field (a test checks it against the `.msg` files).
+pub use crate::estimation::estimator::{InputCount, InputCounters};
 ros_msg!(
     InputCounters,
     "ins_health_msgs/msg/InputCounters",
     INPUT_COUNTERS_MSG
 );
-
-/// `ins_health_msgs/msg/InputCount`: accepted and rejected counts of one input.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct InputCount {
-    /// Accepted samples.
-    pub accepted: u64,
-    /// Rejected: NaN or infinite.
-    pub non_finite: u64,
-    /// Rejected: duplicate stamp.
-    pub duplicate: u64,
-    /// Rejected: stamp went backwards.
-    pub backwards: u64,
-    /// Rejected: older than the history buffer.
-    pub out_of_buffer: u64,
-    /// Rejected: no INS sample to pair with.
-    pub ins_gap: u64,
-    /// Rejected: outlier gate.
-    pub outlier: u64,
-    /// Rejected: queue full.
-    pub overflow: u64,
-    /// Rejected: undecodable message.
-    pub decode_error: u64,
-}
 ros_msg!(
     InputCount,
     "ins_health_msgs/msg/InputCount",

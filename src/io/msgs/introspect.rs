@@ -221,41 +221,27 @@ impl Collect {
     }
 }
 
-impl ser::SerializeSeq for Collect {
-    type Ok = Shape;
-    type Error = Unsupported;
-    fn serialize_element<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), Unsupported> {
-        self.items.push(value.serialize(ShapeSer)?);
-        Ok(())
-    }
-    fn end(self) -> Result<Shape, Unsupported> {
-        self.finish()
-    }
+/// Sequences, tuples and tuple structs collect their elements the same way.
+macro_rules! collect_elements {
+    ($($trait:ident :: $method:ident),+) => {$(
+        impl ser::$trait for Collect {
+            type Ok = Shape;
+            type Error = Unsupported;
+            fn $method<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), Unsupported> {
+                self.items.push(value.serialize(ShapeSer)?);
+                Ok(())
+            }
+            fn end(self) -> Result<Shape, Unsupported> {
+                self.finish()
+            }
+        }
+    )+};
 }
-
-impl ser::SerializeTuple for Collect {
-    type Ok = Shape;
-    type Error = Unsupported;
-    fn serialize_element<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), Unsupported> {
-        self.items.push(value.serialize(ShapeSer)?);
-        Ok(())
-    }
-    fn end(self) -> Result<Shape, Unsupported> {
-        self.finish()
-    }
-}
-
-impl ser::SerializeTupleStruct for Collect {
-    type Ok = Shape;
-    type Error = Unsupported;
-    fn serialize_field<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), Unsupported> {
-        self.items.push(value.serialize(ShapeSer)?);
-        Ok(())
-    }
-    fn end(self) -> Result<Shape, Unsupported> {
-        self.finish()
-    }
-}
+collect_elements!(
+    SerializeSeq::serialize_element,
+    SerializeTuple::serialize_element,
+    SerializeTupleStruct::serialize_field
+);
 
 impl ser::SerializeStruct for Collect {
     type Ok = Shape;
