@@ -1,6 +1,6 @@
 //! Tests of the parameters-file loader, overrides and validation.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use super::table::format_f64;
 use super::*;

@@ -1,0 +1,115 @@
+//! Tests of the node's pipeline without DDS: stamps from CDR, live equals replay,
+//! STALE when the aid stalls.
+
+use super::*;
+use crate::io::msgs::{Header, Time, Twist, Vector3, encode_cdr};
+use crate::sim::{SimConfig, Simulator};
+
+fn twist(stamp_ns: i64, v: [f64; 3]) -> Vec<u8> {
+    let m = TwistStamped {
+        header: Header {
+            stamp: Time::from_nanos(stamp_ns),
+            frame_id: "enu".into(),
+        },
+        twist: Twist {
+            linear: Vector3 {
+                x: v[0],
+                y: v[1],
+                z: v[2],
+            },
+            ..Twist::default()
+        },
+    };
+    encode_cdr(&m).unwrap_or_default()
+}
+
+#[test]
+fn stamp_from_cdr() {
+    assert_eq!(
+        header_stamp_ns(&twist(12_345_678_901, [0.0; 3])),
+        Some(12_345_678_901)
+    );
+    assert_eq!(header_stamp_ns(&[0, 1, 0, 0, 1]), None);
+    assert_eq!(header_stamp_ns(&[]), None);
+}
+
+/// Same messages, node time anything: the same states as the pipeline fed log time
+/// (= stamps) like replay does.
+#[test]
+fn live_equals_replay_states() {
+    let params = Params::default();
+    let mut replay = Pipeline::new(&params).unwrap();
+    let mut live = LivePipeline::new(&params).unwrap();
+    let (mut a, mut b) = (Vec::new(), Vec::new());
+    let mut wall = 1_000_000_000_000_i64;
+    for ev in Simulator::new(SimConfig::paper(120.0, 3)) {
+        let (topic, s) = ev.on_default_topic();
+        let cdr = twist(s.stamp_ns, s.velocity);
+        for o in replay.on_message(topic, s.stamp_ns, &cdr) {
+            if let pipeline::Output::State(h) = o {
+                a.push(*h);
+            }
+        }
+        wall += 7_000_000; // played faster than real time
+        for o in live.on_message(topic, wall, &cdr) {
+            if let Output::State(h) = o {
+                b.push(h);
+            }
+        }
+        let _ = live.on_time(wall + 1_000_000);
+    }
+    assert!(a.len() > 1000);
+    assert_eq!(a, b);
+}
+
+/// Aid stops, INS goes on: STALE within aid_timeout (+ a tick); everything stops:
+/// wall time carries the mapping on.
+#[test]
+fn stale_when_aid_stalls() {
+    let params = Params::default();
+    let timeout = crate::estimation::units::s_to_ns(params.estimator.aid_timeout);
+    let stale = |out: &[Output]| {
+        out.iter().any(|o| {
+            matches!(o, Output::Diagnostics(d)
+                if d.status.iter().any(|s| s.level == crate::estimation::health::Level::Stale.as_u8()))
+        })
+    };
+    for ins_goes_on in [true, false] {
+        let mut live = LivePipeline::new(&params).unwrap();
+        let mut stale_at = None;
+        let mut last_aid = 0;
+        let mut t0 = None;
+        let wall0 = 5_000_000_000_000_i64;
+        let mut wall = wall0;
+        for ev in Simulator::new(SimConfig::paper(60.0, 4)) {
+            let (topic, s) = ev.on_default_topic();
+            let aid = topic.starts_with("/aid");
+            let t0 = *t0.get_or_insert(s.stamp_ns);
+            if s.stamp_ns - t0 > 30_000_000_000 && (aid || !ins_goes_on) {
+                continue;
+            }
+            if aid {
+                last_aid = s.stamp_ns;
+            }
+            wall = wall0 + (s.stamp_ns - t0);
+            let mut out = live.on_message(topic, wall, &twist(s.stamp_ns, s.velocity));
+            out.extend(live.on_time(wall));
+            if stale_at.is_none() && stale(&out) {
+                stale_at = live.stamp_time(wall);
+            }
+        }
+        for k in 0..100 {
+            let now = wall + k * 100_000_000;
+            let out = live.on_time(now);
+            if stale_at.is_none() && stale(&out) {
+                stale_at = live.stamp_time(now);
+            }
+        }
+        let t = stale_at.unwrap_or(i64::MAX);
+        assert!(
+            t - last_aid <= timeout + 200_000_000,
+            "ins_goes_on {ins_goes_on}: stale {} ns after the last aid",
+            t.saturating_sub(last_aid)
+        );
+    }
+}
