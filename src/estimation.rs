@@ -10,7 +10,7 @@
 //! |---|---|
 //! | eqs. 4-10 (model), 12-14 (discrete form) | [`model`] |
 //! | M1-M4 (predict, covariance, gain, update) | [`kalman`] |
-//! | M5-M6 (interval identification of `tau_w`, `sigma_w`) | [`bank`] |
+//! | M5-M6 (interval identification of `tau_w`, `sigma_w`) | [`bank`], [`surface`] |
 //! | health flags and levels | [`health`] |
 //! | two channels, input alignment, rejections | [`estimator`] |
 
@@ -20,4 +20,5 @@ pub mod health;
 pub mod kalman;
 pub mod model;
 pub mod params;
+pub mod surface;
 pub mod units;

@@ -29,6 +29,8 @@ use crate::estimation::kalman::{
     Innovation, KalmanError, StepKey, Track, initial_covariance, propagate_state,
 };
 use crate::estimation::model::{DV, DW, Discrete, GyroModel, LoopModel, Scaling};
+pub use crate::estimation::surface::Identification;
+use crate::estimation::surface::Grid;
 
 /// Number of discretisations kept (one per distinct dt seen recently).
 const CACHE_SLOTS: usize = 8;
@@ -94,38 +96,6 @@ pub(crate) enum BankStep {
     /// The columns disagree on the gate: nothing was changed; [`Bank::split`] the bank
     /// and step each column on its own.
     NeedsSplit,
-}
-
-/// Identified gyro-drift model and its 95 % interval (SI).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct Identification {
-    /// Identified correlation time, s.
-    pub tau: f64,
-    /// Interval on tau, s.
-    pub tau_lo: f64,
-    /// Interval on tau, s.
-    pub tau_hi: f64,
-    /// Identified drift SD, rad/s.
-    pub sigma: f64,
-    /// Interval on sigma, rad/s.
-    pub sigma_lo: f64,
-    /// Interval on sigma, rad/s.
-    pub sigma_hi: f64,
-    /// Identified q = 2 sigma^2 / tau, rad^2/s^3.
-    pub q: f64,
-    /// Interval on q over the cells of the region, rad^2/s^3.
-    pub q_lo: f64,
-    /// Interval on q, rad^2/s^3.
-    pub q_hi: f64,
-    /// Correction to the nominal tau, `tau_hat - tau_m`, s.
-    pub d_tau: f64,
-    /// Correction to the nominal sigma, `sigma_hat - sigma_m`, rad/s.
-    pub d_sigma: f64,
-    /// The best cell lies on the boundary of the box.
-    pub at_edge: bool,
-    /// The identified region touches the boundary of the box: the interval is open
-    /// on that side.
-    pub region_at_edge: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -475,84 +445,17 @@ impl Bank {
     }
 
     /// M6: the identified model of column `c` and its interval from the cumulative
-    /// likelihood.
+    /// likelihood ([`crate::estimation::surface`]).
     pub(crate) fn identify(&self, c: usize) -> Identification {
-        let (nt, ns) = (self.cfg.taus.len(), self.cfg.sigmas.len());
-        let l: Vec<f64> = self.lc[..nt * ns].iter().map(|v| v[c]).collect();
-        let at = |i: usize, j: usize| l[i * ns + j];
-        let (mut bi, mut bj, mut best) = (0, 0, f64::NEG_INFINITY);
-        for i in 0..nt {
-            for j in 0..ns {
-                if at(i, j) > best {
-                    (bi, bj, best) = (i, j, at(i, j));
-                }
-            }
+        let ns = self.cfg.sigmas.len();
+        Grid {
+            taus: &self.cfg.taus,
+            sigmas: &self.cfg.sigmas,
+            nominal: self.cfg.nominal,
+            interval_chi2: self.cfg.interval_chi2,
         }
-        let tau = parabolic_peak(&self.cfg.taus, bi, |k| at(k, bj));
-        let sigma = parabolic_peak(&self.cfg.sigmas, bj, |k| at(bi, k));
-        // Region: cells within the chi-square threshold, dilated by one cell.
-        let inside: Vec<bool> = l
-            .iter()
-            .map(|&v| 2.0 * (best - v) <= self.cfg.interval_chi2)
-            .collect();
-        let (mut i_lo, mut i_hi, mut j_lo, mut j_hi) = (bi, bi, bj, bj);
-        let (mut q_lo, mut q_hi) = (f64::INFINITY, 0.0_f64);
-        for i in 0..nt {
-            for j in 0..ns {
-                let near = (i.saturating_sub(1)..=(i + 1).min(nt - 1)).any(|a| {
-                    (j.saturating_sub(1)..=(j + 1).min(ns - 1)).any(|b| inside[a * ns + b])
-                });
-                if !near {
-                    continue;
-                }
-                i_lo = i_lo.min(i);
-                i_hi = i_hi.max(i);
-                j_lo = j_lo.min(j);
-                j_hi = j_hi.max(j);
-                let q = GyroModel {
-                    tau: self.cfg.taus[i],
-                    sigma: self.cfg.sigmas[j],
-                }
-                .q();
-                q_lo = q_lo.min(q);
-                q_hi = q_hi.max(q);
-            }
-        }
-        let q = GyroModel { tau, sigma }.q();
-        Identification {
-            tau,
-            tau_lo: self.cfg.taus[i_lo].min(tau),
-            tau_hi: self.cfg.taus[i_hi].max(tau),
-            sigma,
-            sigma_lo: self.cfg.sigmas[j_lo].min(sigma),
-            sigma_hi: self.cfg.sigmas[j_hi].max(sigma),
-            q,
-            q_lo: q_lo.min(q),
-            q_hi: q_hi.max(q),
-            d_tau: tau - self.cfg.nominal.tau,
-            d_sigma: sigma - self.cfg.nominal.sigma,
-            at_edge: bi == 0 || bi == nt - 1 || bj == 0 || bj == ns - 1,
-            region_at_edge: i_lo == 0 || i_hi == nt - 1 || j_lo == 0 || j_hi == ns - 1,
-        }
+        .identify(|i, j| self.lc[i * ns + j][c])
     }
-}
-
-/// Peak of a log-spaced 1-D profile: a parabola through the best point and its two
-/// neighbours in the log of the grid value; the grid value itself at an edge.
-fn parabolic_peak(grid: &[f64], k: usize, value: impl Fn(usize) -> f64) -> f64 {
-    if k == 0 || k + 1 >= grid.len() {
-        return grid[k];
-    }
-    let (lm, l0, lp) = (value(k - 1), value(k), value(k + 1));
-    let (um, u0, up) = (grid[k - 1].ln(), grid[k].ln(), grid[k + 1].ln());
-    let curvature = lm - 2.0 * l0 + lp;
-    if !curvature.is_finite() || curvature >= 0.0 {
-        return grid[k];
-    }
-    // Uniform spacing in ln: offset in units of the half-step.
-    let h = 0.5 * (up - um);
-    let offset = (0.5 * h * (lm - lp) / curvature).clamp(-0.5 * (u0 - um), 0.5 * (up - u0));
-    (u0 + offset).exp()
 }
 
 #[cfg(test)]

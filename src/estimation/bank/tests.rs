@@ -38,9 +38,9 @@ mod grid {
         let peak: f64 = 37.0;
         let f = |k: usize| -(grid[k].ln() - peak.ln()).powi(2);
         let k = (0..9).max_by(|&a, &b| f(a).total_cmp(&f(b))).unwrap();
-        let got = parabolic_peak(&grid, k, f);
+        let got = crate::estimation::surface::parabolic_peak(&grid, k, f);
         assert!((got / peak - 1.0).abs() < 1e-12, "{got}");
-        assert_eq!(parabolic_peak(&grid, 0, f), 1.0);
+        assert_eq!(crate::estimation::surface::parabolic_peak(&grid, 0, f), 1.0);
     }
 
     #[test]
