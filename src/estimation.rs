@@ -13,8 +13,10 @@
 //! | M5-M6 (interval identification of `tau_w`, `sigma_w`) | [`bank`], [`surface`] |
 //! | health flags and levels | [`health`] |
 //! | two channels, input alignment, rejections | [`estimator`] |
+//! | the coupled navigation-frame error model of a strapdown INS, its filter and bank | [`coupled`] |
 
 pub mod bank;
+pub mod coupled;
 pub mod estimator;
 pub mod health;
 pub mod kalman;

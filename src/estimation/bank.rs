@@ -29,8 +29,8 @@ use crate::estimation::kalman::{
     Innovation, KalmanError, StepKey, Track, initial_covariance, propagate_state,
 };
 use crate::estimation::model::{DV, DW, Discrete, GyroModel, LoopModel, Scaling};
-pub use crate::estimation::surface::Identification;
 use crate::estimation::surface::Grid;
+pub use crate::estimation::surface::Identification;
 
 /// Number of discretisations kept (one per distinct dt seen recently).
 const CACHE_SLOTS: usize = 8;

@@ -33,7 +33,7 @@ const FREEZE_AFTER: u32 = 20;
 
 /// A Kalman step could not be taken; the cell's state is unchanged.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-pub(crate) enum KalmanError {
+pub enum KalmanError {
     /// The observation is NaN or infinite, or beyond what an INS velocity error can be
     /// ([`crate::estimation::bank::MAX_OBSERVATION`]).
     #[error("observation z = {z} m/s is not finite or out of range")]
@@ -81,7 +81,7 @@ pub(crate) struct StepKey {
 
 /// Innovation of one step.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Innovation {
+pub struct Innovation {
     /// `nu = z - H x-`, m/s.
     pub nu: f64,
     /// `S = H P- H^T + r`, (m/s)^2.

@@ -1,0 +1,344 @@
+//! Modules M5-M6 on the coupled model: a bank of [`CoupledCell`]s over the
+//! `(tau_w, sigma_w)` box, one gyro-drift model shared by the three gyro axes.
+//!
+//! Why shared: the gyros of one IMU are usually of one type and their drift models are
+//! alike, and a bank per axis would need the product of three grids (10^7 cells at
+//! 13 x 17 each); the data of a flight do not separate three drift models anyway, since
+//! the vertical gyro shows only through the azimuth in manoeuvres. Each cell is one
+//! 13-state filter of both horizontal channels, so its likelihood is the joint one of
+//! both channels' innovations; the GLR, the mixture and the identification are the
+//! paper bank's ([`crate::estimation::bank`]) on that joint likelihood.
+//!
+//! The covariances depend on the data here, so neither the gain freezing nor the
+//! east/north sharing of the paper bank apply; the cost is kept down by the structure
+//! of `Phi` ([`super::filter`]) and by discretising once per `tau_w` row per step.
+
+use nalgebra::{Matrix4, SVector, Vector4};
+
+use super::filter::{CoupledCell, Row};
+use super::kinematics::FlightStep;
+use super::model::{
+    self, ACC, CoupledModel, DT, Discrete, GYR, LAT, MAX_SUBSTEP_S, Mat, N, PE, PN, PU, SCALE,
+    State, VE, VN,
+};
+use crate::estimation::kalman::{Innovation, KalmanError};
+use crate::estimation::model::GyroModel;
+use crate::estimation::surface::{Grid, Identification};
+
+/// Initial standard deviations of the navigation errors (SI).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct InitialSigmas {
+    /// Horizontal velocity error, m/s.
+    pub velocity: f64,
+    /// Tilt error (east and north), rad.
+    pub tilt: f64,
+    /// Azimuth error, rad.
+    pub azimuth: f64,
+    /// Latitude error, rad.
+    pub latitude: f64,
+    /// Aid latency error, s.
+    pub latency: f64,
+}
+
+/// Configuration of a coupled bank (SI).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoupledConfig {
+    /// The error model.
+    pub model: CoupledModel,
+    /// The a-priori gyro model (the nominal cell).
+    pub nominal: GyroModel,
+    /// Grid of correlation times, s, increasing.
+    pub taus: Vec<f64>,
+    /// Grid of drift SDs, rad/s, increasing.
+    pub sigmas: Vec<f64>,
+    /// Initial uncertainty.
+    pub initial: InitialSigmas,
+    /// Forgetting time constant, s.
+    pub forgetting_time: f64,
+    /// Interval threshold on `2 (max L_c - L_c)`.
+    pub interval_chi2: f64,
+    /// Mixture weights below this are dropped.
+    pub weight_floor: f64,
+}
+
+/// The outcome of one aid sample, per channel (E, N): the selected cell's innovation
+/// before the update, and whether the channel passed the gate and updated.
+pub type ChannelSteps = [(Innovation, bool); 2];
+
+/// The mixture estimate in SI: state and covariance of the 13-state model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mixture {
+    /// State, SI.
+    pub x: State,
+    /// Covariance, SI.
+    pub p: Mat,
+}
+
+/// The coupled bank.
+#[derive(Debug, Clone)]
+pub struct CoupledBank {
+    cfg: CoupledConfig,
+    /// Grid cells row-major over (tau, sigma), then the nominal cell.
+    cells: Vec<CoupledCell>,
+    /// Discretisation row (tau) of each cell.
+    row: Vec<u16>,
+    /// Cumulative log-likelihood.
+    lc: Vec<f64>,
+    /// Forgetting log-likelihood.
+    lf: Vec<f64>,
+    best_f: usize,
+    q_fixed: SVector<f64, N>,
+    /// The tau of each discretisation row: the grid's, then the nominal's.
+    row_tau: Vec<f64>,
+}
+
+impl CoupledBank {
+    /// A bank at the initial state.
+    pub fn new(cfg: CoupledConfig) -> Self {
+        let p0 = |sigma: f64| initial_covariance(&cfg, sigma);
+        let mut cells = Vec::new();
+        let mut row = Vec::new();
+        for (i, _) in cfg.taus.iter().enumerate() {
+            for &s in &cfg.sigmas {
+                cells.push(CoupledCell::new(State::zeros(), p0(s), s * SCALE[GYR]));
+                row.push(i as u16);
+            }
+        }
+        cells.push(CoupledCell::new(
+            State::zeros(),
+            p0(cfg.nominal.sigma),
+            cfg.nominal.sigma * SCALE[GYR],
+        ));
+        row.push(cfg.taus.len() as u16);
+        let n = cells.len();
+        let row_tau = cfg
+            .taus
+            .iter()
+            .copied()
+            .chain(std::iter::once(cfg.nominal.tau))
+            .collect();
+        Self {
+            q_fixed: model::q_fixed(&cfg.model),
+            cfg,
+            cells,
+            row,
+            lc: vec![0.0; n],
+            lf: vec![0.0; n],
+            best_f: n - 1,
+            row_tau,
+        }
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &CoupledConfig {
+        &self.cfg
+    }
+
+    fn nominal_index(&self) -> usize {
+        self.cells.len() - 1
+    }
+
+    /// One aid sample: every cell predicted over the flight step, each channel gated on
+    /// the selected cell (largest forgetting likelihood) and updated with `z` (m/s,
+    /// E and N) of noise variance `r` ((m/s)^2).
+    ///
+    /// # Errors
+    /// [`KalmanError::BadObservation`], [`KalmanError::BadVariance`] for bad `z` or
+    /// `r` (nothing changed); [`KalmanError::NotPositiveDefinite`] if a cell lost
+    /// definiteness (that cell skips the update).
+    pub fn step(
+        &mut self,
+        fs: &FlightStep,
+        z: [f64; 2],
+        r: [f64; 2],
+        gate: f64,
+    ) -> Result<ChannelSteps, KalmanError> {
+        if let Some(&bad) = z
+            .iter()
+            .find(|v| !v.is_finite() || v.abs() > crate::estimation::bank::MAX_OBSERVATION)
+        {
+            return Err(KalmanError::BadObservation { z: bad });
+        }
+        if let Some(&bad) = r.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+            return Err(KalmanError::BadVariance { r: bad });
+        }
+        let discs = self.discretize(fs);
+        let rows =
+            model::observation_rows(fs.acceleration).map(|(i, hi, hj)| Row { i, hi, j: DT, hj });
+        // Gate each channel on the selected cell, before anything changes.
+        let mut sel = self.cells[self.best_f].clone();
+        for d in &discs[self.row[self.best_f] as usize] {
+            sel.predict(d);
+        }
+        let selected: [Innovation; 2] = std::array::from_fn(|c| {
+            let s = sel.innovation(&rows[c], z[c], r[c]);
+            Innovation { nu: s.nu, s: s.s }
+        });
+        let pass: [bool; 2] = std::array::from_fn(|c| selected[c].normalised().abs() <= gate);
+        let lambda = (-fs.dt / self.cfg.forgetting_time).exp();
+        let mut failure = None;
+        let mut best = (0, f64::NEG_INFINITY);
+        for (k, cell) in self.cells.iter_mut().enumerate() {
+            for d in &discs[self.row[k] as usize] {
+                cell.predict(d);
+            }
+            let mut l = 0.0;
+            for c in 0..2 {
+                if !pass[c] {
+                    continue;
+                }
+                match cell.update(&rows[c], z[c], r[c]) {
+                    Ok(s) => l += s.log_likelihood(),
+                    Err(e) => failure = Some(e),
+                }
+            }
+            self.lc[k] += l;
+            let f = lambda * self.lf[k] + l;
+            self.lf[k] = f;
+            if f > best.1 {
+                best = (k, f);
+            }
+        }
+        self.best_f = best.0;
+        match failure {
+            Some(e) => Err(e),
+            None => Ok([(selected[0], pass[0]), (selected[1], pass[1])]),
+        }
+    }
+
+    /// The step's discretisation per tau row, in pieces of at most
+    /// [`MAX_SUBSTEP_S`] (the flight state held over a long step).
+    fn discretize(&self, fs: &FlightStep) -> Vec<Vec<Discrete>> {
+        if fs.dt <= 0.0 {
+            return vec![Vec::new(); self.row_tau.len()];
+        }
+        let pieces = (fs.dt / MAX_SUBSTEP_S).ceil().max(1.0);
+        let h = fs.dt / pieces;
+        let base = model::step_base(
+            &model::a_matrix(&self.cfg.model, &fs.flight),
+            &self.q_fixed,
+            h,
+        );
+        self.row_tau
+            .iter()
+            .map(|&tau| vec![base.for_tau(tau); pieces as usize])
+            .collect()
+    }
+
+    /// Mixture weights: `w_c ~ exp(L_f,c - max L_f)`, small ones dropped; pairs
+    /// `(cell, weight)` summing to 1.
+    pub fn weights(&self) -> Vec<(usize, f64)> {
+        let max = self.lf[self.best_f];
+        let floor = self.cfg.weight_floor.ln();
+        let mut w: Vec<(usize, f64)> = self
+            .lf
+            .iter()
+            .enumerate()
+            .filter_map(|(i, l)| {
+                let d = l - max;
+                (d >= floor).then(|| (i, d.exp()))
+            })
+            .collect();
+        let sum: f64 = w.iter().map(|p| p.1).sum();
+        w.iter_mut().for_each(|p| p.1 /= sum);
+        w
+    }
+
+    /// The mixture state and covariance, SI: `x = sum w x_c`,
+    /// `P = sum w (P_c + (x_c - x)(x_c - x)^T)`.
+    pub fn mixture(&self) -> Mixture {
+        let w = self.weights();
+        let x: State = w.iter().map(|&(i, wi)| self.cells[i].x * wi).sum();
+        let mut p = Mat::zeros();
+        for &(i, wi) in &w {
+            let dx = self.cells[i].x - x;
+            p += (self.cells[i].p + dx * dx.transpose()) * wi;
+        }
+        let p = (p + p.transpose()) * 0.5;
+        Mixture {
+            x: State::from_fn(|i, _| x[i] / SCALE[i]),
+            p: Mat::from_fn(|i, j| p[(i, j)] / (SCALE[i] * SCALE[j])),
+        }
+    }
+
+    /// The GLR statistic of the nominal model: `2 (max L_c - L_nominal)`.
+    pub fn glr(&self) -> f64 {
+        let max = self.lc.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        2.0 * (max - self.lc[self.nominal_index()])
+    }
+
+    /// Subtracts the maxima from `L_c` and `L_f` (every difference unchanged).
+    pub fn renormalise(&mut self) {
+        for l in [&mut self.lc, &mut self.lf] {
+            let max = l.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            if max.is_finite() {
+                l.iter_mut().for_each(|v| *v -= max);
+            }
+        }
+    }
+
+    /// M6: the identified model and its interval.
+    pub fn identify(&self) -> Identification {
+        let ns = self.cfg.sigmas.len();
+        Grid {
+            taus: &self.cfg.taus,
+            sigmas: &self.cfg.sigmas,
+            nominal: self.cfg.nominal,
+            interval_chi2: self.cfg.interval_chi2,
+        }
+        .identify(|i, j| self.lc[i * ns + j])
+    }
+}
+
+/// `P0` of a cell with drift SD `sigma` (rad/s), internal units: the navigation errors
+/// from [`InitialSigmas`], the sensor errors from their stationary distribution.
+fn initial_covariance(cfg: &CoupledConfig, sigma: f64) -> Mat {
+    let i = &cfg.initial;
+    let mut sd = [0.0; N];
+    sd[VE] = i.velocity;
+    sd[VN] = i.velocity;
+    sd[PE] = i.tilt;
+    sd[PN] = i.tilt;
+    sd[PU] = i.azimuth;
+    sd[LAT] = i.latitude;
+    for k in 0..3 {
+        sd[ACC + k] = cfg.model.accel_sigma;
+        sd[GYR + k] = sigma;
+    }
+    sd[DT] = i.latency;
+    Mat::from_diagonal(&SVector::<f64, N>::from_fn(|k, _| {
+        (sd[k] * SCALE[k]).powi(2)
+    }))
+}
+
+/// The paper's one-channel state `[dV, delta, da, dw]` of channel `c` (0 east, 1 north)
+/// seen in the coupled state, as a linear map of it (SI), for a body-to-ENU attitude
+/// `att`: east `[dV_E, phi_N, (C nabla)_E, -(C eps)_N]`, north
+/// `[dV_N, -phi_E, (C nabla)_N, (C eps)_E]`. With the Earth rate and the transport rate
+/// off, `f = [0, 0, g]` and `C = I`, each channel of the coupled model is the paper's
+/// eqs. 4-10 in these coordinates (a test checks it).
+pub fn channel_map(c: usize, att: &nalgebra::Matrix3<f64>) -> nalgebra::SMatrix<f64, 4, N> {
+    let mut t = nalgebra::SMatrix::<f64, 4, N>::zeros();
+    let (v, tilt, tilt_sign, acc_row, gyro_row, gyro_sign) = match c {
+        0 => (VE, PN, 1.0, 0, 1, -1.0),
+        _ => (VN, PE, -1.0, 1, 0, 1.0),
+    };
+    t[(0, v)] = 1.0;
+    t[(1, tilt)] = tilt_sign;
+    for j in 0..3 {
+        t[(2, ACC + j)] = att[(acc_row, j)];
+        t[(3, GYR + j)] = gyro_sign * att[(gyro_row, j)];
+    }
+    t
+}
+
+/// Channel `c`'s paper state and its covariance from the mixture (SI).
+pub fn channel_view(
+    m: &Mixture,
+    c: usize,
+    att: &nalgebra::Matrix3<f64>,
+) -> (Vector4<f64>, Matrix4<f64>) {
+    let t = channel_map(c, att);
+    let p = t * m.p * t.transpose();
+    (t * m.x, (p + p.transpose()) * 0.5)
+}

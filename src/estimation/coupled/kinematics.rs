@@ -1,0 +1,173 @@
+//! What the coupled model needs to know about the flight, from what an INS publishes.
+//!
+//! At every aid step the model's `A` is built from the step's mean specific force, the
+//! velocity, the attitude and the position ([`Flight`]). They come from:
+//!
+//! - **specific force**: the INS velocity's rate over the step with gravity and the
+//!   Coriolis and transport terms removed, `f = dV/dt + (2 w_ie + w_en) x V - g`
+//!   (always available), or the mean of `C_b^n f_b` over the IMU samples of the step
+//!   (`sensor_msgs/Imu` with orientation) when there are any;
+//! - **attitude**: the IMU orientation when given; otherwise the *flight attitude*:
+//!   heading along the track, pitch along the flight path, and the bank of a
+//!   coordinated turn (the lateral specific force balanced by the bank). For sensor
+//!   errors of the same statistics on every axis that frame is as good as the body's:
+//!   what matters is how the sensor axes turn against the navigation frame, and an
+//!   aircraft turns with its track;
+//! - **latitude and height**: the INS's position (`sensor_msgs/NavSatFix`) when given,
+//!   else the parameters (a rig at a fixed site).
+//!
+//! The latency row uses the horizontal acceleration of the step (`dV/dt`).
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::model::{Flight, Terms};
+
+/// Below this horizontal speed (m/s) the track has no direction: the last flight
+/// attitude is kept.
+const MIN_TRACK_SPEED: f64 = 1.0;
+
+/// One paired INS sample as the coupled model takes it (ENU, SI).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NavSample {
+    /// Filter time, ns (the aid stamp minus the compensated latency).
+    pub t_ns: i64,
+    /// INS velocity at `t_ns`, ENU, m/s.
+    pub velocity: Vector3<f64>,
+    /// From the IMU over the step since the previous sample: the mean specific force
+    /// (ENU, m/s^2) and the attitude (body to ENU) at the end.
+    pub imu: Option<(Vector3<f64>, Matrix3<f64>)>,
+    /// Latitude (rad) and height (m) of the INS, when it publishes them.
+    pub position: Option<(f64, f64)>,
+}
+
+/// One step of the flight: its duration, `A`'s inputs and the horizontal acceleration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlightStep {
+    /// Step, s (0 at the first sample).
+    pub dt: f64,
+    /// The step's mean flight state.
+    pub flight: Flight,
+    /// Horizontal acceleration over the step (E, N), m/s^2.
+    pub acceleration: [f64; 2],
+    /// Whether the specific force and attitude came from the IMU.
+    pub from_imu: bool,
+}
+
+/// Turns consecutive paired INS samples into flight steps.
+#[derive(Debug, Clone)]
+pub struct Kinematics {
+    terms: Terms,
+    /// Site latitude (rad) and height (m) when the INS gives none.
+    site: (f64, f64),
+    last: Option<NavSample>,
+    position: (f64, f64),
+    attitude: Matrix3<f64>,
+}
+
+impl Kinematics {
+    /// A tracker for `terms`, with the fixed-site position `site` (latitude rad, height
+    /// m) used until the INS gives one.
+    pub fn new(terms: Terms, site: (f64, f64)) -> Self {
+        Self {
+            terms,
+            site,
+            last: None,
+            position: site,
+            attitude: Matrix3::identity(),
+        }
+    }
+
+    /// The flight step from the previous sample to `s`.
+    pub fn step(&mut self, s: &NavSample) -> FlightStep {
+        if let Some(p) = s.position {
+            self.position = p;
+        }
+        let (lat, h) = self.position;
+        let prev = self.last.replace(*s);
+        let dt = prev.map_or(0.0, |p| crate::estimation::units::ns_to_s(s.t_ns - p.t_ns));
+        let (v_mean, dv) = match prev {
+            Some(p) if dt > 0.0 => ((s.velocity + p.velocity) * 0.5, s.velocity - p.velocity),
+            _ => (s.velocity, Vector3::zeros()),
+        };
+        let from_velocity = if dt > 0.0 {
+            self.terms.specific_force(&dv, dt, &v_mean, lat, h)
+        } else {
+            self.terms
+                .specific_force(&Vector3::zeros(), 1.0, &v_mean, lat, h)
+        };
+        let (specific_force, from_imu) = match s.imu {
+            Some((f, c)) => {
+                self.attitude = c;
+                (f, true)
+            }
+            None => {
+                if let Some(c) = flight_attitude(&v_mean, &from_velocity) {
+                    self.attitude = c;
+                }
+                (from_velocity, false)
+            }
+        };
+        let acceleration = if dt > 0.0 {
+            [dv.x / dt, dv.y / dt]
+        } else {
+            [0.0; 2]
+        };
+        FlightStep {
+            dt,
+            flight: Flight {
+                velocity: v_mean,
+                specific_force,
+                attitude: self.attitude,
+                latitude: lat,
+                height: h,
+            },
+            acceleration,
+            from_imu,
+        }
+    }
+
+    /// Forgets the previous sample (after a reset); the position stays.
+    pub fn restart(&mut self) {
+        self.last = None;
+        self.position = self.site;
+        self.attitude = Matrix3::identity();
+    }
+}
+
+/// Body (forward-right-down) to ENU of an aircraft in coordinated flight with
+/// velocity `v` and specific force `f` (ENU): yaw along the track, pitch along the
+/// flight path, roll balancing the lateral specific force. None below
+/// [`MIN_TRACK_SPEED`].
+pub fn flight_attitude(v: &Vector3<f64>, f: &Vector3<f64>) -> Option<Matrix3<f64>> {
+    let vh = v.x.hypot(v.y);
+    if vh < MIN_TRACK_SPEED {
+        return None;
+    }
+    let yaw = v.x.atan2(v.y);
+    let pitch = v.z.atan2(vh);
+    let (sy, cy) = yaw.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    // The roll that leaves no specific force along the body y axis (no sideslip):
+    // tan(roll) = f_lateral / (f_up cos(pitch) - f_forward sin(pitch)).
+    let lateral = f.x * cy - f.y * sy;
+    let forward = f.x * sy + f.y * cy;
+    let roll = lateral.atan2(f.z * cp - forward * sp);
+    Some(enu_from_ned() * ned_from_body(yaw, pitch, roll))
+}
+
+/// `C_b^NED` of yaw-pitch-roll Euler angles (rad): `Rz(yaw) Ry(pitch) Rx(roll)`.
+pub fn ned_from_body(yaw: f64, pitch: f64, roll: f64) -> Matrix3<f64> {
+    let (sy, cy) = yaw.sin_cos();
+    let (sp, cp) = pitch.sin_cos();
+    let (sr, cr) = roll.sin_cos();
+    let rz = Matrix3::new(cy, -sy, 0.0, sy, cy, 0.0, 0.0, 0.0, 1.0);
+    let ry = Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp);
+    let rx = Matrix3::new(1.0, 0.0, 0.0, 0.0, cr, -sr, 0.0, sr, cr);
+    rz * ry * rx
+}
+
+/// The rotation from NED to ENU components (a proper rotation: both frames are
+/// right-handed).
+pub fn enu_from_ned() -> Matrix3<f64> {
+    Matrix3::new(0.0, 1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, -1.0)
+}

@@ -1,0 +1,510 @@
+//! The coupled error model of a strapdown INS in the local-level navigation frame
+//! (ENU), the phi-angle (true-frame) perturbation form, and its discretisation.
+//!
+//! State `x` (SI), [`N`] = 13:
+//!
+//! ```text
+//! x = [dV_E, dV_N, phi_E, phi_N, phi_U, dL, nabla_x, nabla_y, nabla_z, eps_x, eps_y, eps_z, dt_aid]
+//! ```
+//!
+//! `dV` the horizontal velocity error (m/s; the vertical channel is aided: `dV_U = 0`,
+//! `dh = 0`); `phi` the attitude error (rad) defined by
+//! `C_b^n(INS) = (I - [phi x]) C_b^n(true)`, `phi_U` the azimuth error; `dL` the
+//! latitude error (rad); `nabla` the accelerometer errors and `eps` the gyro drifts in
+//! body axes (first-order Gauss-Markov each, the paper's eqs. 6-7 per axis); `dt_aid`
+//! the error of the compensated aid latency (s, a random constant).
+//!
+//! Continuous model (Titterton & Weston, ch. 12; Groves, ch. 14):
+//!
+//! ```text
+//! dV'   = f x phi + C nabla - (2 w_ie + w_en) x dV - (2 dw_ie + dw_en) x V     (E, N rows)
+//! phi'  = -w_in x phi + dw_in - C eps
+//! dL'   = dV_N / (R_M + h)
+//! nabla' = -nabla / tau_a + w_a,   eps' = -eps / tau_w + w_w,   dt_aid' = 0
+//! dw_ie = [0, -Omega sin L, Omega cos L] dL
+//! dw_en = [-dV_N / (R_M + h), dV_E / (R_N + h), dV_E tan L / (R_N + h) + V_E sec^2 L / (R_N + h) dL]
+//! ```
+//!
+//! with `f` the specific force, `V` the velocity, `C` the body-to-ENU attitude, all in
+//! ENU, `w_ie = [0, Omega cos L, Omega sin L]`,
+//! `w_en = [-V_N / (R_M + h), V_E / (R_N + h), V_E tan L / (R_N + h)]`, WGS-84 radii.
+//! Velocity random walk and angle random walk drive `dV` and `phi` as white noise.
+//! Observation of one horizontal channel `i` (E or N):
+//!
+//! ```text
+//! z_i = V_INS,i(t - d0) - V_aid,i(t) = dV_i + a_i dt_aid + theta_i
+//! ```
+//!
+//! where `d0` is the compensated aid latency and `a` the horizontal acceleration: an aid
+//! late by `d` reports the velocity of `t - d`, which differs from the one at
+//! `t - d0` by `a (d - d0)` to first order.
+//!
+//! Neglected (stated, not forgotten): the height error (aided), the gravity error of the
+//! latitude error, the variation of the radii with latitude, products of errors.
+//!
+//! # Discretisation
+//! `A` changes at every step with `f`, `V`, `C` and `L`; over one aid interval
+//! (0.1 s) it is taken constant at the step's mean values, and eqs. 13-14 are summed as
+//! Taylor series:
+//!
+//! ```text
+//! Phi = sum_(k<=4) (A dt)^k / k!
+//! Qd  = sum_k T_k dt^(k+1) / (k+1)!,   T_0 = Q,   T_k = A T_(k-1) + T_(k-1) A^T
+//! ```
+//!
+//! (`Qd = int_0^dt e^(As) Q e^(A^T s) ds` expanded), the fixed noise to `T_3`. Only the
+//! drift rows of `A` depend on a cell's `tau_w`, so the step is computed once
+//! ([`step_base`]) and each `tau_w` row adds its drift columns from `U_k = A^k E`
+//! ([`StepBase::for_tau`]). The Gauss-Markov rows are exact (`exp(-dt / tau)`). Against
+//! a fine integration (a test) `Phi` is within 1e-9 relative, and the covariance one
+//! step later within 1e-9 at 0.1 s and 1e-7 at 1 s. Longer steps are cut into pieces of
+//! at most [`MAX_SUBSTEP_S`].
+//!
+//! # Scaled units
+//! Inside the filters the state is in `[m/s, m/s, mrad x 3, mrad, mg x 3, deg/h x 3, s]`
+//! ([`SCALE`]), which keeps the covariance between about 1e-8 and 1e4.
+//!
+//! References: D. H. Titterton, J. L. Weston, *Strapdown Inertial Navigation
+//! Technology*, 2nd ed., 2004, ch. 12.3 (phi-angle error equations); P. D. Groves,
+//! *Principles of GNSS, Inertial, and Multisensor Integrated Navigation Systems*, 2nd
+//! ed., 2013, ch. 14.2 (local-navigation-frame error propagation), ch. 2.4 (WGS-84).
+
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
+
+use crate::estimation::units::{DEG_PER_HOUR, MILLI_G, MILLIRAD};
+
+/// State dimension.
+pub const N: usize = 13;
+/// State vector.
+pub type State = SVector<f64, N>;
+/// Square matrix of the state dimension.
+pub type Mat = SMatrix<f64, N, N>;
+
+/// East velocity error, m/s.
+pub const VE: usize = 0;
+/// North velocity error, m/s.
+pub const VN: usize = 1;
+/// Attitude error about east, rad.
+pub const PE: usize = 2;
+/// Attitude error about north, rad.
+pub const PN: usize = 3;
+/// Azimuth error (about up), rad.
+pub const PU: usize = 4;
+/// Latitude error, rad.
+pub const LAT: usize = 5;
+/// First accelerometer error (body x), m/s^2; then y, z.
+pub const ACC: usize = 6;
+/// First gyro drift (body x), rad/s; then y, z.
+pub const GYR: usize = 9;
+/// Aid latency error, s.
+pub const DT: usize = 12;
+
+/// Internal units per SI unit.
+pub const SCALE: [f64; N] = [
+    1.0,
+    1.0,
+    1.0 / MILLIRAD,
+    1.0 / MILLIRAD,
+    1.0 / MILLIRAD,
+    1.0 / MILLIRAD,
+    1.0 / MILLI_G,
+    1.0 / MILLI_G,
+    1.0 / MILLI_G,
+    1.0 / DEG_PER_HOUR,
+    1.0 / DEG_PER_HOUR,
+    1.0 / DEG_PER_HOUR,
+    1.0,
+];
+
+/// Steps longer than this (an aid gap) are propagated in pieces, s.
+pub const MAX_SUBSTEP_S: f64 = 1.0;
+
+/// WGS-84 and the Earth's rotation.
+pub mod earth {
+    /// Semi-major axis, m.
+    pub const A: f64 = 6_378_137.0;
+    /// First eccentricity squared.
+    pub const E2: f64 = 6.694_379_990_14e-3;
+    /// Earth rotation rate, rad/s.
+    pub const OMEGA: f64 = 7.292_115e-5;
+    /// Flattening.
+    const F: f64 = 1.0 / 298.257_223_563;
+    /// Normal gravity at the equator, m/s^2.
+    const GAMMA_E: f64 = 9.780_325_335_9;
+    /// Somigliana's constant k = (b gamma_p) / (a gamma_e) - 1.
+    const K: f64 = 1.931_852_652_41e-3;
+    /// `m = Omega^2 a^2 b / GM`.
+    const M: f64 = 3.449_786_506_84e-3;
+
+    /// Meridian radius of curvature R_M(L), m.
+    pub fn meridian_radius(lat: f64) -> f64 {
+        let s2 = lat.sin().powi(2);
+        A * (1.0 - E2) / (1.0 - E2 * s2).powf(1.5)
+    }
+
+    /// Transverse (prime vertical) radius of curvature R_N(L), m.
+    pub fn transverse_radius(lat: f64) -> f64 {
+        A / (1.0 - E2 * lat.sin().powi(2)).sqrt()
+    }
+
+    /// Normal gravity at latitude `lat` (rad) and ellipsoidal height `h` (m), m/s^2:
+    /// Somigliana's formula with the second-order free-air correction.
+    pub fn gravity(lat: f64, h: f64) -> f64 {
+        let s2 = lat.sin().powi(2);
+        let g0 = GAMMA_E * (1.0 + K * s2) / (1.0 - E2 * s2).sqrt();
+        g0 * (1.0 - 2.0 / A * (1.0 + F + M - 2.0 * F * s2) * h + 3.0 * h * h / (A * A))
+    }
+}
+
+/// Which terms of the model are on (all of them in use; tests switch some off to show
+/// that the model reduces to the paper's).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Terms {
+    /// Earth rate Omega in `w_ie` and its error terms.
+    pub earth_rate: bool,
+    /// Transport rate `w_en` and its error terms.
+    pub transport_rate: bool,
+    /// A spherical Earth of this radius (m) instead of the WGS-84 radii, and this
+    /// gravity (m/s^2) instead of normal gravity.
+    pub sphere: Option<(f64, f64)>,
+}
+
+impl Default for Terms {
+    fn default() -> Self {
+        Self {
+            earth_rate: true,
+            transport_rate: true,
+            sphere: None,
+        }
+    }
+}
+
+/// What the flight does over one step, ENU, SI: what `A` is built from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Flight {
+    /// Velocity, m/s.
+    pub velocity: Vector3<f64>,
+    /// Specific force (the step's mean), m/s^2.
+    pub specific_force: Vector3<f64>,
+    /// Body-to-ENU attitude.
+    pub attitude: Matrix3<f64>,
+    /// Latitude, rad.
+    pub latitude: f64,
+    /// Ellipsoidal height, m.
+    pub height: f64,
+}
+
+/// The rates and radii of a flight state.
+#[derive(Debug, Clone, Copy)]
+pub struct Rates {
+    /// Earth rate in ENU, rad/s.
+    pub w_ie: Vector3<f64>,
+    /// Transport rate in ENU, rad/s.
+    pub w_en: Vector3<f64>,
+    /// R_M + h, m.
+    pub rm: f64,
+    /// R_N + h, m.
+    pub rn: f64,
+    /// Gravity magnitude, m/s^2.
+    pub gravity: f64,
+}
+
+impl Terms {
+    /// Earth rate, transport rate, radii and gravity at `velocity`, `latitude`, `height`.
+    pub fn rates(&self, velocity: &Vector3<f64>, latitude: f64, height: f64) -> Rates {
+        let (rm, rn, gravity) = match self.sphere {
+            Some((r, g)) => (r, r, g),
+            None => (
+                earth::meridian_radius(latitude) + height,
+                earth::transverse_radius(latitude) + height,
+                earth::gravity(latitude, height),
+            ),
+        };
+        let omega = if self.earth_rate { earth::OMEGA } else { 0.0 };
+        let (s, c) = latitude.sin_cos();
+        let w_en = if self.transport_rate {
+            Vector3::new(
+                -velocity.y / rm,
+                velocity.x / rn,
+                velocity.x * latitude.tan() / rn,
+            )
+        } else {
+            Vector3::zeros()
+        };
+        Rates {
+            w_ie: Vector3::new(0.0, omega * c, omega * s),
+            w_en,
+            rm,
+            rn,
+            gravity,
+        }
+    }
+
+    /// The specific force (ENU, m/s^2) that makes the velocity change by `dv` (m/s) over
+    /// `dt` (s) at mean velocity `v`: `f = dV/dt + (2 w_ie + w_en) x V - g`.
+    pub fn specific_force(
+        &self,
+        dv: &Vector3<f64>,
+        dt: f64,
+        v: &Vector3<f64>,
+        latitude: f64,
+        height: f64,
+    ) -> Vector3<f64> {
+        let r = self.rates(v, latitude, height);
+        dv / dt + (2.0 * r.w_ie + r.w_en).cross(v) + Vector3::new(0.0, 0.0, r.gravity)
+    }
+}
+
+/// The error model's fixed parameters (SI).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct CoupledModel {
+    /// Accelerometer error SD per axis, m/s^2.
+    pub accel_sigma: f64,
+    /// Accelerometer error correlation time, s.
+    pub accel_tau: f64,
+    /// Velocity random walk, m/s/sqrt(s).
+    pub velocity_random_walk: f64,
+    /// Angle random walk, rad/sqrt(s).
+    pub angle_random_walk: f64,
+    /// Random walk of the aid latency, s/sqrt(s) (0: a constant).
+    pub latency_random_walk: f64,
+    /// Terms on.
+    pub terms: Terms,
+}
+
+/// `A` in internal units for a flight state, without the gyro-drift decay (which is
+/// the only part that depends on a cell's `tau_w`, added by [`with_drift_decay`]).
+pub fn a_matrix(m: &CoupledModel, fl: &Flight) -> Mat {
+    let mut a = Mat::zeros();
+    let t = &m.terms;
+    let r = t.rates(&fl.velocity, fl.latitude, fl.height);
+    let (v, f, c) = (&fl.velocity, &fl.specific_force, &fl.attitude);
+    let (s, co) = fl.latitude.sin_cos();
+    let omega = r.w_ie.norm();
+    let tan = fl.latitude.tan();
+    let sec2 = 1.0 / (co * co);
+    let tr = if t.transport_rate { 1.0 } else { 0.0 };
+    // Velocity rows: f x phi, C nabla, -w x dV, -(2 dw_ie + dw_en) x V.
+    a[(VE, PN)] = -f.z;
+    a[(VE, PU)] = f.y;
+    a[(VN, PE)] = f.z;
+    a[(VN, PU)] = -f.x;
+    for j in 0..3 {
+        a[(VE, ACC + j)] = c[(0, j)];
+        a[(VN, ACC + j)] = c[(1, j)];
+    }
+    let w_u = 2.0 * r.w_ie.z + r.w_en.z;
+    a[(VE, VN)] = w_u;
+    a[(VN, VE)] = -w_u;
+    // dw = 2 dw_ie + dw_en: d(dw_N)/d(dV_E) = 1/rn, d(dw_N)/d(dL) = -2 Omega sin L,
+    // d(dw_U)/d(dV_E) = tan L / rn, d(dw_U)/d(dL) = 2 Omega cos L + V_E sec^2 L / rn,
+    // d(dw_E)/d(dV_N) = -1/rm (transport terms only with the transport rate).
+    let dwn_dve = tr / r.rn;
+    let dwn_dl = -2.0 * omega * s;
+    let dwu_dve = tr * tan / r.rn;
+    let dwu_dl = 2.0 * omega * co + tr * v.x * sec2 / r.rn;
+    let dwe_dvn = -tr / r.rm;
+    // dV_E' += -V_U dw_N + V_N dw_U;  dV_N' += -V_E dw_U + V_U dw_E.
+    a[(VE, VE)] += -v.z * dwn_dve + v.y * dwu_dve;
+    a[(VE, LAT)] += -v.z * dwn_dl + v.y * dwu_dl;
+    a[(VN, VE)] += -v.x * dwu_dve;
+    a[(VN, LAT)] += -v.x * dwu_dl;
+    a[(VN, VN)] += v.z * dwe_dvn;
+    // Attitude rows: -w_in x phi, dw_in, -C eps.
+    let w = r.w_ie + r.w_en;
+    a[(PE, PN)] = w.z;
+    a[(PE, PU)] = -w.y;
+    a[(PN, PE)] = -w.z;
+    a[(PN, PU)] = w.x;
+    a[(PU, PE)] = w.y;
+    a[(PU, PN)] = -w.x;
+    a[(PE, VN)] = -1.0 / r.rm;
+    a[(PN, VE)] = 1.0 / r.rn;
+    a[(PN, LAT)] = -omega * s;
+    a[(PU, VE)] = tr * tan / r.rn;
+    a[(PU, LAT)] = omega * co + tr * v.x * sec2 / r.rn;
+    for i in 0..3 {
+        for j in 0..3 {
+            a[(PE + i, GYR + j)] = -c[(i, j)];
+        }
+    }
+    a[(LAT, VN)] = 1.0 / r.rm;
+    for k in 0..3 {
+        a[(ACC + k, ACC + k)] = -1.0 / m.accel_tau;
+    }
+    scale(&a)
+}
+
+/// SI matrix to internal units: `D A D^-1`.
+fn scale(a: &Mat) -> Mat {
+    Mat::from_fn(|i, j| a[(i, j)] * SCALE[i] / SCALE[j])
+}
+
+/// `a` with the gyro-drift decay `-1 / tau_w` on the drift rows.
+pub fn with_drift_decay(a: &Mat, tau_w: f64) -> Mat {
+    let mut a = *a;
+    for k in 0..3 {
+        a[(GYR + k, GYR + k)] = -1.0 / tau_w;
+    }
+    a
+}
+
+/// Diagonal of the continuous process noise `G G^T` (internal units) of everything but
+/// the gyro drift: velocity and angle random walk, accelerometer errors, latency.
+pub fn q_fixed(m: &CoupledModel) -> SVector<f64, N> {
+    let mut q = SVector::<f64, N>::zeros();
+    let vrw = m.velocity_random_walk * SCALE[VE];
+    let arw = m.angle_random_walk * SCALE[PE];
+    let acc = m.accel_sigma * SCALE[ACC];
+    q[VE] = vrw * vrw;
+    q[VN] = vrw * vrw;
+    for k in 0..3 {
+        q[PE + k] = arw * arw;
+        q[ACC + k] = 2.0 * acc * acc / m.accel_tau;
+    }
+    q[DT] = (m.latency_random_walk * SCALE[DT]).powi(2);
+    q
+}
+
+/// Diagonal of `G G^T` of a gyro drift of unit SD (1 deg/h) with correlation time
+/// `tau_w`: `2 / tau_w` (deg/h)^2/s on the drift rows.
+pub fn q_drift_unit(tau_w: f64) -> SVector<f64, N> {
+    let mut q = SVector::<f64, N>::zeros();
+    for k in 0..3 {
+        q[GYR + k] = 2.0 / tau_w;
+    }
+    q
+}
+
+/// One step's transition and process noise for one `tau_w` (internal units): `phi`,
+/// and `Qd = qd_fixed + sigma^2 qd_drift` for a drift of `sigma` deg/h.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Discrete {
+    /// Transition matrix.
+    pub phi: Mat,
+    /// Process noise of everything but the drift.
+    pub qd_fixed: Mat,
+    /// Process noise of a unit drift.
+    pub qd_drift: Mat,
+}
+
+/// The part of a step's discretisation that no cell's `tau_w` changes: `A` without the
+/// drift decay, `Phi` except its drift columns, and the process noise of everything
+/// but the drift (that noise never reaches the drift states).
+#[derive(Debug, Clone, PartialEq)]
+pub struct StepBase {
+    a: Mat,
+    phi: Mat,
+    qd_fixed: Mat,
+    dt: f64,
+}
+
+/// The series `sum_k (A dt)^k / k!` to the fourth power, and
+/// `Qd = sum_k T_k dt^(k+1) / (k+1)!` with `T_0 = Q`, `T_k = A T_(k-1) + T_(k-1) A^T`
+/// (the Taylor series of `int_0^dt e^(As) Q e^(A^T s) ds`) to `T_3`.
+pub fn step_base(a: &Mat, q_fixed: &SVector<f64, N>, dt: f64) -> StepBase {
+    let ad = a * dt;
+    let ad2 = ad * ad;
+    let ad3 = ad2 * ad;
+    let phi = Mat::identity() + ad + ad2 * 0.5 + ad3 * (1.0 / 6.0) + ad3 * ad * (1.0 / 24.0);
+    let mut t = Mat::from_diagonal(q_fixed);
+    let mut qd = t * dt;
+    let mut coef = dt;
+    for k in 1..=3 {
+        let at = a * t;
+        t = at + at.transpose();
+        coef *= dt / (k + 1) as f64;
+        qd += t * coef;
+    }
+    let mut qd = (qd + qd.transpose()) * 0.5;
+    let mut phi = phi;
+    for k in ACC..N {
+        let d = a[(k, k)];
+        for j in 0..N {
+            phi[(k, j)] = 0.0;
+        }
+        phi[(k, k)] = (d * dt).exp();
+        // The sensor state's own variance exactly: q (1 - exp(-2 dt / tau)) tau / 2.
+        if d != 0.0 {
+            qd[(k, k)] = q_fixed[k] * (1.0 - (2.0 * d * dt).exp()) / (-2.0 * d);
+        }
+    }
+    StepBase {
+        a: *a,
+        phi,
+        qd_fixed: qd,
+        dt,
+    }
+}
+
+impl StepBase {
+    /// The step for drift correlation time `tau_w` (s): the drift columns of `Phi`
+    /// from `U_k = A^k E` (`E` the drift columns of the identity, `A` with the decay),
+    /// and the unit-drift noise `(2 / tau_w) sum_(i+j<=3) dt^(i+j+1) / ((i+j+1) i! j!)
+    /// U_i U_j^T`, its drift block exact.
+    pub fn for_tau(&self, tau_w: f64) -> Discrete {
+        let a = with_drift_decay(&self.a, tau_w);
+        let dt = self.dt;
+        let mut u = [SMatrix::<f64, N, 3>::zeros(); 4];
+        for k in 0..3 {
+            u[0][(GYR + k, k)] = 1.0;
+        }
+        for k in 1..4 {
+            u[k] = a * u[k - 1];
+        }
+        let mut phi = self.phi;
+        let mut cols = SMatrix::<f64, N, 3>::zeros();
+        let mut c = 1.0;
+        for (k, uk) in u.iter().enumerate() {
+            if k > 0 {
+                c *= dt / k as f64;
+            }
+            cols += uk * c;
+        }
+        let decay = (-dt / tau_w).exp();
+        for k in 0..3 {
+            for i in 0..N {
+                phi[(i, GYR + k)] = cols[(i, k)];
+            }
+            for i in ACC..N {
+                phi[(i, GYR + k)] = 0.0;
+            }
+            phi[(GYR + k, GYR + k)] = decay;
+        }
+        let fact = [1.0, 1.0, 2.0, 6.0];
+        let mut qd = Mat::zeros();
+        for i in 0..4 {
+            for j in i..4 - i {
+                let m = (i + j + 1) as f64;
+                let c = dt.powi((i + j + 1) as i32) / (m * fact[i] * fact[j]);
+                let uu = u[i] * u[j].transpose() * c;
+                qd += uu;
+                if j != i {
+                    qd += uu.transpose();
+                }
+            }
+        }
+        let mut qd = (qd + qd.transpose()) * (1.0 / tau_w);
+        for k in 0..3 {
+            qd[(GYR + k, GYR + k)] = 1.0 - (-2.0 * dt / tau_w).exp();
+        }
+        Discrete {
+            phi,
+            qd_fixed: self.qd_fixed,
+            qd_drift: qd,
+        }
+    }
+}
+
+/// `Phi` and `Qd` for `A` (with its drift decay `tau_w` (s)) over `dt`: [`step_base`]
+/// then [`StepBase::for_tau`].
+pub fn discretize(a: &Mat, q_fixed: &SVector<f64, N>, tau_w: f64, dt: f64) -> Discrete {
+    step_base(a, q_fixed, dt).for_tau(tau_w)
+}
+
+/// The two observation rows (internal units): `z_E = dV_E + a_E dt_aid`,
+/// `z_N = dV_N + a_N dt_aid`, with the horizontal acceleration `acc` (m/s^2).
+pub fn observation_rows(acc: [f64; 2]) -> [(usize, f64, f64); 2] {
+    // Each row has two nonzeros: 1 on its velocity, a_i / SCALE[DT] on the latency.
+    [(VE, 1.0, acc[0] / SCALE[DT]), (VN, 1.0, acc[1] / SCALE[DT])]
+}

@@ -1,0 +1,297 @@
+//! Tests of the coupled model: its discretisation against a fine integration, its
+//! reduction to the paper's model, and one filter against the strapdown simulator
+//! (which integrates the navigation equations and shares no code with this model).
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::bank::{CoupledBank, CoupledConfig, InitialSigmas, channel_map};
+use super::kinematics::{Kinematics, NavSample, enu_from_ned};
+use super::model::*;
+use crate::estimation::model::{GyroModel, LoopModel};
+use crate::estimation::units::{DEG_PER_HOUR, MILLI_G};
+use crate::sim::strapdown::{self, Event};
+
+fn model() -> CoupledModel {
+    CoupledModel {
+        accel_sigma: 0.1 * MILLI_G,
+        accel_tau: 1200.0,
+        velocity_random_walk: 0.01 / 60.0,
+        angle_random_walk: 0.005 * DEG_PER_HOUR * 60.0,
+        latency_random_walk: 0.0,
+        terms: Terms::default(),
+    }
+}
+
+/// A banked turn at 55 deg N, 10 km, 220 m/s.
+fn turning() -> Flight {
+    let bank = 25f64.to_radians();
+    let yaw = 40f64.to_radians();
+    let g = earth::gravity(55f64.to_radians(), 1e4);
+    let v = 220.0;
+    let turn_rate = g * bank.tan() / v;
+    let (sy, cy) = yaw.sin_cos();
+    // Centripetal to the right of the track, plus gravity's reaction.
+    let right = Vector3::new(cy, -sy, 0.0);
+    Flight {
+        velocity: Vector3::new(v * sy, v * cy, 3.0),
+        specific_force: right * (v * turn_rate) + Vector3::new(0.0, 0.0, g),
+        attitude: enu_from_ned() * super::kinematics::ned_from_body(yaw, 0.01, bank),
+        latitude: 55f64.to_radians(),
+        height: 1e4,
+    }
+}
+
+fn max_rel(a: &Mat, b: &Mat) -> f64 {
+    let scale = a.abs().max().max(b.abs().max());
+    (a - b).abs().max() / scale
+}
+
+/// Eqs. 13-14 integrated finely (Heun, 20 000 steps) agree with the series
+/// discretisation. `Phi` is compared entry by entry; `Qd` through what it is for: the
+/// covariance one step later, `Phi P Phi^T + Qd`, from a cell's initial covariance,
+/// against the fine integration of `P' = A P + P A^T + Q` (entries of `Qd` that first
+/// appear beyond the truncated order, such as the drift's share of `dV` after one
+/// step, are smaller than 1e-12 of that covariance).
+#[test]
+fn discretisation_matches_fine_integration() {
+    let m = model();
+    let a0 = a_matrix(&m, &turning());
+    let qf = q_fixed(&m);
+    let p0 = {
+        let cfg = bank_config(
+            GyroModel {
+                tau: 60.0,
+                sigma: DEG_PER_HOUR,
+            },
+            vec![60.0],
+            vec![DEG_PER_HOUR],
+        );
+        CoupledBank::new(cfg).mixture()
+    };
+    // Internal units.
+    let p0 = Mat::from_fn(|i, j| p0.p[(i, j)] * SCALE[i] * SCALE[j]);
+    for tau in [60.0, 3600.0] {
+        let a = with_drift_decay(&a0, tau);
+        let s2 = 1.0; // a drift of 1 deg/h
+        let qc = Mat::from_diagonal(&(qf + q_drift_unit(tau) * s2));
+        for dt in [0.1, 1.0] {
+            let d = discretize(&a0, &qf, tau, dt);
+            let steps = 20_000;
+            let h = dt / steps as f64;
+            let (mut phi, mut p) = (Mat::identity(), p0);
+            for _ in 0..steps {
+                let (dp1, dq1) = (a * phi, a * p + p * a.transpose() + qc);
+                let (pe, qe) = (phi + dp1 * h, p + dq1 * h);
+                let (dp2, dq2) = (a * pe, a * qe + qe * a.transpose() + qc);
+                phi += (dp1 + dp2) * (0.5 * h);
+                p += (dq1 + dq2) * (0.5 * h);
+            }
+            let err_phi = max_rel(&phi, &d.phi);
+            assert!(err_phi < 1e-9, "tau {tau} dt {dt}: Phi error {err_phi:e}");
+            let px = d.phi * p0 * d.phi.transpose() + d.qd_fixed + d.qd_drift * s2;
+            let mut worst = 0.0_f64;
+            for i in 0..N {
+                for j in 0..N {
+                    let scale = (p[(i, i)] * p[(j, j)]).sqrt();
+                    worst = worst.max((p[(i, j)] - px[(i, j)]).abs() / scale);
+                }
+            }
+            let bound = if dt <= 0.1 { 1e-9 } else { 1e-7 };
+            assert!(worst < bound, "tau {tau} dt {dt}: P- error {worst:e}");
+        }
+    }
+}
+
+/// With the Earth rate and the transport rate off, level unaccelerated flight
+/// (`f = [0, 0, g]`), body axes along ENU and a spherical Earth, each horizontal
+/// channel of the coupled model is the paper's model (eqs. 4-10) in the coordinates of
+/// [`channel_map`]: `T Phi = Phi_paper T` and `T Qd T^T = Qd_paper`.
+#[test]
+fn reduces_to_the_paper_model() {
+    let paper = LoopModel::paper();
+    let mut m = model();
+    m.velocity_random_walk = 0.0;
+    m.angle_random_walk = 0.0;
+    m.terms = Terms {
+        earth_rate: false,
+        transport_rate: false,
+        sphere: Some((paper.earth_radius, paper.gravity)),
+    };
+    let gyro = GyroModel {
+        tau: 3600.0,
+        sigma: DEG_PER_HOUR,
+    };
+    for speed in [0.0, 200.0] {
+        let flight = Flight {
+            velocity: Vector3::new(0.0, speed, 0.0),
+            specific_force: Vector3::new(0.0, 0.0, paper.gravity),
+            attitude: Matrix3::identity(),
+            latitude: 0.0,
+            height: 0.0,
+        };
+        let dt = 0.1;
+        let d = discretize(&a_matrix(&m, &flight), &q_fixed(&m), gyro.tau, dt);
+        // Back to SI.
+        let si = |x: &Mat| Mat::from_fn(|i, j| x[(i, j)] / SCALE[i] * SCALE[j]);
+        let si_q = |x: &Mat| Mat::from_fn(|i, j| x[(i, j)] / (SCALE[i] * SCALE[j]));
+        let phi = si(&d.phi);
+        let s = gyro.sigma * SCALE[GYR];
+        let qd = si_q(&(d.qd_fixed + d.qd_drift * (s * s)));
+        let (phi_p, qd_p) = paper.discretize_si(gyro, dt);
+        for c in 0..2 {
+            let t = channel_map(c, &Matrix3::identity());
+            let lhs = t * phi;
+            let rhs = phi_p * t;
+            let e = (lhs - rhs).abs().max() / rhs.abs().max();
+            assert!(
+                e < 1e-9,
+                "speed {speed} channel {c}: T Phi vs Phi_paper T: {e:e}"
+            );
+            let q_c = t * qd * t.transpose();
+            for i in 0..4 {
+                for j in 0..4 {
+                    // The drift's share of dV first appears at dt^5 (drift -> tilt ->
+                    // velocity): 1e-6 of the accelerometer's there, and dropped.
+                    let scale = (qd_p[(i, i)] * qd_p[(j, j)]).sqrt();
+                    let e = (q_c[(i, j)] - qd_p[(i, j)]).abs() / scale;
+                    assert!(e < 2e-6, "speed {speed} channel {c}: Qd[{i},{j}] {e:e}");
+                }
+            }
+        }
+    }
+}
+
+/// WGS-84 normal gravity and radii at the equator and the pole.
+#[test]
+fn earth_model() {
+    assert!((earth::gravity(0.0, 0.0) - 9.780_325_335_9).abs() < 1e-9);
+    let pole = std::f64::consts::FRAC_PI_2;
+    assert!((earth::gravity(pole, 0.0) - 9.832_184_937_8).abs() < 1e-7);
+    assert!((earth::meridian_radius(0.0) - 6_335_439.327).abs() < 1e-3);
+    assert!((earth::transverse_radius(0.0) - 6_378_137.0).abs() < 1e-6);
+    // Free-air gradient about -3.086e-6 /s^2 per m near the surface.
+    let grad = (earth::gravity(0.7, 100.0) - earth::gravity(0.7, 0.0)) / 100.0;
+    assert!((grad + 3.086e-6).abs() < 0.01e-6, "{grad:e}");
+}
+
+/// The flight attitude of a coordinated turn is the body attitude the simulator flies.
+#[test]
+fn flight_attitude_follows_a_coordinated_turn() {
+    let fl = turning();
+    let c = super::kinematics::flight_attitude(&fl.velocity, &fl.specific_force).unwrap();
+    let e = (c - fl.attitude).abs().max();
+    // The pitch differs: the climb of 3 m/s (0.8 mrad) against the 10 mrad given.
+    assert!(e < 0.02, "{c} vs {}", fl.attitude);
+    // The specific force in body axes points along -z (no sideslip).
+    let fb = c.transpose() * fl.specific_force;
+    assert!(fb.y.abs() < 1e-9 * fb.norm(), "{fb}");
+}
+
+/// The truth of the strapdown simulator in the coupled state's terms (ENU, SI).
+struct Truth {
+    dv: [f64; 2],
+    phi: Vector3<f64>,
+}
+
+fn truth_enu(t: &strapdown::TruthSample) -> Truth {
+    let dv = t.velocity_error_ned;
+    let p = enu_from_ned() * t.attitude_error_ned;
+    Truth {
+        dv: [dv.y, dv.x],
+        phi: p,
+    }
+}
+
+fn bank_config(nominal: GyroModel, taus: Vec<f64>, sigmas: Vec<f64>) -> CoupledConfig {
+    CoupledConfig {
+        model: model(),
+        nominal,
+        taus,
+        sigmas,
+        initial: InitialSigmas {
+            velocity: 0.3,
+            tilt: 0.3e-3,
+            azimuth: 2e-3,
+            latitude: 1e-6,
+            latency: 0.1,
+        },
+        forgetting_time: 3600.0,
+        interval_chi2: 5.99,
+        weight_floor: 1e-12,
+    }
+}
+
+/// Fraction of samples after `settle_s` with |error| <= 3 sigma, per quantity
+/// (dV_E, dV_N, phi_E, phi_N, phi_U).
+fn consistency(cfg: strapdown::SimConfig, bank: CoupledConfig, settle_s: f64) -> [f64; 5] {
+    let sim = strapdown::Simulator::new(cfg.clone()).unwrap();
+    let mut bank = CoupledBank::new(bank);
+    let mut kin = Kinematics::new(
+        Terms::default(),
+        (cfg.profile.lat_rad, cfg.profile.altitude_m),
+    );
+    let ned = enu_from_ned();
+    let mut ins = None;
+    let mut pending = None;
+    let (mut inside, mut n) = ([0u32; 5], 0u32);
+    for ev in sim {
+        match ev {
+            Event::Ins(s) => ins = Some(s),
+            Event::Gnss(g) => {
+                let Some(s) = ins.as_ref().filter(|s| s.stamp_ns == g.stamp_ns) else {
+                    continue;
+                };
+                let v = ned * s.velocity_ned;
+                let va = ned * g.velocity_ned;
+                let fs = kin.step(&NavSample {
+                    t_ns: g.stamp_ns,
+                    velocity: v,
+                    imu: None,
+                    position: Some((s.lat_rad, s.height_m)),
+                });
+                let z = [v.x - va.x, v.y - va.y];
+                bank.step(&fs, z, [0.01; 2], 1e9).unwrap();
+                pending = Some(g.stamp_ns);
+            }
+            Event::Truth(t) => {
+                if pending != Some(t.stamp_ns)
+                    || ((t.stamp_ns - cfg.start_ns) as f64) < settle_s * 1e9
+                {
+                    continue;
+                }
+                let tr = truth_enu(&t);
+                let m = bank.mixture();
+                let est = [m.x[VE], m.x[VN], m.x[PE], m.x[PN], m.x[PU]];
+                let sd = [VE, VN, PE, PN, PU].map(|i| m.p[(i, i)].sqrt());
+                let truth = [tr.dv[0], tr.dv[1], tr.phi.x, tr.phi.y, tr.phi.z];
+                for k in 0..5 {
+                    inside[k] += u32::from((est[k] - truth[k]).abs() <= 3.0 * sd[k]);
+                }
+                n += 1;
+            }
+        }
+    }
+    inside.map(|i| f64::from(i) / f64::from(n))
+}
+
+/// A clairvoyant coupled filter (the true drift model, one cell) on 30 min of the
+/// strapdown simulator's reference flight (turns, climbs, speed changes, 55 deg N, a
+/// 1 deg/h unit, 1 mrad initial azimuth error): the velocity, tilt and azimuth errors
+/// stay within 3 sigma.
+#[test]
+fn clairvoyant_filter_is_consistent_on_the_strapdown_simulator() {
+    let mut cfg = strapdown::SimConfig::reference();
+    cfg.duration_s = 1800.0;
+    let truth = GyroModel {
+        tau: 3600.0,
+        sigma: DEG_PER_HOUR,
+    };
+    let frac = consistency(
+        cfg,
+        bank_config(truth, vec![3600.0], vec![DEG_PER_HOUR]),
+        120.0,
+    );
+    for (k, f) in frac.iter().enumerate() {
+        assert!(*f >= 0.97, "quantity {k}: {frac:?}");
+    }
+}
