@@ -10,9 +10,10 @@
 # src/params.rs); a test keeps config/ins_health.yaml equal to it.
 /**:
   ros__parameters:
-    # --- Schuler-loop error model ---
-    gravity: 9.80665                 # m/s^2: Gravity g in the Schuler loop.
-    earth_radius: 6371000.0          # m: Earth radius R in the Schuler loop.
+    # --- error model ---
+    error_model: paper               # paper|coupled: Error model: paper (one Schuler loop per channel, eqs. 4-10) or coupled (a strapdown INS: azimuth, specific force, Earth rate, latitude, aid latency).
+    gravity: 9.80665                 # m/s^2: Gravity g in the Schuler loop (paper model).
+    earth_radius: 6371000.0          # m: Earth radius R in the Schuler loop (paper model).
     accel_sigma_mg: 0.1              # mg (SI key accel_sigma, m/s^2): Accelerometer error standard deviation sigma_a (known to the filter).
     accel_tau: 1200.0                # s: Accelerometer error correlation time tau_a.
     tau_w_nominal: 3600.0            # s: Nominal (a-priori) gyro drift correlation time tau_m.
@@ -20,6 +21,15 @@
     initial_velocity_sigma: 0.3      # m/s: Initial velocity error standard deviation.
     initial_tilt_sigma_mrad: 0.3     # mrad (SI key initial_tilt_sigma, rad): Initial tilt (vertical deflection) standard deviation.
     aid_velocity_sigma: 0.1          # m/s: Aid velocity noise standard deviation when the message carries no valid covariance.
+
+    # --- coupled error model (strapdown INS) ---
+    velocity_random_walk_m_s_sqrt_h: 0.01 # m/s/sqrt(h) (SI key velocity_random_walk, m/s/sqrt(s)): Velocity random walk of the accelerometers (white noise on the velocity error).
+    angle_random_walk_deg_sqrt_h: 0.005 # deg/sqrt(h) (SI key angle_random_walk, rad/sqrt(s)): Angle random walk of the gyros (white noise on the attitude error).
+    initial_azimuth_sigma_mrad: 2.0  # mrad (SI key initial_azimuth_sigma, rad): Initial azimuth (heading) error standard deviation.
+    aid_latency: 0.0                 # s: Aid latency compensated: the aid at stamp t is compared with the INS at t - aid_latency.
+    aid_latency_sigma: 0.1           # s: Initial standard deviation of the error of aid_latency (the latency is identified around it).
+    site_latitude_deg: 0.0           # deg (SI key site_latitude, rad): Latitude of the site, used while the INS publishes no position (position_topic).
+    site_height: 0.0                 # m: Ellipsoidal height of the site, used while the INS publishes no position.
 
     # --- identification box (log-spaced grid of drift models) ---
     tau_w_min: 60.0                  # s: Lower edge of the identification box for tau_w.
@@ -62,3 +72,8 @@
     hardware_id: "ins"               # string: hardware_id written into every diagnostic status.
     diagnostics_period: 1.0          # s: Period of /diagnostics in message time (also sent at every level change).
     use_sim_time: false              # bool: ROS standard: take time from /clock.
+
+    # --- inputs of the coupled model (optional) ---
+    imu_topic: ""                    # topic: The INS's sensor_msgs/msg/Imu with orientation (attitude and specific force); empty: none (the attitude and specific force then come from the INS velocity).
+    imu_frame: enu                   # enu|ned: World frame of the IMU orientation: enu (REP 103) or ned.
+    position_topic: ""               # topic: The INS's sensor_msgs/msg/NavSatFix (latitude, height); empty: none (site_latitude, site_height are used).

@@ -9,10 +9,10 @@ use std::path::{Path, PathBuf};
 
 use ins_health::bag::{BagWriter, Compression, Durability, Layout, Options, Qos};
 use ins_health::msgs::{
-    ChannelHealth, ChannelTruth, DiagnosticArray, DiagnosticStatus, Header, InputCount,
-    InputCounters, InsHealth, KeyValue, Odometry, Point, Pose, PoseWithCovariance, Quaternion,
-    RosMsg, SimTruth, Time, Twist, TwistStamped, TwistWithCovariance, TwistWithCovarianceStamped,
-    Vector3, Vector3Stamped,
+    ChannelHealth, ChannelTruth, DiagnosticArray, DiagnosticStatus, Header, Imu, InputCount,
+    InputCounters, InsHealth, KeyValue, NavSatFix, NavSatStatus, Odometry, Point, Pose,
+    PoseWithCovariance, Quaternion, RosMsg, SimTruth, Time, Twist, TwistStamped,
+    TwistWithCovariance, TwistWithCovarianceStamped, Vector3, Vector3Stamped,
 };
 
 const T0: i64 = 1_700_000_000_000_000_000;
@@ -90,7 +90,27 @@ fn health(i: i64, t: i64) -> InsHealth {
             },
             resets: 1,
             gaps: u64::MAX,
+            imu: InputCount {
+                accepted: 50,
+                backwards: 1,
+                ..InputCount::default()
+            },
+            position: InputCount {
+                accepted: 10,
+                ..InputCount::default()
+            },
         },
+        error_model: "coupled".into(),
+        azimuth_error: 1e-4 * i as f64,
+        azimuth_error_sigma: 5e-4,
+        aid_latency_compensated: 0.05,
+        aid_latency: 0.1,
+        aid_latency_lo: 0.08,
+        aid_latency_hi: 0.12,
+        attitude_from_imu: i % 2 == 0,
+        position_from_ins: true,
+        coupled_state: (0..13).map(|k| k as f64 * 0.5 - i as f64).collect(),
+        coupled_sigma: vec![0.125; 13],
     }
 }
 
@@ -219,8 +239,44 @@ fn write(
                 tau_w: 3600.0,
                 sigma_w: 4.8e-8,
             }],
+            coupled_state: vec![i as f64; 13],
+            aid_latency: 0.1,
         },
     )?;
+    s.topic("/ins/imu", q, |i, t| Imu {
+        header: header(t),
+        orientation: Quaternion {
+            x: 0.1,
+            y: -0.2,
+            z: 0.3 + 0.01 * i as f64,
+            w: 0.9,
+        },
+        orientation_covariance: [1e-6; 9],
+        angular_velocity: Vector3 {
+            x: 0.01,
+            y: -0.02,
+            z: 0.05,
+        },
+        angular_velocity_covariance: [-1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        linear_acceleration: Vector3 {
+            x: 0.5,
+            y: 1.5,
+            z: 9.8 + i as f64,
+        },
+        linear_acceleration_covariance: [1e-4; 9],
+    })?;
+    s.topic("/ins/fix", q, |i, t| NavSatFix {
+        header: header(t),
+        status: NavSatStatus {
+            status: -1 + (i % 3) as i8,
+            service: 1 | 8,
+        },
+        latitude: 55.0 + 1e-6 * i as f64,
+        longitude: -10.5,
+        altitude: 10_000.0,
+        position_covariance: [4.0; 9],
+        position_covariance_type: 2,
+    })?;
     s.topic("/diagnostics", q, |i, t| DiagnosticArray {
         header: header(t),
         status: vec![DiagnosticStatus {

@@ -31,7 +31,7 @@ use crate::estimation::params::{
     Alt, Check, Choice, FieldMut, FieldRef, Spec, choice_param_type, declare_params,
     validate_fields,
 };
-pub use crate::estimation::params::{EstimatorParams, Frame, InvalidParam};
+pub use crate::estimation::params::{ErrorModel, EstimatorParams, Frame, InvalidParam};
 
 mod load;
 pub mod names;
@@ -137,6 +137,17 @@ declare_params! {
         /// ROS standard: take time from /clock.
         use_sim_time: bool = false;
         unit "bool", check Any;
+
+        section "inputs of the coupled model (optional)";
+        /// The INS's sensor_msgs/msg/Imu with orientation (attitude and specific force); empty: none (the attitude and specific force then come from the INS velocity).
+        imu_topic: String = String::new();
+        unit "topic", check Check::Name(names::check_optional_topic);
+        /// World frame of the IMU orientation: enu (REP 103) or ned.
+        imu_frame: Frame = Frame::Enu;
+        unit "enu|ned", check Any;
+        /// The INS's sensor_msgs/msg/NavSatFix (latitude, height); empty: none (site_latitude, site_height are used).
+        position_topic: String = String::new();
+        unit "topic", check Check::Name(names::check_optional_topic);
     }
 }
 

@@ -17,7 +17,7 @@ use std::sync::OnceLock;
 use ins_health::bag::{BagReader, BagWriter, Compression, Layout, Options};
 use ins_health::estimator::{Estimator, Event, Input, InputCounters, RejectReason, Update};
 use ins_health::health::Level;
-use ins_health::msgs::{InsHealth, decode_cdr};
+use ins_health::msgs::InsHealth;
 use ins_health::params::{EstimatorParams, Params};
 use ins_health::replay::{self, BagOutput, ReplayOptions, ReplaySummary};
 use ins_health::sim::{SimConfig, Simulator};
@@ -58,9 +58,7 @@ fn simulate(duration: f64) -> Vec<Input> {
 }
 
 fn stamp(i: &Input) -> i64 {
-    match i {
-        Input::Ins(s) | Input::Aid(s) => s.stamp_ns,
-    }
+    i.stamp_ns()
 }
 
 fn is_aid(i: &Input) -> bool {
@@ -944,7 +942,7 @@ fn replay_states(bag: &Path, out: &Path) -> (ReplaySummary, Vec<InsHealth>) {
         .messages()
         .iter()
         .filter(|m| &*m.topic == ins_health::topics::STATE_IN_BAG)
-        .map(|m| decode_cdr::<InsHealth>(&m.data).unwrap())
+        .map(|m| InsHealth::from_cdr(&m.data).unwrap())
         .collect();
     (summary, states)
 }

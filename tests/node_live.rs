@@ -214,7 +214,7 @@ fn dds_live_equals_replay() -> Result<(), Box<dyn std::error::Error>> {
         .messages()
         .iter()
         .filter(|m| &*m.topic == "/ins_health/state")
-        .map(|m| decode_cdr::<InsHealth>(&m.data))
+        .map(|m| InsHealth::from_cdr(&m.data))
         .collect::<Result<_, _>>()?;
     let inputs = reader
         .messages()
@@ -380,7 +380,7 @@ fn dds_bad_input_on_the_wire() -> Result<(), Box<dyn std::error::Error>> {
         .messages()
         .iter()
         .filter(|m| &*m.topic == "/ins_health/state")
-        .filter_map(|m| decode_cdr::<InsHealth>(&m.data).ok())
+        .filter_map(|m| InsHealth::from_cdr(&m.data).ok())
         .collect();
     let diags: Vec<DiagnosticArray> = reader
         .messages()
@@ -496,7 +496,7 @@ fn dds_killed_recorder_leaves_a_replayable_bag() -> Result<(), Box<dyn std::erro
         r.messages()
             .iter()
             .filter(|m| &*m.topic == "/ins_health/state")
-            .filter_map(|m| decode_cdr::<InsHealth>(&m.data).ok())
+            .filter_map(|m| InsHealth::from_cdr(&m.data).ok())
             .collect()
     };
     let live = states(&reader);
@@ -639,7 +639,7 @@ fn dds_soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
         .iter()
         .rev()
         .find(|m| &*m.topic == "/ins_health/state")
-        .map(|m| decode_cdr::<InsHealth>(&m.data))
+        .map(|m| InsHealth::from_cdr(&m.data))
         .transpose()?
         .ok_or("no state recorded")?;
     let early = rss.get(rss.len() / 5).copied().unwrap_or(0);

@@ -1,9 +1,10 @@
 //! Property tests of the estimator core: reset, split replays, hostile input.
 
 use ins_health::estimator::{
-    Estimator, Event, Input, MAX_INS_SAMPLES, MAX_JUMP_HOLD, VelocitySample,
+    Estimator, Event, ImuSample, Input, MAX_INS_SAMPLES, MAX_JUMP_HOLD, PositionSample,
+    VelocitySample,
 };
-use ins_health::params::{EstimatorParams, Frame};
+use ins_health::params::{ErrorModel, EstimatorParams, Frame};
 use proptest::prelude::*;
 
 fn params() -> EstimatorParams {
@@ -13,6 +14,16 @@ fn params() -> EstimatorParams {
         max_pending_aid: 8,
         ..EstimatorParams::default()
     }
+}
+
+/// Both error models, on small grids.
+fn both_models() -> impl Strategy<Value = EstimatorParams> {
+    prop_oneof![Just(ErrorModel::Paper), Just(ErrorModel::Coupled)].prop_map(|error_model| {
+        EstimatorParams {
+            error_model,
+            ..params()
+        }
+    })
 }
 
 /// A valid sequence: INS at 10 Hz, aid at 1 Hz, small velocity errors, from `t0`.
@@ -82,8 +93,40 @@ fn hostile_sample() -> impl Strategy<Value = VelocitySample> {
 }
 
 fn hostile_input() -> impl Strategy<Value = Input> {
-    (any::<bool>(), hostile_sample())
-        .prop_map(|(ins, s)| if ins { Input::Ins(s) } else { Input::Aid(s) })
+    let value = || {
+        prop_oneof![
+            -20.0f64..20.0,
+            any::<u64>().prop_map(f64::from_bits),
+            Just(f64::NAN),
+            Just(1e300),
+        ]
+    };
+    let imu = (
+        0i64..20_000_000_000,
+        [value(), value(), value(), value()],
+        proptest::option::of([value(), value(), value()]),
+        any::<bool>(),
+    )
+        .prop_map(|(stamp_ns, orientation, specific_force, ned)| ImuSample {
+            stamp_ns,
+            orientation,
+            specific_force,
+            frame: if ned { Frame::Ned } else { Frame::Enu },
+        });
+    let position = (0i64..20_000_000_000, value(), value(), value()).prop_map(
+        |(stamp_ns, latitude, longitude, height)| PositionSample {
+            stamp_ns,
+            latitude,
+            longitude,
+            height,
+        },
+    );
+    prop_oneof![
+        4 => hostile_sample().prop_map(Input::Ins),
+        4 => hostile_sample().prop_map(Input::Aid),
+        1 => imu.prop_map(Input::Imu),
+        1 => position.prop_map(Input::Position),
+    ]
 }
 
 proptest! {
@@ -92,10 +135,12 @@ proptest! {
     /// Push A, reset, push B: the same outputs as a fresh estimator fed B.
     #[test]
     fn reset_equals_fresh(
+        p in both_models(),
         a in proptest::collection::vec((-0.5f64..0.5, -0.5f64..0.5), 0..40),
         b in proptest::collection::vec((-0.5f64..0.5, -0.5f64..0.5), 1..40),
         t0 in 0i64..1_000_000_000_000,
     ) {
+        let params = || p.clone();
         let mut used = Estimator::new(&params());
         run(&mut used, &valid(t0, &a));
         used.reset();
@@ -111,9 +156,11 @@ proptest! {
     /// One run equals a run split anywhere, the clone carrying the state on.
     #[test]
     fn split_run_equals_one_run(
+        p in both_models(),
         errs in proptest::collection::vec((-0.5f64..0.5, -0.5f64..0.5), 1..60),
         split in any::<prop::sample::Index>(),
     ) {
+        let params = || p.clone();
         let inputs = valid(0, &errs);
         let at = split.index(inputs.len() + 1);
         let mut one = Estimator::new(&params());
@@ -130,18 +177,29 @@ proptest! {
     /// Hostile input: no panic, every input counted, buffers bounded.
     #[test]
     fn hostile_input_counted_and_bounded(
+        p in both_models(),
         inputs in proptest::collection::vec(hostile_input(), 0..300),
         ticks in proptest::collection::vec(any::<i64>(), 0..4),
     ) {
-        let p = params();
         let mut est = Estimator::new(&p);
-        let (mut ins, mut aid) = (0u64, 0u64);
+        let (mut ins, mut aid, mut imu, mut position) = (0u64, 0u64, 0u64, 0u64);
         for (k, i) in inputs.iter().enumerate() {
             match i {
                 Input::Ins(_) => ins += 1,
                 Input::Aid(_) => aid += 1,
+                Input::Imu(_) => imu += 1,
+                Input::Position(_) => position += 1,
             }
-            est.push(*i);
+            for e in est.push(*i) {
+                // Whatever came in, what goes out is finite.
+                if let Event::Update(u) = e {
+                    let finite = u
+                        .channels
+                        .iter()
+                        .all(|c| c.state.iter().chain(&c.covariance).all(|x| x.is_finite()));
+                    prop_assert!(finite, "non-finite output: {:?}", u);
+                }
+            }
             if let Some(t) = ticks.get(k % 16) {
                 est.tick(*t);
             }
@@ -155,6 +213,8 @@ proptest! {
             prop_assert!(wait_ins + wait_aid <= MAX_JUMP_HOLD + p.max_pending_aid);
             prop_assert_eq!(c.ins.accepted + c.ins.rejected() + wait_ins as u64, ins);
             prop_assert_eq!(c.aid.accepted + c.aid.rejected() + wait_aid as u64, aid);
+            prop_assert_eq!(c.imu.accepted + c.imu.rejected(), imu);
+            prop_assert_eq!(c.position.accepted + c.position.rejected(), position);
         }
     }
 }

@@ -13,7 +13,7 @@ use std::sync::OnceLock;
 
 use ins_health::bag::{BagReader, BagWriter, Compression, Layout, Options};
 use ins_health::health::Level;
-use ins_health::msgs::{InsHealth, SimTruth, decode_cdr};
+use ins_health::msgs::{InsHealth, SimTruth};
 use ins_health::params::{Params, VelocityMsgType};
 use ins_health::replay::{self, BagOutput, ReplayOptions, ReplaySummary};
 use ins_health::sim::SimConfig;
@@ -132,10 +132,10 @@ fn estimates_consistent_with_truth() {
         for m in reader.messages() {
             match &*m.topic {
                 "/sim/truth" => {
-                    let t: SimTruth = decode_cdr(&m.data).unwrap();
+                    let t = SimTruth::from_cdr(&m.data).unwrap();
                     truth.insert(t.header.stamp.as_nanos(), t);
                 }
-                "/ins_health/state" => states.push(decode_cdr::<InsHealth>(&m.data).unwrap()),
+                "/ins_health/state" => states.push(InsHealth::from_cdr(&m.data).unwrap()),
                 _ => {}
             }
         }

@@ -8,3 +8,7 @@ InputCount aid
 uint64 resets
 # Number of detected gaps in the INS input.
 uint64 gaps
+# INS attitude and specific-force input (sensor_msgs/Imu; coupled error model).
+InputCount imu
+# INS position input (sensor_msgs/NavSatFix; coupled error model).
+InputCount position

@@ -18,3 +18,29 @@ ChannelHealth[] channels
 
 # Counts of accepted and rejected input samples.
 InputCounters inputs
+
+# Error model of the estimate: "paper" (one Schuler loop per channel, the paper's
+# eqs. 4-10) or "coupled" (the navigation-frame error model of a strapdown INS).
+string error_model
+
+# The coupled model's own outputs (zero, false or empty with the paper's model). SI.
+# Azimuth (heading) error phi_U and its standard deviation (rad).
+float64 azimuth_error
+float64 azimuth_error_sigma
+# Aid latency (s): compensated (the parameter aid_latency), identified, and the 95 %
+# interval of the identified value.
+float64 aid_latency_compensated
+float64 aid_latency
+float64 aid_latency_lo
+float64 aid_latency_hi
+# The attitude came from the INS's IMU (else from the track, the flight path and the
+# bank of a coordinated turn); the latitude and height from the INS (else the site
+# parameters).
+bool attitude_from_imu
+bool position_from_ins
+# The coupled model's state and standard deviations, in this order:
+# dV_E, dV_N (m/s); phi_E, phi_N, phi_U (rad); latitude error (rad);
+# accelerometer errors x, y, z (m/s^2, body); gyro drifts x, y, z (rad/s, body);
+# aid latency error (s).
+float64[] coupled_state
+float64[] coupled_sigma

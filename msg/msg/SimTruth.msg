@@ -4,3 +4,8 @@
 std_msgs/Header header
 # One entry per horizontal channel, "east" then "north".
 ChannelTruth[] channels
+
+# Strapdown simulation only (empty otherwise): the true errors in the order of
+# InsHealth.coupled_state, and the true aid latency (s).
+float64[] coupled_state
+float64 aid_latency

@@ -64,7 +64,7 @@ pub(crate) struct BankConfig {
 }
 
 /// `n` log-spaced values from `lo` to `hi` inclusive.
-pub(crate) fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     let (a, b) = (lo.ln(), hi.ln());
     (0..n)
         .map(|i| match i {

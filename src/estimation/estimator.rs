@@ -28,22 +28,23 @@
 
 pub mod align;
 mod banks;
+mod filters;
 #[cfg(test)]
 mod tests;
 mod types;
 
-use crate::estimation::bank::{Bank, BankConfig, Identification, log_grid};
+use crate::estimation::bank::{BankConfig, Identification, log_grid};
 use crate::estimation::health::{HealthConfig, Level, Monitor};
 use crate::estimation::kalman::Innovation;
 use crate::estimation::params::EstimatorParams;
 use crate::estimation::units::{ns_to_s, s_to_ns};
 
-use align::{Aligner, Step};
+use align::{Aligner, Paired, Step};
 pub use align::{MAX_INS_SAMPLES, MAX_JUMP_HOLD};
-use banks::Banks;
+use filters::{ChannelView, FilterConfig, Filters};
 pub use types::{
-    AXES, ChannelOutput, Event, Input, InputCount, InputCounters, RejectReason, Source, Thresholds,
-    Update, VelocitySample,
+    AXES, ChannelOutput, CoupledOutput, Event, ImuSample, Input, InputCount, InputCounters,
+    PositionSample, RejectReason, Source, Thresholds, Update, VelocitySample,
 };
 
 /// An aid gap longer than this (one day, ns) is not predicted across: the filters
@@ -69,12 +70,12 @@ struct Channel {
 #[derive(Debug, Clone)]
 pub struct Estimator {
     params: EstimatorParams,
-    bank_cfg: BankConfig,
+    filter_cfg: FilterConfig,
     health_cfg: HealthConfig,
     aligner: Aligner,
     /// Steps of the input being pushed (kept to reuse its allocation).
     steps: Vec<Step>,
-    banks: Banks,
+    filters: Filters,
     channels: [Channel; 2],
     /// Stamp of the last aid update, ns (None after a restart).
     last_update_ns: Option<i64>,
@@ -108,14 +109,14 @@ impl BankConfig {
 impl Estimator {
     /// An estimator with validated parameters (see [`EstimatorParams::validate`]).
     pub fn new(params: &EstimatorParams) -> Self {
-        let bank_cfg = BankConfig::from_params(params);
+        let filter_cfg = FilterConfig::from_params(params);
         let health_cfg = HealthConfig::from(params);
-        let banks = Banks::new(&bank_cfg);
-        let channel = Channel::new(&banks, health_cfg);
+        let filters = Filters::new(&filter_cfg, params.aid_latency);
+        let channel = Channel::new(&filters, health_cfg);
         Self {
             channels: [channel.clone(), channel],
-            banks,
-            bank_cfg,
+            filters,
+            filter_cfg,
             health_cfg,
             aligner: Aligner::new(params),
             steps: Vec::new(),
@@ -147,7 +148,7 @@ impl Estimator {
     #[cfg(test)]
     /// Whether the channels still share their covariance tracks.
     pub(crate) fn channels_share_covariance(&self) -> bool {
-        matches!(self.banks, Banks::Shared(_))
+        matches!(self.filters.paper(), Some(banks::Banks::Shared(_)))
     }
 
     /// Current level of channel `i`.
@@ -209,8 +210,8 @@ impl Estimator {
 
     fn apply(&mut self, step: Step, out: &mut Vec<Event>) {
         match step {
-            Step::InsAccepted => self.counters.ins.accepted += 1,
-            Step::Pair { aid, ins } => self.update(aid, ins, out),
+            Step::Accepted(source) => self.counters.of(source).accepted += 1,
+            Step::Pair(pair) => self.update(&pair, out),
             Step::Rejected {
                 source,
                 stamp_ns,
@@ -266,7 +267,8 @@ impl Estimator {
     /// Reports channel `k`'s change from `from` to its current level, outside an update.
     fn level_changed(&self, t: i64, k: usize, from: Level, out: &mut Vec<Event>) {
         let ch = &self.channels[k];
-        let o = ch.output(self.banks.get(k), f64::NAN, f64::NAN, NO_INNOVATION, false);
+        let (views, _) = self.filters.views();
+        let o = ch.output(&views[k], f64::NAN, f64::NAN, NO_INNOVATION, false);
         out.push(Event::LevelChanged {
             stamp_ns: t,
             channel: k,
@@ -278,8 +280,8 @@ impl Estimator {
 
     /// Fresh banks and monitors; the alignment buffers stay.
     fn restart_filters(&mut self) {
-        self.banks = Banks::new(&self.bank_cfg);
-        let channel = Channel::new(&self.banks, self.health_cfg);
+        self.filters = Filters::new(&self.filter_cfg, self.params.aid_latency);
+        let channel = Channel::new(&self.filters, self.health_cfg);
         self.channels = [channel.clone(), channel];
         self.last_update_ns = None;
         self.next_identify_ns = i64::MIN;
@@ -287,7 +289,9 @@ impl Estimator {
 
     /// One aid sample paired with the INS velocity at its stamp: the banks' step, the
     /// monitors, the identification when due, the events.
-    fn update(&mut self, aid: VelocitySample, v_ins: [f64; 2], out: &mut Vec<Event>) {
+    fn update(&mut self, pair: &Paired, out: &mut Vec<Event>) {
+        let aid = pair.aid;
+        let v_ins = pair.ins;
         let t = aid.stamp_ns;
         let mut dt_ns = self.last_update_ns.map_or(0, |l| t.saturating_sub(l));
         if dt_ns > MAX_PREDICTION_NS {
@@ -309,19 +313,23 @@ impl Estimator {
         let r = aid.east_north_variance().unwrap_or([self.default_r; 2]);
         let identify = t >= self.next_identify_ns;
         let z = [v_ins[0] - v_aid[0], v_ins[1] - v_aid[1]];
-        let results = self.banks.step(dt_ns, z, r, self.params.innovation_gate);
+        let results = self
+            .filters
+            .step(pair, dt_ns, z, r, self.params.innovation_gate);
         if identify {
-            self.banks.renormalise();
+            self.filters.renormalise();
         }
         let mut gated = false;
         for (k, ch) in self.channels.iter_mut().enumerate() {
             let (selected, updated) = results[k];
             gated |= !updated;
-            let (bank, c) = self.banks.get(k);
-            ch.monitor
-                .on_update(t, updated.then(|| selected.normalised()), bank.glr(c));
+            ch.monitor.on_update(
+                t,
+                updated.then(|| selected.normalised()),
+                self.filters.glr(k),
+            );
             if identify {
-                ch.ident = bank.identify(c);
+                ch.ident = self.filters.identify(k);
                 ch.monitor.on_identify(t, ch.ident.at_edge);
             }
         }
@@ -334,9 +342,10 @@ impl Estimator {
         } else {
             self.counters.aid.accepted += 1;
         }
+        let (views, coupled) = self.filters.views();
         let channels = std::array::from_fn(|k| {
             let (sel, updated) = results[k];
-            self.channels[k].output(self.banks.get(k), z[k], r[k], sel, updated)
+            self.channels[k].output(&views[k], z[k], r[k], sel, updated)
         });
         self.emit_level_changes(t, &channels, out);
         out.push(Event::Update(Box::new(Update {
@@ -344,6 +353,7 @@ impl Estimator {
             level: channels[0].level.max(channels[1].level),
             channels,
             counters: self.counters,
+            coupled,
         })));
     }
 
@@ -390,9 +400,8 @@ impl Estimator {
 }
 
 impl Channel {
-    fn new(banks: &Banks, health_cfg: HealthConfig) -> Self {
-        let (bank, c) = banks.get(0);
-        let ident = bank.identify(c);
+    fn new(filters: &Filters, health_cfg: HealthConfig) -> Self {
+        let ident = filters.identify(0);
         Self {
             monitor: Monitor::new(health_cfg),
             ident,
@@ -403,15 +412,15 @@ impl Channel {
 
     fn output(
         &self,
-        (bank, c): (&Bank, usize),
+        view: &ChannelView,
         z: f64,
         r: f64,
         sel: Innovation,
         updated: bool,
     ) -> ChannelOutput {
-        let (x, p) = bank.mixture(c);
+        let (x, p) = (view.x, view.p);
         let flags = self.monitor.flags();
-        let nominal = bank.config().nominal;
+        let nominal = view.nominal;
         let mut covariance = [0.0; 16];
         for i in 0..4 {
             for j in 0..4 {

@@ -93,7 +93,7 @@ pub struct GyroModel {
 impl GyroModel {
     /// Spectral parameter q = 2 sigma^2 / tau of the drift, rad^2/s^3: what a few
     /// hours of velocity data identify well.
-    pub(crate) fn q(&self) -> f64 {
+    pub fn q(&self) -> f64 {
         2.0 * self.sigma * self.sigma / self.tau
     }
 }

@@ -47,6 +47,24 @@ pub(crate) const MRAD: Alt = Alt {
     unit: "mrad",
     factor: MILLIRAD,
 };
+/// Degrees, for angles given in rad.
+pub(crate) const DEG: Alt = Alt {
+    suffix: "_deg",
+    unit: "deg",
+    factor: std::f64::consts::PI / 180.0,
+};
+/// m/s per square-root hour, for a velocity random walk given in m/s/sqrt(s).
+pub(crate) const M_S_SQRT_H: Alt = Alt {
+    suffix: "_m_s_sqrt_h",
+    unit: "m/s/sqrt(h)",
+    factor: 1.0 / 60.0,
+};
+/// deg per square-root hour, for an angle random walk given in rad/sqrt(s).
+pub(crate) const DEG_SQRT_H: Alt = Alt {
+    suffix: "_deg_sqrt_h",
+    unit: "deg/sqrt(h)",
+    factor: std::f64::consts::PI / 180.0 / 60.0,
+};
 
 /// The range rule of one parameter on its own (rules between parameters are in each
 /// group's `validate`).
@@ -58,6 +76,13 @@ pub enum Check {
     NonNegative,
     /// 0 < x < 1.
     OpenUnit,
+    /// Finite and `min <= x <= max` (in SI).
+    Range {
+        /// Smallest allowed.
+        min: f64,
+        /// Largest allowed.
+        max: f64,
+    },
     /// `min <= n <= max`.
     Count {
         /// Smallest allowed.
@@ -277,6 +302,13 @@ pub fn check_value(check: Check, value: &FieldRef<'_>, unit: &str) -> Result<(),
         (Check::OpenUnit, FieldRef::F64(x)) if !(**x > 0.0 && **x < 1.0) => {
             Err(format!("must be > 0 and < 1, got {x}"))
         }
+        (Check::Range { min, max }, FieldRef::F64(x))
+            if !(x.is_finite() && **x >= min && **x <= max) =>
+        {
+            Err(format!(
+                "must be a finite number in [{min}, {max}] (SI), got {x}"
+            ))
+        }
         (Check::Count { min, max }, FieldRef::Usize(n)) if **n < min || **n > max => {
             Err(format!("must be an integer in {min}..={max}, got {n}"))
         }
@@ -363,6 +395,48 @@ impl Choice for Frame {
 }
 choice_param_type!(Frame);
 
+/// Which error model the estimator runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ErrorModel {
+    /// The paper's: one Schuler loop per horizontal channel (eqs. 4-10), for data that
+    /// follow it (the paper's experiment, a platform INS in straight flight).
+    Paper,
+    /// The coupled navigation-frame model of a strapdown INS
+    /// ([`crate::estimation::coupled`]): azimuth, specific force, Earth rate, latitude,
+    /// aid latency. For real strapdown data.
+    #[default]
+    Coupled,
+}
+
+impl ErrorModel {
+    /// The parameter-file spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ErrorModel::Paper => "paper",
+            ErrorModel::Coupled => "coupled",
+        }
+    }
+}
+
+impl Choice for ErrorModel {
+    fn as_str(&self) -> &'static str {
+        ErrorModel::as_str(*self)
+    }
+    fn set_str(&mut self, text: &str) -> bool {
+        match text {
+            "paper" => *self = ErrorModel::Paper,
+            "coupled" => *self = ErrorModel::Coupled,
+            _ => return false,
+        }
+        true
+    }
+    fn choices(&self) -> Vec<&'static str> {
+        vec!["paper", "coupled"]
+    }
+}
+choice_param_type!(ErrorModel);
+
 use Check::{NonNegative, OpenUnit, Positive};
 
 const fn count(min: usize, max: usize) -> Check {
@@ -373,11 +447,14 @@ declare_params! {
     /// The estimator's model and algorithm parameters (all SI).
     #[derive(Debug, Clone, PartialEq, serde::Serialize)]
     pub struct EstimatorParams {
-        section "Schuler-loop error model";
-        /// Gravity g in the Schuler loop.
+        section "error model";
+        /// Error model: paper (one Schuler loop per channel, eqs. 4-10) or coupled (a strapdown INS: azimuth, specific force, Earth rate, latitude, aid latency).
+        error_model: ErrorModel = ErrorModel::Paper;
+        unit "paper|coupled", check Check::Any;
+        /// Gravity g in the Schuler loop (paper model).
         gravity: f64 = 9.80665;
         unit "m/s^2", check Positive;
-        /// Earth radius R in the Schuler loop.
+        /// Earth radius R in the Schuler loop (paper model).
         earth_radius: f64 = 6.371e6;
         unit "m", check Positive;
         /// Accelerometer error standard deviation sigma_a (known to the filter).
@@ -401,6 +478,29 @@ declare_params! {
         /// Aid velocity noise standard deviation when the message carries no valid covariance.
         aid_velocity_sigma: f64 = 0.1;
         unit "m/s", check Positive;
+
+        section "coupled error model (strapdown INS)";
+        /// Velocity random walk of the accelerometers (white noise on the velocity error).
+        velocity_random_walk: f64 = 0.01 / 60.0;
+        unit "m/s/sqrt(s)", check NonNegative, alt M_S_SQRT_H => in_file;
+        /// Angle random walk of the gyros (white noise on the attitude error).
+        angle_random_walk: f64 = 0.005 * DEG_PER_HOUR * 60.0;
+        unit "rad/sqrt(s)", check NonNegative, alt DEG_SQRT_H => in_file;
+        /// Initial azimuth (heading) error standard deviation.
+        initial_azimuth_sigma: f64 = 2.0 * MILLIRAD;
+        unit "rad", check Positive, alt MRAD => in_file;
+        /// Aid latency compensated: the aid at stamp t is compared with the INS at t - aid_latency.
+        aid_latency: f64 = 0.0;
+        unit "s", check Check::Range { min: -10.0, max: 10.0 };
+        /// Initial standard deviation of the error of aid_latency (the latency is identified around it).
+        aid_latency_sigma: f64 = 0.1;
+        unit "s", check Positive;
+        /// Latitude of the site, used while the INS publishes no position (position_topic).
+        site_latitude: f64 = 0.0;
+        unit "rad", check Check::Range { min: -std::f64::consts::FRAC_PI_2, max: std::f64::consts::FRAC_PI_2 }, alt DEG => in_file;
+        /// Ellipsoidal height of the site, used while the INS publishes no position.
+        site_height: f64 = 0.0;
+        unit "m", check Check::Range { min: -1e4, max: 1e5 };
 
         section "identification box (log-spaced grid of drift models)";
         /// Lower edge of the identification box for tau_w.

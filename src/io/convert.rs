@@ -6,14 +6,15 @@
 //! samples to input messages ([`encode_velocity`]), the simulator's truth to `SimTruth`.
 
 use crate::estimation::estimator::{
-    AXES, ChannelOutput, InputCounters, Thresholds, Update, VelocitySample,
+    AXES, ChannelOutput, CoupledOutput, ImuSample, InputCounters, PositionSample, Thresholds,
+    Update, VelocitySample,
 };
 use crate::estimation::health::Level;
 use crate::estimation::units::DEG_PER_HOUR;
 use crate::io::msgs::{
-    self, ChannelHealth, ChannelTruth, DiagnosticArray, DiagnosticStatus, Header, KeyValue,
-    Odometry, SimTruth, Time, Twist, TwistStamped, TwistWithCovariance, TwistWithCovarianceStamped,
-    Vector3, Vector3Stamped,
+    self, ChannelHealth, ChannelTruth, DiagnosticArray, DiagnosticStatus, Header, Imu, KeyValue,
+    NavSatFix, Odometry, RosMsg, SimTruth, Time, Twist, TwistStamped, TwistWithCovariance,
+    TwistWithCovarianceStamped, Vector3, Vector3Stamped,
 };
 use crate::params::{Frame, VelocityMsgType};
 use crate::sim::{SimConfig, Truth};
@@ -26,12 +27,23 @@ pub(crate) const DIAGNOSTIC_PREFIX: &str = "ins_health";
 
 /// An input message that could not be turned into a sample.
 #[derive(Debug, thiserror::Error)]
-#[error("cannot decode {type_name}: {source}")]
-pub(crate) struct DecodeError {
-    /// ROS type the bytes were decoded as.
-    pub type_name: &'static str,
-    /// Cause.
-    pub source: msgs::CdrError,
+pub enum DecodeError {
+    /// The bytes are not a CDR message of the type.
+    #[error("cannot decode {type_name}: {source}")]
+    Cdr {
+        /// ROS type the bytes were decoded as.
+        type_name: &'static str,
+        /// Cause.
+        source: msgs::CdrError,
+    },
+    /// The message decodes but lacks what the estimator needs.
+    #[error("{type_name} {what}")]
+    Incomplete {
+        /// ROS type.
+        type_name: &'static str,
+        /// What is missing.
+        what: &'static str,
+    },
 }
 
 /// Variances of the x and y velocities from a 6x6 row-major twist covariance, when both
@@ -66,7 +78,7 @@ pub(crate) fn decode_velocity(
     frame: Frame,
     cdr: &[u8],
 ) -> Result<VelocitySample, DecodeError> {
-    let err = |source| DecodeError {
+    let err = |source| DecodeError::Cdr {
         type_name: ty.ros_name(),
         source,
     };
@@ -97,6 +109,59 @@ pub(crate) fn decode_velocity(
                 xy_variance(&m.twist.covariance),
             )
         }
+    })
+}
+
+/// Decodes a `sensor_msgs/msg/Imu` whose orientation is in the world frame `frame`
+/// (REP 103/145: ENU, or NED for an `_ned` frame). A covariance whose first element is
+/// -1 marks its quantity as absent (REP 145): no orientation makes the message useless
+/// here (an error), no linear acceleration leaves the specific force out.
+///
+/// # Errors
+/// [`DecodeError::Cdr`] for bytes that are not an `Imu`, [`DecodeError::Incomplete`]
+/// for one without an orientation.
+pub fn decode_imu(frame: Frame, cdr: &[u8]) -> Result<ImuSample, DecodeError> {
+    let m: Imu = msgs::decode_cdr(cdr).map_err(|source| DecodeError::Cdr {
+        type_name: Imu::TYPE_NAME,
+        source,
+    })?;
+    if m.orientation_covariance[0] == -1.0 {
+        return Err(DecodeError::Incomplete {
+            type_name: Imu::TYPE_NAME,
+            what: "without orientation (orientation_covariance[0] = -1)",
+        });
+    }
+    let q = m.orientation;
+    let a = m.linear_acceleration;
+    Ok(ImuSample {
+        stamp_ns: m.header.stamp.as_nanos(),
+        orientation: [q.x, q.y, q.z, q.w],
+        specific_force: (m.linear_acceleration_covariance[0] != -1.0).then_some([a.x, a.y, a.z]),
+        frame,
+    })
+}
+
+/// Decodes a `sensor_msgs/msg/NavSatFix` into a position (degrees to radians).
+///
+/// # Errors
+/// [`DecodeError::Cdr`] for bytes that are not a `NavSatFix`, [`DecodeError::Incomplete`]
+/// for one without a fix (`status < STATUS_FIX`).
+pub fn decode_position(cdr: &[u8]) -> Result<PositionSample, DecodeError> {
+    let m: NavSatFix = msgs::decode_cdr(cdr).map_err(|source| DecodeError::Cdr {
+        type_name: NavSatFix::TYPE_NAME,
+        source,
+    })?;
+    if m.status.status < 0 {
+        return Err(DecodeError::Incomplete {
+            type_name: NavSatFix::TYPE_NAME,
+            what: "without a fix (status < 0)",
+        });
+    }
+    Ok(PositionSample {
+        stamp_ns: m.header.stamp.as_nanos(),
+        latitude: m.latitude.to_radians(),
+        longitude: m.longitude.to_radians(),
+        height: m.altitude,
     })
 }
 
@@ -176,6 +241,35 @@ pub(crate) fn health_msg(
         message,
         channels,
         inputs: u.counters,
+        ..coupled_fields(u.coupled.as_ref())
+    }
+}
+
+/// The 95 % interval half-width in standard deviations.
+const Z95: f64 = 1.959_963_984_540_054;
+
+/// The `InsHealth` fields of the coupled model (the rest default).
+fn coupled_fields(c: Option<&CoupledOutput>) -> msgs::InsHealth {
+    let Some(c) = c else {
+        return msgs::InsHealth {
+            error_model: "paper".into(),
+            ..msgs::InsHealth::default()
+        };
+    };
+    let pu = crate::estimation::coupled::model::PU;
+    msgs::InsHealth {
+        error_model: "coupled".into(),
+        azimuth_error: c.state[pu],
+        azimuth_error_sigma: c.sigma[pu],
+        aid_latency_compensated: c.latency_compensated,
+        aid_latency: c.latency,
+        aid_latency_lo: c.latency - Z95 * c.latency_sigma,
+        aid_latency_hi: c.latency + Z95 * c.latency_sigma,
+        attitude_from_imu: c.attitude_from_imu,
+        position_from_ins: c.position_from_ins,
+        coupled_state: c.state.to_vec(),
+        coupled_sigma: c.sigma.to_vec(),
+        ..msgs::InsHealth::default()
     }
 }
 
@@ -247,9 +341,15 @@ fn channel_status(axis: &str, s: &ChannelStatus<'_>, hardware_id: &str) -> Diagn
     }
 }
 
-fn inputs_status(c: &InputCounters, hardware_id: &str) -> DiagnosticStatus {
+fn inputs_status(c: &InputCounters, optional: [bool; 2], hardware_id: &str) -> DiagnosticStatus {
     let mut values = Vec::new();
-    for (name, n) in [("INS", &c.ins), ("aid", &c.aid)] {
+    let inputs = [
+        ("INS", &c.ins, true),
+        ("aid", &c.aid, true),
+        ("IMU", &c.imu, optional[0]),
+        ("position", &c.position, optional[1]),
+    ];
+    for (name, n, _) in inputs.into_iter().filter(|i| i.2) {
         values.push(kv(&format!("{name} accepted"), n.accepted));
         for (reason, v) in n.by_reason() {
             values.push(kv(&format!("{name} rejected: {reason}"), v));
@@ -278,12 +378,63 @@ fn inputs_status(c: &InputCounters, hardware_id: &str) -> DiagnosticStatus {
     }
 }
 
+/// The coupled model's own status: azimuth, aid latency, where the attitude and the
+/// position come from. Its level is OK: what it reports is information; the channels
+/// carry the verdict.
+fn coupled_status(c: &CoupledOutput, hardware_id: &str) -> DiagnosticStatus {
+    let pu = crate::estimation::coupled::model::PU;
+    let (lo, hi) = (
+        c.latency - Z95 * c.latency_sigma,
+        c.latency + Z95 * c.latency_sigma,
+    );
+    let attitude = if c.attitude_from_imu {
+        "INS IMU"
+    } else {
+        "flight path (no IMU attitude)"
+    };
+    let position = if c.position_from_ins {
+        "INS position"
+    } else {
+        "site parameters (no INS position)"
+    };
+    DiagnosticStatus {
+        level: Level::Ok.as_u8(),
+        name: format!("{DIAGNOSTIC_PREFIX}: coupled model"),
+        message: format!(
+            "azimuth error {:.3} mrad (sd {:.3}); aid latency {:.3} s [{lo:.3}, {hi:.3}]; attitude from {attitude}; latitude from {position}",
+            c.state[pu] * 1e3,
+            c.sigma[pu] * 1e3,
+            c.latency
+        ),
+        hardware_id: hardware_id.to_string(),
+        values: vec![
+            kv("azimuth error [mrad]", format!("{:.4}", c.state[pu] * 1e3)),
+            kv(
+                "azimuth error sigma [mrad]",
+                format!("{:.4}", c.sigma[pu] * 1e3),
+            ),
+            kv("aid latency [s]", format!("{:.4}", c.latency)),
+            kv("aid latency lo [s]", format!("{lo:.4}")),
+            kv("aid latency hi [s]", format!("{hi:.4}")),
+            kv(
+                "aid latency compensated [s]",
+                format!("{:.4}", c.latency_compensated),
+            ),
+            kv("attitude source", attitude),
+            kv("position source", position),
+        ],
+    }
+}
+
 /// A `diagnostic_msgs/DiagnosticArray` at `stamp_ns`: one status per channel
-/// (`ins_health: east channel`, `ins_health: north channel`) and `ins_health: inputs`.
+/// (`ins_health: east channel`, `ins_health: north channel`), `ins_health: inputs`
+/// (with the IMU and position inputs when they are configured), and with the coupled
+/// model `ins_health: coupled model`.
 pub(crate) fn diagnostics_msg(
     stamp_ns: i64,
     channels: &[ChannelStatus<'_>; 2],
     counters: &InputCounters,
+    (optional, coupled): ([bool; 2], Option<&CoupledOutput>),
     hardware_id: &str,
 ) -> DiagnosticArray {
     let mut status: Vec<DiagnosticStatus> = channels
@@ -291,7 +442,10 @@ pub(crate) fn diagnostics_msg(
         .zip(crate::estimation::estimator::AXES)
         .map(|(s, axis)| channel_status(axis, s, hardware_id))
         .collect();
-    status.push(inputs_status(counters, hardware_id));
+    status.push(inputs_status(counters, optional, hardware_id));
+    if let Some(c) = coupled {
+        status.push(coupled_status(c, hardware_id));
+    }
     DiagnosticArray {
         header: Header {
             stamp: Time::from_nanos(stamp_ns),
@@ -379,6 +533,8 @@ pub(crate) fn truth_msg(t: &Truth, cfg: &SimConfig) -> SimTruth {
     SimTruth {
         header: header(t.stamp_ns, "enu"),
         channels: vec![ch(AXES[0], &t.east), ch(AXES[1], &t.north)],
+        coupled_state: Vec::new(),
+        aid_latency: 0.0,
     }
 }
 

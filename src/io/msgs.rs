@@ -31,9 +31,9 @@ mod introspect;
 mod tests;
 
 pub use self::std::{
-    DiagnosticArray, DiagnosticStatus, Header, KeyValue, Odometry, Point, Pose, PoseWithCovariance,
-    Quaternion, Time, Twist, TwistStamped, TwistWithCovariance, TwistWithCovarianceStamped,
-    Vector3, Vector3Stamped,
+    DiagnosticArray, DiagnosticStatus, Header, Imu, KeyValue, NavSatFix, NavSatStatus, Odometry,
+    Point, Pose, PoseWithCovariance, Quaternion, Time, Twist, TwistStamped, TwistWithCovariance,
+    TwistWithCovarianceStamped, Vector3, Vector3Stamped,
 };
 pub use custom::{
     ChannelHealth, ChannelTruth, InputCount, InputCounters, InsHealth, NominalChannel,
@@ -72,6 +72,9 @@ pub(crate) const KNOWN_TYPES: &[(&str, &str)] = &[
     ),
     (Vector3Stamped::TYPE_NAME, Vector3Stamped::DEFINITION),
     (Odometry::TYPE_NAME, Odometry::DEFINITION),
+    (Imu::TYPE_NAME, Imu::DEFINITION),
+    (NavSatFix::TYPE_NAME, NavSatFix::DEFINITION),
+    (NavSatStatus::TYPE_NAME, NavSatStatus::DEFINITION),
     (DiagnosticArray::TYPE_NAME, DiagnosticArray::DEFINITION),
     (DiagnosticStatus::TYPE_NAME, DiagnosticStatus::DEFINITION),
     (KeyValue::TYPE_NAME, KeyValue::DEFINITION),

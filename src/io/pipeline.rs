@@ -57,6 +57,8 @@ pub struct Pipeline {
     thresholds: Thresholds,
     ins_topic: String,
     aid_topic: String,
+    imu_topic: Option<String>,
+    position_topic: Option<String>,
     ins_type: VelocityMsgType,
     aid_type: VelocityMsgType,
     params: Params,
@@ -83,6 +85,10 @@ impl Pipeline {
             estimator,
             ins_topic: resolve_in_root(&params.io.ins_topic),
             aid_topic: resolve_in_root(&params.io.aid_topic),
+            imu_topic: (!params.io.imu_topic.is_empty())
+                .then(|| resolve_in_root(&params.io.imu_topic)),
+            position_topic: (!params.io.position_topic.is_empty())
+                .then(|| resolve_in_root(&params.io.position_topic)),
             ins_type: params.io.ins_type,
             aid_type: params.io.aid_type,
             diag_period_ns: s_to_ns(params.io.diagnostics_period).max(1),
@@ -105,6 +111,28 @@ impl Pipeline {
     /// The resolved aid topic (absolute).
     pub fn aid_topic(&self) -> &str {
         &self.aid_topic
+    }
+
+    /// The resolved IMU topic (absolute), when one is configured.
+    pub fn imu_topic(&self) -> Option<&str> {
+        self.imu_topic.as_deref()
+    }
+
+    /// The resolved INS position topic (absolute), when one is configured.
+    pub fn position_topic(&self) -> Option<&str> {
+        self.position_topic.as_deref()
+    }
+
+    /// Every input topic: INS, aid, and the optional IMU and position ones.
+    pub fn input_topics(&self) -> impl Iterator<Item = (Source, &str)> {
+        [
+            (Source::Ins, Some(self.ins_topic.as_str())),
+            (Source::Aid, Some(self.aid_topic.as_str())),
+            (Source::Imu, self.imu_topic.as_deref()),
+            (Source::Position, self.position_topic.as_deref()),
+        ]
+        .into_iter()
+        .filter_map(|(s, t)| t.map(|t| (s, t)))
     }
 
     /// The estimator (read-only).
@@ -137,13 +165,9 @@ impl Pipeline {
     /// Which input `topic` is (relative names resolved as in [`resolve_in_root`]).
     pub fn source_of(&self, topic: &str) -> Option<Source> {
         let matches = |t: &str| topic == t || (!topic.starts_with('/') && topic == &t[1..]);
-        if matches(&self.ins_topic) {
-            Some(Source::Ins)
-        } else if matches(&self.aid_topic) {
-            Some(Source::Aid)
-        } else {
-            None
-        }
+        self.input_topics()
+            .find(|(_, t)| matches(t))
+            .map(|(s, _)| s)
     }
 
     /// Takes one serialized message of `topic` at `time_ns` (log or receive time);
@@ -153,16 +177,19 @@ impl Pipeline {
         let Some(source) = self.source_of(topic) else {
             return out;
         };
-        let (ty, frame) = match source {
-            Source::Ins => (self.ins_type, self.params.io.ins_frame),
-            Source::Aid => (self.aid_type, self.params.io.aid_frame),
+        let io = &self.params.io;
+        let decoded = match source {
+            Source::Ins => {
+                convert::decode_velocity(self.ins_type, io.ins_frame, cdr).map(Input::Ins)
+            }
+            Source::Aid => {
+                convert::decode_velocity(self.aid_type, io.aid_frame, cdr).map(Input::Aid)
+            }
+            Source::Imu => convert::decode_imu(io.imu_frame, cdr).map(Input::Imu),
+            Source::Position => convert::decode_position(cdr).map(Input::Position),
         };
-        match convert::decode_velocity(ty, frame, cdr) {
-            Ok(sample) => {
-                let input = match source {
-                    Source::Ins => Input::Ins(sample),
-                    Source::Aid => Input::Aid(sample),
-                };
+        match decoded {
+            Ok(input) => {
                 let events = self.estimator.push(input);
                 self.handle(events, &mut out, time_ns);
             }
@@ -268,10 +295,13 @@ impl Pipeline {
             reason: &self.reasons[k],
             output: output(k),
         });
+        let optional = [self.imu_topic.is_some(), self.position_topic.is_some()];
+        let coupled = self.last.as_deref().and_then(|u| u.coupled.as_ref());
         convert::diagnostics_msg(
             time_ns,
             &channels,
             self.estimator.counters(),
+            (optional, coupled),
             &self.params.io.hardware_id,
         )
     }

@@ -65,3 +65,15 @@ pub(crate) fn check_topic(name: &str) -> Result<(), String> {
     }
     Ok(())
 }
+
+/// [`check_topic`], or the empty string (an optional input that is off).
+///
+/// # Errors
+/// As [`check_topic`] for a non-empty name.
+pub fn check_optional_topic(name: &str) -> Result<(), String> {
+    if name.is_empty() {
+        Ok(())
+    } else {
+        check_topic(name)
+    }
+}

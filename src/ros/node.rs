@@ -54,7 +54,7 @@ const FLUSH: Duration = Duration::from_millis(150);
 #[derive(Debug, Clone, PartialEq)]
 pub enum Output {
     /// On `ins_health/state`.
-    State(InsHealth),
+    State(Box<InsHealth>),
     /// On `/diagnostics`.
     Diagnostics(DiagnosticArray),
 }
@@ -285,7 +285,11 @@ impl Outputs {
     async fn publish(&self, outputs: Vec<Output>) {
         for o in outputs {
             let r = match o {
-                Output::State(m) => self.state.async_publish(m).await.map_err(|e| e.to_string()),
+                Output::State(m) => self
+                    .state
+                    .async_publish(*m)
+                    .await
+                    .map_err(|e| e.to_string()),
                 Output::Diagnostics(m) => self
                     .diagnostics
                     .async_publish(m)
@@ -570,7 +574,7 @@ impl LivePipeline {
         let mut out = Vec::new();
         for o in outputs {
             match o {
-                pipeline::Output::State(h) => out.push(Output::State(*h)),
+                pipeline::Output::State(h) => out.push(Output::State(h)),
                 pipeline::Output::Diagnostics(d) => out.push(Output::Diagnostics(d)),
                 pipeline::Output::Event(Event::LevelChanged {
                     channel,

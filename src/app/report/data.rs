@@ -55,7 +55,7 @@ impl Data {
         for m in reader.messages() {
             match &*m.topic {
                 topics::STATE_IN_BAG => {
-                    let Ok(h) = msgs::decode_cdr::<InsHealth>(&m.data) else {
+                    let Ok(h) = InsHealth::from_cdr(&m.data) else {
                         d.skipped += 1;
                         continue;
                     };
@@ -102,7 +102,7 @@ impl Data {
                     }
                 }
                 topics::TRUTH => {
-                    let Ok(tr) = msgs::decode_cdr::<SimTruth>(&m.data) else {
+                    let Ok(tr) = SimTruth::from_cdr(&m.data) else {
                         d.skipped += 1;
                         continue;
                     };

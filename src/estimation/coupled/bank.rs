@@ -167,7 +167,7 @@ impl CoupledBank {
             model::observation_rows(fs.acceleration).map(|(i, hi, hj)| Row { i, hi, j: DT, hj });
         // Gate each channel on the selected cell, before anything changes.
         let mut sel = self.cells[self.best_f].clone();
-        for d in &discs[self.row[self.best_f] as usize] {
+        if let Some(d) = &discs[self.row[self.best_f] as usize] {
             sel.predict(d);
         }
         let selected: [Innovation; 2] = std::array::from_fn(|c| {
@@ -179,7 +179,7 @@ impl CoupledBank {
         let mut failure = None;
         let mut best = (0, f64::NEG_INFINITY);
         for (k, cell) in self.cells.iter_mut().enumerate() {
-            for d in &discs[self.row[k] as usize] {
+            if let Some(d) = &discs[self.row[k] as usize] {
                 cell.predict(d);
             }
             let mut l = 0.0;
@@ -206,14 +206,18 @@ impl CoupledBank {
         }
     }
 
-    /// The step's discretisation per tau row, in pieces of at most
-    /// [`MAX_SUBSTEP_S`] (the flight state held over a long step).
-    fn discretize(&self, fs: &FlightStep) -> Vec<Vec<Discrete>> {
+    /// The step's discretisation per tau row. A step longer than [`MAX_SUBSTEP_S`] (an
+    /// aid gap) is the composition of `2^n` equal pieces of at most that, the flight
+    /// state held: `Phi(2h) = Phi(h)^2`, `Qd(2h) = Phi(h) Qd(h) Phi(h)^T + Qd(h)`.
+    fn discretize(&self, fs: &FlightStep) -> Vec<Option<Discrete>> {
         if fs.dt <= 0.0 {
-            return vec![Vec::new(); self.row_tau.len()];
+            return vec![None; self.row_tau.len()];
         }
-        let pieces = (fs.dt / MAX_SUBSTEP_S).ceil().max(1.0);
-        let h = fs.dt / pieces;
+        let (mut h, mut n) = (fs.dt, 0);
+        while h > MAX_SUBSTEP_S && n < 40 {
+            h *= 0.5;
+            n += 1;
+        }
         let base = model::step_base(
             &model::a_matrix(&self.cfg.model, &fs.flight),
             &self.q_fixed,
@@ -221,7 +225,21 @@ impl CoupledBank {
         );
         self.row_tau
             .iter()
-            .map(|&tau| vec![base.for_tau(tau); pieces as usize])
+            .map(|&tau| {
+                let mut d = base.for_tau(tau);
+                for _ in 0..n {
+                    let square = |q: &Mat| {
+                        let q2 = d.phi * q * d.phi.transpose() + q;
+                        (q2 + q2.transpose()) * 0.5
+                    };
+                    d = Discrete {
+                        qd_fixed: square(&d.qd_fixed),
+                        qd_drift: square(&d.qd_drift),
+                        phi: d.phi * d.phi,
+                    };
+                }
+                Some(d)
+            })
             .collect()
     }
 

@@ -33,9 +33,10 @@ pub struct NavSample {
     pub t_ns: i64,
     /// INS velocity at `t_ns`, ENU, m/s.
     pub velocity: Vector3<f64>,
-    /// From the IMU over the step since the previous sample: the mean specific force
-    /// (ENU, m/s^2) and the attitude (body to ENU) at the end.
-    pub imu: Option<(Vector3<f64>, Matrix3<f64>)>,
+    /// The attitude (body to ENU) from the INS's IMU, when it publishes one.
+    pub attitude: Option<Matrix3<f64>>,
+    /// The mean specific force (ENU, m/s^2) of the IMU over the step, when given.
+    pub specific_force: Option<Vector3<f64>>,
     /// Latitude (rad) and height (m) of the INS, when it publishes them.
     pub position: Option<(f64, f64)>,
 }
@@ -49,7 +50,7 @@ pub struct FlightStep {
     pub flight: Flight,
     /// Horizontal acceleration over the step (E, N), m/s^2.
     pub acceleration: [f64; 2],
-    /// Whether the specific force and attitude came from the IMU.
+    /// Whether the attitude came from the IMU.
     pub from_imu: bool,
 }
 
@@ -95,16 +96,17 @@ impl Kinematics {
             self.terms
                 .specific_force(&Vector3::zeros(), 1.0, &v_mean, lat, h)
         };
-        let (specific_force, from_imu) = match s.imu {
-            Some((f, c)) => {
+        let specific_force = s.specific_force.unwrap_or(from_velocity);
+        let from_imu = match s.attitude {
+            Some(c) => {
                 self.attitude = c;
-                (f, true)
+                true
             }
             None => {
-                if let Some(c) = flight_attitude(&v_mean, &from_velocity) {
+                if let Some(c) = flight_attitude(&v_mean, &specific_force) {
                     self.attitude = c;
                 }
-                (from_velocity, false)
+                false
             }
         };
         let acceleration = if dt > 0.0 {

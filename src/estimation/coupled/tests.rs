@@ -246,7 +246,8 @@ fn consistency(cfg: strapdown::SimConfig, bank: CoupledConfig, settle_s: f64) ->
                 let fs = kin.step(&NavSample {
                     t_ns: g.stamp_ns,
                     velocity: v,
-                    imu: None,
+                    attitude: None,
+                    specific_force: None,
                     position: Some((s.lat_rad, s.height_m)),
                 });
                 let z = [v.x - va.x, v.y - va.y];
@@ -294,4 +295,52 @@ fn clairvoyant_filter_is_consistent_on_the_strapdown_simulator() {
     for (k, f) in frac.iter().enumerate() {
         assert!(*f >= 0.97, "quantity {k}: {frac:?}");
     }
+}
+
+/// An aid gap of an hour is one step composed of halvings: its covariance equals 4096
+/// steps of 1/4096 of it, to rounding, and stays positive definite.
+#[test]
+fn a_long_gap_is_composed_of_short_steps() {
+    use super::kinematics::FlightStep;
+    let cfg = bank_config(
+        GyroModel {
+            tau: 60.0,
+            sigma: DEG_PER_HOUR,
+        },
+        vec![60.0],
+        vec![DEG_PER_HOUR],
+    );
+    let step = |dt: f64| FlightStep {
+        dt,
+        flight: turning(),
+        acceleration: [0.0; 2],
+        from_imu: false,
+    };
+    let mut long = CoupledBank::new(cfg.clone());
+    let mut short = CoupledBank::new(cfg);
+    let gate = 1e9;
+    // Both see the same first sample, then one hour: at once, or in 4096 steps of which
+    // only the last updates.
+    long.step(&step(0.0), [0.0; 2], [0.01; 2], gate).unwrap();
+    short.step(&step(0.0), [0.0; 2], [0.01; 2], gate).unwrap();
+    long.step(&step(3600.0), [0.3, -0.2], [0.01; 2], gate)
+        .unwrap();
+    let h = 3600.0 / 4096.0;
+    for _ in 0..4095 {
+        short.step(&step(h), [0.0; 2], [0.01; 2], -1.0).unwrap();
+    }
+    short.step(&step(h), [0.3, -0.2], [0.01; 2], gate).unwrap();
+    let (a, b) = (long.mixture(), short.mixture());
+    for i in 0..N {
+        for j in 0..N {
+            let scale = (b.p[(i, i)] * b.p[(j, j)]).sqrt();
+            assert!(
+                (a.p[(i, j)] - b.p[(i, j)]).abs() <= 1e-6 * scale,
+                "P[{i},{j}] {} vs {}",
+                a.p[(i, j)],
+                b.p[(i, j)]
+            );
+        }
+    }
+    assert!(a.p.cholesky().is_some());
 }

@@ -27,7 +27,9 @@
 
 use std::collections::VecDeque;
 
-use super::{Input, RejectReason, Source, VelocitySample};
+use nalgebra::{Matrix3, Vector3};
+
+use super::{ImuSample, Input, PositionSample, RejectReason, Source, VelocitySample};
 use crate::estimation::bank::MAX_OBSERVATION;
 use crate::estimation::params::EstimatorParams;
 use crate::estimation::units::{ns_to_s, s_to_ns};
@@ -37,21 +39,43 @@ use crate::estimation::units::{ns_to_s, s_to_ns};
 pub const MAX_JUMP_HOLD: usize = 1024;
 
 /// Largest number of INS samples buffered, whatever their stamps (a 2 s buffer at
-/// 1 kHz is 2000).
+/// 1 kHz is 2000); the same bound holds for the IMU samples.
 pub const MAX_INS_SAMPLES: usize = 8192;
 
-/// What aligning one input produced, in the order the estimator must apply it.
+/// An IMU attitude older than this at the pair's time is not used, ns.
+const MAX_ATTITUDE_AGE_NS: i64 = 1_000_000_000;
+
+/// A position older than this at the pair's time is not used, ns.
+const MAX_POSITION_AGE_NS: i64 = 10_000_000_000;
+
+/// Largest IMU specific force taken, m/s^2 (50 g).
+const MAX_SPECIFIC_FORCE: f64 = 500.0;
+
+/// An aid sample with what the INS says at its time.
 #[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Paired {
+    /// The aid sample.
+    pub aid: VelocitySample,
+    /// The INS time it is compared at: the aid stamp minus the compensated latency, ns.
+    pub t_ns: i64,
+    /// INS velocity interpolated at `t_ns`, ENU, m/s.
+    pub ins: [f64; 3],
+    /// The INS attitude (body to ENU) at `t_ns`, from its IMU, when recent.
+    pub attitude: Option<Matrix3<f64>>,
+    /// The mean specific force (ENU, m/s^2) of the IMU samples since the previous
+    /// pair, when there were any.
+    pub specific_force: Option<Vector3<f64>>,
+    /// The INS latitude (rad) and height (m), when recent.
+    pub position: Option<(f64, f64)>,
+}
+
+/// What aligning one input produced, in the order the estimator must apply it.
+#[derive(Debug, Clone, PartialEq)]
 pub enum Step {
-    /// An INS sample was taken into the buffer.
-    InsAccepted,
-    /// An aid sample with the INS east/north velocity (m/s) at its stamp.
-    Pair {
-        /// The aid sample.
-        aid: VelocitySample,
-        /// INS velocity interpolated at `aid.stamp_ns`, east and north, m/s.
-        ins: [f64; 2],
-    },
+    /// A sample of an input other than the aid was taken (the aid counts at its update).
+    Accepted(Source),
+    /// An aid sample paired with the INS at its time.
+    Pair(Box<Paired>),
     /// A sample was not used.
     Rejected {
         /// Which input.
@@ -79,7 +103,16 @@ pub enum Step {
 /// jump.
 #[derive(Debug, Clone)]
 pub(crate) struct Aligner {
-    ins: VecDeque<(i64, [f64; 2])>,
+    /// INS velocity, ENU.
+    ins: VecDeque<(i64, [f64; 3])>,
+    /// IMU: attitude (body to ENU) and specific force in ENU.
+    imu: VecDeque<(i64, Matrix3<f64>, Option<Vector3<f64>>)>,
+    /// The newest INS position: stamp, latitude, height.
+    position: Option<(i64, f64, f64)>,
+    /// The aid latency compensated, ns.
+    latency_ns: i64,
+    /// INS time of the last pair, ns.
+    last_pair_t_ns: Option<i64>,
     pending: VecDeque<VelocitySample>,
     /// Samples more than `time_jump_reset` behind the newest stamp, held until the jump
     /// is confirmed or refuted. At most [`MAX_JUMP_HOLD`].
@@ -97,6 +130,10 @@ impl Aligner {
     pub(crate) fn new(p: &EstimatorParams) -> Self {
         Self {
             ins: VecDeque::new(),
+            imu: VecDeque::new(),
+            position: None,
+            latency_ns: s_to_ns(p.aid_latency),
+            last_pair_t_ns: None,
             pending: VecDeque::new(),
             held: Vec::new(),
             last_aid_ns: None,
@@ -128,9 +165,12 @@ impl Aligner {
     pub(crate) fn reset(&mut self) -> (u64, u64) {
         let (ins, aid) = self.waiting();
         self.ins.clear();
+        self.imu.clear();
+        self.position = None;
         self.pending.clear();
         self.held.clear();
         self.last_aid_ns = None;
+        self.last_pair_t_ns = None;
         (ins as u64, aid as u64)
     }
 
@@ -139,7 +179,64 @@ impl Aligner {
         match input {
             Input::Ins(s) => self.push_ins(s, out),
             Input::Aid(s) => self.push_aid(s, out),
+            Input::Imu(s) => self.push_imu(s, out),
+            Input::Position(s) => self.push_position(s, out),
         }
+    }
+
+    /// IMU samples are not held across a suspected time jump: they come with the INS,
+    /// and a stamp at or before the newest is rejected (after a reset they start
+    /// afresh).
+    fn push_imu(&mut self, s: ImuSample, out: &mut Vec<Step>) {
+        let t = s.stamp_ns;
+        let force_ok = s.specific_force.is_none_or(|f| {
+            f.iter()
+                .all(|v| v.is_finite() && v.abs() < MAX_SPECIFIC_FORCE)
+        });
+        let Some(c) = s.attitude_enu().filter(|_| force_ok) else {
+            return reject(out, Source::Imu, t, RejectReason::NonFinite);
+        };
+        match self.imu.back() {
+            Some(&(last, ..)) if t == last => {
+                return reject(out, Source::Imu, t, RejectReason::Duplicate);
+            }
+            Some(&(last, ..)) if t < last => {
+                return reject(out, Source::Imu, t, RejectReason::Backwards);
+            }
+            _ => {}
+        }
+        let f = s.specific_force.map(|f| c * Vector3::from(f));
+        self.imu.push_back((t, c, f));
+        while self.imu.len() > 2
+            && (self.imu[1].0 < t.saturating_sub(self.ins_buffer_ns)
+                || self.imu.len() > MAX_INS_SAMPLES)
+        {
+            self.imu.pop_front();
+        }
+        out.push(Step::Accepted(Source::Imu));
+    }
+
+    fn push_position(&mut self, s: PositionSample, out: &mut Vec<Step>) {
+        let t = s.stamp_ns;
+        let ok = s.latitude.is_finite()
+            && s.latitude.abs() <= std::f64::consts::FRAC_PI_2
+            && s.longitude.is_finite()
+            && s.height.is_finite()
+            && s.height.abs() < 1e6;
+        if !ok {
+            return reject(out, Source::Position, t, RejectReason::NonFinite);
+        }
+        match self.position {
+            Some((last, ..)) if t == last => {
+                return reject(out, Source::Position, t, RejectReason::Duplicate);
+            }
+            Some((last, ..)) if t < last => {
+                return reject(out, Source::Position, t, RejectReason::Backwards);
+            }
+            _ => {}
+        }
+        self.position = Some((t, s.latitude, s.height));
+        out.push(Step::Accepted(Source::Position));
     }
 
     fn push_ins(&mut self, s: VelocitySample, out: &mut Vec<Step>) {
@@ -151,7 +248,7 @@ impl Aligner {
         if !self.screen_jump(Input::Ins(s), newest_ins.max(self.last_aid_ns), out) {
             return;
         }
-        let v = s.east_north();
+        let v = s.enu();
         match self.ins.back() {
             Some(&(last, _)) if t == last => {
                 return reject(out, Source::Ins, t, RejectReason::Duplicate);
@@ -167,7 +264,7 @@ impl Aligner {
             }
             _ => self.ins.push_back((t, v)),
         }
-        out.push(Step::InsAccepted);
+        out.push(Step::Accepted(Source::Ins));
         self.trim_ins();
         self.release_pending(out);
         out.push(Step::Time(t));
@@ -215,11 +312,7 @@ impl Aligner {
         let behind = reference.is_some_and(|r| stamp_ns < r.saturating_sub(self.time_jump_ns));
         if !behind {
             for late in std::mem::take(&mut self.held) {
-                let source = match late {
-                    Input::Ins(_) => Source::Ins,
-                    Input::Aid(_) => Source::Aid,
-                };
-                reject(out, source, late.stamp_ns(), RejectReason::Backwards);
+                reject(out, late.source(), late.stamp_ns(), RejectReason::Backwards);
             }
             return true;
         }
@@ -263,7 +356,7 @@ impl Aligner {
     /// Pairs every waiting aid sample the INS now covers, oldest first.
     fn release_pending(&mut self, out: &mut Vec<Step>) {
         while let Some(&aid) = self.pending.front() {
-            let t = aid.stamp_ns;
+            let t = aid.stamp_ns.saturating_sub(self.latency_ns);
             let (Some(&(first, _)), Some(&(newest, _))) = (self.ins.front(), self.ins.back())
             else {
                 return;
@@ -273,20 +366,55 @@ impl Aligner {
             }
             self.pending.pop_front();
             if t < first {
-                reject(out, Source::Aid, t, RejectReason::OutOfBuffer);
+                reject(out, Source::Aid, aid.stamp_ns, RejectReason::OutOfBuffer);
                 continue;
             }
             let Some(ins) = self.interpolate(t) else {
-                reject(out, Source::Aid, t, RejectReason::InsGap);
+                reject(out, Source::Aid, aid.stamp_ns, RejectReason::InsGap);
                 continue;
             };
-            self.last_aid_ns = Some(t);
-            out.push(Step::Pair { aid, ins });
+            self.last_aid_ns = Some(aid.stamp_ns);
+            let since = self.last_pair_t_ns.replace(t);
+            let (attitude, specific_force) = self.imu_at(t, since);
+            let position = self
+                .position
+                .filter(|(s, ..)| t.abs_diff(*s) <= MAX_POSITION_AGE_NS.unsigned_abs())
+                .map(|(_, lat, h)| (lat, h));
+            out.push(Step::Pair(Box::new(Paired {
+                aid,
+                t_ns: t,
+                ins,
+                attitude,
+                specific_force,
+                position,
+            })));
         }
     }
 
-    /// INS east/north velocity at `t` (within the buffer), or None across a gap.
-    fn interpolate(&self, t: i64) -> Option<[f64; 2]> {
+    /// The IMU attitude at `t` (the newest sample at or before it, if recent) and the
+    /// mean specific force of the samples in `(since, t]`.
+    fn imu_at(&self, t: i64, since: Option<i64>) -> (Option<Matrix3<f64>>, Option<Vector3<f64>>) {
+        let attitude = self
+            .imu
+            .iter()
+            .rev()
+            .find(|(s, ..)| *s <= t)
+            .filter(|(s, ..)| t.saturating_sub(*s) <= MAX_ATTITUDE_AGE_NS)
+            .map(|(_, c, _)| *c);
+        let force = since.and_then(|since| {
+            let (sum, n) = self
+                .imu
+                .iter()
+                .filter(|(s, ..)| *s > since && *s <= t)
+                .filter_map(|(_, _, f)| *f)
+                .fold((Vector3::zeros(), 0u32), |(sum, n), f| (sum + f, n + 1));
+            (n > 0).then(|| sum / f64::from(n))
+        });
+        (attitude, force)
+    }
+
+    /// INS velocity (ENU) at `t` (within the buffer), or None across a gap.
+    fn interpolate(&self, t: i64) -> Option<[f64; 3]> {
         let i = match self.ins.binary_search_by_key(&t, |e| e.0) {
             Ok(i) => return Some(self.ins[i].1),
             Err(i) => i,
@@ -298,7 +426,7 @@ impl Aligner {
         }
         // Both differences fit: t0 < t < t1 and t1 - t0 <= ins_max_gap.
         let a = (t - t0) as f64 / (t1 - t0) as f64;
-        Some([v0[0] + a * (v1[0] - v0[0]), v0[1] + a * (v1[1] - v0[1])])
+        Some(std::array::from_fn(|k| v0[k] + a * (v1[k] - v0[k])))
     }
 }
 
@@ -343,7 +471,7 @@ mod tests {
         steps
             .iter()
             .filter_map(|s| match s {
-                Step::Pair { aid, ins } => Some((aid.stamp_ns, *ins)),
+                Step::Pair(p) => Some((p.aid.stamp_ns, [p.ins[0], p.ins[1]])),
                 _ => None,
             })
             .collect()
@@ -366,13 +494,13 @@ mod tests {
         let mut a = Aligner::new(&EstimatorParams::default());
         assert_eq!(
             push(&mut a, Input::Ins(sample(T0, 10.0))),
-            [Step::InsAccepted, Step::Time(T0)]
+            [Step::Accepted(Source::Ins), Step::Time(T0)]
         );
         let s = push(&mut a, Input::Aid(sample(T0 + 5 * MS, 0.0)));
         assert_eq!(s, [Step::Time(T0 + 5 * MS)]);
         assert_eq!(a.waiting(), (0, 1));
         let s = push(&mut a, Input::Ins(sample(T0 + 20 * MS, 12.0)));
-        assert_eq!(s[0], Step::InsAccepted);
+        assert_eq!(s[0], Step::Accepted(Source::Ins));
         assert_eq!(pairs(&s), [(T0 + 5 * MS, [10.5, 21.0])]);
         assert_eq!(s.last(), Some(&Step::Time(T0 + 20 * MS)));
         assert_eq!(a.waiting(), (0, 0));
@@ -386,7 +514,7 @@ mod tests {
         push(&mut a, Input::Ins(sample(T0 + 40 * MS, 4.0)));
         // Between the two, before any aid: inserted.
         let s = push(&mut a, Input::Ins(sample(T0 + 20 * MS, 100.0)));
-        assert_eq!(s[0], Step::InsAccepted);
+        assert_eq!(s[0], Step::Accepted(Source::Ins));
         let s = push(&mut a, Input::Aid(sample(T0 + 30 * MS, 0.0)));
         assert_eq!(pairs(&s), [(T0 + 30 * MS, [52.0, 104.0])]);
         // Now older than the last aid: backwards.
@@ -409,7 +537,7 @@ mod tests {
         assert_eq!(a.waiting(), (1, 0));
         let s = push(&mut a, Input::Ins(sample(T0 + 2_000 * MS, 1.0)));
         assert_eq!(rejected(&s), [(Source::Ins, RejectReason::Backwards)]);
-        assert_eq!(s[1], Step::InsAccepted);
+        assert_eq!(s[1], Step::Accepted(Source::Ins));
         // A loop: one hour back, for longer than time_jump_reset.
         let back = T0 - 3_600_000 * MS;
         push(&mut a, Input::Aid(sample(T0 + 2_010 * MS, 0.0)));
@@ -428,7 +556,10 @@ mod tests {
                 if *stamp_ns == back && (*jump_s - 3602.0).abs() < 0.1
         ));
         // Every held sample is used on the new timeline.
-        let accepted = steps.iter().filter(|s| **s == Step::InsAccepted).count();
+        let accepted = steps
+            .iter()
+            .filter(|s| **s == Step::Accepted(Source::Ins))
+            .count();
         assert_eq!(accepted, 51);
         assert_eq!(a.buffered(), (51, 0));
     }

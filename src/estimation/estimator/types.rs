@@ -31,6 +31,15 @@ impl VelocitySample {
         }
     }
 
+    /// East, north and up components, m/s.
+    pub(crate) fn enu(&self) -> [f64; 3] {
+        let v = self.velocity;
+        match self.frame {
+            Frame::Enu => v,
+            Frame::Ned => [v[1], v[0], -v[2]],
+        }
+    }
+
     /// East and north variances when valid (finite, positive), (m/s)^2.
     pub(crate) fn east_north_variance(&self) -> Option<[f64; 2]> {
         let v = self.variance?;
@@ -42,6 +51,52 @@ impl VelocitySample {
     }
 }
 
+/// The INS's attitude and specific force (`sensor_msgs/Imu` with orientation), used
+/// by the coupled model.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ImuSample {
+    /// Stamp, ns.
+    pub stamp_ns: i64,
+    /// Orientation of the body in `frame`, a quaternion `[x, y, z, w]` with
+    /// `v_frame = q v_body` (need not be normalised; a zero one is rejected).
+    pub orientation: [f64; 4],
+    /// Specific force in body axes, m/s^2, when the message carries it.
+    pub specific_force: Option<[f64; 3]>,
+    /// World frame of the orientation.
+    pub frame: Frame,
+}
+
+impl ImuSample {
+    /// Body-to-ENU rotation, or None for a quaternion that is not finite or far from
+    /// unit length.
+    pub(crate) fn attitude_enu(&self) -> Option<nalgebra::Matrix3<f64>> {
+        let [x, y, z, w] = self.orientation;
+        let n = (x * x + y * y + z * z + w * w).sqrt();
+        if !(n.is_finite() && (0.5..2.0).contains(&n)) {
+            return None;
+        }
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));
+        let c = q.to_rotation_matrix().into_inner();
+        Some(match self.frame {
+            Frame::Enu => c,
+            Frame::Ned => crate::estimation::coupled::kinematics::enu_from_ned() * c,
+        })
+    }
+}
+
+/// The INS's position (`sensor_msgs/NavSatFix`), used by the coupled model.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PositionSample {
+    /// Stamp, ns.
+    pub stamp_ns: i64,
+    /// Latitude, rad.
+    pub latitude: f64,
+    /// Longitude, rad.
+    pub longitude: f64,
+    /// Ellipsoidal height, m.
+    pub height: f64,
+}
+
 /// Which input a sample came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -50,6 +105,10 @@ pub enum Source {
     Ins,
     /// The aid velocity.
     Aid,
+    /// The INS's IMU (attitude, specific force).
+    Imu,
+    /// The INS's position.
+    Position,
 }
 
 /// An input to the estimator.
@@ -59,14 +118,31 @@ pub enum Input {
     Ins(VelocitySample),
     /// Aid velocity.
     Aid(VelocitySample),
+    /// INS attitude and specific force.
+    Imu(ImuSample),
+    /// INS position.
+    Position(PositionSample),
 }
 
 impl Input {
     /// The sample's stamp, ns.
     #[must_use]
-    pub(crate) fn stamp_ns(&self) -> i64 {
+    pub fn stamp_ns(&self) -> i64 {
         match self {
             Input::Ins(s) | Input::Aid(s) => s.stamp_ns,
+            Input::Imu(s) => s.stamp_ns,
+            Input::Position(s) => s.stamp_ns,
+        }
+    }
+
+    /// Which input it is.
+    #[must_use]
+    pub fn source(&self) -> Source {
+        match self {
+            Input::Ins(_) => Source::Ins,
+            Input::Aid(_) => Source::Aid,
+            Input::Imu(_) => Source::Imu,
+            Input::Position(_) => Source::Position,
         }
     }
 }
@@ -179,6 +255,11 @@ pub struct InputCounters {
     pub resets: u64,
     /// Aid gaps longer than `aid_timeout` predicted across.
     pub gaps: u64,
+    /// IMU input (coupled model; counted after the older fields, so that the message
+    /// keeps their layout).
+    pub imu: InputCount,
+    /// Position input (coupled model).
+    pub position: InputCount,
 }
 
 impl InputCounters {
@@ -187,6 +268,8 @@ impl InputCounters {
         match source {
             Source::Ins => &mut self.ins,
             Source::Aid => &mut self.aid,
+            Source::Imu => &mut self.imu,
+            Source::Position => &mut self.position,
         }
     }
 }
@@ -295,6 +378,28 @@ pub struct Thresholds {
     pub nis_raise: f64,
 }
 
+/// What the coupled error model reports besides the channels (SI).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct CoupledOutput {
+    /// The mixture state in the order of [`crate::estimation::coupled::model`]:
+    /// `dV_E, dV_N (m/s), phi_E, phi_N, phi_U (rad), dL (rad), nabla_xyz (m/s^2),
+    /// eps_xyz (rad/s), dt_aid (s)`.
+    pub state: [f64; 13],
+    /// Their standard deviations.
+    pub sigma: [f64; 13],
+    /// The aid latency compensated (the parameter `aid_latency`), s.
+    pub latency_compensated: f64,
+    /// The identified aid latency: compensated plus the estimated error, s.
+    pub latency: f64,
+    /// Its standard deviation, s.
+    pub latency_sigma: f64,
+    /// The attitude came from the INS's IMU (else from the flight: track, flight path,
+    /// coordinated-turn bank).
+    pub attitude_from_imu: bool,
+    /// The latitude and height came from the INS (else the site parameters).
+    pub position_from_ins: bool,
+}
+
 /// Both channels at one aid update.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Update {
@@ -306,6 +411,8 @@ pub struct Update {
     pub level: Level,
     /// Counters at this update.
     pub counters: InputCounters,
+    /// The coupled model's own outputs (None with the paper's model).
+    pub coupled: Option<CoupledOutput>,
 }
 
 /// Something the estimator produced.

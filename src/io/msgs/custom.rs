@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::std::Header;
-use super::{RosMsg, fixed_array};
+use super::{CdrError, RosMsg, decode_cdr, fixed_array};
 
 /// `ins_health_msgs/msg/InsHealth` definition (`msg/msg/InsHealth.msg`).
 pub(crate) const INS_HEALTH_MSG: &str = include_str!("../../../msg/msg/InsHealth.msg");
@@ -38,10 +38,59 @@ pub struct InsHealth {
     pub channels: Vec<ChannelHealth>,
     /// Input counters.
     pub inputs: InputCounters,
+    /// `"paper"` or `"coupled"`.
+    pub error_model: String,
+    /// Azimuth error, rad (coupled model; 0 otherwise).
+    pub azimuth_error: f64,
+    /// Its SD, rad.
+    pub azimuth_error_sigma: f64,
+    /// Aid latency compensated, s.
+    pub aid_latency_compensated: f64,
+    /// Identified aid latency, s.
+    pub aid_latency: f64,
+    /// Its 95 % interval, s.
+    pub aid_latency_lo: f64,
+    /// Its 95 % interval, s.
+    pub aid_latency_hi: f64,
+    /// The attitude came from the INS's IMU.
+    pub attitude_from_imu: bool,
+    /// The latitude and height came from the INS.
+    pub position_from_ins: bool,
+    /// The coupled model's state (13 values; empty with the paper's model).
+    pub coupled_state: Vec<f64>,
+    /// Its standard deviations.
+    pub coupled_sigma: Vec<f64>,
 }
 ros_msg!(InsHealth, "ins_health_msgs/msg/InsHealth", INS_HEALTH_MSG);
 
 impl InsHealth {
+    /// Decodes either layout this type has had: the current one, or the one of
+    /// ins-health 0.1 (up to `inputs`, before the coupled model's fields were
+    /// appended), whose new fields then take their defaults. Use it for bags of any age.
+    ///
+    /// # Errors
+    /// [`CdrError`] when the bytes are neither.
+    pub fn from_cdr(bytes: &[u8]) -> Result<Self, CdrError> {
+        decode_cdr::<Self>(bytes).or_else(|e| {
+            let v1: legacy::InsHealthV1 = decode_cdr(bytes).map_err(|_| e)?;
+            Ok(Self {
+                header: v1.header,
+                level: v1.level,
+                message: v1.message,
+                channels: v1.channels,
+                inputs: InputCounters {
+                    ins: v1.inputs.ins,
+                    aid: v1.inputs.aid,
+                    resets: v1.inputs.resets,
+                    gaps: v1.inputs.gaps,
+                    ..InputCounters::default()
+                },
+                error_model: "paper".into(),
+                ..Self::default()
+            })
+        })
+    }
+
     /// Level OK.
     pub const OK: u8 = 0;
     /// Level WARN.
@@ -142,8 +191,61 @@ pub struct SimTruth {
     pub header: Header,
     /// Per-channel truth, "east" then "north".
     pub channels: Vec<ChannelTruth>,
+    /// The true errors in the coupled model's order (strapdown simulation; else empty).
+    pub coupled_state: Vec<f64>,
+    /// The true aid latency, s.
+    pub aid_latency: f64,
 }
 ros_msg!(SimTruth, "ins_health_msgs/msg/SimTruth", SIM_TRUTH_MSG);
+
+impl SimTruth {
+    /// Decodes the current layout or the one of ins-health 0.1 (without the coupled
+    /// truth), as [`InsHealth::from_cdr`].
+    ///
+    /// # Errors
+    /// [`CdrError`] when the bytes are neither.
+    pub fn from_cdr(bytes: &[u8]) -> Result<Self, CdrError> {
+        decode_cdr::<Self>(bytes).or_else(|e| {
+            let v1: legacy::SimTruthV1 = decode_cdr(bytes).map_err(|_| e)?;
+            Ok(Self {
+                header: v1.header,
+                channels: v1.channels,
+                coupled_state: Vec::new(),
+                aid_latency: 0.0,
+            })
+        })
+    }
+}
+
+/// The layouts of ins-health 0.1, for reading its bags.
+mod legacy {
+    use serde::Deserialize;
+
+    use super::{ChannelHealth, ChannelTruth, Header, InputCount};
+
+    #[derive(Deserialize)]
+    pub(super) struct InputCountersV1 {
+        pub(super) ins: InputCount,
+        pub(super) aid: InputCount,
+        pub(super) resets: u64,
+        pub(super) gaps: u64,
+    }
+
+    #[derive(Deserialize)]
+    pub(super) struct InsHealthV1 {
+        pub(super) header: Header,
+        pub(super) level: u8,
+        pub(super) message: String,
+        pub(super) channels: Vec<ChannelHealth>,
+        pub(super) inputs: InputCountersV1,
+    }
+
+    #[derive(Deserialize)]
+    pub(super) struct SimTruthV1 {
+        pub(super) header: Header,
+        pub(super) channels: Vec<ChannelTruth>,
+    }
+}
 
 /// `ins_health_msgs/msg/ChannelTruth`.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]

@@ -35,6 +35,22 @@ pub(crate) const VECTOR3_STAMPED_MSG: &str = "std_msgs/Header header\nVector3 ve
 /// `nav_msgs/msg/Odometry` definition.
 pub(crate) const ODOMETRY_MSG: &str = "std_msgs/Header header\nstring child_frame_id\n\
 geometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n";
+/// `sensor_msgs/msg/Imu` definition.
+pub(crate) const IMU_MSG: &str = "std_msgs/Header header\n\
+geometry_msgs/Quaternion orientation\nfloat64[9] orientation_covariance\n\
+geometry_msgs/Vector3 angular_velocity\nfloat64[9] angular_velocity_covariance\n\
+geometry_msgs/Vector3 linear_acceleration\nfloat64[9] linear_acceleration_covariance\n";
+/// `sensor_msgs/msg/NavSatStatus` definition.
+pub(crate) const NAV_SAT_STATUS_MSG: &str = "int8 STATUS_UNKNOWN = -2\nint8 STATUS_NO_FIX = -1\n\
+int8 STATUS_FIX = 0\nint8 STATUS_SBAS_FIX = 1\nint8 STATUS_GBAS_FIX = 2\n\nint8 status\n\n\
+uint16 SERVICE_UNKNOWN = 0\nuint16 SERVICE_GPS = 1\nuint16 SERVICE_GLONASS = 2\n\
+uint16 SERVICE_COMPASS = 4\nuint16 SERVICE_GALILEO = 8\n\nuint16 service\n";
+/// `sensor_msgs/msg/NavSatFix` definition.
+pub(crate) const NAV_SAT_FIX_MSG: &str = "std_msgs/Header header\nNavSatStatus status\n\
+float64 latitude\nfloat64 longitude\nfloat64 altitude\nfloat64[9] position_covariance\n\n\
+uint8 COVARIANCE_TYPE_UNKNOWN = 0\nuint8 COVARIANCE_TYPE_APPROXIMATED = 1\n\
+uint8 COVARIANCE_TYPE_DIAGONAL_KNOWN = 2\nuint8 COVARIANCE_TYPE_KNOWN = 3\n\n\
+uint8 position_covariance_type\n";
 /// `diagnostic_msgs/msg/DiagnosticArray` definition.
 pub(crate) const DIAGNOSTIC_ARRAY_MSG: &str = "std_msgs/Header header\nDiagnosticStatus[] status\n";
 /// `diagnostic_msgs/msg/DiagnosticStatus` definition.
@@ -254,6 +270,67 @@ pub struct Odometry {
     pub twist: TwistWithCovariance,
 }
 ros_msg!(Odometry, "nav_msgs/msg/Odometry", ODOMETRY_MSG);
+
+/// `sensor_msgs/msg/Imu`: orientation of the body in the world frame (`v_world = q
+/// v_body`), angular rate and specific force in body axes. A covariance whose first
+/// element is -1 marks the quantity as not provided (REP 145).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Imu {
+    /// Header; `frame_id` is the body (sensor) frame.
+    pub header: Header,
+    /// Orientation.
+    pub orientation: Quaternion,
+    /// Its covariance (rad^2, about x, y, z).
+    #[serde(with = "fixed_array")]
+    pub orientation_covariance: [f64; 9],
+    /// Angular rate, rad/s.
+    pub angular_velocity: Vector3,
+    /// Its covariance.
+    #[serde(with = "fixed_array")]
+    pub angular_velocity_covariance: [f64; 9],
+    /// Specific force ("linear acceleration" including the reaction to gravity), m/s^2.
+    pub linear_acceleration: Vector3,
+    /// Its covariance.
+    #[serde(with = "fixed_array")]
+    pub linear_acceleration_covariance: [f64; 9],
+}
+ros_msg!(Imu, "sensor_msgs/msg/Imu", IMU_MSG);
+
+/// `sensor_msgs/msg/NavSatStatus`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct NavSatStatus {
+    /// Fix status (`STATUS_*`; a fix is valid when >= 0).
+    pub status: i8,
+    /// GNSS services used (bits).
+    pub service: u16,
+}
+ros_msg!(
+    NavSatStatus,
+    "sensor_msgs/msg/NavSatStatus",
+    NAV_SAT_STATUS_MSG
+);
+
+/// `sensor_msgs/msg/NavSatFix`: a WGS-84 position, latitude and longitude in degrees,
+/// ellipsoidal altitude in m.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct NavSatFix {
+    /// Header.
+    pub header: Header,
+    /// Fix status.
+    pub status: NavSatStatus,
+    /// Latitude, deg.
+    pub latitude: f64,
+    /// Longitude, deg.
+    pub longitude: f64,
+    /// Altitude above the WGS-84 ellipsoid, m.
+    pub altitude: f64,
+    /// ENU position covariance, m^2, row-major.
+    #[serde(with = "fixed_array")]
+    pub position_covariance: [f64; 9],
+    /// `COVARIANCE_TYPE_*`.
+    pub position_covariance_type: u8,
+}
+ros_msg!(NavSatFix, "sensor_msgs/msg/NavSatFix", NAV_SAT_FIX_MSG);
 
 /// `diagnostic_msgs/msg/KeyValue`.
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]

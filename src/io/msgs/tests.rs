@@ -143,7 +143,19 @@ fn sample_health() -> InsHealth {
             },
             resets: 1,
             gaps: 2,
+            ..InputCounters::default()
         },
+        error_model: "coupled".into(),
+        azimuth_error: 1e-4,
+        azimuth_error_sigma: 2e-4,
+        aid_latency_compensated: 0.05,
+        aid_latency: 0.1,
+        aid_latency_lo: 0.09,
+        aid_latency_hi: 0.11,
+        attitude_from_imu: true,
+        position_from_ins: false,
+        coupled_state: (0..13).map(f64::from).collect(),
+        coupled_sigma: vec![0.25; 13],
     }
 }
 
@@ -234,6 +246,8 @@ fn every_type_matches_its_msg_and_round_trips() {
             tau_w: 3600.0,
             sigma_w: 1e-7,
         }],
+        coupled_state: vec![0.5; 13],
+        aid_latency: 0.1,
     };
     check(&truth.channels[0]);
     check(&truth);
@@ -556,6 +570,18 @@ const JAZZY_HASHES: &[(&str, &str)] = &[
         "RIHS01_b0e3e692ea2d54a8af2f4ef1930e81556a2db55216b771f8a7d2724ed47bf0e4",
     ),
     (
+        "sensor_msgs/msg/Imu",
+        "RIHS01_7d9a00ff131080897a5ec7e26e315954b8eae3353c3f995c55faf71574000b5b",
+    ),
+    (
+        "sensor_msgs/msg/NavSatFix",
+        "RIHS01_62223ab3fe210a15976021da7afddc9e200dc9ec75231c1b6a557fc598a65404",
+    ),
+    (
+        "sensor_msgs/msg/NavSatStatus",
+        "RIHS01_d1ed3befa628e09571bd273b888ba1c1fd187c9a5e0006b385d7e5e9095a3204",
+    ),
+    (
         "diagnostic_msgs/msg/KeyValue",
         "RIHS01_d68081eaa540288c5440753baecef0c4e16e81a5f78ad68902ded5100413bb42",
     ),
@@ -572,4 +598,39 @@ fn standard_type_hashes_match_jazzy() {
         .filter(|(n, _)| !n.starts_with("ins_health_msgs/"))
         .count();
     assert_eq!(std_count, JAZZY_HASHES.len());
+}
+
+/// Bags written before the coupled model's fields were appended still read: the old
+/// layout is a prefix of the new one, and `from_cdr` fills the new fields in.
+#[test]
+fn older_layouts_still_decode() {
+    let now = sample_health();
+    let bytes = encode_cdr(&now).expect("encode");
+    assert_eq!(InsHealth::from_cdr(&bytes).expect("current"), now);
+    // The 0.1 layout: up to inputs.gaps (the IMU and position counters and the
+    // coupled fields cut off).
+    let old = InsHealth {
+        inputs: InputCounters {
+            imu: InputCount::default(),
+            position: InputCount::default(),
+            ..now.inputs
+        },
+        error_model: "paper".into(),
+        ..InsHealth {
+            header: now.header.clone(),
+            level: now.level,
+            message: now.message.clone(),
+            channels: now.channels.clone(),
+            ..InsHealth::default()
+        }
+    };
+    let full = encode_cdr(&old).expect("encode");
+    // After inputs.gaps (8-aligned): two InputCount, "paper" (length, 5 bytes and the
+    // terminator), padding to 8, six float64, two bool, padding to 4, two empty
+    // sequences.
+    let tail = 2 * 9 * 8 + (4 + 6) + 6 + 6 * 8 + 2 + 2 + 4 + 4;
+    let v1 = &full[..full.len() - tail];
+    assert!(decode_cdr::<InsHealth>(v1).is_err());
+    assert_eq!(InsHealth::from_cdr(v1).expect("0.1 layout"), old);
+    assert!(InsHealth::from_cdr(&v1[..v1.len() - 1]).is_err());
 }

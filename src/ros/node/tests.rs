@@ -53,7 +53,7 @@ fn live_equals_replay_states() {
         wall += 7_000_000; // played faster than real time
         for o in live.on_message(topic, wall, &cdr) {
             if let Output::State(h) = o {
-                b.push(h);
+                b.push(*h);
             }
         }
         let _ = live.on_time(wall + 1_000_000);

@@ -1,0 +1,215 @@
+//! The filters behind the two channels: the paper's banks (one Schuler loop per
+//! channel) or the coupled bank (one 13-state model of both), behind one interface so
+//! that the estimator, the health monitors and the outputs do not care which.
+
+use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
+
+use super::align::Paired;
+use super::banks::Banks;
+use super::types::CoupledOutput;
+use crate::estimation::bank::{BankConfig, log_grid};
+use crate::estimation::coupled::bank::channel_view;
+use crate::estimation::coupled::model::{DT, N, Terms};
+use crate::estimation::coupled::{
+    CoupledBank, CoupledConfig, CoupledModel, InitialSigmas, Kinematics, NavSample,
+};
+use crate::estimation::kalman::Innovation;
+use crate::estimation::model::GyroModel;
+use crate::estimation::params::{ErrorModel, EstimatorParams};
+use crate::estimation::surface::Identification;
+
+/// A latitude error of the INS position at the start, rad (about 60 m).
+const INITIAL_LATITUDE_SIGMA: f64 = 1e-5;
+
+/// What the filters are built from.
+#[derive(Debug, Clone)]
+pub(super) enum FilterConfig {
+    Paper(BankConfig),
+    Coupled(Box<CoupledConfig>, (f64, f64)),
+}
+
+impl FilterConfig {
+    pub(super) fn from_params(p: &EstimatorParams) -> Self {
+        match p.error_model {
+            ErrorModel::Paper => FilterConfig::Paper(BankConfig::from_params(p)),
+            ErrorModel::Coupled => FilterConfig::Coupled(
+                Box::new(CoupledConfig {
+                    model: CoupledModel {
+                        accel_sigma: p.accel_sigma,
+                        accel_tau: p.accel_tau,
+                        velocity_random_walk: p.velocity_random_walk,
+                        angle_random_walk: p.angle_random_walk,
+                        latency_random_walk: 0.0,
+                        terms: Terms::default(),
+                    },
+                    nominal: p.nominal_gyro(),
+                    taus: log_grid(p.tau_w_min, p.tau_w_max, p.tau_w_cells),
+                    sigmas: log_grid(p.sigma_w_min, p.sigma_w_max, p.sigma_w_cells),
+                    initial: InitialSigmas {
+                        velocity: p.initial_velocity_sigma,
+                        tilt: p.initial_tilt_sigma,
+                        azimuth: p.initial_azimuth_sigma,
+                        latitude: INITIAL_LATITUDE_SIGMA,
+                        latency: p.aid_latency_sigma,
+                    },
+                    forgetting_time: p.forgetting_time,
+                    interval_chi2: p.interval_chi2,
+                    weight_floor: p.weight_floor,
+                }),
+                (p.site_latitude, p.site_height),
+            ),
+        }
+    }
+}
+
+/// One channel's estimate in the paper's coordinates `[dV, delta, da, dw]` (SI), and
+/// the nominal model.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct ChannelView {
+    pub(super) x: Vector4<f64>,
+    pub(super) p: Matrix4<f64>,
+    pub(super) nominal: GyroModel,
+}
+
+/// The coupled bank with what turns paired INS samples into its flight steps.
+#[derive(Debug, Clone)]
+pub(super) struct Coupled {
+    bank: CoupledBank,
+    kinematics: Kinematics,
+    /// Attitude of the last step (maps the coupled state to the channels).
+    attitude: Matrix3<f64>,
+    attitude_from_imu: bool,
+    position_from_ins: bool,
+    latency_compensated: f64,
+}
+
+#[derive(Debug, Clone)]
+pub(super) enum Filters {
+    Paper(Banks),
+    Coupled(Box<Coupled>),
+}
+
+impl Filters {
+    pub(super) fn new(cfg: &FilterConfig, latency_compensated: f64) -> Self {
+        match cfg {
+            FilterConfig::Paper(b) => Filters::Paper(Banks::new(b)),
+            FilterConfig::Coupled(c, site) => Filters::Coupled(Box::new(Coupled {
+                bank: CoupledBank::new((**c).clone()),
+                kinematics: Kinematics::new(c.model.terms, *site),
+                attitude: Matrix3::identity(),
+                attitude_from_imu: false,
+                position_from_ins: false,
+                latency_compensated,
+            })),
+        }
+    }
+
+    /// The paper's banks when they are the filters (tests).
+    #[cfg(test)]
+    pub(super) fn paper(&self) -> Option<&Banks> {
+        match self {
+            Filters::Paper(b) => Some(b),
+            Filters::Coupled(_) => None,
+        }
+    }
+
+    /// One aid sample: per channel the selected cell's innovation and whether the
+    /// channel updated.
+    pub(super) fn step(
+        &mut self,
+        pair: &Paired,
+        dt_ns: i64,
+        z: [f64; 2],
+        r: [f64; 2],
+        gate: f64,
+    ) -> [(Innovation, bool); 2] {
+        match self {
+            Filters::Paper(b) => b.step(dt_ns, z, r, gate),
+            Filters::Coupled(c) => {
+                let fs = c.kinematics.step(&NavSample {
+                    t_ns: pair.t_ns,
+                    velocity: Vector3::from(pair.ins),
+                    attitude: pair.attitude,
+                    specific_force: pair.specific_force,
+                    position: pair.position,
+                });
+                c.attitude = fs.flight.attitude;
+                c.attitude_from_imu = fs.from_imu;
+                c.position_from_ins = pair.position.is_some();
+                let missing = Innovation {
+                    nu: f64::NAN,
+                    s: f64::NAN,
+                };
+                c.bank
+                    .step(&fs, z, r, gate)
+                    .unwrap_or([(missing, false); 2])
+            }
+        }
+    }
+
+    pub(super) fn renormalise(&mut self) {
+        match self {
+            Filters::Paper(b) => b.renormalise(),
+            Filters::Coupled(c) => c.bank.renormalise(),
+        }
+    }
+
+    /// The GLR statistic of channel `k` (the coupled model's is joint).
+    pub(super) fn glr(&self, k: usize) -> f64 {
+        match self {
+            Filters::Paper(b) => {
+                let (bank, c) = b.get(k);
+                bank.glr(c)
+            }
+            Filters::Coupled(c) => c.bank.glr(),
+        }
+    }
+
+    /// M6 for channel `k` (the coupled model's drift model is shared by the axes).
+    pub(super) fn identify(&self, k: usize) -> Identification {
+        match self {
+            Filters::Paper(b) => {
+                let (bank, c) = b.get(k);
+                bank.identify(c)
+            }
+            Filters::Coupled(c) => c.bank.identify(),
+        }
+    }
+
+    /// Both channels' estimates, and the coupled model's extra outputs.
+    pub(super) fn views(&self) -> ([ChannelView; 2], Option<CoupledOutput>) {
+        match self {
+            Filters::Paper(b) => (
+                std::array::from_fn(|k| {
+                    let (bank, c) = b.get(k);
+                    let (x, p) = bank.mixture(c);
+                    ChannelView {
+                        x,
+                        p,
+                        nominal: bank.config().nominal,
+                    }
+                }),
+                None,
+            ),
+            Filters::Coupled(c) => {
+                let m = c.bank.mixture();
+                let nominal = c.bank.config().nominal;
+                let views = std::array::from_fn(|k| {
+                    let (x, p) = channel_view(&m, k, &c.attitude);
+                    ChannelView { x, p, nominal }
+                });
+                let sigma: [f64; N] = std::array::from_fn(|i| m.p[(i, i)].max(0.0).sqrt());
+                let out = CoupledOutput {
+                    state: std::array::from_fn(|i| m.x[i]),
+                    sigma,
+                    latency_compensated: c.latency_compensated,
+                    latency: c.latency_compensated + m.x[DT],
+                    latency_sigma: sigma[DT],
+                    attitude_from_imu: c.attitude_from_imu,
+                    position_from_ins: c.position_from_ins,
+                };
+                (views, Some(out))
+            }
+        }
+    }
+}
