@@ -1,0 +1,290 @@
+//! `ins-health evaluate --scenario strapdown`: the estimator on the strapdown
+//! simulator, which integrates the navigation equations of a real strapdown INS (turns,
+//! Earth rate, Coriolis, WGS-84, GNSS latency) and shares no code with the error
+//! models.
+//!
+//! Per run it measures what an operator and an integrator would judge the estimator
+//! by: how often the velocity, tilt and azimuth errors are inside their predicted
+//! 3 sigma; the RMS tilt error against a clairvoyant coupled filter (the true drift
+//! model); how the level spent its time and how often it changed; when the health flags
+//! rose; how many aid samples were gated; the identified drift model and aid latency.
+
+use rayon::prelude::*;
+
+use crate::estimation::coupled::kinematics::enu_from_ned;
+use crate::estimation::coupled::model::{PE, PN, PU, VE, VN};
+use crate::estimation::estimator::{Estimator, Event, Update};
+use crate::estimation::health::Level;
+use crate::estimation::model::GyroModel;
+use crate::estimation::params::{ErrorModel, EstimatorParams};
+use crate::estimation::units::{DEG_PER_HOUR, ns_to_s};
+use crate::sim::StrapdownInputs;
+use crate::sim::strapdown::{self, Event as SimEvent, TruthSample};
+
+/// Figures start after this, s (the first aid updates and the alignment).
+pub const SETTLE_S: f64 = 600.0;
+
+/// What to evaluate.
+#[derive(Debug, Clone)]
+pub struct StrapdownScenario {
+    /// The flight, the IMU and the GNSS.
+    pub sim: strapdown::SimConfig,
+    /// The estimator's parameters.
+    pub params: EstimatorParams,
+    /// Which INS outputs the estimator is given.
+    pub inputs: StrapdownInputs,
+}
+
+impl StrapdownScenario {
+    /// The reference flight of the issue: 55 deg N, 10 km, turns banked 15-30 deg, a
+    /// 1 deg/h / 3600 s unit, 1 mrad initial azimuth error, GNSS 0.1 m/s at 10 Hz; the
+    /// coupled model with a nominal model equal to the truth; the INS position given,
+    /// the attitude from the flight.
+    pub fn reference(hours: f64, seed: u64) -> Self {
+        let mut sim = strapdown::SimConfig::reference();
+        sim.duration_s = hours * 3600.0;
+        sim.seed = seed;
+        let mut s = Self {
+            sim,
+            params: EstimatorParams {
+                error_model: ErrorModel::Coupled,
+                ..EstimatorParams::default()
+            },
+            inputs: StrapdownInputs {
+                imu: false,
+                position: true,
+            },
+        };
+        s.set_truth(GyroModel {
+            tau: 3600.0,
+            sigma: DEG_PER_HOUR,
+        });
+        s
+    }
+
+    /// The true gyro drift of every axis, and the nominal model equal to it.
+    pub fn set_truth(&mut self, g: GyroModel) {
+        self.sim.imu.gyro_gm_sigma_rad_s = [g.sigma; 3];
+        self.sim.imu.gyro_gm_tau_s = [g.tau; 3];
+        self.params.sigma_w_nominal = g.sigma;
+        self.params.tau_w_nominal = g.tau;
+    }
+
+    /// The true drift model (the first axis's).
+    pub fn truth(&self) -> GyroModel {
+        GyroModel {
+            tau: self.sim.imu.gyro_gm_tau_s[0],
+            sigma: self.sim.imu.gyro_gm_sigma_rad_s[0],
+        }
+    }
+
+    /// The clairvoyant filter: the coupled model with a box that holds only the truth.
+    fn clairvoyant(&self) -> EstimatorParams {
+        let g = self.truth();
+        EstimatorParams {
+            tau_w_min: g.tau * (1.0 - 1e-9),
+            tau_w_max: g.tau * (1.0 + 1e-9),
+            sigma_w_min: g.sigma * (1.0 - 1e-9),
+            sigma_w_max: g.sigma * (1.0 + 1e-9),
+            tau_w_cells: 3,
+            sigma_w_cells: 3,
+            tau_w_nominal: g.tau,
+            sigma_w_nominal: g.sigma,
+            ..self.params.clone()
+        }
+    }
+}
+
+/// The figures of one run (after [`SETTLE_S`] unless said).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct StrapdownRun {
+    /// Seed.
+    pub seed: u64,
+    /// Duration, s.
+    pub duration: f64,
+    /// Fraction of truth samples with the error within 3 sigma: dV_E, dV_N, phi_E,
+    /// phi_N, phi_U.
+    pub within_3sigma: [f64; 5],
+    /// RMS tilt error (phi_E, phi_N) after 1 h, rad: the estimator.
+    pub rms_tilt_after_1h: f64,
+    /// The same of the clairvoyant coupled filter, rad.
+    pub rms_tilt_clairvoyant_after_1h: f64,
+    /// Fraction of the time at each overall level (OK, WARN, ERROR, STALE).
+    pub level_time: [f64; 4],
+    /// Changes of the overall level.
+    pub level_changes: u64,
+    /// When the model-mismatch flag first rose (either channel), s from the start.
+    pub mismatch_at: Option<f64>,
+    /// Times the output-inconsistent flag rose (either channel).
+    pub nis_raises: u64,
+    /// When the parameter-at-edge flag first rose, s.
+    pub edge_at: Option<f64>,
+    /// Fraction of the aid samples gated as outliers (whole run).
+    pub aid_gated: f64,
+    /// Largest GLR statistic.
+    pub glr_max: f64,
+    /// Identified q over the true q at 1 h (NaN for shorter runs).
+    pub q_ratio_1h: f64,
+    /// Identified q, sigma, tau over the truth at the end.
+    pub ratios_end: [f64; 3],
+    /// The identified interval holds the truth at the end.
+    pub interval_holds_truth: bool,
+    /// Identified aid latency at 30 min and at the end, s; the true one.
+    pub latency: [f64; 3],
+    /// Wall time, s.
+    pub wall_s: f64,
+}
+
+/// Accumulates the time spent at each level and the changes.
+#[derive(Debug, Default)]
+struct Levels {
+    time: [f64; 4],
+    changes: u64,
+    last: Option<(f64, Level)>,
+}
+
+impl Levels {
+    fn at(&mut self, t: f64, level: Level) {
+        if t < SETTLE_S {
+            return;
+        }
+        if let Some((t0, l0)) = self.last {
+            self.time[l0.as_u8() as usize] += t - t0;
+            self.changes += u64::from(l0 != level);
+        }
+        self.last = Some((t, level));
+    }
+
+    fn fractions(&self) -> [f64; 4] {
+        let total: f64 = self.time.iter().sum();
+        self.time.map(|x| if total > 0.0 { x / total } else { 0.0 })
+    }
+}
+
+/// The truth in the coupled state's terms: `[dV_E, dV_N, phi_E, phi_N, phi_U]`.
+fn truth_enu(t: &TruthSample) -> [f64; 5] {
+    let dv = t.velocity_error_ned;
+    let phi = enu_from_ned() * t.attitude_error_ned;
+    [dv.y, dv.x, phi.x, phi.y, phi.z]
+}
+
+/// Runs one flight.
+///
+/// # Panics
+/// When the simulator refuses the scenario's configuration (a programming error of the
+/// caller: the scenarios here are valid).
+pub fn run(s: &StrapdownScenario) -> StrapdownRun {
+    let started = std::time::Instant::now();
+    let sim = strapdown::Simulator::new(s.sim.clone()).unwrap_or_else(|e| panic!("{e}"));
+    let mut est = Estimator::new(&s.params);
+    let mut clair = Estimator::new(&s.clairvoyant());
+    let truth_gyro = s.truth();
+    let start = s.sim.start_ns;
+    let mut out = StrapdownRun {
+        seed: s.sim.seed,
+        duration: s.sim.duration_s,
+        q_ratio_1h: f64::NAN,
+        latency: [f64::NAN, f64::NAN, s.sim.gnss.latency_s],
+        ..StrapdownRun::default()
+    };
+    let (mut inside, mut n) = ([0u64; 5], 0u64);
+    let (mut sq, mut sq_clair, mut n_tilt) = (0.0, 0.0, 0u64);
+    let mut levels = Levels::default();
+    let mut last: Option<Box<Update>> = None;
+    let mut last_clair: Option<Box<Update>> = None;
+    let mut prev_nis = false;
+    for ev in sim {
+        if let SimEvent::Truth(t) = &ev {
+            let (Some(u), Some(c)) = (&last, &last_clair) else {
+                continue;
+            };
+            if u.stamp_ns != t.stamp_ns {
+                continue;
+            }
+            let ts = ns_to_s(t.stamp_ns - start);
+            if ts < SETTLE_S {
+                continue;
+            }
+            let truth = truth_enu(t);
+            let (Some(e), Some(ce)) = (&u.coupled, &c.coupled) else {
+                continue;
+            };
+            for (k, i) in [VE, VN, PE, PN, PU].into_iter().enumerate() {
+                inside[k] += u64::from((e.state[i] - truth[k]).abs() <= 3.0 * e.sigma[i]);
+            }
+            n += 1;
+            if ts >= 3600.0 {
+                sq += (e.state[PE] - truth[2]).powi(2) + (e.state[PN] - truth[3]).powi(2);
+                sq_clair += (ce.state[PE] - truth[2]).powi(2) + (ce.state[PN] - truth[3]).powi(2);
+                n_tilt += 2;
+            }
+            continue;
+        }
+        for input in s.inputs.inputs(&ev) {
+            for e in est.push(input) {
+                let Event::Update(u) = e else { continue };
+                let ts = ns_to_s(u.stamp_ns - start);
+                levels.at(ts, u.level);
+                let flags = u.channels.map(|c| c.flags);
+                if flags.iter().any(|f| f.model_mismatch) && out.mismatch_at.is_none() {
+                    out.mismatch_at = Some(ts);
+                }
+                if flags.iter().any(|f| f.param_at_edge) && out.edge_at.is_none() {
+                    out.edge_at = Some(ts);
+                }
+                let nis = flags.iter().any(|f| f.output_inconsistent);
+                out.nis_raises += u64::from(nis && !prev_nis);
+                prev_nis = nis;
+                out.glr_max = out.glr_max.max(u.channels[0].glr);
+                let id = &u.channels[0].identification;
+                if ts >= 3600.0 && out.q_ratio_1h.is_nan() {
+                    out.q_ratio_1h = id.q / truth_gyro.q();
+                }
+                if let Some(c) = &u.coupled
+                    && ts >= 1800.0
+                    && out.latency[0].is_nan()
+                {
+                    out.latency[0] = c.latency;
+                }
+                last = Some(u);
+            }
+            for e in clair.push(input) {
+                if let Event::Update(u) = e {
+                    last_clair = Some(u);
+                }
+            }
+        }
+    }
+    if let Some(u) = &last {
+        let id = &u.channels[0].identification;
+        out.ratios_end = [
+            id.q / truth_gyro.q(),
+            id.sigma / truth_gyro.sigma,
+            id.tau / truth_gyro.tau,
+        ];
+        out.interval_holds_truth = (id.tau_lo..=id.tau_hi).contains(&truth_gyro.tau)
+            && (id.sigma_lo..=id.sigma_hi).contains(&truth_gyro.sigma);
+        out.latency[1] = u.coupled.map_or(f64::NAN, |c| c.latency);
+        let a = &u.counters.aid;
+        out.aid_gated = a.outlier as f64 / (a.accepted + a.outlier).max(1) as f64;
+    }
+    out.within_3sigma = inside.map(|i| i as f64 / n.max(1) as f64);
+    out.rms_tilt_after_1h = (sq / n_tilt.max(1) as f64).sqrt();
+    out.rms_tilt_clairvoyant_after_1h = (sq_clair / n_tilt.max(1) as f64).sqrt();
+    out.level_time = levels.fractions();
+    out.level_changes = levels.changes;
+    out.wall_s = started.elapsed().as_secs_f64();
+    out
+}
+
+/// Runs `runs` flights with seeds `seed, seed + 1, ...` on all cores.
+pub fn monte_carlo(
+    make: impl Fn(u64) -> StrapdownScenario + Sync,
+    seed: u64,
+    runs: usize,
+) -> Vec<StrapdownRun> {
+    (0..runs as u64)
+        .into_par_iter()
+        .map(|i| run(&make(seed + i)))
+        .collect()
+}
