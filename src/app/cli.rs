@@ -14,6 +14,7 @@ use crate::estimation::units::DEG_PER_HOUR;
 use crate::io::bag::{Compression, Layout};
 use crate::params::Params;
 use crate::sim::SimConfig;
+use crate::sim::strapdown;
 
 /// Onboard health estimator for inertial navigation systems.
 #[derive(Debug, Parser)]
@@ -240,6 +241,8 @@ struct SimulateArgs {
     #[arg(long)]
     true_tau: Option<f64>,
     #[command(flatten)]
+    strapdown: StrapdownArgs,
+    #[command(flatten)]
     out: OutputArgs,
 }
 
@@ -259,12 +262,45 @@ struct ReplayArgs {
     with_nominal: bool,
 }
 
-#[derive(Debug, Clone, Copy, ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum ScenarioName {
     /// The paper's: truth 1 deg/h, 3600 s; nominal 0.01 deg/h, 360 s.
     Paper,
     /// The paper's truth with a nominal model equal to it.
     Matched,
+    /// A strapdown INS (full navigation equations, WGS-84, turns, climbs, GNSS), a
+    /// 1 deg/h, 3600 s unit at 55 deg N by default; the coupled error model.
+    Strapdown,
+}
+
+/// The strapdown scenario's flight (`--scenario strapdown`).
+#[derive(Debug, Args)]
+struct StrapdownArgs {
+    /// Latitude at the start, deg.
+    #[arg(long, default_value_t = 55.0)]
+    latitude_deg: f64,
+    /// Heading at the start, deg (clockwise from north; random by seed if absent).
+    #[arg(long)]
+    heading_deg: Option<f64>,
+    /// One straight level leg at constant speed instead of the manoeuvring profile.
+    #[arg(long)]
+    straight: bool,
+    /// True latency of the GNSS velocity, s.
+    #[arg(long, default_value_t = 0.0)]
+    aid_latency_true: f64,
+    /// Probability that a GNSS sample is an outlier (5-20 m/s).
+    #[arg(long, default_value_t = 0.0)]
+    aid_outliers: f64,
+}
+
+impl StrapdownArgs {
+    fn apply(&self, sim: &mut strapdown::SimConfig) {
+        sim.profile.lat_rad = self.latitude_deg.to_radians();
+        sim.profile.initial_heading = self.heading_deg.map(f64::to_radians);
+        sim.profile.straight_and_level = self.straight;
+        sim.gnss.latency_s = self.aid_latency_true;
+        sim.gnss.outlier_probability = self.aid_outliers;
+    }
 }
 
 #[derive(Debug, Args)]
@@ -297,6 +333,11 @@ struct EvaluateArgs {
     /// Nominal gyro drift correlation time, s.
     #[arg(long)]
     nominal_tau: Option<f64>,
+    #[command(flatten)]
+    strapdown: StrapdownArgs,
+    /// Strapdown: give the estimator the INS's IMU (attitude, specific force) too.
+    #[arg(long)]
+    imu: bool,
     /// Print JSON instead of a table.
     #[arg(long)]
     json: bool,
@@ -453,9 +494,35 @@ fn simulate_cmd(a: &SimulateArgs) -> Result<(), ReplayError> {
         )));
     }
     let params = a.out.params()?;
-    // Both scenarios simulate the paper's truth; they differ in the nominal model,
+    if a.scenario == ScenarioName::Strapdown {
+        let mut sim = strapdown::SimConfig::reference();
+        sim.duration_s = a.hours * 3600.0;
+        sim.seed = a.seed;
+        sim.ins_rate_hz = a.ins_rate;
+        sim.gnss_rate_hz = a.aid_rate;
+        if let Some(v) = a.true_sigma_deg_h {
+            sim.imu.gyro_gm_sigma_rad_s = [v * DEG_PER_HOUR; 3];
+        }
+        if let Some(v) = a.true_tau {
+            sim.imu.gyro_gm_tau_s = [v; 3];
+        }
+        a.strapdown.apply(&mut sim);
+        let s = simulate::simulate_strapdown(&simulate::StrapdownOptions {
+            sim,
+            params,
+            output: a.out.bag_output(),
+        })?;
+        println!(
+            "wrote {}: {} INS (velocity, IMU, position), {} aid, {} truth messages",
+            s.mcap_path.display(),
+            s.ins_messages,
+            s.aid_messages,
+            s.truth_messages
+        );
+        return Ok(());
+    }
+    // The paper's scenarios simulate the same truth; they differ in the nominal model,
     // which is the replay's params file.
-    let _ = a.scenario;
     let mut sim = SimConfig::paper(a.hours * 3600.0, a.seed);
     sim.ins_rate = a.ins_rate;
     sim.aid_rate = a.aid_rate;
@@ -516,9 +583,12 @@ fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode, Box<dyn std::error::Error>>
         Some(f) => Some(Params::from_yaml_file(f, "ins_health")?.estimator),
         None => None,
     };
+    if a.scenario == ScenarioName::Strapdown {
+        return evaluate_strapdown(&a, base);
+    }
     let make = |seed: u64| {
         let mut s = match a.scenario {
-            ScenarioName::Paper => Scenario::paper(a.hours, seed),
+            ScenarioName::Paper | ScenarioName::Strapdown => Scenario::paper(a.hours, seed),
             ScenarioName::Matched => Scenario::matched(a.hours, seed),
         };
         if let Some(b) = &base {
@@ -548,6 +618,51 @@ fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode, Box<dyn std::error::Error>>
     let summary = evaluate::summarise(&runs);
     if a.json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!("{summary}");
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn evaluate_strapdown(
+    a: &EvaluateArgs,
+    base: Option<crate::params::EstimatorParams>,
+) -> Result<ExitCode, Box<dyn std::error::Error>> {
+    use crate::app::evaluate::strapdown::{self as sd, StrapdownScenario};
+    use crate::estimation::model::GyroModel;
+    let make = |seed: u64| {
+        let mut s = StrapdownScenario::reference(a.hours, seed);
+        if let Some(b) = &base {
+            s.params = b.clone();
+        }
+        let mut g = s.truth();
+        if let Some(v) = a.true_sigma_deg_h {
+            g.sigma = v * DEG_PER_HOUR;
+        }
+        if let Some(v) = a.true_tau {
+            g.tau = v;
+        }
+        s.set_truth(GyroModel { ..g });
+        if let Some(v) = a.nominal_sigma_deg_h {
+            s.params.sigma_w_nominal = v * DEG_PER_HOUR;
+        }
+        if let Some(v) = a.nominal_tau {
+            s.params.tau_w_nominal = v;
+        }
+        a.strapdown.apply(&mut s.sim);
+        s.inputs.imu = a.imu;
+        s
+    };
+    let probe = make(a.seed);
+    probe.params.validate()?;
+    probe.sim.validate()?;
+    let runs = sd::monte_carlo(make, a.seed, a.runs);
+    let summary = sd::summarise(&runs);
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&serde_json::json!({ "summary": summary, "runs": runs }))?
+        );
     } else {
         println!("{summary}");
     }

@@ -139,6 +139,7 @@ impl Scenario {
     /// The paper's experiment: truth 1 deg/h, 3600 s; nominal 0.01 deg/h, 360 s.
     pub fn paper(hours: f64, seed: u64) -> Self {
         let params = EstimatorParams {
+            error_model: crate::params::ErrorModel::Paper,
             tau_w_nominal: 360.0,
             sigma_w_nominal: 0.01 * DEG_PER_HOUR,
             ..EstimatorParams::default()

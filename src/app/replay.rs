@@ -122,8 +122,24 @@ pub struct ReplayOptions {
 pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, ReplayError> {
     let mut pipeline = Pipeline::new(&opts.params)?;
     let reader = BagReader::open_recover(input).map_err(ReplayError::Open)?;
-    let bag_notes = reader_notes(&reader);
+    let mut bag_notes = reader_notes(&reader);
     check_input_topics(input, &reader, &pipeline, &opts.params, &bag_notes)?;
+    for (key, name, instead) in [
+        (
+            "imu_topic",
+            pipeline.imu_topic(),
+            "the attitude comes from the flight path and the specific force from the INS velocity",
+        ),
+        (
+            "position_topic",
+            pipeline.position_topic(),
+            "the site parameters give the latitude and height",
+        ),
+    ] {
+        if let Some(n) = name.filter(|n| reader.topic(n).is_none()) {
+            bag_notes.push(format!("{key} {n} is not in the bag: {instead}"));
+        }
+    }
     let mut out = Outputs::create(&reader, &mut pipeline, opts)?;
     let messages = reader.messages();
     let start_ns = messages.first().map_or(0, |m| m.log_time);
@@ -279,7 +295,8 @@ impl Outputs {
         let mut w = opts.output.create()?;
         // Copy the topics used, as recorded (schema, QoS, hash).
         let mut copied = Vec::new();
-        for name in [pipeline.ins_topic(), pipeline.aid_topic(), topics::TRUTH] {
+        let inputs: Vec<&str> = pipeline.input_topics().map(|(_, t)| t).collect();
+        for name in inputs.into_iter().chain([topics::TRUTH]) {
             if let Some(t) = reader.topic(name) {
                 let id = w.copy_topic(t).map_err(ReplayError::Write)?;
                 copied.push((t.name.clone(), id));

@@ -538,6 +538,114 @@ pub(crate) fn truth_msg(t: &Truth, cfg: &SimConfig) -> SimTruth {
     }
 }
 
+/// The INS's IMU output as a `sensor_msgs/msg/Imu`, from the strapdown simulator's
+/// body (forward-right-down) and NED: in `frame` NED as it is, in ENU with the body
+/// forward-left-up (REP 103/145). Attitude, angular rate and specific force given; the
+/// covariances unknown (0, not -1: the quantities are there).
+pub(crate) fn imu_msg(s: &crate::sim::strapdown::InsSample, frame: Frame) -> Imu {
+    use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
+    let (c, flip) = match frame {
+        Frame::Ned => (
+            s.attitude.to_rotation_matrix().into_inner(),
+            Matrix3::identity(),
+        ),
+        Frame::Enu => {
+            // Forward-left-up body: C_enu_flu = T C_ned_frd F, F = diag(1, -1, -1).
+            let f = Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, -1.0, -1.0));
+            (
+                crate::estimation::coupled::kinematics::enu_from_ned()
+                    * s.attitude.to_rotation_matrix().into_inner()
+                    * f,
+                f,
+            )
+        }
+    };
+    let q = UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(c));
+    let w = flip * s.angular_rate_body;
+    let a = flip * s.specific_force_body;
+    Imu {
+        header: header(s.stamp_ns, "imu"),
+        orientation: msgs::Quaternion {
+            x: q.i,
+            y: q.j,
+            z: q.k,
+            w: q.w,
+        },
+        orientation_covariance: [0.0; 9],
+        angular_velocity: Vector3 {
+            x: w.x,
+            y: w.y,
+            z: w.z,
+        },
+        angular_velocity_covariance: [0.0; 9],
+        linear_acceleration: Vector3 {
+            x: a.x,
+            y: a.y,
+            z: a.z,
+        },
+        linear_acceleration_covariance: [0.0; 9],
+    }
+}
+
+/// The INS's position as a `sensor_msgs/msg/NavSatFix` (degrees, ellipsoidal height).
+pub(crate) fn fix_msg(s: &crate::sim::strapdown::InsSample) -> NavSatFix {
+    NavSatFix {
+        header: header(s.stamp_ns, "ins"),
+        status: msgs::NavSatStatus {
+            status: 0,
+            service: 1,
+        },
+        latitude: s.lat_rad.to_degrees(),
+        longitude: s.lon_rad.to_degrees(),
+        altitude: s.height_m,
+        position_covariance: [0.0; 9],
+        position_covariance_type: 0,
+    }
+}
+
+/// The strapdown simulator's truth as a `SimTruth`: per channel in the paper's
+/// coordinates (the coupled state seen through
+/// [`crate::estimation::coupled::bank::channel_map`] with the true attitude), and the
+/// whole coupled state (body axes forward-right-down).
+pub(crate) fn strapdown_truth_msg(t: &crate::sim::strapdown::TruthSample) -> SimTruth {
+    use crate::estimation::coupled::bank::channel_map;
+    use crate::estimation::coupled::kinematics::enu_from_ned;
+    use crate::estimation::coupled::model::{ACC, DT, GYR, LAT, N, PE, VE, VN};
+    let ned = enu_from_ned();
+    let phi = ned * t.attitude_error_ned;
+    let mut x = nalgebra::SVector::<f64, N>::zeros();
+    x[VE] = t.velocity_error_ned.y;
+    x[VN] = t.velocity_error_ned.x;
+    for k in 0..3 {
+        x[PE + k] = phi[k];
+        x[ACC + k] = t.accel_error_body[k];
+        x[GYR + k] = t.gyro_error_body[k];
+    }
+    let rm = crate::estimation::coupled::model::earth::meridian_radius(t.lat_rad) + t.height_m;
+    x[LAT] = t.position_error_ned_m.x / rm;
+    x[DT] = t.gnss_latency_s;
+    let attitude = ned * t.attitude.to_rotation_matrix().into_inner();
+    let channels = AXES
+        .iter()
+        .enumerate()
+        .map(|(c, axis)| {
+            let s = channel_map(c, &attitude) * x;
+            ChannelTruth {
+                axis: (*axis).to_string(),
+                state: [s[0], s[1], s[2], s[3]],
+                tau_w: t.gyro_gm_tau_s[0],
+                sigma_w: t.gyro_gm_sigma_rad_s[0],
+            }
+        })
+        .collect();
+    SimTruth {
+        header: header(t.stamp_ns, "enu"),
+        channels,
+        coupled_state: x.iter().copied().collect(),
+        aid_latency: t.gnss_latency_s,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -31,8 +31,8 @@ use ros2_client::{
 
 use crate::estimation::estimator::{AXES, Event};
 use crate::io::msgs::{
-    self, DiagnosticArray, InsHealth, Odometry, RosMsg, TwistStamped, TwistWithCovarianceStamped,
-    Vector3Stamped,
+    self, DiagnosticArray, Imu, InsHealth, NavSatFix, Odometry, RosMsg, TwistStamped,
+    TwistWithCovarianceStamped, Vector3Stamped,
 };
 use crate::io::pipeline::{self, Pipeline};
 use crate::io::topics;
@@ -371,7 +371,7 @@ where
     let state_name = resolve(topics::STATE)?;
     let diag_name = resolve(topics::DIAGNOSTICS)?;
 
-    let inputs: Vec<(String, Box<dyn CdrSource>)> = vec![
+    let mut inputs: Vec<(String, Box<dyn CdrSource>)> = vec![
         (
             params.io.ins_topic.clone(),
             subscribe_velocity(&mut node, &ins_name, params.io.ins_type)?,
@@ -381,6 +381,21 @@ where
             subscribe_velocity(&mut node, &aid_name, params.io.aid_type)?,
         ),
     ];
+    // The coupled model's optional inputs, when configured.
+    if !params.io.imu_topic.is_empty() {
+        let name = resolve(&params.io.imu_topic)?;
+        inputs.push((
+            params.io.imu_topic.clone(),
+            subscribe::<Imu>(&mut node, &name, &sensor_qos())?,
+        ));
+    }
+    if !params.io.position_topic.is_empty() {
+        let name = resolve(&params.io.position_topic)?;
+        inputs.push((
+            params.io.position_topic.clone(),
+            subscribe::<NavSatFix>(&mut node, &name, &sensor_qos())?,
+        ));
+    }
     let clock_sub: Option<Box<dyn CdrSource>> = if params.io.use_sim_time {
         Some(subscribe::<Clock>(
             &mut node,

@@ -288,3 +288,172 @@ pub fn monte_carlo(
         .map(|i| run(&make(seed + i)))
         .collect()
 }
+
+/// The figures over the runs.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct StrapdownSummary {
+    /// Runs.
+    pub runs: usize,
+    /// Flight hours in all.
+    pub hours: f64,
+    /// The smallest fraction within 3 sigma over the runs: dV_E, dV_N, phi_E, phi_N,
+    /// phi_U.
+    pub within_3sigma_min: [f64; 5],
+    /// The largest RMS tilt error after 1 h over the clairvoyant's, over the runs.
+    pub rms_ratio_max: f64,
+    /// The RMS tilt error after 1 h over all runs, rad: estimator, clairvoyant.
+    pub rms_tilt: [f64; 2],
+    /// The smallest fraction of time at OK after the first 10 min.
+    pub ok_min: f64,
+    /// Fraction of the time at OK, WARN, ERROR, STALE over all runs.
+    pub level_time: [f64; 4],
+    /// The most level changes per flight hour in a run.
+    pub changes_per_hour_max: f64,
+    /// Runs whose mismatch flag rose, and when (median, largest; s).
+    pub mismatch: (usize, f64, f64),
+    /// Output-inconsistent flags raised, over all runs.
+    pub nis_raises: u64,
+    /// Runs with the parameter-at-edge flag.
+    pub edge_runs: usize,
+    /// The largest fraction of aid samples gated in a run.
+    pub aid_gated_max: f64,
+    /// Runs with the identified q within x2 of the truth at 1 h.
+    pub q_within_2_at_1h: usize,
+    /// Runs whose identified interval holds the truth at the end.
+    pub interval_holds_truth: usize,
+    /// The largest error of the identified aid latency at 30 min and at the end, s.
+    pub latency_error_max: [f64; 2],
+}
+
+fn max(v: impl Iterator<Item = f64>) -> f64 {
+    v.fold(f64::NEG_INFINITY, f64::max)
+}
+
+fn min(v: impl Iterator<Item = f64>) -> f64 {
+    v.fold(f64::INFINITY, f64::min)
+}
+
+/// Aggregates runs.
+pub fn summarise(runs: &[StrapdownRun]) -> StrapdownSummary {
+    let hours: f64 = runs.iter().map(|r| r.duration / 3600.0).sum();
+    let mut mismatch: Vec<f64> = runs.iter().filter_map(|r| r.mismatch_at).collect();
+    mismatch.sort_by(f64::total_cmp);
+    let rms = |f: fn(&StrapdownRun) -> f64| {
+        let s: f64 = runs.iter().map(|r| f(r).powi(2)).sum();
+        (s / runs.len().max(1) as f64).sqrt()
+    };
+    let flown: Vec<f64> = runs
+        .iter()
+        .map(|r| (r.duration - SETTLE_S).max(0.0))
+        .collect();
+    let total: f64 = flown.iter().sum();
+    StrapdownSummary {
+        runs: runs.len(),
+        hours,
+        within_3sigma_min: std::array::from_fn(|k| min(runs.iter().map(|r| r.within_3sigma[k]))),
+        rms_ratio_max: max(runs
+            .iter()
+            .map(|r| r.rms_tilt_after_1h / r.rms_tilt_clairvoyant_after_1h)),
+        rms_tilt: [
+            rms(|r| r.rms_tilt_after_1h),
+            rms(|r| r.rms_tilt_clairvoyant_after_1h),
+        ],
+        ok_min: min(runs.iter().map(|r| r.level_time[0])),
+        level_time: std::array::from_fn(|k| {
+            runs.iter()
+                .zip(&flown)
+                .map(|(r, f)| r.level_time[k] * f)
+                .sum::<f64>()
+                / total.max(f64::MIN_POSITIVE)
+        }),
+        changes_per_hour_max: max(runs
+            .iter()
+            .zip(&flown)
+            .map(|(r, f)| r.level_changes as f64 / (f / 3600.0).max(f64::MIN_POSITIVE))),
+        mismatch: (
+            mismatch.len(),
+            mismatch
+                .get(mismatch.len() / 2)
+                .copied()
+                .unwrap_or(f64::NAN),
+            mismatch.last().copied().unwrap_or(f64::NAN),
+        ),
+        nis_raises: runs.iter().map(|r| r.nis_raises).sum(),
+        edge_runs: runs.iter().filter(|r| r.edge_at.is_some()).count(),
+        aid_gated_max: max(runs.iter().map(|r| r.aid_gated)),
+        q_within_2_at_1h: runs
+            .iter()
+            .filter(|r| (0.5..=2.0).contains(&r.q_ratio_1h))
+            .count(),
+        interval_holds_truth: runs.iter().filter(|r| r.interval_holds_truth).count(),
+        latency_error_max: [
+            max(runs.iter().map(|r| (r.latency[0] - r.latency[2]).abs())),
+            max(runs.iter().map(|r| (r.latency[1] - r.latency[2]).abs())),
+        ],
+    }
+}
+
+impl std::fmt::Display for StrapdownSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let pct = |x: f64| 100.0 * x;
+        writeln!(
+            f,
+            "strapdown simulator, {} runs, {:.1} flight hours (figures after the first 10 min)",
+            self.runs, self.hours
+        )?;
+        let w = self.within_3sigma_min;
+        writeln!(
+            f,
+            "  within 3 sigma (worst run): dV_E {:.2} %, dV_N {:.2} %, tilt E {:.2} %, tilt N {:.2} %, azimuth {:.2} %",
+            pct(w[0]),
+            pct(w[1]),
+            pct(w[2]),
+            pct(w[3]),
+            pct(w[4])
+        )?;
+        writeln!(
+            f,
+            "  RMS tilt error after 1 h: {:.1} urad (clairvoyant coupled filter {:.1} urad); worst run {:.3}x",
+            self.rms_tilt[0] * 1e6,
+            self.rms_tilt[1] * 1e6,
+            self.rms_ratio_max
+        )?;
+        let l = self.level_time;
+        writeln!(
+            f,
+            "  level: OK {:.2} %, WARN {:.2} %, ERROR {:.2} %, STALE {:.2} % (worst run OK {:.2} %); at most {:.2} changes per hour",
+            pct(l[0]),
+            pct(l[1]),
+            pct(l[2]),
+            pct(l[3]),
+            pct(self.ok_min),
+            self.changes_per_hour_max
+        )?;
+        writeln!(
+            f,
+            "  flags: mismatch in {} of {} runs (median {:.0} s, at most {:.0} s); {} block-NIS raises; edge in {} runs",
+            self.mismatch.0,
+            self.runs,
+            self.mismatch.1,
+            self.mismatch.2,
+            self.nis_raises,
+            self.edge_runs
+        )?;
+        writeln!(
+            f,
+            "  aid samples gated: at most {:.3} % of a run",
+            pct(self.aid_gated_max)
+        )?;
+        writeln!(
+            f,
+            "  identification: q within x2 at 1 h in {} of {} runs; interval holds the truth at the end in {}",
+            self.q_within_2_at_1h, self.runs, self.interval_holds_truth
+        )?;
+        write!(
+            f,
+            "  aid latency: largest error {:.1} ms at 30 min, {:.1} ms at the end",
+            self.latency_error_max[0] * 1e3,
+            self.latency_error_max[1] * 1e3
+        )
+    }
+}

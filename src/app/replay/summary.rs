@@ -104,7 +104,7 @@ impl std::fmt::Display for ReplaySummary {
         )?;
         writeln!(
             f,
-            "  {} messages read, {} on {} and {}, {:.1} s of message time; wrote {} states, {} diagnostics",
+            "  {} messages read, {} on the inputs (INS {}, aid {}), {:.1} s of message time; wrote {} states, {} diagnostics",
             self.messages_read,
             self.input_messages,
             self.ins_topic,
@@ -158,7 +158,15 @@ impl std::fmt::Display for ReplaySummary {
             )?;
         }
         writeln!(f, "inputs:")?;
-        for (name, n) in [("INS", &self.counters.ins), ("aid", &self.counters.aid)] {
+        let c = &self.counters;
+        let optional = |n: &crate::estimation::estimator::InputCount| n.accepted + n.rejected() > 0;
+        let inputs = [
+            ("INS", &c.ins, true),
+            ("aid", &c.aid, true),
+            ("IMU", &c.imu, optional(&c.imu)),
+            ("position", &c.position, optional(&c.position)),
+        ];
+        for (name, n, _) in inputs.into_iter().filter(|i| i.2) {
             write!(
                 f,
                 "  {name}: {} accepted, {} rejected",
