@@ -111,6 +111,11 @@ fn health(i: i64, t: i64) -> InsHealth {
         position_from_ins: true,
         coupled_state: (0..13).map(|k| k as f64 * 0.5 - i as f64).collect(),
         coupled_sigma: vec![0.125; 13],
+        false_alarms_per_hour: 0.001,
+        glr_since_start: vec![3.5, 4.25],
+        edge_statistic: vec![0.5, 1.5],
+        edge_threshold: 12.0,
+        drift_below_box: vec![false, true],
     }
 }
 

@@ -10,7 +10,7 @@
 pub mod paper;
 pub mod strapdown;
 
-pub use paper::{SimConfig, SimEvent, Simulator, Truth};
+pub use paper::{GyroChange, SimConfig, SimEvent, Simulator, Truth};
 
 use crate::estimation::estimator::{ImuSample, Input, PositionSample, VelocitySample};
 use crate::estimation::params::Frame;

@@ -8,7 +8,8 @@ uint8 STALE=3
 # stamp: time of the latest INS sample used; frame_id: navigation frame (ENU).
 std_msgs/Header header
 
-# Overall level: the worst of the channels' levels (OK, WARN, ERROR, STALE).
+# Overall level: the channels' levels combined as diagnostic_aggregator does (the worst;
+# STALE counts as ERROR unless every channel is STALE).
 uint8 level
 # Human-readable summary of the reason for the level.
 string message
@@ -44,3 +45,16 @@ bool position_from_ins
 # aid latency error (s).
 float64[] coupled_state
 float64[] coupled_sigma
+
+# Health tests, one entry per channel as in channels. The thresholds not given as
+# parameters are derived from the false-alarm budget (per channel and flight hour).
+float64 false_alarms_per_hour
+# GLR since start (cumulative log-likelihoods); channels[].glr is the windowed one the
+# model-mismatch flag uses.
+float64[] glr_since_start
+# Edge statistic (one-sided score test at the box's edge, normalised to chi-square(1))
+# and its threshold.
+float64[] edge_statistic
+float64 edge_threshold
+# The drift is smaller than the box's smallest sigma_w: information, level OK.
+bool[] drift_below_box

@@ -7,6 +7,7 @@
 //! at 1 h, 2 h and the end, and when the health flags rise. [`summarise`] aggregates
 //! Monte Carlo runs; the acceptance tests and the README's table are built on it.
 
+pub mod health;
 pub mod strapdown;
 
 use nalgebra::{Matrix4, Vector4};

@@ -21,7 +21,7 @@ use crate::io::topics;
 use crate::params::{ParamError, Params, VelocityMsgType};
 
 use nominal::NominalFilters;
-pub use summary::{FinalChannel, LevelChange, ReplaySummary};
+pub use summary::{FinalChannel, LevelChange, OverallLevel, ReplaySummary};
 
 /// Decode errors quoted one by one in a summary; the rest are only counted.
 const MAX_QUOTED_ERRORS: usize = 20;

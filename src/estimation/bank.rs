@@ -29,8 +29,8 @@ use crate::estimation::kalman::{
     Innovation, KalmanError, StepKey, Track, initial_covariance, propagate_state,
 };
 use crate::estimation::model::{DV, DW, Discrete, GyroModel, LoopModel, Scaling};
-use crate::estimation::surface::Grid;
 pub use crate::estimation::surface::Identification;
+use crate::estimation::surface::{EdgeTest, Grid};
 
 /// Number of discretisations kept (one per distinct dt seen recently).
 const CACHE_SLOTS: usize = 8;
@@ -431,6 +431,13 @@ impl Bank {
         2.0 * (max - self.lc[self.nominal_index()][c])
     }
 
+    /// The windowed GLR statistic of column `c`: the same on the forgetting
+    /// log-likelihoods, `2 (max L_f - L_f,nominal)`; it forgets with the mixture's
+    /// time constant, so it follows a drift model that changes in flight.
+    pub(crate) fn glr_windowed(&self, c: usize) -> f64 {
+        2.0 * (self.lf[self.best_f[c]][c] - self.lf[self.nominal_index()][c])
+    }
+
     /// Subtracts the maxima from `L_c` and `L_f`, which leaves every difference (and so
     /// every output) unchanged and keeps the sums in range over long flights.
     pub(crate) fn renormalise(&mut self) {
@@ -444,17 +451,28 @@ impl Bank {
         }
     }
 
-    /// M6: the identified model of column `c` and its interval from the cumulative
-    /// likelihood ([`crate::estimation::surface`]).
-    pub(crate) fn identify(&self, c: usize) -> Identification {
-        let ns = self.cfg.sigmas.len();
+    /// The box's grid ([`crate::estimation::surface`]).
+    fn grid(&self) -> Grid<'_> {
         Grid {
             taus: &self.cfg.taus,
             sigmas: &self.cfg.sigmas,
             nominal: self.cfg.nominal,
             interval_chi2: self.cfg.interval_chi2,
         }
-        .identify(|i, j| self.lc[i * ns + j][c])
+    }
+
+    /// M6: the identified model of column `c` and its interval, from the cumulative
+    /// log-likelihoods.
+    pub(crate) fn identify(&self, c: usize) -> Identification {
+        let ns = self.cfg.sigmas.len();
+        self.grid().identify(|i, j| self.lc[i * ns + j][c])
+    }
+
+    /// The edge test of column `c` on the windowed (forgetting) log-likelihoods, `id`
+    /// its current identification.
+    pub(crate) fn edge_test(&self, c: usize, id: &Identification) -> EdgeTest {
+        let ns = self.cfg.sigmas.len();
+        self.grid().edge_test(|i, j| self.lf[i * ns + j][c], id)
     }
 }
 

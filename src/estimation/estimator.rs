@@ -140,8 +140,10 @@ impl Estimator {
     pub(crate) fn thresholds(&self) -> Thresholds {
         Thresholds {
             aid_timeout: self.params.aid_timeout,
-            glr: self.params.glr_threshold,
-            nis_raise: self.params.nis_raise_threshold,
+            glr: self.health_cfg.glr_threshold,
+            nis_raise: self.health_cfg.nis_raise,
+            edge: self.health_cfg.edge_threshold,
+            budget: self.health_cfg.budget,
         }
     }
 
@@ -156,9 +158,10 @@ impl Estimator {
         self.channels[i].level
     }
 
-    /// Worst level over the channels.
+    /// The overall level, the channels' combined as diagnostic_aggregator does
+    /// ([`Level::combine`]).
     pub fn level(&self) -> Level {
-        self.channels[0].level.max(self.channels[1].level)
+        Level::combine(self.channels.iter().map(|c| c.level))
     }
 
     /// Samples held: INS buffer and aid queue lengths.
@@ -323,14 +326,17 @@ impl Estimator {
         for (k, ch) in self.channels.iter_mut().enumerate() {
             let (selected, updated) = results[k];
             gated |= !updated;
+            let (glr_windowed, glr_since_start) = self.filters.glr(k);
             ch.monitor.on_update(
                 t,
                 updated.then(|| selected.normalised()),
-                self.filters.glr(k),
+                glr_windowed,
+                glr_since_start,
             );
             if identify {
                 ch.ident = self.filters.identify(k);
-                ch.monitor.on_identify(t, ch.ident.at_edge);
+                let edge = self.filters.edge_test(k, &ch.ident);
+                ch.monitor.on_identify(t, &edge);
             }
         }
         if identify {
@@ -350,7 +356,7 @@ impl Estimator {
         self.emit_level_changes(t, &channels, out);
         out.push(Event::Update(Box::new(Update {
             stamp_ns: t,
-            level: channels[0].level.max(channels[1].level),
+            level: Level::combine(channels.iter().map(|c| c.level)),
             channels,
             counters: self.counters,
             coupled,
@@ -439,6 +445,9 @@ impl Channel {
             nominal_tau: nominal.tau,
             nominal_sigma: nominal.sigma,
             glr: self.monitor.glr(),
+            glr_since_start: self.monitor.glr_since_start(),
+            edge_statistic: self.monitor.edge_statistic(),
+            alarms: self.monitor.alarms(),
             nis_block: self.monitor.nis(),
             flags,
             level: flags.level(),

@@ -1,26 +1,43 @@
-//! Health flags of one channel and their level, in `diagnostic_msgs/DiagnosticStatus`
-//! terms.
+//! Health flags of one channel, their level in `diagnostic_msgs/DiagnosticStatus` terms,
+//! and the false-alarm budget their thresholds come from ([`budget`]).
 //!
-//! | flag | test | level |
-//! |---|---|---|
-//! | model mismatch (latched) | GLR `2 (max L_c - L_nominal) > 30` | WARN: the INS's drift is not its nominal model; the bank has adapted, a plain filter on the nominal model would diverge |
-//! | output inconsistent | block NIS of the selected cell with hysteresis | ERROR: the estimator's own innovations are not explained by any model in the box |
-//! | parameter at edge | best cell on the box boundary for longer than `edge_persistence` | WARN: the true parameter may lie outside the box |
-//! | stale | no aid update (passing the gate) for longer than `aid_timeout` of message time | STALE |
+//! | flag | test | false alarms on a healthy unit | level | hysteresis | what the operator does |
+//! |---|---|---|---|---|---|
+//! | model mismatch | windowed GLR: `2 (max L_f - L_f,nominal)` on the forgetting log-likelihoods (time constant `forgetting_time`), normalised to chi-square(2) | `false_alarms_per_hour` per channel-hour (calibrated law, [`budget::glr_threshold`]) | WARN | latched for the flight (until a reset); its crossings are counted, re-armed below half the threshold | the unit's drift is not its nominal model: the estimator has adapted and its outputs hold, a filter on the nominal model would not; look at the identified model, plan maintenance if it is worse |
+//! | output inconsistent | block NIS: the last `nis_blocks` block sums of normalised innovations, chi-square(`nis_blocks`) for a consistent filter | `false_alarms_per_hour` (exact, [`budget::nis_raise_threshold`]) | ERROR | raises after `nis_raise_count` consecutive windows above, clears after `nis_clear_count` below `nis_clear_threshold` | no model in the box explains the innovations: an aid or INS fault, a wrong aid noise, a manoeuvre the model misses; do not trust the outputs |
+//! | parameter at edge | the likelihood still rises outward at an edge of the box that matters: one-step gain of the windowed profile likelihood at the edge ([`crate::estimation::surface::EdgeTest`]), for a drift larger than the box, or a `tau_w` outside it when `sigma_w` is identified | at most `false_alarms_per_hour` for a truth right at the edge (a bound, [`budget::edge_threshold`]); far fewer inside | WARN | above its threshold for `edge_persistence` to raise, below for as long to clear | the drift lies outside the box: widen it (`tau_w_*`, `sigma_w_*`) |
+//! | drift below the box | the same test at the smallest `sigma_w` | - | OK (information) | as the edge | the unit is better than the box's best model; nothing to do |
+//! | stale | no aid update (passing the gate) for `aid_timeout` of message time | - (a fact, not a test) | STALE | none: clears at the next update | check the aid and the INS topics |
+//!
+//! Why the windowed GLR: the GLR since start (cumulative log-likelihoods, shown beside
+//! it in the outputs) weighs the first hour of a flight as much as the last ten
+//! minutes, so a unit that degrades after an hour of health is flagged late, and its
+//! chance of ever crossing a level grows with the flight's length; the windowed
+//! statistic has a constant false-alarm rate per hour and sees a change within minutes.
+//!
+//! Why not "the best cell is on the boundary": a drift smaller than the box can tell
+//! from none, or a `tau_w` that a flight cannot identify, puts the best cell on the
+//! boundary of a healthy unit; only a likelihood that rises beyond the edge says the
+//! truth is outside.
 //!
 //! Block NIS: normalised innovations `e = nu / sqrt(S)` are summed over blocks of
 //! `nis_block_length`; `m = sum e / sqrt(n)` is N(0, 1) per block for a consistent
 //! filter, and `T = sum of the last k m^2` is chi-square with k dof. Summing *within*
 //! a block first makes the test sensitive to the slow, correlated innovations that a
 //! wrong drift model produces, which a per-sample 3-sigma count misses for an hour.
-//! The flag rises after `nis_raise_count` consecutive blocks above the raise
-//! threshold and clears after `nis_clear_count` consecutive blocks below the clear one.
+//!
+//! The overall level of several channels is combined as `diagnostic_aggregator` does
+//! ([`Level::combine`]): the worst level, but STALE only when every channel is STALE,
+//! otherwise a STALE channel counts as ERROR (STALE never hides an ERROR).
 //!
 //! Time is message time (ns stamps) only.
+
+pub mod budget;
 
 use std::collections::VecDeque;
 
 use crate::estimation::params::EstimatorParams;
+use crate::estimation::surface::EdgeTest;
 use crate::estimation::units::s_to_ns;
 
 /// Level of a status, numerically equal to `diagnostic_msgs/DiagnosticStatus`.
@@ -52,6 +69,23 @@ impl Level {
         self as u8
     }
 
+    /// The level of several statuses as `diagnostic_aggregator` combines them: the
+    /// highest, except that STALE is reported as ERROR unless every status is STALE.
+    /// OK for none.
+    pub fn combine(levels: impl IntoIterator<Item = Level>) -> Level {
+        let (mut worst, mut all_stale, mut any) = (Level::Ok, true, false);
+        for l in levels {
+            worst = worst.max(l);
+            all_stale &= l == Level::Stale;
+            any = true;
+        }
+        if worst == Level::Stale && !(all_stale && any) {
+            Level::Error
+        } else {
+            worst
+        }
+    }
+
     /// Upper-case name as diagnostic tools print it.
     pub(crate) fn name(self) -> &'static str {
         match self {
@@ -72,8 +106,12 @@ impl std::fmt::Display for Level {
 /// Thresholds of the monitor, ns where a time.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct HealthConfig {
-    /// GLR threshold.
+    /// The false-alarm budget the derived thresholds come from, per channel-hour.
+    pub budget: f64,
+    /// Threshold of the normalised windowed GLR.
     pub glr_threshold: f64,
+    /// Forgetting time of the windowed statistics, ns.
+    pub forgetting_ns: i64,
     /// Block length, ns.
     pub nis_block_ns: i64,
     /// Blocks in the statistic.
@@ -86,22 +124,45 @@ pub(crate) struct HealthConfig {
     pub nis_raise_count: usize,
     /// Consecutive blocks to clear.
     pub nis_clear_count: usize,
+    /// Threshold of the normalised edge statistic (`Z^2`).
+    pub edge_threshold: f64,
     /// Edge persistence, ns.
     pub edge_persistence_ns: i64,
     /// Aid timeout, ns.
     pub aid_timeout_ns: i64,
 }
 
+/// A threshold parameter: its value when set (> 0), else derived from the budget.
+fn given_or(value: f64, derived: impl FnOnce() -> f64) -> f64 {
+    if value > 0.0 { value } else { derived() }
+}
+
 impl From<&EstimatorParams> for HealthConfig {
     fn from(p: &EstimatorParams) -> Self {
+        let budget = p.false_alarms_per_hour;
         Self {
-            glr_threshold: p.glr_threshold,
+            budget,
+            glr_threshold: given_or(p.glr_threshold, || {
+                budget::glr_threshold(budget, p.forgetting_time)
+            }),
+            forgetting_ns: s_to_ns(p.forgetting_time),
             nis_block_ns: s_to_ns(p.nis_block_length),
             nis_blocks: p.nis_blocks,
-            nis_raise: p.nis_raise_threshold,
+            nis_raise: given_or(p.nis_raise_threshold, || {
+                budget::nis_raise_threshold(
+                    budget,
+                    p.nis_block_length,
+                    p.nis_blocks,
+                    p.nis_raise_count,
+                )
+                .max(p.nis_clear_threshold * (1.0 + 1e-9))
+            }),
             nis_clear: p.nis_clear_threshold,
             nis_raise_count: p.nis_raise_count,
             nis_clear_count: p.nis_clear_count,
+            edge_threshold: given_or(p.edge_threshold, || {
+                budget::edge_threshold(budget, p.edge_persistence)
+            }),
             edge_persistence_ns: s_to_ns(p.edge_persistence),
             aid_timeout_ns: s_to_ns(p.aid_timeout),
         }
@@ -111,14 +172,19 @@ impl From<&EstimatorParams> for HealthConfig {
 /// The flags of one channel at a moment.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
 pub struct Flags {
-    /// GLR above threshold at some time since start or reset (latched).
+    /// The windowed GLR rose above its threshold at some time since start or reset
+    /// (latched).
     pub model_mismatch: bool,
     /// Block NIS raised and not yet cleared.
     pub output_inconsistent: bool,
-    /// Best cell on the box boundary for longer than the persistence.
+    /// The likelihood rises outward at an edge of the box that matters (a drift larger
+    /// than the box, or its tau outside it), for longer than the persistence.
     pub param_at_edge: bool,
     /// No aid update within the timeout.
     pub stale: bool,
+    /// Information, no level: the drift is smaller than the box's smallest sigma (a
+    /// better unit than the box's best model).
+    pub drift_below_box: bool,
 }
 
 impl Flags {
@@ -136,12 +202,96 @@ impl Flags {
     }
 }
 
+/// How often each test crossed its threshold since start: the false-alarm rate of a
+/// healthy unit, counted whether or not the flag was already up (a latched flag
+/// shows the first crossing only).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct Alarms {
+    /// Windowed GLR above its threshold (re-armed once back below half of it).
+    pub mismatch: u32,
+    /// Block-NIS flag raised.
+    pub inconsistent: u32,
+    /// Edge flag raised.
+    pub edge: u32,
+}
+
+/// A condition that a flag follows once it has held for a dwell time.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Dwell {
+    on: bool,
+    /// Since when the condition has differed from `on`, ns.
+    since_ns: Option<i64>,
+}
+
+impl Dwell {
+    /// The condition at `t_ns`; true when the flag rose now.
+    fn observe(&mut self, t_ns: i64, condition: bool, dwell_ns: i64) -> bool {
+        if condition == self.on {
+            self.since_ns = None;
+            return false;
+        }
+        let since = *self.since_ns.get_or_insert(t_ns);
+        if t_ns.saturating_sub(since) >= dwell_ns {
+            self.on = condition;
+            self.since_ns = None;
+            return condition;
+        }
+        false
+    }
+
+    /// Time without data does not count towards the dwell.
+    fn pause(&mut self, gap_ns: i64) {
+        if let Some(s) = self.since_ns.as_mut() {
+            *s = s.saturating_add(gap_ns);
+        }
+    }
+}
+
+/// The weights of the forgetting log-likelihoods, `sum w` and `sum w^2`, whose ratio
+/// normalises the windowed statistics (see [`budget`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Weights {
+    w1: f64,
+    w2: f64,
+    last_ns: Option<i64>,
+}
+
+impl Weights {
+    fn step(&mut self, t_ns: i64, forgetting_ns: i64, sample: bool) {
+        if let Some(last) = self.last_ns {
+            let lambda = (-(t_ns.saturating_sub(last).max(0) as f64) / forgetting_ns as f64).exp();
+            self.w1 *= lambda;
+            self.w2 *= lambda * lambda;
+        }
+        self.last_ns = Some(t_ns);
+        if sample {
+            self.w1 += 1.0;
+            self.w2 += 1.0;
+        }
+    }
+
+    /// `sum w / sum w^2`: 1 early, about 2 after several forgetting times.
+    fn normaliser(&self) -> f64 {
+        if self.w2 > 0.0 {
+            self.w1 / self.w2
+        } else {
+            1.0
+        }
+    }
+}
+
 /// Health monitor of one channel.
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Monitor {
     cfg: HealthConfig,
     flags: Flags,
+    alarms: Alarms,
+    /// Normalised windowed GLR.
     glr: f64,
+    /// GLR on the cumulative log-likelihoods (since start).
+    glr_since_start: f64,
+    glr_armed: bool,
+    weights: Weights,
     /// Time the mismatch flag rose, ns.
     mismatch_since_ns: Option<i64>,
     block_start_ns: Option<i64>,
@@ -152,7 +302,11 @@ pub(crate) struct Monitor {
     nis: f64,
     above: usize,
     below: usize,
-    edge_since_ns: Option<i64>,
+    /// Normalised edge statistic of the sides that matter, and below the box.
+    edge: f64,
+    below_box: f64,
+    edge_dwell: Dwell,
+    below_dwell: Dwell,
     last_update_ns: Option<i64>,
 }
 
@@ -162,7 +316,11 @@ impl Monitor {
         Self {
             cfg,
             flags: Flags::default(),
+            alarms: Alarms::default(),
             glr: 0.0,
+            glr_since_start: 0.0,
+            glr_armed: true,
+            weights: Weights::default(),
             mismatch_since_ns: None,
             block_start_ns: None,
             block_sum: 0.0,
@@ -171,7 +329,10 @@ impl Monitor {
             nis: 0.0,
             above: 0,
             below: 0,
-            edge_since_ns: None,
+            edge: 0.0,
+            below_box: 0.0,
+            edge_dwell: Dwell::default(),
+            below_dwell: Dwell::default(),
             last_update_ns: None,
         }
     }
@@ -181,9 +342,24 @@ impl Monitor {
         self.flags
     }
 
-    /// Latest GLR statistic.
+    /// Alarms since start.
+    pub(crate) fn alarms(&self) -> Alarms {
+        self.alarms
+    }
+
+    /// Latest normalised windowed GLR (the mismatch flag's statistic).
     pub(crate) fn glr(&self) -> f64 {
         self.glr
+    }
+
+    /// Latest GLR since start (cumulative log-likelihoods), shown beside the windowed.
+    pub(crate) fn glr_since_start(&self) -> f64 {
+        self.glr_since_start
+    }
+
+    /// Latest normalised edge statistic of the sides that matter.
+    pub(crate) fn edge_statistic(&self) -> f64 {
+        self.edge
     }
 
     /// Latest block-NIS statistic T (0 until enough blocks).
@@ -197,40 +373,51 @@ impl Monitor {
         self.mismatch_since_ns
     }
 
-    #[cfg(test)]
-    /// Since when the best cell has been on the boundary, ns.
-    pub(crate) fn edge_since_ns(&self) -> Option<i64> {
-        self.edge_since_ns
-    }
-
     /// Stamp of the last aid update that passed the gate, ns.
     pub(crate) fn last_update_ns(&self) -> Option<i64> {
         self.last_update_ns
     }
 
-    /// An aid update at `t_ns` with the selected cell's normalised innovation `e` and
-    /// the bank's GLR statistic. `e = None` for a gated sample (time advances, the
-    /// sample is not evidence).
+    /// An aid update at `t_ns` with the selected cell's normalised innovation `e`, the
+    /// bank's windowed GLR `glr_windowed` (`2 (max L_f - L_f,nominal)`, not yet
+    /// normalised) and its GLR since start. `e = None` for a gated sample (time
+    /// advances, the sample is not evidence).
     ///
     /// Only a sample that updated counts as an aid update for STALE: an aid that is
     /// gated for longer than the timeout (frozen, drifted off, or a filter stuck after a
     /// clock step) makes the channel STALE instead of leaving it at OK. Time without
-    /// updates does not count towards the edge persistence.
-    pub(crate) fn on_update(&mut self, t_ns: i64, e: Option<f64>, glr: f64) {
+    /// updates does not count towards the edge dwell.
+    pub(crate) fn on_update(
+        &mut self,
+        t_ns: i64,
+        e: Option<f64>,
+        glr_windowed: f64,
+        glr_since_start: f64,
+    ) {
         if e.is_some() {
-            if let (Some(last), Some(since)) = (self.last_update_ns, self.edge_since_ns.as_mut()) {
+            if let Some(last) = self.last_update_ns {
                 let gap = t_ns.saturating_sub(last);
                 if gap > self.cfg.aid_timeout_ns {
-                    *since = since.saturating_add(gap);
+                    self.edge_dwell.pause(gap);
+                    self.below_dwell.pause(gap);
                 }
             }
             self.last_update_ns = Some(t_ns);
             self.flags.stale = false;
         }
-        self.glr = glr;
-        if glr > self.cfg.glr_threshold && !self.flags.model_mismatch {
-            self.flags.model_mismatch = true;
-            self.mismatch_since_ns = Some(t_ns);
+        self.weights.step(t_ns, self.cfg.forgetting_ns, e.is_some());
+        self.glr = glr_windowed * self.weights.normaliser();
+        self.glr_since_start = glr_since_start;
+        let h = self.cfg.glr_threshold;
+        if self.glr_armed && self.glr > h {
+            self.glr_armed = false;
+            self.alarms.mismatch += 1;
+            if !self.flags.model_mismatch {
+                self.flags.model_mismatch = true;
+                self.mismatch_since_ns = Some(t_ns);
+            }
+        } else if !self.glr_armed && self.glr < 0.5 * h {
+            self.glr_armed = true;
         }
         let start = *self.block_start_ns.get_or_insert(t_ns);
         if t_ns.saturating_sub(start) >= self.cfg.nis_block_ns {
@@ -269,21 +456,28 @@ impl Monitor {
             self.below = 0;
         }
         if self.above >= self.cfg.nis_raise_count {
+            if !self.flags.output_inconsistent {
+                self.alarms.inconsistent += 1;
+            }
             self.flags.output_inconsistent = true;
         } else if self.below >= self.cfg.nis_clear_count {
             self.flags.output_inconsistent = false;
         }
     }
 
-    /// A new identification at `t_ns`: whether the best cell is on the box boundary.
-    pub(crate) fn on_identify(&mut self, t_ns: i64, at_edge: bool) {
-        if at_edge {
-            let since = *self.edge_since_ns.get_or_insert(t_ns);
-            self.flags.param_at_edge = t_ns.saturating_sub(since) > self.cfg.edge_persistence_ns;
-        } else {
-            self.edge_since_ns = None;
-            self.flags.param_at_edge = false;
+    /// A new identification at `t_ns` with the edge test of the windowed likelihood
+    /// surface (statistics not yet normalised).
+    pub(crate) fn on_identify(&mut self, t_ns: i64, edge: &EdgeTest) {
+        let n = self.weights.normaliser();
+        let (c, dwell) = (self.cfg.edge_threshold, self.cfg.edge_persistence_ns);
+        self.edge = edge.matters() * n;
+        self.below_box = edge.sigma_low * n;
+        if self.edge_dwell.observe(t_ns, self.edge > c, dwell) {
+            self.alarms.edge += 1;
         }
+        self.flags.param_at_edge = self.edge_dwell.on;
+        self.below_dwell.observe(t_ns, self.below_box > c, dwell);
+        self.flags.drift_below_box = self.below_dwell.on;
     }
 
     /// Message time has reached `t_ns`: STALE when no aid update for the timeout.
@@ -303,13 +497,24 @@ mod tests {
 
     const S: i64 = 1_000_000_000;
 
+    fn edge(sigma_high: f64) -> EdgeTest {
+        EdgeTest {
+            sigma_high,
+            sigma_identified: true,
+            ..EdgeTest::default()
+        }
+    }
+
     #[test]
     fn levels_follow_diagnostic_msgs() {
         assert_eq!(Level::Ok.as_u8(), 0);
         assert_eq!(Level::Warn.as_u8(), 1);
         assert_eq!(Level::Error.as_u8(), 2);
         assert_eq!(Level::Stale.as_u8(), 3);
-        let mut f = Flags::default();
+        let mut f = Flags {
+            drift_below_box: true,
+            ..Flags::default()
+        };
         assert_eq!(f.level(), Level::Ok);
         f.param_at_edge = true;
         assert_eq!(f.level(), Level::Warn);
@@ -319,25 +524,88 @@ mod tests {
         assert_eq!(f.level(), Level::Stale);
     }
 
+    /// diagnostic_aggregator's rule: STALE is ERROR unless everything is STALE.
     #[test]
-    fn glr_latches() {
-        let mut m = Monitor::new(cfg());
-        m.on_update(0, Some(0.0), 1.0);
+    fn levels_combine_as_diagnostic_aggregator() {
+        use Level::*;
+        assert_eq!(Level::combine([]), Ok);
+        assert_eq!(Level::combine([Ok, Warn]), Warn);
+        assert_eq!(Level::combine([Stale, Error]), Error);
+        assert_eq!(Level::combine([Stale, Ok]), Error);
+        assert_eq!(Level::combine([Stale, Stale]), Stale);
+        assert_eq!(Level::combine([Warn, Error]), Error);
+    }
+
+    #[test]
+    fn derived_thresholds_follow_the_budget_and_given_ones_win() {
+        let mut p = EstimatorParams::default();
+        let base = HealthConfig::from(&p);
+        p.false_alarms_per_hour = 0.5;
+        let loose = HealthConfig::from(&p);
+        assert!(loose.glr_threshold < base.glr_threshold);
+        assert!(loose.nis_raise < base.nis_raise);
+        assert!(loose.edge_threshold < base.edge_threshold);
+        p.glr_threshold = 42.0;
+        p.nis_raise_threshold = 33.0;
+        p.edge_threshold = 12.0;
+        let given = HealthConfig::from(&p);
+        assert_eq!(
+            (given.glr_threshold, given.nis_raise, given.edge_threshold),
+            (42.0, 33.0, 12.0)
+        );
+    }
+
+    #[test]
+    fn glr_latches_and_counts_alarms_with_rearm() {
+        let c = cfg();
+        let h = c.glr_threshold;
+        let mut m = Monitor::new(c);
+        m.on_update(0, Some(0.0), 0.5 * h, 0.0);
         assert!(!m.flags().model_mismatch);
-        m.on_update(S, Some(0.0), 30.5);
+        m.on_update(S, Some(0.0), 1.01 * h, 0.0);
         assert!(m.flags().model_mismatch);
         assert_eq!(m.mismatch_since_ns(), Some(S));
-        m.on_update(2 * S, Some(0.0), 0.0);
-        assert!(m.flags().model_mismatch);
+        // Still above, then just below: one alarm; below half re-arms.
+        m.on_update(2 * S, Some(0.0), 1.2 * h, 0.0);
+        m.on_update(3 * S, Some(0.0), 0.9 * h, 0.0);
+        m.on_update(4 * S, Some(0.0), 1.1 * h, 0.0);
+        assert_eq!(m.alarms().mismatch, 1);
+        m.on_update(5 * S, Some(0.0), 0.3 * h, 0.0);
+        m.on_update(6 * S, Some(0.0), 1.1 * h, 0.0);
+        assert_eq!(m.alarms().mismatch, 2);
+        m.on_update(7 * S, Some(0.0), 0.0, 0.0);
+        assert!(m.flags().model_mismatch, "latched");
+        assert_eq!(m.mismatch_since_ns(), Some(S));
+    }
+
+    /// The windowed statistic is normalised by sum w / sum w^2: 1 at the start, about
+    /// 2 after many forgetting times.
+    #[test]
+    fn windowed_glr_is_normalised_by_the_weights() {
+        let c = cfg();
+        let mut m = Monitor::new(c);
+        m.on_update(0, Some(0.0), 1.0, 0.0);
+        assert!((m.glr() - 1.0).abs() < 1e-12);
+        let dt = S / 10;
+        let n = 10 * c.forgetting_ns / dt;
+        for k in 1..=n {
+            m.on_update(k * dt, Some(0.0), 1.0, 0.0);
+        }
+        let lambda = (-(dt as f64) / c.forgetting_ns as f64).exp();
+        assert!((m.glr() - (1.0 + lambda)).abs() < 1e-6, "{}", m.glr());
     }
 
     #[test]
     fn block_nis_raises_with_hysteresis_and_clears() {
-        let mut m = Monitor::new(cfg());
+        let p = EstimatorParams {
+            nis_raise_threshold: 27.86,
+            ..EstimatorParams::default()
+        };
+        let mut m = Monitor::new(HealthConfig::from(&p));
         let mut t = 0;
         let mut feed = |m: &mut Monitor, e: f64, seconds: i64| {
             for _ in 0..seconds * 10 {
-                m.on_update(t, Some(e), 0.0);
+                m.on_update(t, Some(e), 0.0, 0.0);
                 t += S / 10;
             }
         };
@@ -350,6 +618,7 @@ mod tests {
         feed(&mut m, 0.3, 70);
         assert!(m.flags().output_inconsistent, "T {}", m.nis());
         assert_eq!(m.flags().level(), Level::Error);
+        assert_eq!(m.alarms().inconsistent, 1);
         // Back to white: needs the window to flush and then 3 quiet blocks.
         feed(&mut m, 0.0, 60);
         assert!(m.flags().output_inconsistent);
@@ -357,28 +626,57 @@ mod tests {
         assert!(!m.flags().output_inconsistent, "T {}", m.nis());
     }
 
+    /// The edge flag rises and clears only after the statistic has stayed on one side
+    /// of its threshold for the persistence; a drift below the box is information.
     #[test]
-    fn edge_needs_persistence() {
-        let mut m = Monitor::new(cfg());
-        m.on_identify(0, true);
-        m.on_identify(599 * S, true);
+    fn edge_has_a_dwell_both_ways_and_below_box_is_information() {
+        let c = cfg();
+        let hi = 2.0 * c.edge_threshold;
+        let mut m = Monitor::new(c);
+        m.on_update(0, Some(0.0), 0.0, 0.0);
+        m.on_identify(0, &edge(hi));
+        m.on_identify(599 * S, &edge(hi));
         assert!(!m.flags().param_at_edge);
-        m.on_identify(601 * S, true);
+        m.on_identify(600 * S, &edge(hi));
         assert!(m.flags().param_at_edge);
-        m.on_identify(602 * S, false);
+        assert_eq!(m.alarms().edge, 1);
+        // A dip below does not clear it at once; below for the persistence does.
+        m.on_identify(610 * S, &edge(0.0));
+        m.on_identify(620 * S, &edge(hi));
+        m.on_identify(700 * S, &edge(0.0));
+        assert!(m.flags().param_at_edge);
+        m.on_identify(1300 * S, &edge(0.0));
         assert!(!m.flags().param_at_edge);
+        assert_eq!(m.alarms().edge, 1);
+        // Tau at the edge while sigma is not identified: no edge.
+        let tau_only = EdgeTest {
+            tau_high: hi,
+            sigma_identified: false,
+            ..EdgeTest::default()
+        };
+        m.on_identify(1400 * S, &tau_only);
+        m.on_identify(2100 * S, &tau_only);
+        assert!(!m.flags().param_at_edge);
+        let below = EdgeTest {
+            sigma_low: hi,
+            ..EdgeTest::default()
+        };
+        m.on_identify(2200 * S, &below);
+        m.on_identify(2800 * S, &below);
+        assert!(m.flags().drift_below_box);
+        assert_eq!(m.flags().level(), Level::Ok);
     }
 
     #[test]
     fn stale_after_timeout_of_message_time() {
         let mut m = Monitor::new(cfg());
-        m.on_update(10 * S, Some(0.0), 0.0);
+        m.on_update(10 * S, Some(0.0), 0.0, 0.0);
         m.on_time(12 * S);
         assert!(!m.flags().stale);
         m.on_time(12 * S + 1);
         assert!(m.flags().stale);
         assert_eq!(m.flags().level(), Level::Stale);
-        m.on_update(13 * S, Some(0.0), 0.0);
+        m.on_update(13 * S, Some(0.0), 0.0, 0.0);
         assert!(!m.flags().stale);
     }
 
@@ -387,15 +685,15 @@ mod tests {
     #[test]
     fn gated_samples_do_not_keep_a_channel_fresh() {
         let mut m = Monitor::new(cfg());
-        m.on_update(10 * S, Some(0.0), 0.0);
+        m.on_update(10 * S, Some(0.0), 0.0, 0.0);
         for k in 1..=30 {
             let t = 10 * S + k * S / 10;
-            m.on_update(t, None, 0.0);
+            m.on_update(t, None, 0.0, 0.0);
             m.on_time(t);
         }
         assert!(m.flags().stale);
         assert_eq!(m.last_update_ns(), Some(10 * S));
-        m.on_update(13 * S + 1, Some(0.0), 0.0);
+        m.on_update(13 * S + 1, Some(0.0), 0.0, 0.0);
         assert!(!m.flags().stale);
     }
 
@@ -403,13 +701,15 @@ mod tests {
     /// gap used to raise the edge flag at the first identification after it).
     #[test]
     fn edge_persistence_does_not_run_during_a_gap() {
-        let mut m = Monitor::new(cfg());
+        let c = cfg();
+        let hi = 2.0 * c.edge_threshold;
+        let mut m = Monitor::new(c);
         // Updates every second, identification at the edge every 10 s.
         let feed = |m: &mut Monitor, from: i64, to: i64| {
             for t in from..=to {
-                m.on_update(t * S, Some(0.0), 0.0);
+                m.on_update(t * S, Some(0.0), 0.0, 0.0);
                 if t % 10 == 0 {
-                    m.on_identify(t * S, true);
+                    m.on_identify(t * S, &edge(hi));
                 }
             }
         };
@@ -417,7 +717,6 @@ mod tests {
         // A 600 s gap, then 100 s more at the edge: 200 s of data, no flag.
         feed(&mut m, 700, 800);
         assert!(!m.flags().param_at_edge);
-        assert_eq!(m.edge_since_ns(), Some(600 * S));
         feed(&mut m, 801, 1210);
         assert!(m.flags().param_at_edge);
     }

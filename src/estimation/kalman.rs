@@ -35,7 +35,7 @@ const FREEZE_AFTER: u32 = 20;
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum KalmanError {
     /// The observation is NaN or infinite, or beyond what an INS velocity error can be
-    /// ([`crate::estimation::bank::MAX_OBSERVATION`]).
+    /// (1e4 m/s, the bank's `MAX_OBSERVATION`).
     #[error("observation z = {z} m/s is not finite or out of range")]
     BadObservation {
         /// Observation, m/s.

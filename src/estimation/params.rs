@@ -530,26 +530,31 @@ declare_params! {
         /// Chi-square threshold of the identified interval (2 dof; 5.99 is 95%).
         interval_chi2: f64 = 5.99;
         unit "-", check Positive;
-        /// GLR threshold of the model-mismatch flag: 2 (max L_c - L_nominal).
+        /// Threshold of the model-mismatch flag on the windowed GLR, `2 (max L_f -
+        /// L_f,nominal)` normalised to chi-square(2); 0 derives it from
+        /// false_alarms_per_hour.
         ///
-        /// Not chi2_2 at a fixed sample (13.8 at 1e-3): the statistic is watched at every
-        /// sample for hours, and the chance that it ever crosses a level grows with the
-        /// flight's length (measured: 2 of 88 eight-hour channel-runs with a correct
-        /// model crossed 13.8, the highest at 21.3). 30 keeps that below about 1e-3 per
-        /// 8 h flight and delays the detection of the paper's mismatch by about 10 s.
-        glr_threshold: f64 = 30.0;
-        unit "-", check Positive;
+        /// The forgetting likelihoods make the test follow a drift model that changes in
+        /// flight; the cumulative GLR is shown beside it ("GLR since start").
+        glr_threshold: f64 = 0.0;
+        unit "-", check NonNegative;
 
-        section "block-NIS consistency test, parameter at the edge";
+        section "health tests: false-alarm budget, block NIS, parameter at the edge";
+        /// False alarms per channel and flight hour that each test (model mismatch,
+        /// output inconsistent, parameter at edge) may raise on a healthy unit; the
+        /// thresholds left at 0 are derived from it.
+        false_alarms_per_hour: f64 = 0.001;
+        unit "1/h", check OpenUnit;
         /// Length of one block of the block-NIS test.
         nis_block_length: f64 = 10.0;
         unit "s", check Positive;
         /// Number of blocks summed in the block-NIS statistic (its chi-square dof).
         nis_blocks: usize = 6;
         unit "count", check count(1, 10_000);
-        /// Block-NIS raise threshold (chi2_6 at 1 - 1e-4 by default).
-        nis_raise_threshold: f64 = 27.86;
-        unit "-", check Positive;
+        /// Block-NIS raise threshold (> nis_clear_threshold); 0 derives it from
+        /// false_alarms_per_hour (exactly, for a consistent filter).
+        nis_raise_threshold: f64 = 0.0;
+        unit "-", check NonNegative;
         /// Block-NIS clear threshold (< nis_raise_threshold).
         nis_clear_threshold: f64 = 5.35;
         unit "-", check Positive;
@@ -559,9 +564,14 @@ declare_params! {
         /// Consecutive blocks below the clear threshold to clear the flag.
         nis_clear_count: usize = 3;
         unit "count", check count(1, 1_000_000);
-        /// Time the best cell must sit on the box boundary before the edge flag.
+        /// Time the edge statistic must stay above its threshold to raise the edge flag,
+        /// and below it to clear the flag.
         edge_persistence: f64 = 600.0;
         unit "s", check NonNegative;
+        /// Threshold of the edge statistic (the one-sided score test at the box's edge,
+        /// normalised to chi-square(1)); 0 derives it from false_alarms_per_hour.
+        edge_threshold: f64 = 0.0;
+        unit "-", check NonNegative;
 
         section "input handling";
         /// No aid update for longer than this (message time) makes a channel STALE.
@@ -634,9 +644,27 @@ impl EstimatorParams {
             true,
             rad_s,
         )?;
+        let derived = self.nis_raise_threshold <= 0.0;
+        let raise = if derived {
+            crate::estimation::health::budget::nis_raise_threshold(
+                self.false_alarms_per_hour,
+                self.nis_block_length,
+                self.nis_blocks,
+                self.nis_raise_count,
+            )
+        } else {
+            self.nis_raise_threshold
+        };
         ordered(
             ("nis_clear_threshold", self.nis_clear_threshold),
-            ("nis_raise_threshold", self.nis_raise_threshold),
+            (
+                if derived {
+                    "nis_raise_threshold (derived from false_alarms_per_hour)"
+                } else {
+                    "nis_raise_threshold"
+                },
+                raise,
+            ),
             true,
             plain,
         )?;

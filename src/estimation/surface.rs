@@ -41,6 +41,91 @@ pub struct Identification {
     pub region_at_edge: bool,
 }
 
+/// Whether the likelihood still rises at the edges of the box, per side: the one-sided
+/// score statistic of the profile likelihood at that edge (see [`Grid::edge_test`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct EdgeTest {
+    /// At the smallest tau: the data want a faster drift.
+    pub tau_low: f64,
+    /// At the largest tau: a drift more constant than the box allows.
+    pub tau_high: f64,
+    /// At the smallest sigma: a drift smaller than the box's smallest (a better unit:
+    /// information, not a fault).
+    pub sigma_low: f64,
+    /// At the largest sigma: a drift larger than the box allows.
+    pub sigma_high: f64,
+    /// The identified sigma interval stays off the box's lower edge: the drift is told
+    /// from none, so tau means something.
+    pub sigma_identified: bool,
+}
+
+impl EdgeTest {
+    /// The statistic of the sides that matter for the unit's health: a drift larger
+    /// than the box, and a tau outside it when sigma is identified (an edge in tau of a
+    /// drift that cannot be told from none is no edge).
+    pub fn matters(&self) -> f64 {
+        let tau = if self.sigma_identified {
+            self.tau_low.max(self.tau_high)
+        } else {
+            0.0
+        };
+        self.sigma_high.max(tau)
+    }
+}
+
+/// The edge statistic of a profile `p` (log-likelihood) at its last point, on a grid
+/// uniform in the log of the parameter: twice what the likelihood would gain going
+/// outward by at most one grid step, `2 max_{0 <= x <= 1} (s x + c x^2 / 2)`, with the
+/// slope `s` and curvature `c` at the edge from the parabola through the last three
+/// points. For a well-identified parameter whose truth is right at the edge that is the
+/// one-sided score test, chi-square(1) on the outward side (`s^2 / -c` while the peak is
+/// within a step). A profile that falls onto the edge is never rising outward, however
+/// it bends; a convex one is extrapolated along its last secant only (a parabola
+/// through a convex profile turns up beyond its minimum, which is no evidence), and the
+/// one-step cap keeps a flat profile (a parameter the data hardly tell, `c` near 0)
+/// from extrapolating without bound.
+fn score_at_edge(p: [f64; 3]) -> f64 {
+    // p[2] is the edge, p[1] and p[0] inward; unit spacing.
+    let [a, b, e] = p;
+    if !(a.is_finite() && b.is_finite() && e.is_finite()) || e <= b {
+        return 0.0;
+    }
+    let c = a - 2.0 * b + e;
+    if c >= 0.0 {
+        return 2.0 * (e - b);
+    }
+    let s = (e - b) + 0.5 * c;
+    if s <= 0.0 {
+        return 0.0;
+    }
+    let x = (s / -c).min(1.0);
+    2.0 * (s * x + 0.5 * c * x * x)
+}
+
+/// The largest of `f(0..n)` refined by the parabola through the best point and its
+/// neighbours (its peak, within half a step of the best point; the best value itself at
+/// an end).
+fn interpolated_max(f: impl Fn(usize) -> f64, n: usize) -> f64 {
+    let (mut best, mut k) = (f64::NEG_INFINITY, 0);
+    for i in 0..n {
+        let v = f(i);
+        if v > best {
+            (best, k) = (v, i);
+        }
+    }
+    if k == 0 || k + 1 >= n || !best.is_finite() {
+        return best;
+    }
+    let (a, c) = (f(k - 1), f(k + 1));
+    let curvature = a - 2.0 * best + c;
+    // Not strictly concave (or NaN): no parabola through the three points.
+    if curvature.is_nan() || curvature >= 0.0 {
+        return best;
+    }
+    let x = (0.5 * (a - c) / curvature).clamp(-0.5, 0.5);
+    best + 0.5 * (c - a) * x + 0.5 * curvature * x * x
+}
+
 /// The grid a surface is defined on.
 #[derive(Debug, Clone, Copy)]
 pub struct Grid<'a> {
@@ -55,6 +140,26 @@ pub struct Grid<'a> {
 }
 
 impl Grid<'_> {
+    /// The edge test of the surface `l(i, j)`, from its profiles: over tau (the maximum
+    /// over sigma of each tau row) and over sigma (the maximum over tau of each sigma
+    /// column). The maxima are interpolated between cells: the ridge of equal drift
+    /// intensity `2 sigma^2 / tau` runs across the grid, and the maximum over cells
+    /// alone would be a sawtooth along it whose steps look like a slope.
+    pub fn edge_test(&self, l: impl Fn(usize, usize) -> f64, id: &Identification) -> EdgeTest {
+        let (nt, ns) = (self.taus.len(), self.sigmas.len());
+        let tau_profile = |i: usize| interpolated_max(|j| l(i, j), ns);
+        let sigma_profile = |j: usize| interpolated_max(|i| l(i, j), nt);
+        let hi = |f: &dyn Fn(usize) -> f64, n: usize| score_at_edge([f(n - 3), f(n - 2), f(n - 1)]);
+        let lo = |f: &dyn Fn(usize) -> f64| score_at_edge([f(2), f(1), f(0)]);
+        EdgeTest {
+            tau_low: lo(&tau_profile),
+            tau_high: hi(&tau_profile, nt),
+            sigma_low: lo(&sigma_profile),
+            sigma_high: hi(&sigma_profile, ns),
+            sigma_identified: id.sigma_lo > self.sigmas[0],
+        }
+    }
+
     /// M6 on the surface `l(i, j)` (cumulative log-likelihood of tau row `i`, sigma
     /// column `j`).
     pub fn identify(&self, l: impl Fn(usize, usize) -> f64) -> Identification {
@@ -131,4 +236,39 @@ pub(crate) fn parabolic_peak(grid: &[f64], k: usize, value: impl Fn(usize) -> f6
     let h = 0.5 * (up - um);
     let offset = (0.5 * h * (lm - lp) / curvature).clamp(-0.5 * (u0 - um), 0.5 * (up - u0));
     (u0 + offset).exp()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::score_at_edge;
+
+    #[test]
+    fn edge_statistic_is_the_one_step_likelihood_gain() {
+        // A parabola peaking half a step beyond the edge, curvature 4: gain 0.5, the
+        // score statistic s^2 / -c = 1.
+        let p = |x: f64| -2.0 * (x - 0.5) * (x - 0.5);
+        let z2 = score_at_edge([p(-2.0), p(-1.0), p(0.0)]);
+        assert!((z2 - 1.0).abs() < 1e-12, "{z2}");
+        // Peaking 3 steps beyond: capped at one step, 2 (p(1) - p(0)).
+        let q = |x: f64| -0.5 * (x - 3.0) * (x - 3.0);
+        let capped = score_at_edge([q(-2.0), q(-1.0), q(0.0)]);
+        assert!((capped - 2.0 * (q(1.0) - q(0.0))).abs() < 1e-12, "{capped}");
+        // Falling onto the edge, concave or convex: nothing rises outward.
+        assert_eq!(score_at_edge([0.0, -1.0, -3.0]), 0.0);
+        assert_eq!(score_at_edge([0.0, -900.0, -1000.0]), 0.0);
+        // Linear or convex and rising: the last secant, one step.
+        assert_eq!(score_at_edge([0.0, 1.0, 2.0]), 2.0);
+        assert_eq!(score_at_edge([0.0, 0.1, 2.0]), 3.8);
+        assert_eq!(score_at_edge([f64::NAN, 0.0, 1.0]), 0.0);
+    }
+
+    #[test]
+    fn profile_maxima_are_interpolated() {
+        use super::interpolated_max;
+        // A parabola peaking at 2.3 on the points 0..5: its peak value.
+        let f = |i: usize| -(i as f64 - 2.3).powi(2);
+        assert!(interpolated_max(f, 6).abs() < 1e-12);
+        // At an end: the value there.
+        assert_eq!(interpolated_max(|i| i as f64, 4), 3.0);
+    }
 }

@@ -241,6 +241,11 @@ pub(crate) fn health_msg(
         message,
         channels,
         inputs: u.counters,
+        false_alarms_per_hour: thresholds.budget,
+        glr_since_start: u.channels.iter().map(|c| c.glr_since_start).collect(),
+        edge_statistic: u.channels.iter().map(|c| c.edge_statistic).collect(),
+        edge_threshold: thresholds.edge,
+        drift_below_box: u.channels.iter().map(|c| c.flags.drift_below_box).collect(),
         ..coupled_fields(u.coupled.as_ref())
     }
 }
@@ -290,6 +295,8 @@ pub(crate) struct ChannelStatus<'a> {
     pub reason: &'a str,
     /// Latest output.
     pub output: Option<&'a ChannelOutput>,
+    /// The thresholds in force.
+    pub thresholds: &'a Thresholds,
 }
 
 fn channel_status(axis: &str, s: &ChannelStatus<'_>, hardware_id: &str) -> DiagnosticStatus {
@@ -314,7 +321,15 @@ fn channel_status(axis: &str, s: &ChannelStatus<'_>, hardware_id: &str) -> Diagn
             ),
             kv("nominal tau_w [s]", format!("{:.0}", o.nominal_tau)),
             kv("GLR", format!("{:.2}", o.glr)),
+            kv("GLR threshold", format!("{:.2}", s.thresholds.glr)),
+            kv("GLR since start", format!("{:.2}", o.glr_since_start)),
             kv("block NIS", format!("{:.2}", o.nis_block)),
+            kv(
+                "block NIS threshold",
+                format!("{:.2}", s.thresholds.nis_raise),
+            ),
+            kv("edge statistic", format!("{:.2}", o.edge_statistic)),
+            kv("edge threshold", format!("{:.2}", s.thresholds.edge)),
             kv("tilt [mrad]", format!("{:.4}", o.state[1] * 1e3)),
             kv(
                 "tilt sigma [mrad]",
@@ -329,7 +344,15 @@ fn channel_status(axis: &str, s: &ChannelStatus<'_>, hardware_id: &str) -> Diagn
             kv("model mismatch", o.flags.model_mismatch),
             kv("output inconsistent", o.flags.output_inconsistent),
             kv("param at edge", o.flags.param_at_edge),
+            kv("drift below box", o.flags.drift_below_box),
             kv("stale", s.level == Level::Stale),
+            kv("alarms: model mismatch", o.alarms.mismatch),
+            kv("alarms: output inconsistent", o.alarms.inconsistent),
+            kv("alarms: param at edge", o.alarms.edge),
+            kv(
+                "false alarms per hour (budget)",
+                format!("{}", s.thresholds.budget),
+            ),
         ]);
     }
     DiagnosticStatus {
@@ -426,10 +449,31 @@ fn coupled_status(c: &CoupledOutput, hardware_id: &str) -> DiagnosticStatus {
     }
 }
 
+/// The channels' levels combined as `diagnostic_aggregator` does ([`Level::combine`]),
+/// the same level as `InsHealth.level`; the message is the worst channel's reason.
+fn overall_status(channels: &[ChannelStatus<'_>; 2], hardware_id: &str) -> DiagnosticStatus {
+    let level = Level::combine(channels.iter().map(|c| c.level));
+    let w = usize::from(channels[1].level > channels[0].level);
+    DiagnosticStatus {
+        level: level.as_u8(),
+        name: format!("{DIAGNOSTIC_PREFIX}: overall"),
+        message: format!(
+            "{}: {}",
+            crate::estimation::estimator::AXES[w],
+            channels[w].reason
+        ),
+        hardware_id: hardware_id.to_string(),
+        values: vec![kv(
+            "rule",
+            "worst channel level; STALE counts as ERROR unless every channel is STALE",
+        )],
+    }
+}
+
 /// A `diagnostic_msgs/DiagnosticArray` at `stamp_ns`: one status per channel
 /// (`ins_health: east channel`, `ins_health: north channel`), `ins_health: inputs`
 /// (with the IMU and position inputs when they are configured), and with the coupled
-/// model `ins_health: coupled model`.
+/// model `ins_health: coupled model`; last `ins_health: overall`, the channels combined.
 pub(crate) fn diagnostics_msg(
     stamp_ns: i64,
     channels: &[ChannelStatus<'_>; 2],
@@ -446,6 +490,7 @@ pub(crate) fn diagnostics_msg(
     if let Some(c) = coupled {
         status.push(coupled_status(c, hardware_id));
     }
+    status.push(overall_status(channels, hardware_id));
     DiagnosticArray {
         header: Header {
             stamp: Time::from_nanos(stamp_ns),

@@ -294,6 +294,7 @@ impl Pipeline {
             level: self.levels[k],
             reason: &self.reasons[k],
             output: output(k),
+            thresholds: &self.thresholds,
         });
         let optional = [self.imu_topic.is_some(), self.position_topic.is_some()];
         let coupled = self.last.as_deref().and_then(|u| u.coupled.as_ref());

@@ -66,10 +66,10 @@ pub(crate) fn check_topic(name: &str) -> Result<(), String> {
     Ok(())
 }
 
-/// [`check_topic`], or the empty string (an optional input that is off).
+/// A topic name checked as ROS 2 names are, or the empty string (an optional input that is off).
 ///
 /// # Errors
-/// As [`check_topic`] for a non-empty name.
+/// As the topic check for a non-empty name.
 pub fn check_optional_topic(name: &str) -> Result<(), String> {
     if name.is_empty() {
         Ok(())

@@ -44,6 +44,18 @@ pub struct SimConfig {
     pub initial_tilt_sigma: f64,
     /// Mean ground speed of the profile, m/s.
     pub cruise_speed: f64,
+    /// A change of the true drift model in flight (a unit that degrades): from `at`
+    /// seconds on, the drift follows `gyro` (continuing from its value then).
+    pub gyro_change: Option<GyroChange>,
+}
+
+/// A change of the true gyro-drift model in flight.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct GyroChange {
+    /// Time of the change from the start, s.
+    pub at: f64,
+    /// The drift model from then on.
+    pub gyro: GyroModel,
 }
 
 impl SimConfig {
@@ -70,6 +82,7 @@ impl SimConfig {
             initial_velocity_sigma: 0.3,
             initial_tilt_sigma: 0.3 * MILLIRAD,
             cruise_speed: 200.0,
+            gyro_change: None,
         }
     }
 }
@@ -293,6 +306,16 @@ impl Iterator for Simulator {
             return None;
         }
         let k = self.k;
+        if let Some(change) = self.cfg.gyro_change
+            && k == (change.at * self.cfg.ins_rate).ceil().max(1.0) as u64
+        {
+            let (phi, q) = self
+                .cfg
+                .model
+                .discretize_si(change.gyro, 1.0 / self.cfg.ins_rate);
+            self.phi = phi;
+            self.chol = psd_cholesky(&q);
+        }
         if k > 0 {
             let dt = 1.0 / self.cfg.ins_rate;
             for c in &mut self.channels {

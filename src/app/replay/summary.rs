@@ -84,6 +84,47 @@ pub struct ReplaySummary {
     pub bag_notes: Vec<String>,
 }
 
+/// The overall level over a replay: the channels' levels combined as
+/// `diagnostic_aggregator` does ([`Level::combine`]), the same rule as `InsHealth.level`
+/// and the `ins_health: overall` status.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct OverallLevel {
+    /// At the end.
+    pub last: Level,
+    /// Fraction of the message time at OK, WARN, ERROR, STALE.
+    pub time: [f64; 4],
+    /// Changes.
+    pub changes: u64,
+}
+
+impl ReplaySummary {
+    /// The overall level's history, from the channels' level changes (both channels
+    /// start at OK).
+    pub fn overall(&self) -> OverallLevel {
+        let mut channels = [Level::Ok; 2];
+        let mut level = Level::Ok;
+        let (mut time, mut changes, mut t0) = ([0.0; 4], 0, 0.0);
+        for c in &self.level_changes {
+            let k = usize::from(c.channel != crate::estimation::estimator::AXES[0]);
+            channels[k] = c.to;
+            let now = Level::combine(channels);
+            if now != level {
+                time[level.as_u8() as usize] += (c.t_s - t0).max(0.0);
+                t0 = c.t_s;
+                level = now;
+                changes += 1;
+            }
+        }
+        time[level.as_u8() as usize] += (self.duration_s - t0).max(0.0);
+        let total: f64 = time.iter().sum();
+        OverallLevel {
+            last: level,
+            time: time.map(|x| if total > 0.0 { x / total } else { 0.0 }),
+            changes,
+        }
+    }
+}
+
 fn fmt_t(t: f64) -> String {
     let s = t.max(0.0);
     format!(
@@ -139,6 +180,18 @@ impl std::fmt::Display for ReplaySummary {
                 c.reason
             )?;
         }
+        let o = self.overall();
+        let pct = |x: f64| 100.0 * x;
+        writeln!(
+            f,
+            "overall level (worst channel; STALE counts as ERROR unless both are STALE): {} at the end; OK {:.1} %, WARN {:.1} %, ERROR {:.1} %, STALE {:.1} % of the time; {} change(s)",
+            o.last,
+            pct(o.time[0]),
+            pct(o.time[1]),
+            pct(o.time[2]),
+            pct(o.time[3]),
+            o.changes
+        )?;
         writeln!(f, "final identified gyro drift (95% intervals):")?;
         for c in &self.channels {
             writeln!(

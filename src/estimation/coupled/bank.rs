@@ -23,7 +23,7 @@ use super::model::{
 };
 use crate::estimation::kalman::{Innovation, KalmanError};
 use crate::estimation::model::GyroModel;
-use crate::estimation::surface::{Grid, Identification};
+use crate::estimation::surface::{EdgeTest, Grid, Identification};
 
 /// Initial standard deviations of the navigation errors (SI).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -285,6 +285,12 @@ impl CoupledBank {
         2.0 * (max - self.lc[self.nominal_index()])
     }
 
+    /// The windowed GLR statistic: `2 (max L_f - L_f,nominal)` on the forgetting
+    /// log-likelihoods.
+    pub fn glr_windowed(&self) -> f64 {
+        2.0 * (self.lf[self.best_f] - self.lf[self.nominal_index()])
+    }
+
     /// Subtracts the maxima from `L_c` and `L_f` (every difference unchanged).
     pub fn renormalise(&mut self) {
         for l in [&mut self.lc, &mut self.lf] {
@@ -295,16 +301,27 @@ impl CoupledBank {
         }
     }
 
-    /// M6: the identified model and its interval.
-    pub fn identify(&self) -> Identification {
-        let ns = self.cfg.sigmas.len();
+    /// The box's grid ([`crate::estimation::surface`]).
+    fn grid(&self) -> Grid<'_> {
         Grid {
             taus: &self.cfg.taus,
             sigmas: &self.cfg.sigmas,
             nominal: self.cfg.nominal,
             interval_chi2: self.cfg.interval_chi2,
         }
-        .identify(|i, j| self.lc[i * ns + j])
+    }
+
+    /// M6: the identified model and its interval, from the cumulative log-likelihoods.
+    pub fn identify(&self) -> Identification {
+        let ns = self.cfg.sigmas.len();
+        self.grid().identify(|i, j| self.lc[i * ns + j])
+    }
+
+    /// The edge test on the windowed (forgetting) log-likelihoods, `id` the current
+    /// identification.
+    pub fn edge_test(&self, id: &Identification) -> EdgeTest {
+        let ns = self.cfg.sigmas.len();
+        self.grid().edge_test(|i, j| self.lf[i * ns + j], id)
     }
 }
 

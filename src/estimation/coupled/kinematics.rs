@@ -139,7 +139,7 @@ impl Kinematics {
 /// Body (forward-right-down) to ENU of an aircraft in coordinated flight with
 /// velocity `v` and specific force `f` (ENU): yaw along the track, pitch along the
 /// flight path, roll balancing the lateral specific force. None below
-/// [`MIN_TRACK_SPEED`].
+/// `MIN_TRACK_SPEED` (1 m/s).
 pub fn flight_attitude(v: &Vector3<f64>, f: &Vector3<f64>) -> Option<Matrix3<f64>> {
     let vh = v.x.hypot(v.y);
     if vh < MIN_TRACK_SPEED {

@@ -16,7 +16,7 @@ use crate::estimation::coupled::{
 use crate::estimation::kalman::Innovation;
 use crate::estimation::model::GyroModel;
 use crate::estimation::params::{ErrorModel, EstimatorParams};
-use crate::estimation::surface::Identification;
+use crate::estimation::surface::{EdgeTest, Identification};
 
 /// A latitude error of the INS position at the start, rad (about 60 m).
 const INITIAL_LATITUDE_SIGMA: f64 = 1e-5;
@@ -154,14 +154,26 @@ impl Filters {
         }
     }
 
-    /// The GLR statistic of channel `k` (the coupled model's is joint).
-    pub(super) fn glr(&self, k: usize) -> f64 {
+    /// The GLR statistics of channel `k`, windowed (forgetting likelihoods) and since
+    /// start (the coupled model's are joint).
+    pub(super) fn glr(&self, k: usize) -> (f64, f64) {
         match self {
             Filters::Paper(b) => {
                 let (bank, c) = b.get(k);
-                bank.glr(c)
+                (bank.glr_windowed(c), bank.glr(c))
             }
-            Filters::Coupled(c) => c.bank.glr(),
+            Filters::Coupled(c) => (c.bank.glr_windowed(), c.bank.glr()),
+        }
+    }
+
+    /// The edge test of channel `k` on the windowed likelihoods.
+    pub(super) fn edge_test(&self, k: usize, id: &Identification) -> EdgeTest {
+        match self {
+            Filters::Paper(b) => {
+                let (bank, c) = b.get(k);
+                bank.edge_test(c, id)
+            }
+            Filters::Coupled(c) => c.bank.edge_test(id),
         }
     }
 

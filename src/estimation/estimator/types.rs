@@ -4,7 +4,7 @@
 use nalgebra::{Matrix4, Vector4};
 
 use crate::estimation::bank::Identification;
-use crate::estimation::health::{Flags, Level};
+use crate::estimation::health::{Alarms, Flags, Level};
 use crate::estimation::params::Frame;
 use crate::estimation::units::DEG_PER_HOUR;
 
@@ -300,12 +300,18 @@ pub struct ChannelOutput {
     pub nominal_tau: f64,
     /// The nominal sigma, rad/s.
     pub nominal_sigma: f64,
-    /// GLR statistic.
+    /// Windowed GLR, normalised to chi-square(2) (the mismatch flag's statistic).
     pub glr: f64,
+    /// GLR since start (cumulative log-likelihoods), for comparison.
+    pub glr_since_start: f64,
     /// Block-NIS statistic.
     pub nis_block: f64,
+    /// Edge statistic of the sides that matter, normalised to chi-square(1).
+    pub edge_statistic: f64,
     /// Flags.
     pub flags: Flags,
+    /// Threshold crossings of each test since start.
+    pub alarms: Alarms,
     /// Level.
     pub level: Level,
 }
@@ -339,7 +345,7 @@ impl ChannelOutput {
         }
         if self.flags.model_mismatch {
             parts.push(format!(
-                "gyro drift differs from the nominal model (GLR {:.1} > {:.1}): identified sigma_w {:.3} deg/h [{:.3}, {:.3}], tau_w {:.0} s [{:.0}, {:.0}] vs nominal {:.3} deg/h, {:.0} s",
+                "gyro drift differs from the nominal model (windowed GLR {:.1}, threshold {:.1}): identified sigma_w {:.3} deg/h [{:.3}, {:.3}], tau_w {:.0} s [{:.0}, {:.0}] vs nominal {:.3} deg/h, {:.0} s",
                 self.glr,
                 thresholds.glr,
                 id.sigma / DEG_PER_HOUR,
@@ -354,16 +360,23 @@ impl ChannelOutput {
         }
         if self.flags.param_at_edge {
             parts.push(format!(
-                "identified model at the edge of the box (sigma_w {:.3} deg/h, tau_w {:.0} s): the truth may lie outside it",
+                "gyro drift outside the box: the likelihood still rises beyond its edge (edge statistic {:.1}, threshold {:.1}; identified sigma_w {:.3} deg/h, tau_w {:.0} s)",
+                self.edge_statistic,
+                thresholds.edge,
                 id.sigma / DEG_PER_HOUR,
                 id.tau
             ));
         }
         if parts.is_empty() {
-            "consistent with the nominal gyro model".into()
-        } else {
-            parts.join("; ")
+            parts.push("consistent with the nominal gyro model".into());
         }
+        if self.flags.drift_below_box {
+            parts.push(format!(
+                "drift below the box (information): smaller than its smallest sigma_w, {:.4} deg/h",
+                id.sigma / DEG_PER_HOUR
+            ));
+        }
+        parts.join("; ")
     }
 }
 
@@ -372,10 +385,14 @@ impl ChannelOutput {
 pub struct Thresholds {
     /// s.
     pub aid_timeout: f64,
-    /// GLR threshold.
+    /// Windowed-GLR threshold (normalised statistic).
     pub glr: f64,
     /// Block-NIS raise threshold.
     pub nis_raise: f64,
+    /// Edge threshold (normalised statistic).
+    pub edge: f64,
+    /// The false-alarm budget the derived thresholds come from, per channel-hour.
+    pub budget: f64,
 }
 
 /// What the coupled error model reports besides the channels (SI).

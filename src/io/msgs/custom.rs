@@ -60,6 +60,16 @@ pub struct InsHealth {
     pub coupled_state: Vec<f64>,
     /// Its standard deviations.
     pub coupled_sigma: Vec<f64>,
+    /// The false-alarm budget, per channel-hour.
+    pub false_alarms_per_hour: f64,
+    /// GLR since start per channel.
+    pub glr_since_start: Vec<f64>,
+    /// Edge statistic per channel.
+    pub edge_statistic: Vec<f64>,
+    /// Its threshold.
+    pub edge_threshold: f64,
+    /// Drift below the box per channel (information).
+    pub drift_below_box: Vec<bool>,
 }
 ros_msg!(InsHealth, "ins_health_msgs/msg/InsHealth", INS_HEALTH_MSG);
 

@@ -156,6 +156,11 @@ fn sample_health() -> InsHealth {
         position_from_ins: false,
         coupled_state: (0..13).map(f64::from).collect(),
         coupled_sigma: vec![0.25; 13],
+        false_alarms_per_hour: 0.001,
+        glr_since_start: vec![3.5, 4.25],
+        edge_statistic: vec![0.5, 1.5],
+        edge_threshold: 12.0,
+        drift_below_box: vec![false, true],
     }
 }
 

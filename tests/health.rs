@@ -1,0 +1,450 @@
+//! Health levels an operator can trust (issue 12): level occupancy and flicker on
+//! healthy units across the box, detection of the paper's mismatch, of a unit that
+//! degrades in flight and of a drift outside the box, and the false-alarm rates that
+//! the budget promises; on the paper's model and on the strapdown simulator.
+//!
+//! Long: run in release with `cargo test --release --test health -- --include-ignored`
+//! (`.ci/run` does, with fewer seeds). `INS_HEALTH_FULL=1` runs the README's figures
+//! (10 seeds per cell). The tables printed are the README's.
+
+use ins_health::evaluate::health::{
+    HealthRun, HealthScenario, HealthSummary, PAPER_DRIFT, SMALL_DRIFT, SeriesPoint, monte_carlo,
+    summarise,
+};
+use ins_health::health::budget;
+use ins_health::model::GyroModel;
+use ins_health::units::DEG_PER_HOUR;
+
+/// Seeds per cell: 10 for the README's figures, fewer in CI.
+fn seeds(full: usize, ci: usize) -> usize {
+    if std::env::var_os("INS_HEALTH_FULL").is_some() {
+        full
+    } else {
+        ci
+    }
+}
+
+fn gyro(sigma_deg_h: f64, tau: f64) -> GyroModel {
+    GyroModel {
+        tau,
+        sigma: sigma_deg_h * DEG_PER_HOUR,
+    }
+}
+
+/// Excursions of a series above `h`, re-armed once back below `h / 2` (the monitor's
+/// rule for the GLR).
+fn excursions(series: &[SeriesPoint], k: usize, h: f64) -> u64 {
+    let (mut n, mut armed) = (0, true);
+    for p in series {
+        if armed && p.glr[k] > h {
+            n += 1;
+            armed = false;
+        } else if p.glr[k] < 0.5 * h {
+            armed = true;
+        }
+    }
+    n
+}
+
+/// Raises of a dwell flag on the edge series: above `c` for `dwell` s raises, below for
+/// as long clears (the monitor's rule).
+fn dwell_raises(series: &[SeriesPoint], k: usize, c: f64, dwell: f64) -> u64 {
+    let (mut n, mut on, mut since) = (0, false, None::<f64>);
+    for p in series {
+        let cond = p.edge[k] > c;
+        if cond == on {
+            since = None;
+            continue;
+        }
+        let s = *since.get_or_insert(p.t);
+        if p.t - s >= dwell {
+            on = cond;
+            since = None;
+            n += u64::from(cond);
+        }
+    }
+    n
+}
+
+/// Measures the constant of the windowed GLR's excursion rate on healthy flights (the
+/// paper's model: nominal = truth, inside the box) and prints it for
+/// `budget::GLR_RATE_CONSTANT`, which must be within the measurement's spread; and the
+/// edge flag's raises for truths at the box's edges against their bound.
+#[test]
+#[ignore = "long: calibration flights, run in release"]
+fn calibrate() {
+    let forgetting = 3600.0;
+    let dwell = 600.0;
+    let hours = 4.0;
+    let n = seeds(12, 6);
+    let interior = [gyro(0.1, 600.0), gyro(1.0, 3600.0), gyro(0.03, 3600.0)];
+    let edges = [gyro(10.0, 600.0), gyro(1.0, 36000.0), gyro(1.0, 60.0)];
+    let flights = |truths: &[GyroModel]| -> Vec<HealthRun> {
+        truths
+            .iter()
+            .enumerate()
+            .flat_map(|(i, &g)| {
+                monte_carlo(
+                    |seed| {
+                        let mut s = HealthScenario::healthy(g, 10.0, hours, seed);
+                        s.record = true;
+                        s
+                    },
+                    100 * i as u64 + 1,
+                    n,
+                )
+            })
+            .collect()
+    };
+    let channel_hours =
+        |runs: &[HealthRun]| -> f64 { runs.iter().map(|r| 2.0 * r.watched_hours()).sum() };
+    let watched = |r: &HealthRun| -> Vec<SeriesPoint> {
+        r.series
+            .iter()
+            .filter(|p| p.t >= ins_health::evaluate::health::SETTLE_S)
+            .copied()
+            .collect()
+    };
+    let runs = flights(&interior);
+    let w = channel_hours(&runs) * 3600.0 / forgetting;
+    println!("GLR: {w:.0} forgetting windows of healthy interior units");
+    let (mut counted, mut modelled) = (0u64, 0.0);
+    for h in [6.0, 8.0, 10.0, 12.0, 14.0] {
+        let count: u64 = runs
+            .iter()
+            .map(|r| {
+                let s = watched(r);
+                excursions(&s, 0, h) + excursions(&s, 1, h)
+            })
+            .sum();
+        let unit = w * (h / 2.0) * (-h / 2.0f64).exp();
+        println!(
+            "  h {h:5.1}: {count:5} excursions, A = {:.3}",
+            count as f64 / unit
+        );
+        counted += count;
+        modelled += unit;
+    }
+    let a = counted as f64 / modelled;
+    println!(
+        "GLR: measured constant {a:.3} (in the code {})",
+        budget::GLR_RATE_CONSTANT
+    );
+    assert!(counted >= 30, "too few excursions to fit");
+    assert!(
+        (a / budget::GLR_RATE_CONSTANT - 1.0).abs() < 3.0 / (counted as f64).sqrt(),
+        "the code's constant is off the measured {a:.3}"
+    );
+    let edge_runs = flights(&edges);
+    let ch = channel_hours(&edge_runs);
+    println!("edge: {ch:.0} channel-hours of healthy units at the box's edges");
+    for c in [2.0, 4.0, 6.0, 9.0, 12.0] {
+        let count: u64 = edge_runs
+            .iter()
+            .map(|r| {
+                let s = watched(r);
+                dwell_raises(&s, 0, c, dwell) + dwell_raises(&s, 1, c, dwell)
+            })
+            .sum();
+        let rate = count as f64 / ch;
+        let bound = budget::edge_rate_bound(c, dwell);
+        println!("  c {c:5.1}: {count:5} raises, {rate:.4}/h, bound {bound:.4}/h");
+        assert!(
+            count as f64 <= (1.5 * bound * ch).max(3.0),
+            "c {c}: {count} raises above the bound {bound}/h"
+        );
+    }
+}
+
+/// The paper's drift (1 deg/h, 3600 s) watched by the paper's nominal model: the flag
+/// rises within 10 min in every run, as it always has.
+#[test]
+#[ignore = "long: Monte Carlo, run in release"]
+fn paper_mismatch_is_flagged_within_ten_minutes() {
+    let runs = monte_carlo(
+        |seed| HealthScenario::mismatched(PAPER_DRIFT, SMALL_DRIFT, 1.0, seed),
+        1,
+        seeds(10, 10),
+    );
+    let s = summarise(&runs);
+    println!("paper mismatch: {s}");
+    for r in &runs {
+        let at = r.mismatch_at.unwrap_or(f64::INFINITY);
+        assert!(at <= 600.0, "seed {}: mismatch at {at} s", r.seed);
+    }
+}
+
+fn print_row(label: &str, s: &HealthSummary) {
+    println!("| {label} | {s} |");
+}
+
+/// The occupancy figures every healthy cell must meet.
+fn assert_healthy(label: &str, s: &HealthSummary, budget_per_hour: f64) {
+    assert!(s.ok_min >= 0.99, "{label}: OK {:.4} in a flight", s.ok_min);
+    assert!(
+        s.changes_per_hour_max <= 2.0,
+        "{label}: {} level changes per hour",
+        s.changes_per_hour_max
+    );
+    // Flags only as the budget allows: at most its 99 % Poisson quantile per test.
+    let allowed = poisson_quantile_99(budget_per_hour * s.channel_hours);
+    for (name, n) in ["mismatch", "inconsistent", "edge"].iter().zip(s.alarms) {
+        assert!(
+            n <= allowed,
+            "{label}: {n} {name} crossings in {:.0} channel-hours (allowed {allowed})",
+            s.channel_hours
+        );
+    }
+}
+
+/// The smallest `n` with `P(N <= n) >= 0.99` for a Poisson count of mean `mean`.
+fn poisson_quantile_99(mean: f64) -> u64 {
+    let (mut n, mut p, mut cdf) = (0u64, (-mean).exp(), 0.0);
+    loop {
+        cdf += p;
+        if cdf >= 0.99 {
+            return n;
+        }
+        n += 1;
+        p *= mean / n as f64;
+    }
+}
+
+#[test]
+fn poisson_quantiles() {
+    assert_eq!(poisson_quantile_99(0.17), 2);
+    assert_eq!(poisson_quantile_99(0.0), 0);
+    assert_eq!(poisson_quantile_99(10.0), 18);
+}
+
+/// Healthy units across the box (nominal = truth), 2 h each, aid 5 and 10 Hz: OK at
+/// least 99 % of the time after 10 min in every flight, at most 2 level changes per
+/// hour, flags only as the default budget allows.
+#[test]
+#[ignore = "long: Monte Carlo over the box, run in release"]
+fn healthy_units_across_the_box_read_ok() {
+    let n = seeds(10, 2);
+    let budget = ins_health::EstimatorParams::default().false_alarms_per_hour;
+    let mut all = Vec::new();
+    println!("| truth, aid | level occupancy after 10 min, flags |");
+    println!("|---|---|");
+    for sigma in [0.001, 0.01, 0.1, 1.0, 10.0] {
+        for tau in [60.0, 600.0, 3600.0, 36000.0] {
+            for aid in [5.0, 10.0] {
+                let g = gyro(sigma, tau);
+                let runs = monte_carlo(|seed| HealthScenario::healthy(g, aid, 2.0, seed), 1, n);
+                let s = summarise(&runs);
+                let label = format!("{sigma} deg/h, {tau} s, {aid} Hz");
+                print_row(&label, &s);
+                assert!(s.ok_min >= 0.99, "{label}: OK {:.4}", s.ok_min);
+                assert!(s.changes_per_hour_max <= 2.0, "{label}: {s}");
+                all.extend(runs);
+            }
+        }
+    }
+    let s = summarise(&all);
+    println!("all healthy cells: {s}");
+    assert_healthy("all healthy cells", &s, budget);
+}
+
+/// A unit that degrades in flight (the nominal 0.01 deg/h, 360 s for the first hour,
+/// then 1 deg/h, 3600 s): OK before the change, WARN within 10 min after it.
+#[test]
+#[ignore = "long: Monte Carlo, run in release"]
+fn a_degrading_unit_turns_warn_within_ten_minutes() {
+    let runs = monte_carlo(
+        |seed| HealthScenario::degrading(3600.0, 2.0, seed),
+        1,
+        seeds(10, 10),
+    );
+    let s = summarise(&runs);
+    println!("degradation at 1 h: {s}");
+    for r in &runs {
+        assert!(
+            r.ok_before_change >= 0.99,
+            "seed {}: OK {:.4} before the change",
+            r.seed,
+            r.ok_before_change
+        );
+        let after = r.warn_after_change.unwrap_or(f64::INFINITY);
+        assert!(
+            after <= 600.0,
+            "seed {}: WARN {after} s after the change",
+            r.seed
+        );
+    }
+}
+
+/// A drift outside the box: what the data can tell is the drift's intensity
+/// `q = 2 sigma^2 / tau` and its spectrum up to periods of the flight's length, so a
+/// drift outside the box is one whose spectrum no model in it produces. sigma 30 deg/h
+/// at tau 60 s (q nine times the box's largest) raises the edge flag within 30 min.
+/// sigma 30 deg/h at 3600 s (q inside the box's range) and 1 deg/h at 200 000 s (a
+/// drift more constant than the box, q of 0.42 deg/h at 36 000 s) are explained by a
+/// model in the box to within 3 log-likelihood units after an hour (measured with a
+/// box widened to hold them): no test can raise a flag on them in 30 min at the
+/// default budget, and the times are printed, not asserted.
+#[test]
+#[ignore = "long: Monte Carlo, run in release"]
+fn a_drift_outside_the_box_raises_the_edge_flag() {
+    let outside = gyro(30.0, 60.0);
+    let runs = monte_carlo(
+        |seed| HealthScenario::mismatched(outside, outside, 1.0, seed),
+        1,
+        seeds(10, 4),
+    );
+    println!("outside the box, 30 deg/h at 60 s: {}", summarise(&runs));
+    for r in &runs {
+        let at = r.edge_at.unwrap_or(f64::INFINITY);
+        assert!(at <= 1800.0, "seed {}: edge at {at} s", r.seed);
+    }
+    for g in [gyro(30.0, 3600.0), gyro(1.0, 200_000.0)] {
+        let runs = monte_carlo(
+            |seed| HealthScenario::mismatched(g, g, 2.0, seed),
+            1,
+            seeds(10, 2),
+        );
+        println!(
+            "outside the box, not identifiable in a flight, {} deg/h at {} s: {}",
+            g.sigma / DEG_PER_HOUR,
+            g.tau,
+            summarise(&runs)
+        );
+    }
+}
+
+/// At a deliberately high budget (0.5 per channel-hour) the measured rate of the
+/// mismatch and block-NIS tests on healthy units inside the box is within x1.5 of it;
+/// the edge test's budget is a bound (see `health::budget`), met by units at the
+/// box's edges, its least favourable healthy case.
+#[test]
+#[ignore = "long: Monte Carlo, run in release"]
+fn the_budget_is_a_real_rate() {
+    let budget = 0.5;
+    let hours = 6.0;
+    let n = seeds(10, 5);
+    let with_budget = |mut s: HealthScenario| {
+        s.params.false_alarms_per_hour = budget;
+        s
+    };
+    let interior: Vec<HealthRun> = [gyro(0.1, 600.0), gyro(1.0, 3600.0)]
+        .into_iter()
+        .flat_map(|g| {
+            monte_carlo(
+                |seed| with_budget(HealthScenario::healthy(g, 10.0, hours, seed)),
+                1,
+                n,
+            )
+        })
+        .collect();
+    let s = summarise(&interior);
+    let rates = s.alarm_rates();
+    println!("budget {budget}/h, interior units: {s}; rates {rates:?} per channel-hour");
+    assert!(s.channel_hours >= 100.0);
+    for (name, r) in [("mismatch", rates[0]), ("inconsistent", rates[1])] {
+        assert!(
+            r >= budget / 1.5 && r <= budget * 1.5,
+            "{name}: {r} per channel-hour against a budget of {budget}"
+        );
+    }
+    let edges: Vec<HealthRun> = [gyro(10.0, 600.0), gyro(1.0, 36000.0), gyro(1.0, 60.0)]
+        .into_iter()
+        .flat_map(|g| {
+            monte_carlo(
+                |seed| with_budget(HealthScenario::healthy(g, 10.0, hours, seed)),
+                1,
+                n,
+            )
+        })
+        .collect();
+    let e = summarise(&edges);
+    let r = e.alarm_rates()[2];
+    println!("budget {budget}/h, units at the edges: {e}; edge rate {r}");
+    assert!(
+        r <= budget * 1.5,
+        "edge: {r} per channel-hour against a budget of {budget}"
+    );
+}
+
+/// At the default budget over at least 170 channel-hours of healthy units the count of
+/// each test is at most the budget's 99 % Poisson quantile.
+#[test]
+#[ignore = "long: Monte Carlo, run in release"]
+fn the_default_budget_holds_over_many_hours() {
+    let budget = ins_health::EstimatorParams::default().false_alarms_per_hour;
+    let n = seeds(20, 12);
+    let runs: Vec<HealthRun> = [gyro(0.1, 600.0), gyro(1.0, 3600.0), gyro(10.0, 36000.0)]
+        .into_iter()
+        .flat_map(|g| monte_carlo(|seed| HealthScenario::healthy(g, 10.0, 4.0, seed), 1, n))
+        .collect();
+    let s = summarise(&runs);
+    println!(
+        "default budget {budget}/h over {:.0} channel-hours: counts mismatch {}, inconsistent {}, edge {} (99 % quantile {})",
+        s.channel_hours,
+        s.alarms[0],
+        s.alarms[1],
+        s.alarms[2],
+        poisson_quantile_99(budget * s.channel_hours)
+    );
+    assert!(
+        s.channel_hours >= 170.0,
+        "{} channel-hours",
+        s.channel_hours
+    );
+    assert_healthy("default budget", &s, budget);
+}
+
+/// The same on the strapdown simulator (turns, Earth rate, WGS-84; the coupled error
+/// model): healthy units read OK, the paper's mismatch and a degrading unit turn WARN
+/// within 10 min.
+#[test]
+#[ignore = "long: strapdown Monte Carlo, run in release"]
+fn on_the_strapdown_simulator() {
+    let n = seeds(10, 1);
+    let budget = ins_health::EstimatorParams::default().false_alarms_per_hour;
+    let mut healthy = Vec::new();
+    println!("| strapdown truth, aid | level occupancy after 10 min, flags |");
+    println!("|---|---|");
+    for (sigma, tau) in [(0.01, 360.0), (0.1, 600.0), (1.0, 3600.0), (10.0, 36000.0)] {
+        for aid in [5.0, 10.0] {
+            let g = gyro(sigma, tau);
+            let runs = monte_carlo(|seed| HealthScenario::strapdown(g, aid, 2.0, seed), 1, n);
+            let s = summarise(&runs);
+            let label = format!("{sigma} deg/h, {tau} s, {aid} Hz");
+            print_row(&label, &s);
+            assert!(s.ok_min >= 0.99, "{label}: {s}");
+            assert!(s.changes_per_hour_max <= 2.0, "{label}: {s}");
+            healthy.extend(runs);
+        }
+    }
+    let s = summarise(&healthy);
+    println!("strapdown, all healthy: {s}");
+    assert_healthy("strapdown healthy", &s, budget);
+
+    let runs = monte_carlo(
+        |seed| HealthScenario::strapdown_mismatched(PAPER_DRIFT, SMALL_DRIFT, 1.0, seed),
+        1,
+        seeds(10, 2),
+    );
+    println!("strapdown, paper mismatch: {}", summarise(&runs));
+    for r in &runs {
+        let at = r.mismatch_at.unwrap_or(f64::INFINITY);
+        assert!(at <= 600.0, "seed {}: mismatch at {at} s", r.seed);
+    }
+
+    let runs = monte_carlo(
+        |seed| HealthScenario::strapdown_degrading(3600.0, 2.0, seed),
+        1,
+        seeds(10, 2),
+    );
+    println!("strapdown, degradation at 1 h: {}", summarise(&runs));
+    for r in &runs {
+        assert!(r.ok_before_change >= 0.99, "seed {}: {r:?}", r.seed);
+        let after = r.warn_after_change.unwrap_or(f64::INFINITY);
+        assert!(
+            after <= 600.0,
+            "seed {}: WARN {after} s after the change",
+            r.seed
+        );
+    }
+}
