@@ -19,7 +19,10 @@
 pub mod bank;
 pub mod filter;
 pub mod kinematics;
+mod lanes;
 pub mod model;
+#[cfg(test)]
+mod reference;
 #[cfg(test)]
 mod tests;
 

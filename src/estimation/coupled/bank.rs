@@ -1,4 +1,4 @@
-//! Modules M5-M6 on the coupled model: a bank of [`CoupledCell`]s over the
+//! Modules M5-M6 on the coupled model: a bank of coupled filters over the
 //! `(tau_w, sigma_w)` box, one gyro-drift model shared by the three gyro axes.
 //!
 //! Why shared: the gyros of one IMU are usually of one type and their drift models are
@@ -11,15 +11,18 @@
 //!
 //! The covariances depend on the data here, so neither the gain freezing nor the
 //! east/north sharing of the paper bank apply; the cost is kept down by the structure
-//! of `Phi` ([`super::filter`]) and by discretising once per `tau_w` row per step.
+//! of `Phi` ([`super::filter`]), by running the cells in SIMD blocks
+//! ([`super::lanes`]) and by discretising once per `tau_w` row per step, only what
+//! depends on `tau_w` ([`model::StepBase::drift_part`]).
 
 use nalgebra::{Matrix4, SVector, Vector4};
 
-use super::filter::{CoupledCell, Row};
+use super::filter::{Row, Shared};
 use super::kinematics::FlightStep;
+use super::lanes::{AnyCells, Layout, StepCoef, failure_error};
 use super::model::{
-    self, ACC, CoupledModel, DT, Discrete, GYR, LAT, MAX_SUBSTEP_S, Mat, N, PE, PN, PU, SCALE,
-    State, VE, VN,
+    self, ACC, CoupledModel, DT, Discrete, DriftPart, GYR, LAT, MAX_SUBSTEP_S, Mat, N, PE, PN, PU,
+    SCALE, State, VE, VN,
 };
 use crate::estimation::kalman::{Innovation, KalmanError};
 use crate::estimation::model::GyroModel;
@@ -79,9 +82,11 @@ pub struct Mixture {
 pub struct CoupledBank {
     cfg: CoupledConfig,
     /// Grid cells row-major over (tau, sigma), then the nominal cell.
-    cells: Vec<CoupledCell>,
-    /// Discretisation row (tau) of each cell.
-    row: Vec<u16>,
+    cells: AnyCells,
+    /// Number of cells.
+    n: usize,
+    /// The step's coefficients (kept to reuse the allocation).
+    coef: StepCoef,
     /// Cumulative log-likelihood.
     lc: Vec<f64>,
     /// Forgetting log-likelihood.
@@ -93,35 +98,48 @@ pub struct CoupledBank {
 }
 
 impl CoupledBank {
-    /// A bank at the initial state.
+    /// A bank at the initial state, its cells in the fastest layout of this machine.
     pub fn new(cfg: CoupledConfig) -> Self {
-        let p0 = |sigma: f64| initial_covariance(&cfg, sigma);
+        Self::with_layout(cfg, Layout::detect())
+    }
+
+    /// A bank at the initial state in `layout`.
+    ///
+    /// # Panics
+    /// If the layout is not available on this machine.
+    pub(super) fn with_layout(cfg: CoupledConfig, layout: Layout) -> Self {
+        let cell = |sigma: f64, row: usize| {
+            let s = sigma * SCALE[GYR];
+            (State::zeros(), initial_covariance(&cfg, sigma), s * s, row)
+        };
         let mut cells = Vec::new();
-        let mut row = Vec::new();
         for (i, _) in cfg.taus.iter().enumerate() {
             for &s in &cfg.sigmas {
-                cells.push(CoupledCell::new(State::zeros(), p0(s), s * SCALE[GYR]));
-                row.push(i as u16);
+                cells.push(cell(s, i));
             }
         }
-        cells.push(CoupledCell::new(
-            State::zeros(),
-            p0(cfg.nominal.sigma),
-            cfg.nominal.sigma * SCALE[GYR],
-        ));
-        row.push(cfg.taus.len() as u16);
+        cells.push(cell(cfg.nominal.sigma, cfg.taus.len()));
         let n = cells.len();
-        let row_tau = cfg
+        let row_tau: Vec<f64> = cfg
             .taus
             .iter()
             .copied()
             .chain(std::iter::once(cfg.nominal.tau))
             .collect();
+        let zero = Discrete {
+            phi: Mat::zeros(),
+            qd_fixed: Mat::zeros(),
+            qd_drift: Mat::zeros(),
+        };
         Self {
             q_fixed: model::q_fixed(&cfg.model),
+            coef: StepCoef {
+                shared: Shared::of(&zero.phi, &zero.qd_fixed),
+                rows: vec![DriftPart::of(&zero); row_tau.len()],
+            },
             cfg,
-            cells,
-            row,
+            cells: AnyCells::new(layout, &cells),
+            n,
             lc: vec![0.0; n],
             lf: vec![0.0; n],
             best_f: n - 1,
@@ -135,7 +153,7 @@ impl CoupledBank {
     }
 
     fn nominal_index(&self) -> usize {
-        self.cells.len() - 1
+        self.n - 1
     }
 
     /// One aid sample: every cell predicted over the flight step, each channel gated on
@@ -162,36 +180,15 @@ impl CoupledBank {
         if let Some(&bad) = r.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
             return Err(KalmanError::BadVariance { r: bad });
         }
-        let discs = self.discretize(fs);
+        let moved = self.discretize(fs);
         let rows =
             model::observation_rows(fs.acceleration).map(|(i, hi, hj)| Row { i, hi, j: DT, hj });
-        // Gate each channel on the selected cell, before anything changes.
-        let mut sel = self.cells[self.best_f].clone();
-        if let Some(d) = &discs[self.row[self.best_f] as usize] {
-            sel.predict(d);
-        }
-        let selected: [Innovation; 2] = std::array::from_fn(|c| {
-            let s = sel.innovation(&rows[c], z[c], r[c]);
-            Innovation { nu: s.nu, s: s.s }
-        });
-        let pass: [bool; 2] = std::array::from_fn(|c| selected[c].normalised().abs() <= gate);
+        let coef = moved.then_some(&self.coef);
+        let out = self.cells.step(coef, &rows, z, r, gate, self.best_f);
         let lambda = (-fs.dt / self.cfg.forgetting_time).exp();
-        let mut failure = None;
         let mut best = (0, f64::NEG_INFINITY);
-        for (k, cell) in self.cells.iter_mut().enumerate() {
-            if let Some(d) = &discs[self.row[k] as usize] {
-                cell.predict(d);
-            }
-            let mut l = 0.0;
-            for c in 0..2 {
-                if !pass[c] {
-                    continue;
-                }
-                match cell.update(&rows[c], z[c], r[c]) {
-                    Ok(s) => l += s.log_likelihood(),
-                    Err(e) => failure = Some(e),
-                }
-            }
+        for k in 0..self.n {
+            let l = self.cells.ll(k);
             self.lc[k] += l;
             let f = lambda * self.lf[k] + l;
             self.lf[k] = f;
@@ -200,18 +197,23 @@ impl CoupledBank {
             }
         }
         self.best_f = best.0;
-        match failure {
-            Some(e) => Err(e),
-            None => Ok([(selected[0], pass[0]), (selected[1], pass[1])]),
+        match out.failure {
+            Some(f) => Err(failure_error(f)),
+            None => Ok([
+                (out.selected[0], out.pass[0]),
+                (out.selected[1], out.pass[1]),
+            ]),
         }
     }
 
-    /// The step's discretisation per tau row. A step longer than [`MAX_SUBSTEP_S`] (an
-    /// aid gap) is the composition of `2^n` equal pieces of at most that, the flight
-    /// state held: `Phi(2h) = Phi(h)^2`, `Qd(2h) = Phi(h) Qd(h) Phi(h)^T + Qd(h)`.
-    fn discretize(&self, fs: &FlightStep) -> Vec<Option<Discrete>> {
+    /// The step's discretisation into `self.coef`: the shared part and each tau row's
+    /// drift part; false for a step of zero length (nothing moves). A step longer than
+    /// [`MAX_SUBSTEP_S`] (an aid gap) is the composition of `2^n` equal pieces of at
+    /// most that, the flight state held: `Phi(2h) = Phi(h)^2`,
+    /// `Qd(2h) = Phi(h) Qd(h) Phi(h)^T + Qd(h)` (dense, per row: gaps are rare).
+    fn discretize(&mut self, fs: &FlightStep) -> bool {
         if fs.dt <= 0.0 {
-            return vec![None; self.row_tau.len()];
+            return false;
         }
         let (mut h, mut n) = (fs.dt, 0);
         while h > MAX_SUBSTEP_S && n < 40 {
@@ -223,24 +225,35 @@ impl CoupledBank {
             &self.q_fixed,
             h,
         );
-        self.row_tau
-            .iter()
-            .map(|&tau| {
-                let mut d = base.for_tau(tau);
-                for _ in 0..n {
-                    let square = |q: &Mat| {
-                        let q2 = d.phi * q * d.phi.transpose() + q;
-                        (q2 + q2.transpose()) * 0.5
-                    };
-                    d = Discrete {
-                        qd_fixed: square(&d.qd_fixed),
-                        qd_drift: square(&d.qd_drift),
-                        phi: d.phi * d.phi,
-                    };
-                }
-                Some(d)
-            })
-            .collect()
+        if n == 0 {
+            // The shared part is the base's: for_tau changes only the drift columns.
+            self.coef.shared = Shared::of(base.phi(), base.qd_fixed());
+            for (out, &tau) in self.coef.rows.iter_mut().zip(&self.row_tau) {
+                *out = base.drift_part(tau);
+            }
+            return true;
+        }
+        for (r, &tau) in self.row_tau.iter().enumerate() {
+            let mut d = base.for_tau(tau);
+            for _ in 0..n {
+                let square = |q: &Mat| {
+                    let q2 = d.phi * q * d.phi.transpose() + q;
+                    (q2 + q2.transpose()) * 0.5
+                };
+                d = Discrete {
+                    qd_fixed: square(&d.qd_fixed),
+                    qd_drift: square(&d.qd_drift),
+                    phi: d.phi * d.phi,
+                };
+            }
+            // The squares keep the shared part the same for every row (the drift
+            // columns meet only zeros of qd_fixed and of Phi's sensor rows).
+            if r == 0 {
+                self.coef.shared = Shared::of(&d.phi, &d.qd_fixed);
+            }
+            self.coef.rows[r] = DriftPart::of(&d);
+        }
+        true
     }
 
     /// Mixture weights: `w_c ~ exp(L_f,c - max L_f)`, small ones dropped; pairs
@@ -263,20 +276,39 @@ impl CoupledBank {
     }
 
     /// The mixture state and covariance, SI: `x = sum w x_c`,
-    /// `P = sum w (P_c + (x_c - x)(x_c - x)^T)`.
+    /// `P = sum w (P_c + (x_c - x)(x_c - x)^T)`, with the weights of [`Self::weights`].
     pub fn mixture(&self) -> Mixture {
-        let w = self.weights();
-        let x: State = w.iter().map(|&(i, wi)| self.cells[i].x * wi).sum();
-        let mut p = Mat::zeros();
-        for &(i, wi) in &w {
-            let dx = self.cells[i].x - x;
-            p += (self.cells[i].p + dx * dx.transpose()) * wi;
-        }
-        let p = (p + p.transpose()) * 0.5;
+        let max = self.lf[self.best_f];
+        let floor = self.cfg.weight_floor.ln();
+        let mut w: Vec<f64> = self
+            .lf
+            .iter()
+            .map(|l| {
+                let d = l - max;
+                if d >= floor { d.exp() } else { 0.0 }
+            })
+            .collect();
+        let sum: f64 = w.iter().sum();
+        w.iter_mut().for_each(|v| *v /= sum);
+        let (x, p) = self.cells.mixture(&w);
         Mixture {
             x: State::from_fn(|i, _| x[i] / SCALE[i]),
             p: Mat::from_fn(|i, j| p[(i, j)] / (SCALE[i] * SCALE[j])),
         }
+    }
+
+    /// Cell `k`'s state and covariance (internal units) and its likelihoods `L_c`,
+    /// `L_f` (tests).
+    #[cfg(test)]
+    pub(super) fn cell(&self, k: usize) -> (State, Mat, f64, f64) {
+        let (x, p) = self.cells.cell(k);
+        (x, p, self.lc[k], self.lf[k])
+    }
+
+    /// The selected cell (tests).
+    #[cfg(test)]
+    pub(super) fn selected(&self) -> usize {
+        self.best_f
     }
 
     /// The GLR statistic of the nominal model: `2 (max L_c - L_nominal)`.
@@ -310,7 +342,7 @@ impl CoupledBank {
 
 /// `P0` of a cell with drift SD `sigma` (rad/s), internal units: the navigation errors
 /// from [`InitialSigmas`], the sensor errors from their stationary distribution.
-fn initial_covariance(cfg: &CoupledConfig, sigma: f64) -> Mat {
+pub(super) fn initial_covariance(cfg: &CoupledConfig, sigma: f64) -> Mat {
     let i = &cfg.initial;
     let mut sd = [0.0; N];
     sd[VE] = i.velocity;

@@ -438,6 +438,16 @@ pub fn step_base(a: &Mat, q_fixed: &SVector<f64, N>, dt: f64) -> StepBase {
 }
 
 impl StepBase {
+    /// `Phi` but for its drift columns (those of `tau_w = infinity`).
+    pub fn phi(&self) -> &Mat {
+        &self.phi
+    }
+
+    /// The process noise of everything but the drift.
+    pub fn qd_fixed(&self) -> &Mat {
+        &self.qd_fixed
+    }
+
     /// The step for drift correlation time `tau_w` (s): the drift columns of `Phi`
     /// from `U_k = A^k E` (`E` the drift columns of the identity, `A` with the decay),
     /// and the unit-drift noise `(2 / tau_w) sum_(i+j<=3) dt^(i+j+1) / ((i+j+1) i! j!)
@@ -492,6 +502,150 @@ impl StepBase {
             phi,
             qd_fixed: self.qd_fixed,
             qd_drift: qd,
+        }
+    }
+}
+
+/// The states a gyro drift reaches through `U_k = A^k E` (`k <= 3`): the navigation
+/// errors and the drifts. `qd_drift` and the drift columns of `Phi` are zero elsewhere.
+pub const DRIFT_BLOCK: [usize; 9] = [VE, VN, PE, PN, PU, LAT, GYR, GYR + 1, GYR + 2];
+
+/// What of one step's discretisation depends on `tau_w` (internal units), in the form
+/// the bank's filters take it; the rest of [`Discrete`] is the same for every `tau_w`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DriftPart {
+    /// `Phi[(i, GYR + g)]` of the navigation rows `i < ACC`.
+    pub phi: [[f64; 3]; ACC],
+    /// `exp(-dt / tau_w)`, `Phi`'s drift diagonal.
+    pub decay: f64,
+    /// `qd_drift[(DRIFT_BLOCK[a], DRIFT_BLOCK[b])]`.
+    pub qd: [[f64; 9]; 9],
+}
+
+impl DriftPart {
+    /// The part of `d` that depends on `tau_w`.
+    pub fn of(d: &Discrete) -> Self {
+        Self {
+            phi: std::array::from_fn(|i| std::array::from_fn(|g| d.phi[(i, GYR + g)])),
+            decay: d.phi[(GYR, GYR)],
+            qd: std::array::from_fn(|a| {
+                std::array::from_fn(|b| d.qd_drift[(DRIFT_BLOCK[a], DRIFT_BLOCK[b])])
+            }),
+        }
+    }
+}
+
+impl StepBase {
+    /// [`StepBase::for_tau`] reduced to its [`DriftPart`], without the dense products:
+    /// `U_k` only on [`DRIFT_BLOCK`] and `qd_drift` only there. Every entry is the same
+    /// sequence of floating-point operations as in `for_tau` with the products that are
+    /// zero by structure left out, so the values are identical.
+    pub fn drift_part(&self, tau_w: f64) -> DriftPart {
+        let dt = self.dt;
+        let s = &DRIFT_BLOCK;
+        // U_k on DRIFT_BLOCK: U_0 = E, U_k = A U_(k-1) (A with the decay; rows of A
+        // outside the block never reach it, and U_(k-1) is zero outside it). The
+        // nonzeros of each navigation row of A within the block, in column order:
+        let mut nz = [[(0usize, 0.0); 9]; ACC];
+        let mut nz_len = [0usize; ACC];
+        for r in 0..ACC {
+            for (ma, &m) in s.iter().enumerate() {
+                let a = self.a[(r, m)];
+                if a != 0.0 {
+                    nz[r][nz_len[r]] = (ma, a);
+                    nz_len[r] += 1;
+                }
+            }
+        }
+        let decay_rate = -1.0 / tau_w;
+        let mut u = [[[0.0; 3]; 9]; 4];
+        for (g, row) in u[0][6..].iter_mut().enumerate() {
+            row[g] = 1.0;
+        }
+        for k in 1..4 {
+            let prev = u[k - 1];
+            for r in 0..ACC {
+                for g in 0..3 {
+                    let mut acc = 0.0;
+                    for &(ma, a) in &nz[r][..nz_len[r]] {
+                        acc += a * prev[ma][g];
+                    }
+                    u[k][r][g] = acc;
+                }
+            }
+            // The drift rows of A have only the decay.
+            for ra in 6..9 {
+                for g in 0..3 {
+                    u[k][ra][g] = decay_rate * prev[ra][g];
+                }
+            }
+        }
+        // Phi's drift columns: sum_k U_k dt^k / k!, the coefficient built as in for_tau.
+        let mut c = [1.0; 4];
+        for k in 1..4 {
+            c[k] = c[k - 1] * (dt / k as f64);
+        }
+        let phi = std::array::from_fn(|i| {
+            std::array::from_fn(|g| {
+                let mut v = 0.0;
+                for k in 1..4 {
+                    v += u[k][i][g] * c[k];
+                }
+                v
+            })
+        });
+        // qd: the terms (i, j) of for_tau in its order, T_ij = U_i U_j^T c_ij, each
+        // left out where it is zero by structure. U_0 U_j^T is U_j's row as a column:
+        // (U_0 U_j^T)[a][b] = U_j[b][a - GYR] when a is a drift state, else 0.
+        let fact = [1.0, 1.0, 2.0, 6.0];
+        let coef = |i: usize, j: usize| {
+            let m = (i + j + 1) as f64;
+            dt.powi((i + j + 1) as i32) / (m * fact[i] * fact[j])
+        };
+        let (c01, c02, c03, c11, c12) =
+            (coef(0, 1), coef(0, 2), coef(0, 3), coef(1, 1), coef(1, 2));
+        let live1: [bool; 9] = std::array::from_fn(|a| u[1][a] != [0.0; 3]);
+        let t = |ui: &[[f64; 3]; 9], uj: &[[f64; 3]; 9], a: usize, b: usize, c: f64| {
+            (ui[a][0] * uj[b][0] + ui[a][1] * uj[b][1] + ui[a][2] * uj[b][2]) * c
+        };
+        // `q` plus the terms of U_1 (T_11, T_12, T_12^T) of entry (a, b), one by one.
+        let t1 = |q: f64, a: usize, b: usize| {
+            let mut q = q;
+            if live1[a] && live1[b] {
+                q += t(&u[1], &u[1], a, b, c11);
+            }
+            if live1[a] {
+                q += t(&u[1], &u[2], a, b, c12);
+            }
+            if live1[b] {
+                q += t(&u[1], &u[2], b, a, c12);
+            }
+            q
+        };
+        let mut raw = [[0.0; 9]; 9];
+        // The drift block's off-diagonal is zero (U_k's drift rows are diagonal), its
+        // diagonal set exactly below.
+        for a in 0..6 {
+            for (b, v) in raw[a][..6].iter_mut().enumerate() {
+                *v = t1(0.0, a, b);
+            }
+            for g in 6..9 {
+                // (a, g) and (g, a): the T_0j terms (U_j[a][g - GYR] c_0j), then U_1's.
+                let t0 = u[1][a][g - 6] * c01 + u[2][a][g - 6] * c02 + u[3][a][g - 6] * c03;
+                raw[a][g] = t1(t0, a, g);
+                raw[g][a] = t1(t0, g, a);
+            }
+        }
+        let inv = 1.0 / tau_w;
+        let mut qd: [[f64; 9]; 9] =
+            std::array::from_fn(|a| std::array::from_fn(|b| (raw[a][b] + raw[b][a]) * inv));
+        for g in 0..3 {
+            qd[6 + g][6 + g] = 1.0 - (-2.0 * dt / tau_w).exp();
+        }
+        DriftPart {
+            phi,
+            decay: (-dt / tau_w).exp(),
+            qd,
         }
     }
 }

@@ -344,3 +344,237 @@ fn a_long_gap_is_composed_of_short_steps() {
     }
     assert!(a.p.cholesky().is_some());
 }
+
+/// Every block layout this machine can run: widths 2 and 4 with each instruction set.
+fn layouts() -> Vec<super::lanes::Layout> {
+    use super::lanes::{Isa, Layout};
+    let mut isas = vec![Isa::Portable];
+    #[cfg(target_arch = "x86_64")]
+    isas.push(Isa::Avx2);
+    let mut out = Vec::new();
+    for isa in isas.into_iter().filter(|i| i.available()) {
+        for width in [2, 4] {
+            out.push(Layout { width, isa });
+        }
+    }
+    out
+}
+
+/// The probe's bank: 13 x 17 cells and the nominal.
+fn grid_config() -> CoupledConfig {
+    use crate::estimation::bank::log_grid;
+    let mut cfg = bank_config(
+        GyroModel {
+            tau: 3600.0,
+            sigma: DEG_PER_HOUR,
+        },
+        log_grid(60.0, 36000.0, 13),
+        log_grid(0.001 * DEG_PER_HOUR, 10.0 * DEG_PER_HOUR, 17),
+    );
+    cfg.weight_floor = 1e-12;
+    cfg
+}
+
+/// `|a - b| / max(|a|, |b|)`, 0 when both are 0.
+fn rel(a: f64, b: f64) -> f64 {
+    let m = a.abs().max(b.abs());
+    if a == b { 0.0 } else { (a - b).abs() / m }
+}
+
+/// The first `seconds` of the strapdown simulator's reference flight as flight steps and
+/// observations (the first step has `dt = 0`).
+fn strapdown_steps(seconds: f64) -> Vec<(super::kinematics::FlightStep, [f64; 2])> {
+    let mut cfg = strapdown::SimConfig::reference();
+    cfg.duration_s = seconds;
+    let mut kin = Kinematics::new(
+        Terms::default(),
+        (cfg.profile.lat_rad, cfg.profile.altitude_m),
+    );
+    let ned = enu_from_ned();
+    let mut ins = None;
+    let mut out = Vec::new();
+    for ev in strapdown::Simulator::new(cfg).unwrap() {
+        match ev {
+            Event::Ins(s) => ins = Some(s),
+            Event::Gnss(g) => {
+                let Some(s) = ins.as_ref().filter(|s| s.stamp_ns == g.stamp_ns) else {
+                    continue;
+                };
+                let v = ned * s.velocity_ned;
+                let va = ned * g.velocity_ned;
+                let fs = kin.step(&NavSample {
+                    t_ns: g.stamp_ns,
+                    velocity: v,
+                    attitude: None,
+                    specific_force: None,
+                    position: Some((s.lat_rad, s.height_m)),
+                });
+                out.push((fs, [v.x - va.x, v.y - va.y]));
+            }
+            Event::Truth(_) => {}
+        }
+    }
+    out
+}
+
+/// The drift part computed sparsely is the dense `for_tau`'s, to the bit, for steps of
+/// 0.01 s to 1 s, in a turn and in level flight with the body axes along ENU (exact
+/// zeros in `C`).
+#[test]
+fn drift_part_is_for_tau_to_the_bit() {
+    let m = model();
+    let mut level = turning();
+    level.attitude = Matrix3::identity();
+    level.specific_force = Vector3::new(0.0, 0.0, 9.8);
+    for fl in [turning(), level] {
+        let a = a_matrix(&m, &fl);
+        for dt in [0.01, 0.1, 0.37, 1.0] {
+            let base = step_base(&a, &q_fixed(&m), dt);
+            for tau in [60.0, 617.3, 3600.0, 36000.0] {
+                let d = base.for_tau(tau);
+                assert_eq!(base.drift_part(tau), DriftPart::of(&d), "dt {dt} tau {tau}");
+                // What the drift part leaves out is the base's.
+                for i in 0..N {
+                    for j in (0..N).filter(|j| !(GYR..DT).contains(j)) {
+                        assert_eq!(d.phi[(i, j)], base.phi()[(i, j)]);
+                    }
+                }
+                assert_eq!(&d.qd_fixed, base.qd_fixed());
+            }
+        }
+    }
+}
+
+/// The blocked bank against the scalar cells it replaced ([`super::reference`]), in
+/// every layout this machine runs, side by side over 4500 steps of the strapdown
+/// simulator (a first step of `dt = 0`, turns, gated channels) and synthetic steps in a
+/// turn (aid gaps of 3.7 s, 60 s and 1 h, both channels gated, one channel gated, a
+/// repeated sample of `dt = 0`): every cell's state, covariance and likelihoods, the
+/// selected cell and the returned innovations equal the old ones within 1e-12
+/// relative (in fact to the bit), and the mixture within 1e-12 of its scale.
+#[test]
+fn blocked_bank_equals_the_scalar_cells() {
+    use super::kinematics::FlightStep;
+    use super::reference::ReferenceBank;
+    let cfg = grid_config();
+    let mut steps: Vec<(FlightStep, [f64; 2], f64)> = strapdown_steps(450.0)
+        .into_iter()
+        .map(|(fs, z)| (fs, z, 2.5))
+        .collect();
+    assert_eq!(steps[0].0.dt, 0.0);
+    let turn = |dt: f64| FlightStep {
+        dt,
+        flight: turning(),
+        acceleration: [0.8, -1.9],
+        from_imu: false,
+    };
+    for (k, dt) in [0.1, 3.7, 0.1, 0.0, 60.0, 0.1, 0.25, 3600.0, 0.1, 0.1]
+        .into_iter()
+        .enumerate()
+    {
+        let gate = match k {
+            2 => -1.0,
+            _ => 1e9,
+        };
+        steps.push((turn(dt), [0.05 * k as f64, -0.3], gate));
+    }
+    // One channel far out: gated on its own.
+    steps.push((turn(0.1), [40.0, 0.01], 6.0));
+    steps.push((turn(0.1), [0.01, 0.02], 6.0));
+    let mut old = ReferenceBank::new(cfg.clone());
+    let mut new: Vec<CoupledBank> = layouts()
+        .into_iter()
+        .map(|l| CoupledBank::with_layout(cfg.clone(), l))
+        .collect();
+    let n = old.cells.len();
+    let (mut worst, mut worst_mix) = (0.0_f64, 0.0_f64);
+    let mut gated = 0;
+    for (t, (fs, z, gate)) in steps.iter().enumerate() {
+        let want = old.step(fs, *z, [0.01; 2], *gate).unwrap();
+        gated += want.iter().filter(|c| !c.1).count();
+        for bank in &mut new {
+            let got = bank.step(fs, *z, [0.01; 2], *gate).unwrap();
+            for c in 0..2 {
+                assert_eq!(got[c].1, want[c].1, "step {t}: gate");
+                worst = worst
+                    .max(rel(got[c].0.nu, want[c].0.nu))
+                    .max(rel(got[c].0.s, want[c].0.s));
+            }
+            assert_eq!(bank.selected(), old.best_f, "step {t}: selected cell");
+            for k in 0..n {
+                let (x, p, lc, lf) = bank.cell(k);
+                let cell = &old.cells[k];
+                let mut e = rel(lc, old.lc[k]).max(rel(lf, old.lf[k]));
+                for i in 0..N {
+                    e = e.max(rel(x[i], cell.x[i]));
+                    for j in 0..N {
+                        e = e.max(rel(p[(i, j)], cell.p[(i, j)]));
+                    }
+                }
+                assert_eq!(p, p.transpose());
+                assert!(e <= 1e-12, "step {t} cell {k}: {e:e}");
+                worst = worst.max(e);
+            }
+            if t % 50 == 0 || t + 20 > steps.len() {
+                let (a, b) = (bank.mixture(), old.mixture());
+                for i in 0..N {
+                    let sd = b.p[(i, i)].sqrt();
+                    worst_mix = worst_mix.max((a.x[i] - b.x[i]).abs() / sd);
+                    for j in 0..N {
+                        let scale = (b.p[(i, i)] * b.p[(j, j)]).sqrt();
+                        worst_mix = worst_mix.max((a.p[(i, j)] - b.p[(i, j)]).abs() / scale);
+                    }
+                }
+                assert!(worst_mix <= 1e-12, "step {t}: mixture {worst_mix:e}");
+                assert_eq!(bank.weights(), old.weights());
+            }
+            if t % 100 == 99 {
+                bank.renormalise();
+            }
+        }
+        if t % 100 == 99 {
+            old.renormalise();
+        }
+    }
+    assert!(gated >= 4, "only {gated} gated channels");
+    println!(
+        "{} layouts, {} steps, {gated} gated channels: worst relative difference {worst:e}, mixture {worst_mix:e}",
+        new.len(),
+        steps.len()
+    );
+}
+
+/// A lane whose covariance has lost definiteness (`S <= 0`) skips the update and is
+/// left as it was, the other lanes of its block update as the scalar cell does.
+#[test]
+fn a_failed_lane_is_left_unchanged() {
+    use super::filter::{Block, Row};
+    use super::reference::CoupledCell;
+    let cfg = grid_config();
+    let p0 = super::bank::initial_covariance(&cfg, DEG_PER_HOUR);
+    let cells: Vec<CoupledCell> = (0..4)
+        .map(|l| {
+            let mut p = p0 * (1.0 + l as f64);
+            if l == 2 {
+                p[(VE, VE)] = -1.0;
+            }
+            let x = State::from_fn(|i, _| 0.01 * (i + l) as f64);
+            CoupledCell::new(x, p, 1.0)
+        })
+        .collect();
+    let mut block = Block::<4>::new(|l| (cells[l].x, cells[l].p, 1.0));
+    let row = Row {
+        i: VE,
+        hi: 1.0,
+        j: DT,
+        hj: 0.3,
+    };
+    let (_, _, ok) = block.update(&row, 0.2, 0.01);
+    assert_eq!(ok, [true, true, false, true]);
+    for (l, cell) in cells.iter().enumerate() {
+        let mut cell = cell.clone();
+        let r = cell.update(&row, 0.2, 0.01);
+        assert_eq!(r.is_ok(), ok[l]);
+        assert_eq!(block.lane(l), (cell.x, cell.p), "lane {l}");
+    }
+}

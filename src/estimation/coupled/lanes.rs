@@ -1,0 +1,494 @@
+//! The bank's cells in [`Block`]s of `W` lanes, and which instructions run them.
+//!
+//! Layout: the cells of one tau row share every coefficient of a step, so each row fills
+//! whole blocks first; the rows' remainders (and the nominal cell) are packed together
+//! into mixed blocks, whose lanes take their drift coefficients each from its own row.
+//! The last block is padded with copies of its last cell, computed and ignored. One
+//! [`LaneCoef`] is built per distinct lane pattern and step (one per row for the whole
+//! blocks, one per mixed block).
+//!
+//! Width and instructions: `W = 4` with AVX2, else `2` (SSE2 on x86-64, NEON on
+//! aarch64), chosen at run time (the crate is built for the generic target). The
+//! kernels are the same generic code compiled with and without the target feature; a
+//! lane does the scalar filter's operations in its order whichever is used, so results
+//! do not depend on the machine. No FMA: it would change the rounding. Measured and
+//! left out: `W = 8` (with AVX2 slower than 4; with AVX-512 the compiler vectorises the
+//! kernels only partly and they ran slower than AVX2's).
+
+use super::filter::{Block, LaneCoef, Row, Scalar, Shared};
+use super::model::{DriftPart, Mat, N, State};
+use crate::estimation::kalman::{Innovation, KalmanError};
+
+/// Instruction set the kernels run with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// Whatever the build target has (SSE2 on x86-64).
+    Portable,
+    /// AVX2 (x86-64, detected at run time).
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+}
+
+impl Isa {
+    /// Whether this machine can run `self`.
+    pub fn available(self) -> bool {
+        match self {
+            Isa::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+        }
+    }
+}
+
+/// The kernels compiled for one instruction set: `$feature` enabled in each, or none.
+/// The prediction is split into functions of moderate size that are not inlined into
+/// each other (see [`Block::predict`]).
+macro_rules! kernels {
+    ($isa:ident $(, $feature:literal)?) => {
+        mod $isa {
+            use super::super::filter::{Block, KIN, LaneCoef, Lanes, Row, Shared};
+            use super::super::model::N;
+
+            $(#[target_feature(enable = $feature)])?
+            #[inline(never)]
+            fn row<const W: usize>(
+                b: &Block<W>,
+                sh: &Shared,
+                lc: &LaneCoef<W>,
+                i: usize,
+            ) -> [Lanes<W>; N] {
+                b.phi_p_row(sh, lc, i)
+            }
+
+            $(#[target_feature(enable = $feature)])?
+            #[inline(never)]
+            fn nav<const W: usize>(
+                b: &mut Block<W>,
+                sh: &Shared,
+                lc: &LaneCoef<W>,
+                m: &[[Lanes<W>; N]; KIN],
+            ) {
+                b.predict_nav(sh, lc, m)
+            }
+
+            $(#[target_feature(enable = $feature)])?
+            #[inline(never)]
+            fn sensor<const W: usize>(
+                b: &mut Block<W>,
+                sh: &Shared,
+                lc: &LaneCoef<W>,
+                m: &[[Lanes<W>; N]; KIN],
+            ) {
+                b.predict_sensor(sh, lc, m);
+                b.predict_state(sh, lc);
+            }
+
+            /// [`Block::predict`].
+            $(#[target_feature(enable = $feature)])?
+            pub(super) fn predict<const W: usize>(b: &mut Block<W>, sh: &Shared, lc: &LaneCoef<W>) {
+                let m = [
+                    row(b, sh, lc, 0),
+                    row(b, sh, lc, 1),
+                    row(b, sh, lc, 2),
+                    row(b, sh, lc, 3),
+                    row(b, sh, lc, 4),
+                    row(b, sh, lc, 5),
+                ];
+                nav(b, sh, lc, &m);
+                sensor(b, sh, lc, &m);
+            }
+
+            /// [`Block::update`].
+            $(#[target_feature(enable = $feature)])?
+            pub(super) fn update<const W: usize>(
+                b: &mut Block<W>,
+                row: &Row,
+                z: f64,
+                r: f64,
+            ) -> (Lanes<W>, Lanes<W>, [bool; W]) {
+                b.update(row, z, r)
+            }
+        }
+    };
+}
+
+kernels!(portable);
+#[cfg(target_arch = "x86_64")]
+kernels!(avx2, "avx2");
+
+/// The innovations of one channel per lane and which lanes updated.
+type Updated<const W: usize> = ([f64; W], [f64; W], [bool; W]);
+
+fn predict<const W: usize>(isa: Isa, b: &mut Block<W>, sh: &Shared, lc: &LaneCoef<W>) {
+    match isa {
+        Isa::Portable => portable::predict(b, sh, lc),
+        // SAFETY: `Cells::new` takes only an available `isa`.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { avx2::predict(b, sh, lc) },
+    }
+}
+
+fn update<const W: usize>(isa: Isa, b: &mut Block<W>, row: &Row, z: f64, r: f64) -> Updated<W> {
+    match isa {
+        Isa::Portable => portable::update(b, row, z, r),
+        // SAFETY: `Cells::new` takes only an available `isa`.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => unsafe { avx2::update(b, row, z, r) },
+    }
+}
+
+/// A step's coefficients: shared, and the drift part of each tau row.
+#[derive(Debug, Clone)]
+pub struct StepCoef {
+    /// What every cell shares.
+    pub shared: Shared,
+    /// Per tau row.
+    pub rows: Vec<DriftPart>,
+}
+
+/// What one step of the cells gives the bank.
+#[derive(Debug, Clone, Copy)]
+pub struct StepOut {
+    /// The selected cell's innovations before the update, per channel.
+    pub selected: [Innovation; 2],
+    /// Whether each channel passed the gate.
+    pub pass: [bool; 2],
+    /// The last cell and channel (in cell, then channel order) whose update failed,
+    /// with its `S`.
+    pub failure: Option<(usize, usize, f64)>,
+}
+
+/// The cells in blocks of `W`.
+#[derive(Debug, Clone)]
+pub struct Cells<const W: usize> {
+    isa: Isa,
+    blocks: Vec<Block<W>>,
+    /// Cell of each slot (`block * W + lane`); padding slots repeat a cell.
+    slot_cell: Vec<usize>,
+    /// Whether a slot is its cell's own (not padding).
+    real: Vec<bool>,
+    cell_slot: Vec<usize>,
+    /// The tau row of each lane of each coefficient set.
+    pattern: Vec<[usize; W]>,
+    /// Coefficient set of each block.
+    block_coef: Vec<usize>,
+    coef: Vec<LaneCoef<W>>,
+    /// Log-likelihood of the last step per slot.
+    ll: Vec<f64>,
+}
+
+impl<const W: usize> Cells<W> {
+    /// `cells[k] = (x, P, sigma^2, tau row)` laid out in blocks, run with `isa`.
+    ///
+    /// # Panics
+    /// If `isa` is not available on this machine or there are no cells.
+    pub fn new(isa: Isa, cells: &[(State, Mat, f64, usize)]) -> Self {
+        assert!(isa.available(), "{isa:?} not available");
+        assert!(!cells.is_empty());
+        let rows = cells.iter().map(|c| c.3).max().unwrap_or(0) + 1;
+        let mut order = Vec::with_capacity(cells.len() + W);
+        let mut rest = Vec::new();
+        let mut pattern = Vec::new();
+        let mut block_coef = Vec::new();
+        for r in 0..rows {
+            let members: Vec<usize> = (0..cells.len()).filter(|&k| cells[k].3 == r).collect();
+            let whole = members.len() / W * W;
+            if whole > 0 {
+                pattern.push([r; W]);
+                block_coef.extend(std::iter::repeat_n(pattern.len() - 1, whole / W));
+            }
+            order.extend_from_slice(&members[..whole]);
+            rest.extend_from_slice(&members[whole..]);
+        }
+        let mut real = vec![true; order.len() + rest.len()];
+        order.extend_from_slice(&rest);
+        while !order.len().is_multiple_of(W) {
+            order.push(*order.last().expect("not empty"));
+            real.push(false);
+        }
+        for chunk in order[order.len() - rest.len().next_multiple_of(W)..].chunks(W) {
+            pattern.push(std::array::from_fn(|l| cells[chunk[l]].3));
+            block_coef.push(pattern.len() - 1);
+        }
+        let mut cell_slot = vec![0; cells.len()];
+        for (slot, &k) in order.iter().enumerate() {
+            if real[slot] {
+                cell_slot[k] = slot;
+            }
+        }
+        let blocks = order
+            .chunks(W)
+            .map(|ch| {
+                Block::new(|l| {
+                    let c = &cells[ch[l]];
+                    (c.0, c.1, c.2)
+                })
+            })
+            .collect();
+        Self {
+            isa,
+            blocks,
+            ll: vec![0.0; order.len()],
+            coef: vec![LaneCoef::zeros(); pattern.len()],
+            slot_cell: order,
+            real,
+            cell_slot,
+            pattern,
+            block_coef,
+        }
+    }
+
+    /// Cell `k`'s state and covariance.
+    #[cfg(test)]
+    pub fn cell(&self, k: usize) -> (State, Mat) {
+        let s = self.cell_slot[k];
+        self.blocks[s / W].lane(s % W)
+    }
+
+    /// The log-likelihood of cell `k` in the last step.
+    pub fn ll(&self, k: usize) -> f64 {
+        self.ll[self.cell_slot[k]]
+    }
+
+    fn build_coef(&mut self, c: &StepCoef) {
+        for (lc, pat) in self.coef.iter_mut().zip(&self.pattern) {
+            if pat.iter().all(|&r| r == pat[0]) {
+                lc.set_all(&c.rows[pat[0]]);
+            } else {
+                for (l, &r) in pat.iter().enumerate() {
+                    lc.set(l, &c.rows[r]);
+                }
+            }
+        }
+    }
+
+    /// Block `b`: predicted (with `c`, if any), then updated on the channels that pass;
+    /// the log-likelihoods into `ll`, a failure into `failure`.
+    #[allow(clippy::too_many_arguments)]
+    fn update_block(
+        &mut self,
+        b: usize,
+        rows: &[Row; 2],
+        z: [f64; 2],
+        r: [f64; 2],
+        pass: [bool; 2],
+        failure: &mut Option<(usize, usize, f64)>,
+    ) {
+        let block = &mut self.blocks[b];
+        let mut l_sum = [0.0; W];
+        for c in 0..2 {
+            if !pass[c] {
+                continue;
+            }
+            let (nu, s, ok) = update(self.isa, block, &rows[c], z[c], r[c]);
+            for l in 0..W {
+                let slot = b * W + l;
+                if !self.real[slot] {
+                    continue;
+                }
+                if ok[l] {
+                    l_sum[l] += Scalar { nu: nu[l], s: s[l] }.log_likelihood();
+                } else {
+                    let key = (self.slot_cell[slot], c, s[l]);
+                    if failure.is_none_or(|f| (f.0, f.1) < (key.0, key.1)) {
+                        *failure = Some(key);
+                    }
+                }
+            }
+        }
+        self.ll[b * W..(b + 1) * W].copy_from_slice(&l_sum);
+    }
+
+    /// One aid sample: every cell predicted with `c` (none for a step of zero length),
+    /// each channel gated on cell `selected` and updated with `z`, `r` on `rows`.
+    pub fn step(
+        &mut self,
+        c: Option<&StepCoef>,
+        rows: &[Row; 2],
+        z: [f64; 2],
+        r: [f64; 2],
+        gate: f64,
+        selected: usize,
+    ) -> StepOut {
+        if let Some(c) = c {
+            self.build_coef(c);
+        }
+        let slot = self.cell_slot[selected];
+        let (sb, sl) = (slot / W, slot % W);
+        let isa = self.isa;
+        let predict_block = |cells: &mut Self, b: usize| {
+            if let Some(c) = c {
+                let lc = &cells.coef[cells.block_coef[b]];
+                predict(isa, &mut cells.blocks[b], &c.shared, lc);
+            }
+        };
+        // The selected cell's block first: the gate needs its prediction.
+        predict_block(self, sb);
+        let selected: [Innovation; 2] = std::array::from_fn(|ch| {
+            let (nu, s) = self.blocks[sb].innovation(&rows[ch], z[ch], r[ch]);
+            Innovation {
+                nu: nu[sl],
+                s: s[sl],
+            }
+        });
+        let pass: [bool; 2] = std::array::from_fn(|ch| selected[ch].normalised().abs() <= gate);
+        let mut failure = None;
+        self.update_block(sb, rows, z, r, pass, &mut failure);
+        for b in (0..self.blocks.len()).filter(|&b| b != sb) {
+            predict_block(self, b);
+            self.update_block(b, rows, z, r, pass, &mut failure);
+        }
+        StepOut {
+            selected,
+            pass,
+            failure,
+        }
+    }
+
+    /// `sum w x` and `sum w (P + dx dx^T)` (`dx = x - sum w x`, internal units) over the
+    /// cells, `weight(k)` of cell `k` (cells of weight 0 left out).
+    pub fn mixture(&self, weight: &[f64]) -> (State, Mat) {
+        let w_of = |b: usize| -> [f64; W] {
+            std::array::from_fn(|l| {
+                let slot = b * W + l;
+                if self.real[slot] {
+                    weight[self.slot_cell[slot]]
+                } else {
+                    0.0
+                }
+            })
+        };
+        let active: Vec<(usize, [f64; W])> = (0..self.blocks.len())
+            .map(|b| (b, w_of(b)))
+            .filter(|(_, w)| w.iter().any(|&v| v != 0.0))
+            .collect();
+        let mut xs = [[0.0; W]; N];
+        for (b, w) in &active {
+            let blk = &self.blocks[*b];
+            for (xsi, xi) in xs.iter_mut().zip(&blk.x) {
+                for l in 0..W {
+                    if w[l] != 0.0 {
+                        xsi[l] += xi[l] * w[l];
+                    }
+                }
+            }
+        }
+        let x = State::from_fn(|i, _| xs[i].iter().sum());
+        let mut ps = [[[0.0; W]; N]; N];
+        for (b, w) in &active {
+            let blk = &self.blocks[*b];
+            let dx: [[f64; W]; N] =
+                std::array::from_fn(|i| std::array::from_fn(|l| blk.x[i][l] - x[i]));
+            for j in 0..N {
+                for i in 0..=j {
+                    for l in 0..W {
+                        if w[l] != 0.0 {
+                            ps[i][j][l] += (blk.p[i][j][l] + dx[i][l] * dx[j][l]) * w[l];
+                        }
+                    }
+                }
+            }
+        }
+        let mut p = Mat::zeros();
+        for j in 0..N {
+            for i in 0..=j {
+                let v: f64 = ps[i][j].iter().sum();
+                p[(i, j)] = v;
+                p[(j, i)] = v;
+            }
+        }
+        (x, p)
+    }
+}
+
+/// [`Cells`] of the width the machine runs best.
+#[derive(Debug, Clone)]
+pub enum AnyCells {
+    /// Two lanes.
+    W2(Cells<2>),
+    /// Four lanes.
+    W4(Cells<4>),
+}
+
+/// Width and instructions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// Lanes per block: 2 or 4.
+    pub width: usize,
+    /// Instructions.
+    pub isa: Isa,
+}
+
+impl Layout {
+    /// The fastest this machine runs.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if Isa::Avx2.available() {
+            return Self {
+                width: 4,
+                isa: Isa::Avx2,
+            };
+        }
+        Self {
+            width: 2,
+            isa: Isa::Portable,
+        }
+    }
+}
+
+macro_rules! each {
+    ($self:expr, $c:ident => $e:expr) => {
+        match $self {
+            AnyCells::W2($c) => $e,
+            AnyCells::W4($c) => $e,
+        }
+    };
+}
+
+impl AnyCells {
+    /// [`Cells::new`] in `layout`.
+    ///
+    /// # Panics
+    /// If the layout's width is not 2 or 4, or its instructions are not available.
+    pub fn new(layout: Layout, cells: &[(State, Mat, f64, usize)]) -> Self {
+        match layout.width {
+            2 => AnyCells::W2(Cells::new(layout.isa, cells)),
+            4 => AnyCells::W4(Cells::new(layout.isa, cells)),
+            w => panic!("no block width {w}"),
+        }
+    }
+
+    /// [`Cells::cell`].
+    #[cfg(test)]
+    pub fn cell(&self, k: usize) -> (State, Mat) {
+        each!(self, c => c.cell(k))
+    }
+
+    /// [`Cells::ll`].
+    pub fn ll(&self, k: usize) -> f64 {
+        each!(self, c => c.ll(k))
+    }
+
+    /// [`Cells::step`].
+    pub fn step(
+        &mut self,
+        coef: Option<&StepCoef>,
+        rows: &[Row; 2],
+        z: [f64; 2],
+        r: [f64; 2],
+        gate: f64,
+        selected: usize,
+    ) -> StepOut {
+        each!(self, c => c.step(coef, rows, z, r, gate, selected))
+    }
+
+    /// [`Cells::mixture`].
+    pub fn mixture(&self, weight: &[f64]) -> (State, Mat) {
+        each!(self, c => c.mixture(weight))
+    }
+}
+
+/// The error of a failed update.
+pub fn failure_error(f: (usize, usize, f64)) -> KalmanError {
+    KalmanError::NotPositiveDefinite { s: f.2 }
+}
