@@ -67,8 +67,10 @@ impl Scalar {
     }
 }
 
-/// `W` cells: states and covariances in internal units, lane innermost.
+/// `W` cells: states and covariances in internal units, lane innermost. Aligned to a
+/// cache line, so that no vector load of a lane group straddles two.
 #[derive(Debug, Clone, PartialEq)]
+#[repr(C, align(64))]
 pub struct Block<const W: usize> {
     /// State estimates.
     pub x: [Lanes<W>; N],
@@ -103,6 +105,7 @@ impl Shared {
 /// The coefficients of a step that depend on each lane's `tau_w`: a [`DriftPart`] per
 /// lane.
 #[derive(Debug, Clone, PartialEq)]
+#[repr(C, align(64))]
 pub struct LaneCoef<const W: usize> {
     /// `Phi[(i, GYR + g)]`, `i < ACC`.
     pub phi: [[Lanes<W>; 3]; KIN],
@@ -369,6 +372,36 @@ impl<const W: usize> Block<W> {
                     let mp = mul(mul(Self::diag(sh, lc, i), self.p[i][j]), dj);
                     let v = self.add_noise(sh, lc, i, j, mp);
                     self.set_p(i, j, v);
+                }
+            });
+        });
+    }
+
+    /// Adds `w x` to `sum`, lane by lane; lanes of weight 0 add nothing (whatever
+    /// their state).
+    #[inline(always)]
+    pub fn add_weighted_state(&self, w: Lanes<W>, sum: &mut [Lanes<W>; N]) {
+        each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
+            let xi = self.x[i];
+            sum[i] = add(sum[i], lanes!(|l| if w[l] != 0.0 { xi[l] * w[l] } else { 0.0 }));
+        });
+    }
+
+    /// Adds `w (P + dx dx^T)`, `dx = x - mean`, to the upper triangle of `sum`, lane by
+    /// lane; lanes of weight 0 add nothing.
+    #[inline(always)]
+    pub fn add_weighted_spread(&self, w: Lanes<W>, mean: &[f64; N], sum: &mut [[Lanes<W>; N]; N]) {
+        let mut dx = [[0.0; W]; N];
+        each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
+            let (xi, mi) = (self.x[i], mean[i]);
+            dx[i] = lanes!(|l| xi[l] - mi);
+        });
+        each_index!(j in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
+            each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
+                if i <= j {
+                    let (pij, di, dj) = (self.p[i][j], dx[i], dx[j]);
+                    let t = lanes!(|l| if w[l] != 0.0 { (pij[l] + di[l] * dj[l]) * w[l] } else { 0.0 });
+                    sum[i][j] = add(sum[i][j], t);
                 }
             });
         });

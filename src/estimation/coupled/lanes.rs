@@ -7,13 +7,15 @@
 //! [`LaneCoef`] is built per distinct lane pattern and step (one per row for the whole
 //! blocks, one per mixed block).
 //!
-//! Width and instructions: `W = 4` with AVX2, else `2` (SSE2 on x86-64, NEON on
-//! aarch64), chosen at run time (the crate is built for the generic target). The
-//! kernels are the same generic code compiled with and without the target feature; a
-//! lane does the scalar filter's operations in its order whichever is used, so results
-//! do not depend on the machine. No FMA: it would change the rounding. Measured and
-//! left out: `W = 8` (with AVX2 slower than 4; with AVX-512 the compiler vectorises the
-//! kernels only partly and they ran slower than AVX2's).
+//! Width and instructions: `W = 8` with AVX-512F, `4` with AVX2, else `2` (SSE2 on
+//! x86-64, NEON on aarch64), chosen at run time (the crate is built for the generic
+//! target). The kernels are the same generic code compiled with and without the target
+//! feature; a lane does the scalar filter's operations in its order whichever is used,
+//! so results do not depend on the machine. No FMA: it would change the rounding.
+//! Measured (the default 222-cell bank on a Xeon with AVX-512): AVX-512 with `W = 8`
+//! about 12 % faster per step than AVX2 with `W = 4`; left out: `W = 8` with AVX2 and
+//! `W = 4` with AVX-512 (both slower than AVX2 with 4), `W = 16` with AVX-512 (the
+//! step slower than with 8, the mixture much slower).
 
 use super::filter::{Block, LaneCoef, Row, Scalar, Shared};
 use super::model::{DriftPart, Mat, N, State};
@@ -27,6 +29,9 @@ pub enum Isa {
     /// AVX2 (x86-64, detected at run time).
     #[cfg(target_arch = "x86_64")]
     Avx2,
+    /// AVX-512F (x86-64, detected at run time).
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
 }
 
 impl Isa {
@@ -36,6 +41,8 @@ impl Isa {
             Isa::Portable => true,
             #[cfg(target_arch = "x86_64")]
             Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
         }
     }
 }
@@ -49,6 +56,8 @@ macro_rules! kernels {
             use super::super::filter::{Block, KIN, LaneCoef, Lanes, Row, Shared};
             use super::super::model::N;
 
+            /// Row `i` of `M = Phi P` (one row unrolled is as much as the compiler
+            /// vectorises well).
             $(#[target_feature(enable = $feature)])?
             #[inline(never)]
             fn row<const W: usize>(
@@ -56,8 +65,9 @@ macro_rules! kernels {
                 sh: &Shared,
                 lc: &LaneCoef<W>,
                 i: usize,
-            ) -> [Lanes<W>; N] {
-                b.phi_p_row(sh, lc, i)
+                out: &mut [Lanes<W>; N],
+            ) {
+                *out = b.phi_p_row(sh, lc, i);
             }
 
             $(#[target_feature(enable = $feature)])?
@@ -86,16 +96,33 @@ macro_rules! kernels {
             /// [`Block::predict`].
             $(#[target_feature(enable = $feature)])?
             pub(super) fn predict<const W: usize>(b: &mut Block<W>, sh: &Shared, lc: &LaneCoef<W>) {
-                let m = [
-                    row(b, sh, lc, 0),
-                    row(b, sh, lc, 1),
-                    row(b, sh, lc, 2),
-                    row(b, sh, lc, 3),
-                    row(b, sh, lc, 4),
-                    row(b, sh, lc, 5),
-                ];
+                let mut m = [[[0.0; W]; N]; KIN];
+                for (i, mi) in m.iter_mut().enumerate() {
+                    row(b, sh, lc, i, mi);
+                }
                 nav(b, sh, lc, &m);
                 sensor(b, sh, lc, &m);
+            }
+
+            /// [`Block::add_weighted_state`].
+            $(#[target_feature(enable = $feature)])?
+            pub(super) fn mix_state<const W: usize>(
+                b: &Block<W>,
+                w: Lanes<W>,
+                sum: &mut [Lanes<W>; N],
+            ) {
+                b.add_weighted_state(w, sum)
+            }
+
+            /// [`Block::add_weighted_spread`].
+            $(#[target_feature(enable = $feature)])?
+            pub(super) fn mix_spread<const W: usize>(
+                b: &Block<W>,
+                w: Lanes<W>,
+                mean: &[f64; N],
+                sum: &mut [[Lanes<W>; N]; N],
+            ) {
+                b.add_weighted_spread(w, mean, sum)
             }
 
             /// [`Block::update`].
@@ -115,6 +142,8 @@ macro_rules! kernels {
 kernels!(portable);
 #[cfg(target_arch = "x86_64")]
 kernels!(avx2, "avx2");
+#[cfg(target_arch = "x86_64")]
+kernels!(avx512, "avx512f");
 
 /// The innovations of one channel per lane and which lanes updated.
 type Updated<const W: usize> = ([f64; W], [f64; W], [bool; W]);
@@ -125,6 +154,9 @@ fn predict<const W: usize>(isa: Isa, b: &mut Block<W>, sh: &Shared, lc: &LaneCoe
         // SAFETY: `Cells::new` takes only an available `isa`.
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 => unsafe { avx2::predict(b, sh, lc) },
+        // SAFETY: as above.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { avx512::predict(b, sh, lc) },
     }
 }
 
@@ -134,6 +166,9 @@ fn update<const W: usize>(isa: Isa, b: &mut Block<W>, row: &Row, z: f64, r: f64)
         // SAFETY: `Cells::new` takes only an available `isa`.
         #[cfg(target_arch = "x86_64")]
         Isa::Avx2 => unsafe { avx2::update(b, row, z, r) },
+        // SAFETY: as above.
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx512 => unsafe { avx512::update(b, row, z, r) },
     }
 }
 
@@ -346,47 +381,42 @@ impl<const W: usize> Cells<W> {
     }
 
     /// `sum w x` and `sum w (P + dx dx^T)` (`dx = x - sum w x`, internal units) over the
-    /// cells, `weight(k)` of cell `k` (cells of weight 0 left out).
+    /// cells, `weight[k]` of cell `k` (cells of weight 0 left out).
     pub fn mixture(&self, weight: &[f64]) -> (State, Mat) {
-        let w_of = |b: usize| -> [f64; W] {
-            std::array::from_fn(|l| {
+        let isa = self.isa;
+        let active = (0..self.blocks.len()).filter_map(|b| {
+            let mut w = [0.0; W];
+            for (l, wl) in w.iter_mut().enumerate() {
                 let slot = b * W + l;
                 if self.real[slot] {
-                    weight[self.slot_cell[slot]]
-                } else {
-                    0.0
-                }
-            })
-        };
-        let active: Vec<(usize, [f64; W])> = (0..self.blocks.len())
-            .map(|b| (b, w_of(b)))
-            .filter(|(_, w)| w.iter().any(|&v| v != 0.0))
-            .collect();
-        let mut xs = [[0.0; W]; N];
-        for (b, w) in &active {
-            let blk = &self.blocks[*b];
-            for (xsi, xi) in xs.iter_mut().zip(&blk.x) {
-                for l in 0..W {
-                    if w[l] != 0.0 {
-                        xsi[l] += xi[l] * w[l];
-                    }
+                    *wl = weight[self.slot_cell[slot]];
                 }
             }
+            w.iter().any(|&v| v != 0.0).then_some((b, w))
+        });
+        let mut xs = [[0.0; W]; N];
+        for (b, w) in active.clone() {
+            match isa {
+                Isa::Portable => portable::mix_state(&self.blocks[b], w, &mut xs),
+                // SAFETY: `Cells::new` takes only an available `isa`.
+                #[cfg(target_arch = "x86_64")]
+                Isa::Avx2 => unsafe { avx2::mix_state(&self.blocks[b], w, &mut xs) },
+                // SAFETY: as above.
+                #[cfg(target_arch = "x86_64")]
+                Isa::Avx512 => unsafe { avx512::mix_state(&self.blocks[b], w, &mut xs) },
+            }
         }
-        let x = State::from_fn(|i, _| xs[i].iter().sum());
+        let mean: [f64; N] = std::array::from_fn(|i| xs[i].iter().sum());
         let mut ps = [[[0.0; W]; N]; N];
-        for (b, w) in &active {
-            let blk = &self.blocks[*b];
-            let dx: [[f64; W]; N] =
-                std::array::from_fn(|i| std::array::from_fn(|l| blk.x[i][l] - x[i]));
-            for j in 0..N {
-                for i in 0..=j {
-                    for l in 0..W {
-                        if w[l] != 0.0 {
-                            ps[i][j][l] += (blk.p[i][j][l] + dx[i][l] * dx[j][l]) * w[l];
-                        }
-                    }
-                }
+        for (b, w) in active {
+            match isa {
+                Isa::Portable => portable::mix_spread(&self.blocks[b], w, &mean, &mut ps),
+                // SAFETY: as above.
+                #[cfg(target_arch = "x86_64")]
+                Isa::Avx2 => unsafe { avx2::mix_spread(&self.blocks[b], w, &mean, &mut ps) },
+                // SAFETY: as above.
+                #[cfg(target_arch = "x86_64")]
+                Isa::Avx512 => unsafe { avx512::mix_spread(&self.blocks[b], w, &mean, &mut ps) },
             }
         }
         let mut p = Mat::zeros();
@@ -397,7 +427,7 @@ impl<const W: usize> Cells<W> {
                 p[(j, i)] = v;
             }
         }
-        (x, p)
+        (State::from(mean), p)
     }
 }
 
@@ -408,12 +438,14 @@ pub enum AnyCells {
     W2(Cells<2>),
     /// Four lanes.
     W4(Cells<4>),
+    /// Eight lanes.
+    W8(Cells<8>),
 }
 
 /// Width and instructions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Layout {
-    /// Lanes per block: 2 or 4.
+    /// Lanes per block: 2, 4 or 8.
     pub width: usize,
     /// Instructions.
     pub isa: Isa,
@@ -422,6 +454,13 @@ pub struct Layout {
 impl Layout {
     /// The fastest this machine runs.
     pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if Isa::Avx512.available() {
+            return Self {
+                width: 8,
+                isa: Isa::Avx512,
+            };
+        }
         #[cfg(target_arch = "x86_64")]
         if Isa::Avx2.available() {
             return Self {
@@ -441,6 +480,7 @@ macro_rules! each {
         match $self {
             AnyCells::W2($c) => $e,
             AnyCells::W4($c) => $e,
+            AnyCells::W8($c) => $e,
         }
     };
 }
@@ -449,11 +489,12 @@ impl AnyCells {
     /// [`Cells::new`] in `layout`.
     ///
     /// # Panics
-    /// If the layout's width is not 2 or 4, or its instructions are not available.
+    /// If the layout's width is not 2, 4 or 8, or its instructions are not available.
     pub fn new(layout: Layout, cells: &[(State, Mat, f64, usize)]) -> Self {
         match layout.width {
             2 => AnyCells::W2(Cells::new(layout.isa, cells)),
             4 => AnyCells::W4(Cells::new(layout.isa, cells)),
+            8 => AnyCells::W8(Cells::new(layout.isa, cells)),
             w => panic!("no block width {w}"),
         }
     }

@@ -397,6 +397,11 @@ pub struct StepBase {
     phi: Mat,
     qd_fixed: Mat,
     dt: f64,
+    /// The nonzeros `(index in DRIFT_BLOCK, value)` of each navigation row of `A` in
+    /// the columns of [`DRIFT_BLOCK`], in column order (what `U_k` needs), and their
+    /// number.
+    nav_nz: [[(usize, f64); 9]; ACC],
+    nav_nz_len: [usize; ACC],
 }
 
 /// The series `sum_k (A dt)^k / k!` to the fourth power, and
@@ -429,11 +434,23 @@ pub fn step_base(a: &Mat, q_fixed: &SVector<f64, N>, dt: f64) -> StepBase {
             qd[(k, k)] = q_fixed[k] * (1.0 - (2.0 * d * dt).exp()) / (-2.0 * d);
         }
     }
+    let mut nav_nz = [[(0, 0.0); 9]; ACC];
+    let mut nav_nz_len = [0; ACC];
+    for r in 0..ACC {
+        for (ma, &m) in DRIFT_BLOCK.iter().enumerate() {
+            if a[(r, m)] != 0.0 {
+                nav_nz[r][nav_nz_len[r]] = (ma, a[(r, m)]);
+                nav_nz_len[r] += 1;
+            }
+        }
+    }
     StepBase {
         a: *a,
         phi,
         qd_fixed: qd,
         dt,
+        nav_nz,
+        nav_nz_len,
     }
 }
 
@@ -542,21 +559,8 @@ impl StepBase {
     /// zero by structure left out, so the values are identical.
     pub fn drift_part(&self, tau_w: f64) -> DriftPart {
         let dt = self.dt;
-        let s = &DRIFT_BLOCK;
         // U_k on DRIFT_BLOCK: U_0 = E, U_k = A U_(k-1) (A with the decay; rows of A
-        // outside the block never reach it, and U_(k-1) is zero outside it). The
-        // nonzeros of each navigation row of A within the block, in column order:
-        let mut nz = [[(0usize, 0.0); 9]; ACC];
-        let mut nz_len = [0usize; ACC];
-        for r in 0..ACC {
-            for (ma, &m) in s.iter().enumerate() {
-                let a = self.a[(r, m)];
-                if a != 0.0 {
-                    nz[r][nz_len[r]] = (ma, a);
-                    nz_len[r] += 1;
-                }
-            }
-        }
+        // outside the block never reach it, and U_(k-1) is zero outside it).
         let decay_rate = -1.0 / tau_w;
         let mut u = [[[0.0; 3]; 9]; 4];
         for (g, row) in u[0][6..].iter_mut().enumerate() {
@@ -564,14 +568,14 @@ impl StepBase {
         }
         for k in 1..4 {
             let prev = u[k - 1];
-            for r in 0..ACC {
-                for g in 0..3 {
-                    let mut acc = 0.0;
-                    for &(ma, a) in &nz[r][..nz_len[r]] {
-                        acc += a * prev[ma][g];
+            for (r, ur) in u[k][..ACC].iter_mut().enumerate() {
+                let mut acc = [0.0; 3];
+                for &(ma, a) in &self.nav_nz[r][..self.nav_nz_len[r]] {
+                    for g in 0..3 {
+                        acc[g] += a * prev[ma][g];
                     }
-                    u[k][r][g] = acc;
                 }
+                *ur = acc;
             }
             // The drift rows of A have only the decay.
             for ra in 6..9 {

@@ -345,18 +345,20 @@ fn a_long_gap_is_composed_of_short_steps() {
     assert!(a.p.cholesky().is_some());
 }
 
-/// Every block layout this machine can run: widths 2 and 4 with each instruction set.
+/// Every block layout this machine can run: widths 2, 4 and 8 with each instruction
+/// set (the one `Layout::detect` picks among them).
 fn layouts() -> Vec<super::lanes::Layout> {
     use super::lanes::{Isa, Layout};
     let mut isas = vec![Isa::Portable];
     #[cfg(target_arch = "x86_64")]
-    isas.push(Isa::Avx2);
+    isas.extend([Isa::Avx2, Isa::Avx512]);
     let mut out = Vec::new();
     for isa in isas.into_iter().filter(|i| i.available()) {
-        for width in [2, 4] {
+        for width in [2, 4, 8] {
             out.push(Layout { width, isa });
         }
     }
+    assert!(out.contains(&Layout::detect()));
     out
 }
 
