@@ -453,7 +453,8 @@ fn drift_part_is_for_tau_to_the_bit() {
 /// turn (aid gaps of 3.7 s, 60 s and 1 h, both channels gated, one channel gated, a
 /// repeated sample of `dt = 0`): every cell's state, covariance and likelihoods, the
 /// selected cell and the returned innovations equal the old ones within 1e-12
-/// relative (in fact to the bit), and the mixture within 1e-12 of its scale.
+/// relative (in fact to the bit), and the mixture within 1e-12 of its scale; the GLRs,
+/// the identification and the edge test equal those of the old likelihoods.
 #[test]
 fn blocked_bank_equals_the_scalar_cells() {
     use super::kinematics::FlightStep;
@@ -529,6 +530,27 @@ fn blocked_bank_equals_the_scalar_cells() {
                 }
                 assert!(worst_mix <= 1e-12, "step {t}: mixture {worst_mix:e}");
                 assert_eq!(bank.weights(), old.weights());
+                // What the health monitors read of the likelihoods: the GLRs, M6 and
+                // the edge test, from the old cells' `L_c`, `L_f`.
+                let grid = crate::estimation::surface::Grid {
+                    taus: &cfg.taus,
+                    sigmas: &cfg.sigmas,
+                    nominal: cfg.nominal,
+                    interval_chi2: cfg.interval_chi2,
+                };
+                let ns = cfg.sigmas.len();
+                let id = grid.identify(|i, j| old.lc[i * ns + j]);
+                let lc_max = old.lc.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                assert_eq!(bank.glr(), 2.0 * (lc_max - old.lc[n - 1]));
+                assert_eq!(
+                    bank.glr_windowed(),
+                    2.0 * (old.lf[old.best_f] - old.lf[n - 1])
+                );
+                assert_eq!(bank.identify(), id);
+                assert_eq!(
+                    bank.edge_test(&id),
+                    grid.edge_test(|i, j| old.lf[i * ns + j], &id)
+                );
             }
             if t % 100 == 99 {
                 bank.renormalise();
