@@ -178,6 +178,24 @@ fn mul<const W: usize>(a: Lanes<W>, b: Lanes<W>) -> Lanes<W> {
     lanes!(|l| a[l] * b[l])
 }
 
+/// `s + t[l]` for each `l` of `lanes`, one after the other (a sequential sum, not a
+/// tree: the order of the scalar code); all lanes unrolled when `lanes` is every lane
+/// in order.
+#[inline(always)]
+fn add_lanes<const W: usize>(s: f64, t: &Lanes<W>, lanes: &[usize]) -> f64 {
+    let mut s = s;
+    if lanes.len() == W {
+        for &v in t {
+            s += v;
+        }
+    } else {
+        for &l in lanes {
+            s += t[l];
+        }
+    }
+    s
+}
+
 /// `c * a` lane by lane.
 #[inline(always)]
 fn scale<const W: usize>(c: f64, a: Lanes<W>) -> Lanes<W> {
@@ -377,20 +395,27 @@ impl<const W: usize> Block<W> {
         });
     }
 
-    /// Adds `w x` to `sum`, lane by lane; lanes of weight 0 add nothing (whatever
-    /// their state).
+    /// Adds `w[l] x` of each lane `l` of `lanes`, one lane after the other in that
+    /// order, to `sum` (the old mixture's sum over the cells in cell order).
     #[inline(always)]
-    pub fn add_weighted_state(&self, w: Lanes<W>, sum: &mut [Lanes<W>; N]) {
+    pub fn add_weighted_state(&self, w: &Lanes<W>, lanes: &[usize], sum: &mut [f64; N]) {
         each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
             let xi = self.x[i];
-            sum[i] = add(sum[i], lanes!(|l| if w[l] != 0.0 { xi[l] * w[l] } else { 0.0 }));
+            let t = mul(xi, *w);
+            sum[i] = add_lanes(sum[i], &t, lanes);
         });
     }
 
-    /// Adds `w (P + dx dx^T)`, `dx = x - mean`, to the upper triangle of `sum`, lane by
-    /// lane; lanes of weight 0 add nothing.
+    /// Adds `w[l] (P + dx dx^T)`, `dx = x - mean`, of each lane `l` of `lanes`, one
+    /// lane after the other in that order, to the upper triangle of `sum`.
     #[inline(always)]
-    pub fn add_weighted_spread(&self, w: Lanes<W>, mean: &[f64; N], sum: &mut [[Lanes<W>; N]; N]) {
+    pub fn add_weighted_spread(
+        &self,
+        w: &Lanes<W>,
+        lanes: &[usize],
+        mean: &[f64; N],
+        sum: &mut [[f64; N]; N],
+    ) {
         let mut dx = [[0.0; W]; N];
         each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
             let (xi, mi) = (self.x[i], mean[i]);
@@ -400,8 +425,8 @@ impl<const W: usize> Block<W> {
             each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
                 if i <= j {
                     let (pij, di, dj) = (self.p[i][j], dx[i], dx[j]);
-                    let t = lanes!(|l| if w[l] != 0.0 { (pij[l] + di[l] * dj[l]) * w[l] } else { 0.0 });
-                    sum[i][j] = add(sum[i][j], t);
+                    let t = lanes!(|l| (pij[l] + di[l] * dj[l]) * w[l]);
+                    sum[i][j] = add_lanes(sum[i][j], &t, lanes);
                 }
             });
         });

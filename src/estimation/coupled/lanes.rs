@@ -108,21 +108,23 @@ macro_rules! kernels {
             $(#[target_feature(enable = $feature)])?
             pub(super) fn mix_state<const W: usize>(
                 b: &Block<W>,
-                w: Lanes<W>,
-                sum: &mut [Lanes<W>; N],
+                w: &Lanes<W>,
+                lanes: &[usize],
+                sum: &mut [f64; N],
             ) {
-                b.add_weighted_state(w, sum)
+                b.add_weighted_state(w, lanes, sum)
             }
 
             /// [`Block::add_weighted_spread`].
             $(#[target_feature(enable = $feature)])?
             pub(super) fn mix_spread<const W: usize>(
                 b: &Block<W>,
-                w: Lanes<W>,
+                w: &Lanes<W>,
+                lanes: &[usize],
                 mean: &[f64; N],
-                sum: &mut [[Lanes<W>; N]; N],
+                sum: &mut [[f64; N]; N],
             ) {
-                b.add_weighted_spread(w, mean, sum)
+                b.add_weighted_spread(w, lanes, mean, sum)
             }
 
             /// [`Block::update`].
@@ -203,6 +205,9 @@ pub struct Cells<const W: usize> {
     /// Whether a slot is its cell's own (not padding).
     real: Vec<bool>,
     cell_slot: Vec<usize>,
+    /// The cells in cell order as runs `(block, first lane, end lane)` of consecutive
+    /// lanes of one block.
+    runs: Vec<(usize, usize, usize)>,
     /// The tau row of each lane of each coefficient set.
     pattern: Vec<[usize; W]>,
     /// Coefficient set of each block.
@@ -251,6 +256,14 @@ impl<const W: usize> Cells<W> {
                 cell_slot[k] = slot;
             }
         }
+        let mut runs: Vec<(usize, usize, usize)> = Vec::new();
+        for &slot in &cell_slot {
+            let (b, l) = (slot / W, slot % W);
+            match runs.last_mut() {
+                Some(run) if run.0 == b && run.2 == l => run.2 += 1,
+                _ => runs.push((b, l, l + 1)),
+            }
+        }
         let blocks = order
             .chunks(W)
             .map(|ch| {
@@ -268,6 +281,7 @@ impl<const W: usize> Cells<W> {
             slot_cell: order,
             real,
             cell_slot,
+            runs,
             pattern,
             block_coef,
         }
@@ -381,50 +395,58 @@ impl<const W: usize> Cells<W> {
     }
 
     /// `sum w x` and `sum w (P + dx dx^T)` (`dx = x - sum w x`, internal units) over the
-    /// cells, `weight[k]` of cell `k` (cells of weight 0 left out).
+    /// cells, `weight[k]` of cell `k` (cells of weight 0 left out). Each sum runs over
+    /// the cells in cell order, one after the other, as the mixture of the scalar cells
+    /// did, so the values are the same to the bit; the terms of a run of lanes are
+    /// computed in SIMD.
     pub fn mixture(&self, weight: &[f64]) -> (State, Mat) {
         let isa = self.isa;
-        let active = (0..self.blocks.len()).filter_map(|b| {
+        // Each run's weights per lane, and its lanes of nonzero weight in order.
+        let active = self.runs.iter().filter_map(|&(b, l0, l1)| {
             let mut w = [0.0; W];
-            for (l, wl) in w.iter_mut().enumerate() {
-                let slot = b * W + l;
-                if self.real[slot] {
-                    *wl = weight[self.slot_cell[slot]];
+            let mut lanes = [0; W];
+            let mut n = 0;
+            for l in l0..l1 {
+                let wl = weight[self.slot_cell[b * W + l]];
+                if wl != 0.0 {
+                    w[l] = wl;
+                    lanes[n] = l;
+                    n += 1;
                 }
             }
-            w.iter().any(|&v| v != 0.0).then_some((b, w))
+            (n > 0).then_some((b, w, lanes, n))
         });
-        let mut xs = [[0.0; W]; N];
-        for (b, w) in active.clone() {
+        let mut mean = [0.0; N];
+        for (b, w, lanes, n) in active.clone() {
+            let (blk, lanes) = (&self.blocks[b], &lanes[..n]);
             match isa {
-                Isa::Portable => portable::mix_state(&self.blocks[b], w, &mut xs),
+                Isa::Portable => portable::mix_state(blk, &w, lanes, &mut mean),
                 // SAFETY: `Cells::new` takes only an available `isa`.
                 #[cfg(target_arch = "x86_64")]
-                Isa::Avx2 => unsafe { avx2::mix_state(&self.blocks[b], w, &mut xs) },
+                Isa::Avx2 => unsafe { avx2::mix_state(blk, &w, lanes, &mut mean) },
                 // SAFETY: as above.
                 #[cfg(target_arch = "x86_64")]
-                Isa::Avx512 => unsafe { avx512::mix_state(&self.blocks[b], w, &mut xs) },
+                Isa::Avx512 => unsafe { avx512::mix_state(blk, &w, lanes, &mut mean) },
             }
         }
-        let mean: [f64; N] = std::array::from_fn(|i| xs[i].iter().sum());
-        let mut ps = [[[0.0; W]; N]; N];
-        for (b, w) in active {
+        let mut ps = [[0.0; N]; N];
+        for (b, w, lanes, n) in active {
+            let (blk, lanes) = (&self.blocks[b], &lanes[..n]);
             match isa {
-                Isa::Portable => portable::mix_spread(&self.blocks[b], w, &mean, &mut ps),
+                Isa::Portable => portable::mix_spread(blk, &w, lanes, &mean, &mut ps),
                 // SAFETY: as above.
                 #[cfg(target_arch = "x86_64")]
-                Isa::Avx2 => unsafe { avx2::mix_spread(&self.blocks[b], w, &mean, &mut ps) },
+                Isa::Avx2 => unsafe { avx2::mix_spread(blk, &w, lanes, &mean, &mut ps) },
                 // SAFETY: as above.
                 #[cfg(target_arch = "x86_64")]
-                Isa::Avx512 => unsafe { avx512::mix_spread(&self.blocks[b], w, &mean, &mut ps) },
+                Isa::Avx512 => unsafe { avx512::mix_spread(blk, &w, lanes, &mean, &mut ps) },
             }
         }
         let mut p = Mat::zeros();
         for j in 0..N {
             for i in 0..=j {
-                let v: f64 = ps[i][j].iter().sum();
-                p[(i, j)] = v;
-                p[(j, i)] = v;
+                p[(i, j)] = ps[i][j];
+                p[(j, i)] = ps[i][j];
             }
         }
         (State::from(mean), p)

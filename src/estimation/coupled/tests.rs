@@ -453,7 +453,7 @@ fn drift_part_is_for_tau_to_the_bit() {
 /// turn (aid gaps of 3.7 s, 60 s and 1 h, both channels gated, one channel gated, a
 /// repeated sample of `dt = 0`): every cell's state, covariance and likelihoods, the
 /// selected cell and the returned innovations equal the old ones within 1e-12
-/// relative (in fact to the bit), and the mixture within 1e-12 of its scale.
+/// relative (in fact to the bit), and the mixture to the bit.
 #[test]
 fn blocked_bank_equals_the_scalar_cells() {
     use super::kinematics::FlightStep;
@@ -489,7 +489,7 @@ fn blocked_bank_equals_the_scalar_cells() {
         .map(|l| CoupledBank::with_layout(cfg.clone(), l))
         .collect();
     let n = old.cells.len();
-    let (mut worst, mut worst_mix) = (0.0_f64, 0.0_f64);
+    let (mut worst, mut mixtures) = (0.0_f64, 0);
     let mut gated = 0;
     for (t, (fs, z, gate)) in steps.iter().enumerate() {
         let want = old.step(fs, *z, [0.01; 2], *gate).unwrap();
@@ -519,15 +519,11 @@ fn blocked_bank_equals_the_scalar_cells() {
             }
             if t % 50 == 0 || t + 20 > steps.len() {
                 let (a, b) = (bank.mixture(), old.mixture());
-                for i in 0..N {
-                    let sd = b.p[(i, i)].sqrt();
-                    worst_mix = worst_mix.max((a.x[i] - b.x[i]).abs() / sd);
-                    for j in 0..N {
-                        let scale = (b.p[(i, i)] * b.p[(j, j)]).sqrt();
-                        worst_mix = worst_mix.max((a.p[(i, j)] - b.p[(i, j)]).abs() / scale);
-                    }
-                }
-                assert!(worst_mix <= 1e-12, "step {t}: mixture {worst_mix:e}");
+                let bits = |m: &super::bank::Mixture| -> Vec<u64> {
+                    m.x.iter().chain(m.p.iter()).map(|v| v.to_bits()).collect()
+                };
+                assert_eq!(bits(&a), bits(&b), "step {t}: mixture");
+                mixtures += 1;
                 assert_eq!(bank.weights(), old.weights());
             }
             if t % 100 == 99 {
@@ -540,7 +536,7 @@ fn blocked_bank_equals_the_scalar_cells() {
     }
     assert!(gated >= 4, "only {gated} gated channels");
     println!(
-        "{} layouts, {} steps, {gated} gated channels: worst relative difference {worst:e}, mixture {worst_mix:e}",
+        "{} layouts, {} steps, {gated} gated channels: worst relative difference {worst:e}, {mixtures} mixtures equal to the bit",
         new.len(),
         steps.len()
     );
