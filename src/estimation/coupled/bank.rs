@@ -12,7 +12,7 @@
 //! The covariances depend on the data here, so neither the gain freezing nor the
 //! east/north sharing of the paper bank apply; the cost is kept down by the structure
 //! of `Phi` ([`super::filter`]), by running the cells in SIMD blocks
-//! ([`super::lanes`]) and by discretising once per `tau_w` row per step, only what
+//! (`super::lanes`) and by discretising once per `tau_w` row per step, only what
 //! depends on `tau_w` ([`model::StepBase::drift_part`]).
 
 use nalgebra::{Matrix4, SVector, Vector4};

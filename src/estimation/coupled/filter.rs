@@ -300,11 +300,11 @@ impl<const W: usize> Block<W> {
     }
 
     /// M1-M2 over one step: `x- = Phi x+`, `P- = Phi P+ Phi^T + Qd`, in the parts
-    /// the kernels of [`super::lanes`] run as separate functions: [`Self::phi_p_row`]
+    /// the kernels of `super::lanes` run as separate functions: [`Self::phi_p_row`]
     /// for each navigation row, then [`Self::predict_nav`], [`Self::predict_sensor`]
     /// and [`Self::predict_state`].
     ///
-    /// The loops over state indices are unrolled ([`each_index`]): what is left are
+    /// The loops over state indices are unrolled (`each_index!`): what is left are
     /// the loops over lanes, which become SIMD instructions. Left as loops, the
     /// compiler vectorises some across the state index instead (with gathers); all in
     /// one function, the unrolled code is too long for it to vectorise at all.
