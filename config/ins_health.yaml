@@ -41,16 +41,18 @@
     forgetting_time: 3600.0          # s: Time constant of the forgetting log-likelihood that weights the mixture.
     identify_period: 10.0            # s: Period of the parameter identification (peak interpolation, interval).
     interval_chi2: 5.99              # -: Chi-square threshold of the identified interval (2 dof; 5.99 is 95%).
-    glr_threshold: 30.0              # -: GLR threshold of the model-mismatch flag: 2 (max L_c - L_nominal).
+    glr_threshold: 0.0               # -: Threshold of the model-mismatch flag on the windowed GLR, `2 (max L_f -
 
-    # --- block-NIS consistency test, parameter at the edge ---
+    # --- health tests: false-alarm budget, block NIS, parameter at the edge ---
+    false_alarms_per_hour: 0.001     # 1/h: False alarms per channel and flight hour that each test (model mismatch,
     nis_block_length: 10.0           # s: Length of one block of the block-NIS test.
     nis_blocks: 6                    # count: Number of blocks summed in the block-NIS statistic (its chi-square dof).
-    nis_raise_threshold: 27.86       # -: Block-NIS raise threshold (chi2_6 at 1 - 1e-4 by default).
+    nis_raise_threshold: 0.0         # -: Block-NIS raise threshold (> nis_clear_threshold); 0 derives it from
     nis_clear_threshold: 5.35        # -: Block-NIS clear threshold (< nis_raise_threshold).
     nis_raise_count: 2               # count: Consecutive blocks above the raise threshold to raise the flag.
     nis_clear_count: 3               # count: Consecutive blocks below the clear threshold to clear the flag.
-    edge_persistence: 600.0          # s: Time the best cell must sit on the box boundary before the edge flag.
+    edge_persistence: 600.0          # s: Time the edge statistic must stay above its threshold to raise the edge flag,
+    edge_threshold: 0.0              # -: Threshold of the edge statistic (the one-sided score test at the box's edge,
 
     # --- input handling ---
     aid_timeout: 2.0                 # s: No aid update for longer than this (message time) makes a channel STALE.

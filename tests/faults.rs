@@ -810,13 +810,13 @@ fn ramp_outcome(r: &Run, clean: &Run) -> RampOutcome {
 #[test]
 fn a_fast_aid_ramp_is_flagged_a_slow_one_is_absorbed() {
     let clean = clean_run();
-    // 1e-2 m/s^2 (twice the threshold the sweep finds): model mismatch (WARN) 16.2 s
+    // 1e-2 m/s^2 (twice the threshold the sweep finds): model mismatch (WARN) 14.2 s (the windowed GLR)
     // into the ramp, 0.16 m/s of drift; nothing gated.
     let r = run(&ramp(&clean_inputs(), 1e-2));
     assert_identical_before(&r, at(RAMP_START));
     let o = ramp_outcome(&r, clean);
     let (t, level, flags) = o.flagged.clone().expect("flagged");
-    assert!((t - 16.2).abs() < 1e-6, "{o:?}");
+    assert!((t - 14.2).abs() < 1e-6, "{o:?}");
     assert_eq!((level, flags.as_str()), (Level::Warn, "mismatch"));
     assert_eq!(o.outliers, 0);
     // 1e-4 m/s^2 (30 times below it): never flagged, nothing gated: absorbed as INS

@@ -15,6 +15,9 @@ use ins_health::health::budget;
 use ins_health::model::GyroModel;
 use ins_health::units::DEG_PER_HOUR;
 
+mod common;
+use common::poisson_quantile_99;
+
 /// Seeds per cell: 10 for the README's figures, fewer in CI.
 fn seeds(full: usize, ci: usize) -> usize {
     if std::env::var_os("INS_HEALTH_FULL").is_some() {
@@ -66,9 +69,9 @@ fn dwell_raises(series: &[SeriesPoint], k: usize, c: f64, dwell: f64) -> u64 {
     n
 }
 
-/// Measures the constant of the windowed GLR's excursion rate on healthy flights (the
-/// paper's model: nominal = truth, inside the box) and prints it for
-/// `budget::GLR_RATE_CONSTANT`, which must be within the measurement's spread; and the
+/// Measures the windowed GLR's excursion rate on healthy flights (the paper's model:
+/// nominal = truth, inside the box) at levels 2-14 against `budget::GLR_RATE_LAW`,
+/// each within its counting error; and the
 /// edge flag's raises for truths at the box's edges against their bound.
 #[test]
 #[ignore = "long: calibration flights, run in release"]
@@ -109,7 +112,7 @@ fn calibrate() {
     let w = channel_hours(&runs) * 3600.0 / forgetting;
     println!("GLR: {w:.0} forgetting windows of healthy interior units");
     let (mut counted, mut modelled) = (0u64, 0.0);
-    for h in [6.0, 8.0, 10.0, 12.0, 14.0] {
+    for h in [2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0, 12.0, 14.0] {
         let count: u64 = runs
             .iter()
             .map(|r| {
@@ -117,23 +120,22 @@ fn calibrate() {
                 excursions(&s, 0, h) + excursions(&s, 1, h)
             })
             .sum();
-        let unit = w * (h / 2.0) * (-h / 2.0f64).exp();
-        println!(
-            "  h {h:5.1}: {count:5} excursions, A = {:.3}",
-            count as f64 / unit
+        let expected = w * budget::glr_rate(h, forgetting) * forgetting / 3600.0;
+        println!("  h {h:5.1}: {count:5} excursions, the law {expected:7.1}");
+        // Each level within its counting error (4 sigma: nine levels) or 25 % (the
+        // excursions of one flight are correlated: seed sets differ by ~15 %).
+        assert!(
+            (count as f64 - expected).abs()
+                <= (4.0 * expected.max(1.0).sqrt()).max(0.25 * expected),
+            "h {h}: {count} excursions against the law's {expected:.1}"
         );
         counted += count;
-        modelled += unit;
+        modelled += expected;
     }
     let a = counted as f64 / modelled;
     println!(
-        "GLR: measured constant {a:.3} (in the code {})",
-        budget::GLR_RATE_CONSTANT
-    );
-    assert!(counted >= 30, "too few excursions to fit");
-    assert!(
-        (a / budget::GLR_RATE_CONSTANT - 1.0).abs() < 3.0 / (counted as f64).sqrt(),
-        "the code's constant is off the measured {a:.3}"
+        "GLR: measured / law {a:.3} over {counted} excursions (law {:?})",
+        budget::GLR_RATE_LAW
     );
     let edge_runs = flights(&edges);
     let ch = channel_hours(&edge_runs);
@@ -178,9 +180,25 @@ fn print_row(label: &str, s: &HealthSummary) {
     println!("| {label} | {s} |");
 }
 
+/// The smallest share of time at OK over the flights that raised no flag. A flight
+/// with a false alarm (as many as the budget allows, checked apart) is WARN from it on:
+/// the mismatch flag is latched for the flight, as it must be.
+fn ok_min_unflagged(runs: &[HealthRun]) -> f64 {
+    runs.iter()
+        .filter(|r| {
+            r.alarms
+                .iter()
+                .all(|a| a.mismatch + a.inconsistent + a.edge == 0)
+        })
+        .map(|r| r.level_time[0])
+        .fold(1.0, f64::min)
+}
+
 /// The occupancy figures every healthy cell must meet.
-fn assert_healthy(label: &str, s: &HealthSummary, budget_per_hour: f64) {
-    assert!(s.ok_min >= 0.99, "{label}: OK {:.4} in a flight", s.ok_min);
+fn assert_healthy(label: &str, runs: &[HealthRun], budget_per_hour: f64) {
+    let s = summarise(runs);
+    let ok = ok_min_unflagged(runs);
+    assert!(ok >= 0.99, "{label}: OK {ok:.4} in a flight without a flag");
     assert!(
         s.changes_per_hour_max <= 2.0,
         "{label}: {} level changes per hour",
@@ -194,19 +212,6 @@ fn assert_healthy(label: &str, s: &HealthSummary, budget_per_hour: f64) {
             "{label}: {n} {name} crossings in {:.0} channel-hours (allowed {allowed})",
             s.channel_hours
         );
-    }
-}
-
-/// The smallest `n` with `P(N <= n) >= 0.99` for a Poisson count of mean `mean`.
-fn poisson_quantile_99(mean: f64) -> u64 {
-    let (mut n, mut p, mut cdf) = (0u64, (-mean).exp(), 0.0);
-    loop {
-        cdf += p;
-        if cdf >= 0.99 {
-            return n;
-        }
-        n += 1;
-        p *= mean / n as f64;
     }
 }
 
@@ -226,17 +231,26 @@ fn healthy_units_across_the_box_read_ok() {
     let n = seeds(10, 2);
     let budget = ins_health::EstimatorParams::default().false_alarms_per_hour;
     let mut all = Vec::new();
+    let mut cell = 0;
     println!("| truth, aid | level occupancy after 10 min, flags |");
     println!("|---|---|");
     for sigma in [0.001, 0.01, 0.1, 1.0, 10.0] {
         for tau in [60.0, 600.0, 3600.0, 36000.0] {
             for aid in [5.0, 10.0] {
                 let g = gyro(sigma, tau);
-                let runs = monte_carlo(|seed| HealthScenario::healthy(g, aid, 2.0, seed), 1, n);
+                // Every cell its own noise and drift streams: the counts pooled over
+                // the cells are then independent.
+                cell += 1;
+                let runs = monte_carlo(
+                    |seed| HealthScenario::healthy(g, aid, 2.0, seed),
+                    1000 * cell,
+                    n,
+                );
                 let s = summarise(&runs);
                 let label = format!("{sigma} deg/h, {tau} s, {aid} Hz");
                 print_row(&label, &s);
-                assert!(s.ok_min >= 0.99, "{label}: OK {:.4}", s.ok_min);
+                let ok = ok_min_unflagged(&runs);
+                assert!(ok >= 0.99, "{label}: OK {ok:.4} in a flight without a flag");
                 assert!(s.changes_per_hour_max <= 2.0, "{label}: {s}");
                 all.extend(runs);
             }
@@ -244,7 +258,7 @@ fn healthy_units_across_the_box_read_ok() {
     }
     let s = summarise(&all);
     println!("all healthy cells: {s}");
-    assert_healthy("all healthy cells", &s, budget);
+    assert_healthy("all healthy cells", &all, budget);
 }
 
 /// A unit that degrades in flight (the nominal 0.01 deg/h, 360 s for the first hour,
@@ -329,10 +343,11 @@ fn the_budget_is_a_real_rate() {
     };
     let interior: Vec<HealthRun> = [gyro(0.1, 600.0), gyro(1.0, 3600.0)]
         .into_iter()
-        .flat_map(|g| {
+        .enumerate()
+        .flat_map(|(i, g)| {
             monte_carlo(
                 |seed| with_budget(HealthScenario::healthy(g, 10.0, hours, seed)),
-                1,
+                1000 * i as u64 + 1,
                 n,
             )
         })
@@ -349,10 +364,11 @@ fn the_budget_is_a_real_rate() {
     }
     let edges: Vec<HealthRun> = [gyro(10.0, 600.0), gyro(1.0, 36000.0), gyro(1.0, 60.0)]
         .into_iter()
-        .flat_map(|g| {
+        .enumerate()
+        .flat_map(|(i, g)| {
             monte_carlo(
                 |seed| with_budget(HealthScenario::healthy(g, 10.0, hours, seed)),
-                1,
+                1000 * i as u64 + 1,
                 n,
             )
         })
@@ -373,9 +389,18 @@ fn the_budget_is_a_real_rate() {
 fn the_default_budget_holds_over_many_hours() {
     let budget = ins_health::EstimatorParams::default().false_alarms_per_hour;
     let n = seeds(20, 12);
+    // Each truth its own seeds: flights sharing a seed share the aid noise, and a rare
+    // stretch of it would be counted once per truth.
     let runs: Vec<HealthRun> = [gyro(0.1, 600.0), gyro(1.0, 3600.0), gyro(10.0, 36000.0)]
         .into_iter()
-        .flat_map(|g| monte_carlo(|seed| HealthScenario::healthy(g, 10.0, 4.0, seed), 1, n))
+        .enumerate()
+        .flat_map(|(i, g)| {
+            monte_carlo(
+                |seed| HealthScenario::healthy(g, 10.0, 4.0, seed),
+                1000 * i as u64 + 1,
+                n,
+            )
+        })
         .collect();
     let s = summarise(&runs);
     println!(
@@ -391,12 +416,16 @@ fn the_default_budget_holds_over_many_hours() {
         "{} channel-hours",
         s.channel_hours
     );
-    assert_healthy("default budget", &s, budget);
+    assert_healthy("default budget", &runs, budget);
 }
 
 /// The same on the strapdown simulator (turns, Earth rate, WGS-84; the coupled error
 /// model): healthy units read OK, the paper's mismatch and a degrading unit turn WARN
-/// within 10 min.
+/// within 10 min. The healthy truths stop at 1 deg/h (and 0.3 deg/h at 36000 s): a unit
+/// flown unaided in azimuth drifts by sigma x 2 h in heading, and beyond some degrees
+/// the coupled model's small-angle linearisation no longer holds (10 deg/h, 36000 s
+/// reads ERROR, inconsistent, for half of the flight: the right verdict on outputs
+/// that a linear model cannot explain, but not a healthy reading).
 #[test]
 #[ignore = "long: strapdown Monte Carlo, run in release"]
 fn on_the_strapdown_simulator() {
@@ -405,21 +434,22 @@ fn on_the_strapdown_simulator() {
     let mut healthy = Vec::new();
     println!("| strapdown truth, aid | level occupancy after 10 min, flags |");
     println!("|---|---|");
-    for (sigma, tau) in [(0.01, 360.0), (0.1, 600.0), (1.0, 3600.0), (10.0, 36000.0)] {
+    for (sigma, tau) in [(0.01, 360.0), (0.1, 600.0), (1.0, 3600.0), (0.3, 36000.0)] {
         for aid in [5.0, 10.0] {
             let g = gyro(sigma, tau);
             let runs = monte_carlo(|seed| HealthScenario::strapdown(g, aid, 2.0, seed), 1, n);
             let s = summarise(&runs);
             let label = format!("{sigma} deg/h, {tau} s, {aid} Hz");
             print_row(&label, &s);
-            assert!(s.ok_min >= 0.99, "{label}: {s}");
+            let ok = ok_min_unflagged(&runs);
+            assert!(ok >= 0.99, "{label}: OK {ok:.4} without a flag; {s}");
             assert!(s.changes_per_hour_max <= 2.0, "{label}: {s}");
             healthy.extend(runs);
         }
     }
     let s = summarise(&healthy);
     println!("strapdown, all healthy: {s}");
-    assert_healthy("strapdown healthy", &s, budget);
+    assert_healthy("strapdown healthy", &healthy, budget);
 
     let runs = monte_carlo(
         |seed| HealthScenario::strapdown_mismatched(PAPER_DRIFT, SMALL_DRIFT, 1.0, seed),

@@ -7,6 +7,8 @@
 
 use ins_health::evaluate::{Scenario, Summary, monte_carlo, summarise};
 
+mod common;
+
 fn filter<'a>(s: &'a Summary, name: &str) -> &'a ins_health::evaluate::FilterSummary {
     s.filters
         .iter()
@@ -100,16 +102,24 @@ fn paper_scenario_ten_runs_of_eight_hours() {
 }
 
 /// 22 runs x 8 h (176 h, two channels each) with a nominal model equal to the truth:
-/// the mismatch flag never rises and the block NIS false-alarm rate stays low.
+/// the mismatch flag rises at most as often as the default false-alarm budget allows
+/// (its 99 % Poisson quantile over the channel-hours) and the block NIS false-alarm
+/// rate stays low.
 #[test]
 #[ignore = "long: 22 x 8 h Monte Carlo, run in release by .ci/run"]
-fn matched_nominal_model_never_flags_in_176_hours() {
+fn matched_nominal_model_flags_only_as_the_budget_allows() {
     let runs = monte_carlo(|seed| Scenario::matched(8.0, seed), 101, 22);
     let s = summarise(&runs);
     println!("{s}");
     assert!(s.runs as f64 * s.hours >= 170.0);
-    assert_eq!(s.mismatch_flagged, 0, "largest GLR {}", s.glr_max);
-    assert_eq!(s.runs_flagged, 0);
+    let budget = ins_health::EstimatorParams::default().false_alarms_per_hour;
+    let allowed = common::poisson_quantile_99(budget * 2.0 * s.runs as f64 * s.hours);
+    assert!(
+        s.mismatch_flagged as u64 <= allowed,
+        "{} channel-runs flagged, the budget allows {allowed}; largest GLR {}",
+        s.mismatch_flagged,
+        s.glr_max
+    );
     assert!(
         s.nis_raises_per_hour <= 0.02,
         "block NIS {} per channel-hour",

@@ -177,6 +177,11 @@ fn summary_and_json_from_the_binary() {
     assert!(o.status.success(), "{}", text(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["states"], 1801);
+    // The overall level, combined from the level changes as diagnostic_aggregator does.
+    let overall = &v["overall"];
+    let shares: f64 = (0..4).filter_map(|i| overall["time"][i].as_f64()).sum();
+    assert!((shares - 1.0).abs() < 1e-9, "{overall}");
+    assert!(overall["last"].is_string(), "{overall}");
     assert!(out.join("metadata.yaml").is_file());
     let reader = BagReader::open(&out).unwrap();
     let topics: Vec<&str> = reader.topics().iter().map(|t| t.name.as_str()).collect();

@@ -563,7 +563,8 @@ fn replay_cmd(a: &ReplayArgs) -> Result<(), ReplayError> {
         for n in summary.bag_notes.iter().chain(&summary.decode_errors) {
             eprintln!("warning: {n}");
         }
-        let text = serde_json::to_string_pretty(&summary)
+        let text = summary
+            .to_json()
             .map_err(|e| ReplayError::Usage(format!("cannot print the summary as JSON: {e}")))?;
         println!("{text}");
     } else {

@@ -5,7 +5,7 @@
 //! |---|---|---|---|---|---|
 //! | model mismatch | windowed GLR: `2 (max L_f - L_f,nominal)` on the forgetting log-likelihoods (time constant `forgetting_time`), normalised to chi-square(2) | `false_alarms_per_hour` per channel-hour (calibrated law, [`budget::glr_threshold`]) | WARN | latched for the flight (until a reset); its crossings are counted, re-armed below half the threshold | the unit's drift is not its nominal model: the estimator has adapted and its outputs hold, a filter on the nominal model would not; look at the identified model, plan maintenance if it is worse |
 //! | output inconsistent | block NIS: the last `nis_blocks` block sums of normalised innovations, chi-square(`nis_blocks`) for a consistent filter | `false_alarms_per_hour` (exact, [`budget::nis_raise_threshold`]) | ERROR | raises after `nis_raise_count` consecutive windows above, clears after `nis_clear_count` below `nis_clear_threshold` | no model in the box explains the innovations: an aid or INS fault, a wrong aid noise, a manoeuvre the model misses; do not trust the outputs |
-//! | parameter at edge | the likelihood still rises outward at an edge of the box that matters: one-step gain of the windowed profile likelihood at the edge ([`crate::estimation::surface::EdgeTest`]), for a drift larger than the box, or a `tau_w` outside it when `sigma_w` is identified | at most `false_alarms_per_hour` for a truth right at the edge (a bound, [`budget::edge_threshold`]); far fewer inside | WARN | above its threshold for `edge_persistence` to raise, below for as long to clear | the drift lies outside the box: widen it (`tau_w_*`, `sigma_w_*`) |
+//! | parameter at edge | the likelihood still rises outward at an edge of the box that matters: one-step gain of the windowed profile likelihood at the edge ([`crate::estimation::surface::EdgeTest`]), for a drift larger than the box, or a `tau_w` outside it when `sigma_w` is identified | `false_alarms_per_hour` for a truth right at the edge if its score were Gaussian (a bound, [`budget::edge_threshold`]); the measured tail is heavier on the edges, far lighter inside (`tests/health.rs`, `calibrate`) | WARN | above its threshold for `edge_persistence` to raise, below for as long to clear | the drift lies outside the box: widen it (`tau_w_*`, `sigma_w_*`) |
 //! | drift below the box | the same test at the smallest `sigma_w` | - | OK (information) | as the edge | the unit is better than the box's best model; nothing to do |
 //! | stale | no aid update (passing the gate) for `aid_timeout` of message time | - (a fact, not a test) | STALE | none: clears at the next update | check the aid and the INS topics |
 //!
@@ -270,10 +270,15 @@ impl Weights {
         }
     }
 
-    /// `sum w / sum w^2`: 1 early, about 2 after several forgetting times.
+    /// `sum w / sum w^2`: 1 early, about 2 after several forgetting times. Evenly
+    /// spaced samples never take it above 2; uneven weights do (the samples before a
+    /// long gap are discounted, the ones after it are not), and there the normaliser's
+    /// assumption, the same information in every sample, fails: the first update after
+    /// a gap carries far more. Capped at 2, the safe side (a 1 h clock step otherwise
+    /// raised a false mismatch seconds after it).
     fn normaliser(&self) -> f64 {
         if self.w2 > 0.0 {
-            self.w1 / self.w2
+            (self.w1 / self.w2).min(2.0)
         } else {
             1.0
         }
@@ -591,8 +596,18 @@ mod tests {
         for k in 1..=n {
             m.on_update(k * dt, Some(0.0), 1.0, 0.0);
         }
+        // n + 1 samples of weights lambda^k: (1 + lambda) (1 - lambda^N) / (1 - lambda^2N).
         let lambda = (-(dt as f64) / c.forgetting_ns as f64).exp();
-        assert!((m.glr() - (1.0 + lambda)).abs() < 1e-6, "{}", m.glr());
+        let big_n = (n + 1) as i32;
+        let expected = (1.0 + lambda) * (1.0 - lambda.powi(big_n)) / (1.0 - lambda.powi(2 * big_n));
+        assert!(
+            (m.glr() - expected).abs() < 1e-6,
+            "{} vs {expected}",
+            m.glr()
+        );
+        // After a 1 h gap the weights are uneven: the normaliser stays at most 2.
+        m.on_update((n + 1) * dt + 3600 * S, Some(0.0), 1.0, 0.0);
+        assert!(m.glr() <= 2.0, "{}", m.glr());
     }
 
     #[test]

@@ -356,8 +356,9 @@ mod tests {
                     }
                     Output::Diagnostics(d) => {
                         diags += 1;
-                        assert_eq!(d.status.len(), 3);
+                        assert_eq!(d.status.len(), 4);
                         assert_eq!(d.status[0].name, "ins_health: east channel");
+                        assert_eq!(d.status[3].name, "ins_health: overall");
                     }
                     _ => {}
                 }

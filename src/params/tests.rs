@@ -177,7 +177,7 @@ fn impossible_values() {
         // Cross-parameter rules.
         ("tau_w_min: 40000.0", "tau_w_min"),
         ("sigma_w_min_deg_h: 10.0", "sigma_w_min"),
-        ("nis_clear_threshold: 30.0", "nis_clear_threshold"),
+        ("nis_clear_threshold: 60.0", "nis_clear_threshold"),
         ("ins_max_gap: 3.0", "ins_max_gap"),
     ] {
         let (e, msg) = err(&block(body));

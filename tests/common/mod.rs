@@ -22,3 +22,16 @@ pub fn scratch(name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap_or_else(|e| panic!("{}: {e}", d.display()));
     d
 }
+
+/// The smallest `n` with `P(N <= n) >= 0.99` for a Poisson count of mean `mean`.
+pub fn poisson_quantile_99(mean: f64) -> u64 {
+    let (mut n, mut p, mut cdf) = (0u64, (-mean).exp(), 0.0);
+    loop {
+        cdf += p;
+        if cdf >= 0.99 {
+            return n;
+        }
+        n += 1;
+        p *= mean / n as f64;
+    }
+}

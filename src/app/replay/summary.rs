@@ -98,6 +98,19 @@ pub struct OverallLevel {
 }
 
 impl ReplaySummary {
+    /// The summary as pretty JSON, with the overall level ([`Self::overall`]) as the
+    /// key `overall`.
+    ///
+    /// # Errors
+    /// When a value cannot be represented in JSON (not expected: every field is plain).
+    pub fn to_json(&self) -> serde_json::Result<String> {
+        let mut v = serde_json::to_value(self)?;
+        if let serde_json::Value::Object(m) = &mut v {
+            m.insert("overall".into(), serde_json::to_value(self.overall())?);
+        }
+        serde_json::to_string_pretty(&v)
+    }
+
     /// The overall level's history, from the channels' level changes (both channels
     /// start at OK).
     pub fn overall(&self) -> OverallLevel {

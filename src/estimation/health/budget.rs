@@ -14,14 +14,16 @@
 //!   (for `nis_raise_count` = 2). The three windows share `k - 2` blocks; integrating
 //!   over them and the four others gives the rate exactly ([`nis_raise_probability`]).
 //!   A count above 2 uses the rate of 2, which is an upper bound (safe side).
-//! - **Windowed GLR** (law by analysis, one constant calibrated). The normalised
+//! - **Windowed GLR** (law by analysis, coefficients measured). The normalised
 //!   statistic is chi-square(2) at any instant (the maximum over the box of a
-//!   quadratic in two parameters). It is a smooth functional of two Ornstein-Uhlenbeck
-//!   scores with the forgetting time `T_f` as correlation time, whose excursions above
-//!   `h` come at the rate `A_glr (h / 2) e^(-h/2) / T_f` (the exit rate of a
-//!   two-dimensional OU process from a disc of radius `sqrt h`); an alarm re-arms once
-//!   the statistic is back below `h / 2`. `A_glr` ([`GLR_RATE_CONSTANT`]) is measured
-//!   on healthy flights by `tests/health.rs` (`calibrate`).
+//!   quadratic in two parameters), a smooth functional of Ornstein-Uhlenbeck scores
+//!   with the forgetting time `T_f` as correlation time, so its excursions above `h`
+//!   (re-armed once back below `h / 2`, as the monitor does) come at a rate
+//!   `p(x) e^(-x) / T_f` with `x = h / 2` and `p` a low polynomial (the Euler
+//!   characteristic heuristic for the maximum of a two-parameter field: `e^(-x)`
+//!   times powers of `x`). `p`'s coefficients ([`GLR_RATE_LAW`]) are fitted to the
+//!   excursions of healthy flights; `tests/health.rs` (`calibrate`) measures them
+//!   again at every level and checks the law.
 //! - **Parameter at the edge** (a bound, by analysis). For a truth right at an edge
 //!   of the box the normalised edge statistic is about chi-square(1) on the outward
 //!   side, and the flag needs it above `c` for `edge_persistence` `P`: every raise
@@ -34,12 +36,15 @@
 use statrs::function::erf::{erf, erfc};
 use statrs::function::gamma::ln_gamma;
 
-/// Constant of the windowed GLR's excursion rate on healthy flights (see the module
-/// docs): `rate = GLR_RATE_CONSTANT (h / 2) e^(-h/2) / T_f`. Measured by
-/// `cargo test --release --test health -- --ignored calibrate`, which prints it.
-/// 1.35: 104 excursions above 6 to 14 in 276 forgetting windows of healthy units,
-/// fits 0.97-1.46 per level.
-pub const GLR_RATE_CONSTANT: f64 = 1.35;
+/// Coefficients `[p0, p1, p2]` of the windowed GLR's excursion rate on healthy
+/// flights (see the module docs): `rate = (p0 + p1 x + p2 x^2) e^(-x) / T_f`,
+/// `x = h / 2`. A Poisson maximum-likelihood fit to the excursions above 1 to 14 in
+/// 138-276 forgetting windows of healthy units inside the box (truths 0.03-1 deg/h,
+/// 600-3600 s; two seed sets), 1700 excursions in all. Truths near an edge of the
+/// box cross less often (a third less at low levels: the maximum is constrained), so
+/// the law is the safe side for them. Decreasing in `h` for every `h >= 0`. `cargo test --release --test health -- --ignored calibrate`
+/// measures the rate again.
+pub const GLR_RATE_LAW: [f64; 3] = [4.6, -0.48, 0.115];
 
 /// `int_a^b f` by tanh-sinh quadrature (exact to about 1e-7 relative here, also with
 /// integrable singularities at the ends, which the chi-square(1) densities have).
@@ -173,13 +178,14 @@ pub fn nis_raise_threshold(budget: f64, block_s: f64, k: usize, raise_count: usi
 
 /// The windowed GLR's alarm rate per hour at threshold `h` on the normalised statistic.
 pub fn glr_rate(h: f64, forgetting_s: f64) -> f64 {
-    3600.0 / forgetting_s * GLR_RATE_CONSTANT * (h / 2.0) * (-h / 2.0).exp()
+    let x = 0.5 * h.max(0.0);
+    let [p0, p1, p2] = GLR_RATE_LAW;
+    3600.0 / forgetting_s * (p0 + x * (p1 + x * p2)) * (-x).exp()
 }
 
 /// The windowed-GLR threshold (normalised statistic) for `budget` alarms per hour.
 pub fn glr_threshold(budget: f64, forgetting_s: f64) -> f64 {
-    // The rate rises up to h = 2, then falls: solve on the falling side.
-    solve_decreasing(|h| glr_rate(h, forgetting_s), budget, 2.0, 400.0)
+    solve_decreasing(|h| glr_rate(h, forgetting_s), budget, 0.0, 400.0)
 }
 
 /// The bound on the edge flag's raises per hour at threshold `c` on the normalised
@@ -270,7 +276,11 @@ mod tests {
                 "{b}: {e}"
             );
         }
-        assert!(glr_threshold(1e-3, 3600.0) > glr_threshold(1e-3, 600.0));
+        // A shorter window has more independent windows per hour: a higher threshold.
+        assert!(glr_threshold(1e-3, 600.0) > glr_threshold(1e-3, 3600.0));
+        // The law decreases everywhere, so every budget has one threshold.
+        let rates: Vec<f64> = (0..600).map(|i| glr_rate(0.1 * i as f64, 3600.0)).collect();
+        assert!(rates.windows(2).all(|w| w[0] > w[1]));
         // The default edge threshold: P(Z > z) = 0.001 x 600 / 3600, z = 3.59.
         assert!((edge_threshold(1e-3, 600.0).sqrt() - 3.588).abs() < 0.01);
     }

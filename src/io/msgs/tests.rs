@@ -629,12 +629,38 @@ fn older_layouts_still_decode() {
             ..InsHealth::default()
         }
     };
+    // The 0.1 layout written as 0.1 wrote it: the fields up to inputs.gaps.
+    #[derive(serde::Serialize)]
+    struct CountersV1 {
+        ins: InputCount,
+        aid: InputCount,
+        resets: u64,
+        gaps: u64,
+    }
+    #[derive(serde::Serialize)]
+    struct HealthV1<'a> {
+        header: &'a Header,
+        level: u8,
+        message: &'a str,
+        channels: &'a [ChannelHealth],
+        inputs: CountersV1,
+    }
+    let v1 = encode_cdr(&HealthV1 {
+        header: &old.header,
+        level: old.level,
+        message: &old.message,
+        channels: &old.channels,
+        inputs: CountersV1 {
+            ins: old.inputs.ins,
+            aid: old.inputs.aid,
+            resets: old.inputs.resets,
+            gaps: old.inputs.gaps,
+        },
+    })
+    .expect("encode 0.1");
     let full = encode_cdr(&old).expect("encode");
-    // After inputs.gaps (8-aligned): two InputCount, "paper" (length, 5 bytes and the
-    // terminator), padding to 8, six float64, two bool, padding to 4, two empty
-    // sequences.
-    let tail = 2 * 9 * 8 + (4 + 6) + 6 + 6 * 8 + 2 + 2 + 4 + 4;
-    let v1 = &full[..full.len() - tail];
+    assert!(full.starts_with(&v1), "the current layout extends 0.1's");
+    let v1 = &v1[..];
     assert!(decode_cdr::<InsHealth>(v1).is_err());
     assert_eq!(InsHealth::from_cdr(v1).expect("0.1 layout"), old);
     assert!(InsHealth::from_cdr(&v1[..v1.len() - 1]).is_err());
