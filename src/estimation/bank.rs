@@ -23,8 +23,13 @@
 //! (`q = 2 sigma^2 / tau` is identified within an hour, `tau` and `sigma` separately
 //! only over tens of hours), and a grid gives the interval directly and cannot diverge.
 
+mod cells;
+
+use std::ops::Range;
+
 use nalgebra::{Matrix4, Vector4};
 
+use self::cells::{Cells, RowPhi, Simd};
 use crate::estimation::kalman::{
     Innovation, KalmanError, StepKey, Track, initial_covariance, propagate_state,
 };
@@ -133,6 +138,8 @@ struct CacheSlot {
     dt_ns: i64,
     /// One per tau row, then the nominal tau.
     rows: Vec<Discrete>,
+    /// The same rows' `Phi` as the cell loops read it.
+    phis: Vec<RowPhi>,
     /// Forgetting factor exp(-dt / T_f).
     lambda: f64,
 }
@@ -146,24 +153,32 @@ struct CacheSlot {
 /// channels stop agreeing (different noise, a sample gated on one channel only), the
 /// owner splits the bank into one bank per column and carries on; results are the
 /// same either way, to the last bit.
+///
+/// # Layout
+/// The per-sample work of a cell whose gain has frozen is a state step and two
+/// likelihoods; the cells keep those quantities in arrays over the cells
+/// ([`cells`](self::cells)), and a step runs one loop per discretisation row (the
+/// cells of one `tau` share `Phi`), vectorised. Only the covariance tracks that are
+/// not frozen for the step's key are visited one by one.
 #[derive(Debug, Clone)]
 pub struct Bank {
     cfg: BankConfig,
     columns: usize,
     /// Covariance tracks: grid cells row-major over (tau, sigma), then the nominal cell.
     tracks: Vec<Track>,
-    /// State of each cell, per column (internal units).
-    x: Vec<[Vector4<f64>; MAX_COLUMNS]>,
+    /// `tracks[i].frozen_key()`, kept alongside so a step scans a small array.
+    frozen: Vec<Option<StepKey>>,
+    /// Gains, states and likelihoods per cell, as arrays.
+    cells: Cells,
     /// Discretisation row of each cell.
     row: Vec<u16>,
-    /// Cumulative log-likelihood L_c per cell, per column.
-    lc: Vec<[f64; MAX_COLUMNS]>,
-    /// Forgetting log-likelihood L_f per cell, per column.
-    lf: Vec<[f64; MAX_COLUMNS]>,
+    /// The cells of each discretisation row (contiguous).
+    row_cells: Vec<Range<usize>>,
     /// Per column, the cell with the largest L_f.
     best_f: [usize; MAX_COLUMNS],
     cache: Vec<CacheSlot>,
     steps: u64,
+    simd: Simd,
 }
 
 impl Bank {
@@ -176,7 +191,8 @@ impl Bank {
     /// covariance tracks.
     pub fn with_columns(cfg: BankConfig, columns: usize) -> Self {
         let columns = columns.clamp(1, MAX_COLUMNS);
-        let n = cfg.taus.len() * cfg.sigmas.len() + 1;
+        let (nt, ns) = (cfg.taus.len(), cfg.sigmas.len());
+        let n = nt * ns + 1;
         let mut tracks = Vec::with_capacity(n);
         let mut row = Vec::with_capacity(n);
         let p0 = |sigma: f64| {
@@ -192,7 +208,7 @@ impl Bank {
             .iter()
             .enumerate()
             .flat_map(|(i, _)| cfg.sigmas.iter().map(move |&s| (i, s)))
-            .chain(std::iter::once((cfg.taus.len(), cfg.nominal.sigma)));
+            .chain(std::iter::once((nt, cfg.nominal.sigma)));
         for (i, sigma) in cells {
             tracks.push(Track::new(
                 p0(sigma),
@@ -201,17 +217,22 @@ impl Bank {
             ));
             row.push(i as u16);
         }
+        let row_cells = (0..nt)
+            .map(|i| i * ns..(i + 1) * ns)
+            .chain(std::iter::once(n - 1..n))
+            .collect();
         Self {
             cfg,
             columns,
             tracks,
-            x: vec![[Vector4::zeros(); MAX_COLUMNS]; n],
+            frozen: vec![None; n],
+            cells: Cells::new(n, columns),
             row,
-            lc: vec![[0.0; MAX_COLUMNS]; n],
-            lf: vec![[0.0; MAX_COLUMNS]; n],
+            row_cells,
             best_f: [n - 1; MAX_COLUMNS],
             cache: Vec::with_capacity(CACHE_SLOTS),
             steps: 0,
+            simd: Simd::detect(),
         }
     }
 
@@ -223,13 +244,14 @@ impl Bank {
                 cfg: self.cfg.clone(),
                 columns: 1,
                 tracks: self.tracks.clone(),
-                x: self.x.iter().map(|x| [x[c], Vector4::zeros()]).collect(),
+                frozen: self.frozen.clone(),
+                cells: self.cells.column(c),
                 row: self.row.clone(),
-                lc: self.lc.iter().map(|l| [l[c], 0.0]).collect(),
-                lf: self.lf.iter().map(|l| [l[c], 0.0]).collect(),
+                row_cells: self.row_cells.clone(),
                 best_f: [self.best_f[c], 0],
                 cache: self.cache.clone(),
                 steps: self.steps,
+                simd: self.simd,
             })
             .collect()
     }
@@ -270,7 +292,7 @@ impl Bank {
         }
         let dt = crate::estimation::units::ns_to_s(dt_ns);
         let model = self.cfg.model;
-        let rows = self
+        let rows: Vec<Discrete> = self
             .cfg
             .taus
             .iter()
@@ -279,6 +301,7 @@ impl Bank {
             .collect();
         let slot = CacheSlot {
             dt_ns,
+            phis: rows.iter().map(|d| RowPhi::new(&d.phi)).collect(),
             rows,
             lambda: (-dt / self.cfg.forgetting_time).exp(),
         };
@@ -341,7 +364,7 @@ impl Bank {
         for c in 0..cols {
             let i = self.best_f[c];
             let d = &slot.rows[self.row[i] as usize];
-            let x = propagate_state(&d.phi, &self.x[i][c]);
+            let x = propagate_state(&d.phi, &self.cells.x(c, i));
             selected[c] = Innovation {
                 nu: z[c] - x[DV],
                 s: self.tracks[i].peek_s(d, key, r),
@@ -354,56 +377,72 @@ impl Bank {
         let lambda = slot.lambda;
         if !pass[0] {
             for (i, track) in self.tracks.iter_mut().enumerate() {
-                let d = &slot.rows[self.row[i] as usize];
-                track.predict(d, key, r);
+                track.predict(&slot.rows[self.row[i] as usize], key, r);
                 track.skip_update();
-                for x in &mut self.x[i][..cols] {
-                    *x = propagate_state(&d.phi, x);
-                }
-                // Forgetting is in time: it goes on without evidence (the same factor
-                // for every cell keeps the selected cell), so a gated sample amounts
-                // to a missing one.
-                for f in &mut self.lf[i][..cols] {
-                    *f *= lambda;
+                self.frozen[i] = track.frozen_key();
+            }
+            // Forgetting is in time: it goes on without evidence (the same factor
+            // for every cell keeps the selected cell), so a gated sample amounts
+            // to a missing one.
+            for (phi, cells) in slot.phis.iter().zip(&self.row_cells) {
+                for c in 0..cols {
+                    self.cells.predict(self.simd, c, cells.clone(), phi, lambda);
                 }
             }
             return Ok(BankStep::Gated { selected });
         }
-        let mut best = [(0usize, f64::NEG_INFINITY); MAX_COLUMNS];
-        let mut failure = None;
-        for (i, track) in self.tracks.iter_mut().enumerate() {
+        // The covariance side: only the tracks not frozen for this key have work (a
+        // frozen track's predict and update leave it as it is); their new gains go
+        // into the cells' arrays.
+        let mut failed: Vec<(usize, KalmanError)> = Vec::new();
+        for (i, frozen) in self.frozen.iter_mut().enumerate() {
+            if *frozen == Some(key) {
+                continue;
+            }
+            let track = &mut self.tracks[i];
+            track.predict(&slot.rows[self.row[i] as usize], key, r);
+            match track.update() {
+                Ok(g) => self.cells.set_gain(i, &g),
+                Err(e) => failed.push((i, e)),
+            }
+            *frozen = track.frozen_key();
+        }
+        // The state side, every cell: a cell whose update failed is only predicted
+        // and takes no evidence (its values from before are put back around the
+        // loop: failures are not reachable with r > 0).
+        let before: Vec<_> = failed
+            .iter()
+            .map(|&(i, _)| {
+                let v: [_; MAX_COLUMNS] = std::array::from_fn(|c| {
+                    (c < cols)
+                        .then(|| (self.cells.x(c, i), self.cells.lc[c][i], self.cells.lf[c][i]))
+                });
+                v
+            })
+            .collect();
+        for (phi, cells) in slot.phis.iter().zip(&self.row_cells) {
+            for (c, &zc) in z[..cols].iter().enumerate() {
+                self.cells
+                    .update(self.simd, c, cells.clone(), phi, zc, lambda);
+            }
+        }
+        for (&(i, _), v) in failed.iter().zip(&before) {
             let d = &slot.rows[self.row[i] as usize];
-            track.predict(d, key, r);
-            let gain = match track.update() {
-                Ok(g) => g,
-                Err(e) => {
-                    failure = Some(e);
-                    for x in &mut self.x[i][..cols] {
-                        *x = propagate_state(&d.phi, x);
-                    }
-                    continue;
-                }
-            };
-            let (xs, lc, lf) = (&mut self.x[i], &mut self.lc[i], &mut self.lf[i]);
-            for c in 0..cols {
-                let x = propagate_state(&d.phi, &xs[c]);
-                let nu = z[c] - x[DV];
-                xs[c] = x + gain.k * nu;
-                let l = gain.log_likelihood(nu);
-                lc[c] += l;
-                let f = lambda * lf[c] + l;
-                lf[c] = f;
-                if f > best[c].1 {
-                    best[c] = (i, f);
+            for (c, v) in v.iter().enumerate() {
+                if let Some((x, lc, lf)) = v {
+                    self.cells.set_x(c, i, &propagate_state(&d.phi, x));
+                    self.cells.lc[c][i] = *lc;
+                    self.cells.lf[c][i] = *lf;
                 }
             }
         }
-        for (b, &(i, _)) in self.best_f.iter_mut().zip(&best[..cols]) {
-            *b = i;
+        let skip: Vec<usize> = failed.iter().map(|f| f.0).collect();
+        for c in 0..cols {
+            self.best_f[c] = self.cells.best_f(c, &skip);
         }
         self.steps += 1;
-        match failure {
-            Some(e) => Err(e),
+        match failed.last() {
+            Some(&(_, e)) => Err(e),
             None => Ok(BankStep::Updated { selected }),
         }
     }
@@ -411,14 +450,14 @@ impl Bank {
     /// Mixture weights of column `c`: `w_c ~ exp(L_f,c - max L_f)`, small ones
     /// dropped. Returns `(index, weight)` pairs summing to 1.
     pub fn weights(&self, c: usize) -> Vec<(usize, f64)> {
-        let max = self.lf[self.best_f[c]][c];
+        let lf = &self.cells.lf[c];
+        let max = lf[self.best_f[c]];
         let floor = self.cfg.weight_floor.ln();
-        let mut w: Vec<(usize, f64)> = self
-            .lf
+        let mut w: Vec<(usize, f64)> = lf
             .iter()
             .enumerate()
             .filter_map(|(i, l)| {
-                let d = l[c] - max;
+                let d = l - max;
                 (d >= floor).then(|| (i, d.exp()))
             })
             .collect();
@@ -431,11 +470,11 @@ impl Bank {
     /// `x = sum w x_c`, `P = sum w (P_c + (x_c - x)(x_c - x)^T)`.
     pub fn mixture(&self, c: usize) -> (Vector4<f64>, Matrix4<f64>) {
         let w = self.weights(c);
-        let x: Vector4<f64> = w.iter().map(|&(i, wi)| self.x[i][c] * wi).sum();
+        let x: Vector4<f64> = w.iter().map(|&(i, wi)| self.cells.x(c, i) * wi).sum();
         // Upper triangle only, mirrored: exactly symmetric and half the work.
         let mut p = Matrix4::zeros();
         for &(i, wi) in &w {
-            let dx = self.x[i][c] - x;
+            let dx = self.cells.x(c, i) - x;
             let pc = self.tracks[i].p();
             for a in 0..4 {
                 for b in a..4 {
@@ -454,22 +493,20 @@ impl Bank {
     /// The GLR statistic of the nominal model for column `c`:
     /// `2 (max L_c - L_nominal)`.
     pub fn glr(&self, c: usize) -> f64 {
-        let max = self
-            .lc
-            .iter()
-            .map(|l| l[c])
-            .fold(f64::NEG_INFINITY, f64::max);
-        2.0 * (max - self.lc[self.nominal_index()][c])
+        let lc = &self.cells.lc[c];
+        let max = lc.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        2.0 * (max - lc[self.nominal_index()])
     }
 
     /// Subtracts the maxima from `L_c` and `L_f`, which leaves every difference (and so
     /// every output) unchanged and keeps the sums in range over long flights.
     pub fn renormalise(&mut self) {
-        for l in [&mut self.lc, &mut self.lf] {
-            for c in 0..self.columns {
-                let max = l.iter().map(|v| v[c]).fold(f64::NEG_INFINITY, f64::max);
+        let cols = self.columns;
+        for l in [&mut self.cells.lc, &mut self.cells.lf] {
+            for l in &mut l[..cols] {
+                let max = l.iter().copied().fold(f64::NEG_INFINITY, f64::max);
                 if max.is_finite() {
-                    l.iter_mut().for_each(|v| v[c] -= max);
+                    l.iter_mut().for_each(|v| *v -= max);
                 }
             }
         }
@@ -479,7 +516,7 @@ impl Bank {
     /// likelihood.
     pub fn identify(&self, c: usize) -> Identification {
         let (nt, ns) = (self.cfg.taus.len(), self.cfg.sigmas.len());
-        let l: Vec<f64> = self.lc[..nt * ns].iter().map(|v| v[c]).collect();
+        let l = &self.cells.lc[c][..nt * ns];
         let at = |i: usize, j: usize| l[i * ns + j];
         let (mut bi, mut bj, mut best) = (0, 0, f64::NEG_INFINITY);
         for i in 0..nt {
@@ -556,5 +593,7 @@ fn parabolic_peak(grid: &[f64], k: usize, value: impl Fn(usize) -> f64) -> f64 {
     (u0 + offset).exp()
 }
 
+#[cfg(test)]
+mod reference;
 #[cfg(test)]
 mod tests;

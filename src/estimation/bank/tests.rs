@@ -117,11 +117,8 @@ mod grid {
         assert!(matches!(step, BankStep::Gated { .. }));
         gated.step(100_000_000, &[0.1], 0.01, 6.0).unwrap();
         missing.step(200_000_000, &[0.1], 0.01, 6.0).unwrap();
-        for (a, b) in gated.lf.iter().zip(&missing.lf) {
-            assert!(
-                (a[0] - b[0]).abs() <= 1e-12 * b[0].abs().max(1.0),
-                "{a:?} {b:?}"
-            );
+        for (a, b) in gated.cells.lf[0].iter().zip(&missing.cells.lf[0]) {
+            assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a:?} {b:?}");
         }
         let ((xa, _), (xb, _)) = (gated.mixture(0), missing.mixture(0));
         assert!((xa - xb).norm() <= 1e-12 * xb.norm(), "{xa} {xb}");
@@ -246,6 +243,115 @@ mod properties {
                 prop_assert!(id.q_lo <= id.q && id.q <= id.q_hi);
                 prop_assert!(bank.glr(c) >= 0.0);
             }
+        }
+    }
+}
+
+mod soa {
+    use super::super::reference::RefBank;
+    use super::super::*;
+    use super::grid::paper_config;
+    use crate::estimation::units::DEG_PER_HOUR;
+
+    /// Debug text of a value: `{:?}` of an f64 is its shortest round-trip form, so
+    /// equal text means equal bits (and -0.0 differs from 0.0).
+    fn bits<T: std::fmt::Debug>(v: &T) -> String {
+        format!("{v:?}")
+    }
+
+    /// A deterministic observation sequence with what a flight throws at the bank:
+    /// a slowly varying error, outliers beyond the gate on one or both channels, steps
+    /// of another length, another noise variance.
+    fn observation(k: u64, state: &mut [f64; 2]) -> (i64, [f64; 2], f64) {
+        let t = k as f64 * 0.1;
+        state[0] = 0.995 * state[0] + 0.02 * (t * 0.3).sin() + 1e-3 * ((k * 7919) % 101) as f64;
+        state[1] = 0.99 * state[1] + 0.03 * (t * 0.17).cos() - 1e-3 * ((k * 104_729) % 97) as f64;
+        let mut z = *state;
+        if k % 997 == 500 {
+            z = [z[0] + 40.0, z[1] + 40.0];
+        }
+        let dt = match k % 1500 {
+            700 => 250_000_000,
+            701..=740 => 50_000_000,
+            _ => 100_000_000,
+        };
+        let r = if (3000..3400).contains(&k) {
+            0.04
+        } else {
+            0.01
+        };
+        (dt, z, r)
+    }
+
+    fn assert_same(a: &Bank, b: &RefBank, k: u64) {
+        assert_eq!(a.columns(), b.columns(), "step {k}");
+        assert_eq!(a.steps(), b.steps(), "step {k}");
+        for c in 0..a.columns() {
+            assert_eq!(
+                bits(&a.mixture(c)),
+                bits(&b.mixture(c)),
+                "mixture {c}, step {k}"
+            );
+            assert_eq!(bits(&a.glr(c)), bits(&b.glr(c)), "glr {c}, step {k}");
+            if k % 50 == 0 {
+                assert_eq!(
+                    bits(&a.weights(c)),
+                    bits(&b.weights(c)),
+                    "weights, step {k}"
+                );
+                assert_eq!(
+                    bits(&a.identify(c)),
+                    bits(&b.identify(c)),
+                    "identify, step {k}"
+                );
+            }
+        }
+    }
+
+    /// The bank laid out as arrays equals, bit for bit, the bank as it was (a copy of
+    /// the old code in `reference.rs`): shared two-column banks, a split half-way (a
+    /// gate that only one channel fails), single banks, gated samples, steps and
+    /// noise variances that change, renormalisation, and three freeze tolerances.
+    #[test]
+    fn soa_equals_reference() {
+        for tolerance in [1e-8, 0.0, 1e-6] {
+            let mut cfg = paper_config(GyroModel {
+                tau: 360.0,
+                sigma: 0.01 * DEG_PER_HOUR,
+            });
+            cfg.gain_freeze_tolerance = tolerance;
+            let mut new = vec![Bank::with_columns(cfg.clone(), 2)];
+            let mut old = vec![RefBank::with_columns(cfg.clone(), 2)];
+            let mut state = [0.0; 2];
+            for k in 0..6000u64 {
+                let (dt, mut z, r) = observation(k, &mut state);
+                if k == 4500 {
+                    z[1] += 60.0; // only north is an outlier: the bank must split
+                }
+                if new.len() == 1 {
+                    let (a, b) = (new[0].step(dt, &z, r, 6.0), old[0].step(dt, &z, r, 6.0));
+                    assert_eq!(bits(&a), bits(&b), "step {k}");
+                    if a == Ok(BankStep::NeedsSplit) {
+                        new = new[0].split();
+                        old = old[0].split();
+                    }
+                }
+                if new.len() == 2 {
+                    for c in 0..2 {
+                        let a = new[c].step(dt, &z[c..], r, 6.0);
+                        let b = old[c].step(dt, &z[c..], r, 6.0);
+                        assert_eq!(bits(&a), bits(&b), "column {c} step {k}");
+                    }
+                }
+                if k % 100 == 99 {
+                    new.iter_mut().for_each(Bank::renormalise);
+                    old.iter_mut().for_each(RefBank::renormalise);
+                }
+                for (a, b) in new.iter().zip(&old) {
+                    assert_same(a, b, k);
+                }
+            }
+            assert_eq!(new.len(), 2, "the split happened");
         }
     }
 }
