@@ -24,14 +24,16 @@
 //! only over tens of hours), and a grid gives the interval directly and cannot diverge.
 
 mod cells;
+mod tracks;
 
 use std::ops::Range;
 
 use nalgebra::{Matrix4, Vector4};
 
 use self::cells::{Cells, RowPhi, Simd};
+use self::tracks::{RowQ, Scratch, Tracks};
 use crate::estimation::kalman::{
-    Innovation, KalmanError, StepKey, Track, initial_covariance, propagate_state,
+    Innovation, KalmanError, StepKey, initial_covariance, propagate_state,
 };
 use crate::estimation::model::{DV, DW, Discrete, GyroModel, LoopModel, Scaling};
 
@@ -140,6 +142,8 @@ struct CacheSlot {
     rows: Vec<Discrete>,
     /// The same rows' `Phi` as the cell loops read it.
     phis: Vec<RowPhi>,
+    /// The same rows' process noise as the track blocks read it.
+    qs: Vec<RowQ>,
     /// Forgetting factor exp(-dt / T_f).
     lambda: f64,
 }
@@ -165,9 +169,9 @@ pub struct Bank {
     cfg: BankConfig,
     columns: usize,
     /// Covariance tracks: grid cells row-major over (tau, sigma), then the nominal cell.
-    tracks: Vec<Track>,
-    /// `tracks[i].frozen_key()`, kept alongside so a step scans a small array.
-    frozen: Vec<Option<StepKey>>,
+    tracks: Tracks,
+    /// Number of cells.
+    n: usize,
     /// Gains, states and likelihoods per cell, as arrays.
     cells: Cells,
     /// Discretisation row of each cell.
@@ -193,7 +197,8 @@ impl Bank {
         let columns = columns.clamp(1, MAX_COLUMNS);
         let (nt, ns) = (cfg.taus.len(), cfg.sigmas.len());
         let n = nt * ns + 1;
-        let mut tracks = Vec::with_capacity(n);
+        let mut p0s = Vec::with_capacity(n);
+        let mut sigmas = Vec::with_capacity(n);
         let mut row = Vec::with_capacity(n);
         let p0 = |sigma: f64| {
             initial_covariance(
@@ -210,11 +215,8 @@ impl Bank {
             .flat_map(|(i, _)| cfg.sigmas.iter().map(move |&s| (i, s)))
             .chain(std::iter::once((nt, cfg.nominal.sigma)));
         for (i, sigma) in cells {
-            tracks.push(Track::new(
-                p0(sigma),
-                sigma * Scaling::D[DW],
-                cfg.gain_freeze_tolerance,
-            ));
+            p0s.push(p0(sigma));
+            sigmas.push(sigma * Scaling::D[DW]);
             row.push(i as u16);
         }
         let row_cells = (0..nt)
@@ -222,10 +224,10 @@ impl Bank {
             .chain(std::iter::once(n - 1..n))
             .collect();
         Self {
+            tracks: Tracks::new(&p0s, &sigmas, cfg.gain_freeze_tolerance),
+            n,
             cfg,
             columns,
-            tracks,
-            frozen: vec![None; n],
             cells: Cells::new(n, columns),
             row,
             row_cells,
@@ -244,7 +246,7 @@ impl Bank {
                 cfg: self.cfg.clone(),
                 columns: 1,
                 tracks: self.tracks.clone(),
-                frozen: self.frozen.clone(),
+                n: self.n,
                 cells: self.cells.column(c),
                 row: self.row.clone(),
                 row_cells: self.row_cells.clone(),
@@ -268,7 +270,7 @@ impl Bank {
 
     /// Number of cells, the nominal one included.
     pub fn len(&self) -> usize {
-        self.tracks.len()
+        self.n
     }
 
     /// Always false: a bank has at least its nominal cell.
@@ -278,7 +280,7 @@ impl Bank {
 
     /// Index of the nominal cell.
     pub fn nominal_index(&self) -> usize {
-        self.tracks.len() - 1
+        self.n - 1
     }
 
     /// Number of aid samples processed.
@@ -302,6 +304,7 @@ impl Bank {
         let slot = CacheSlot {
             dt_ns,
             phis: rows.iter().map(|d| RowPhi::new(&d.phi)).collect(),
+            qs: rows.iter().map(RowQ::new).collect(),
             rows,
             lambda: (-dt / self.cfg.forgetting_time).exp(),
         };
@@ -363,11 +366,16 @@ impl Bank {
         let mut pass = [true; MAX_COLUMNS];
         for c in 0..cols {
             let i = self.best_f[c];
-            let d = &slot.rows[self.row[i] as usize];
-            let x = propagate_state(&d.phi, &self.cells.x(c, i));
+            let row = self.row[i] as usize;
+            let x = propagate_state(&slot.rows[row].phi, &self.cells.x(c, i));
+            let s = if self.tracks.frozen_for(i, key) {
+                self.cells.s(i)
+            } else {
+                self.tracks.peek_s(i, &slot.phis[row], &slot.qs[row], r)
+            };
             selected[c] = Innovation {
                 nu: z[c] - x[DV],
-                s: self.tracks[i].peek_s(d, key, r),
+                s,
             };
             pass[c] = selected[c].normalised().abs() <= gate;
         }
@@ -376,10 +384,10 @@ impl Bank {
         }
         let lambda = slot.lambda;
         if !pass[0] {
-            for (i, track) in self.tracks.iter_mut().enumerate() {
-                track.predict(&slot.rows[self.row[i] as usize], key, r);
-                track.skip_update();
-                self.frozen[i] = track.frozen_key();
+            let mut scratch = Scratch::default();
+            for ((phi, q), cells) in slot.phis.iter().zip(&slot.qs).zip(&self.row_cells) {
+                self.tracks
+                    .skip_row(self.simd, cells.clone(), phi, q, key, &mut scratch);
             }
             // Forgetting is in time: it goes on without evidence (the same factor
             // for every cell keeps the selected cell), so a gated sample amounts
@@ -395,17 +403,19 @@ impl Bank {
         // frozen track's predict and update leave it as it is); their new gains go
         // into the cells' arrays.
         let mut failed: Vec<(usize, KalmanError)> = Vec::new();
-        for (i, frozen) in self.frozen.iter_mut().enumerate() {
-            if *frozen == Some(key) {
-                continue;
-            }
-            let track = &mut self.tracks[i];
-            track.predict(&slot.rows[self.row[i] as usize], key, r);
-            match track.update() {
-                Ok(g) => self.cells.set_gain(i, &g),
-                Err(e) => failed.push((i, e)),
-            }
-            *frozen = track.frozen_key();
+        let mut scratch = Scratch::default();
+        for ((phi, q), cells) in slot.phis.iter().zip(&slot.qs).zip(&self.row_cells) {
+            self.tracks.update_row(
+                self.simd,
+                cells.clone(),
+                phi,
+                q,
+                key,
+                r,
+                &mut self.cells,
+                &mut failed,
+                &mut scratch,
+            );
         }
         // The state side, every cell: a cell whose update failed is only predicted
         // and takes no evidence (its values from before are put back around the
@@ -450,42 +460,54 @@ impl Bank {
     /// Mixture weights of column `c`: `w_c ~ exp(L_f,c - max L_f)`, small ones
     /// dropped. Returns `(index, weight)` pairs summing to 1.
     pub fn weights(&self, c: usize) -> Vec<(usize, f64)> {
+        let mut w = Vec::new();
+        self.weights_into(c, &mut w);
+        w
+    }
+
+    fn weights_into(&self, c: usize, w: &mut Vec<(usize, f64)>) {
         let lf = &self.cells.lf[c];
         let max = lf[self.best_f[c]];
         let floor = self.cfg.weight_floor.ln();
-        let mut w: Vec<(usize, f64)> = lf
-            .iter()
-            .enumerate()
-            .filter_map(|(i, l)| {
-                let d = l - max;
-                (d >= floor).then(|| (i, d.exp()))
-            })
-            .collect();
+        w.clear();
+        w.extend(lf.iter().enumerate().filter_map(|(i, l)| {
+            let d = l - max;
+            (d >= floor).then(|| (i, d.exp()))
+        }));
         let sum: f64 = w.iter().map(|p| p.1).sum();
         w.iter_mut().for_each(|p| p.1 /= sum);
-        w
     }
 
     /// Mixture state and covariance of column `c`, SI:
     /// `x = sum w x_c`, `P = sum w (P_c + (x_c - x)(x_c - x)^T)`.
     pub fn mixture(&self, c: usize) -> (Vector4<f64>, Matrix4<f64>) {
-        let w = self.weights(c);
+        thread_local! {
+            // The weights of one call: kept between calls (two per aid update) so
+            // that a call does not allocate.
+            static WEIGHTS: std::cell::RefCell<Vec<(usize, f64)>> =
+                const { std::cell::RefCell::new(Vec::new()) };
+        }
+        WEIGHTS.with_borrow_mut(|w| {
+            self.weights_into(c, w);
+            self.mixture_of(c, w)
+        })
+    }
+
+    fn mixture_of(&self, c: usize, w: &[(usize, f64)]) -> (Vector4<f64>, Matrix4<f64>) {
         let x: Vector4<f64> = w.iter().map(|&(i, wi)| self.cells.x(c, i) * wi).sum();
         // Upper triangle only, mirrored: exactly symmetric and half the work.
-        let mut p = Matrix4::zeros();
-        for &(i, wi) in &w {
+        let mut acc = [0.0; 10];
+        for &(i, wi) in w {
             let dx = self.cells.x(c, i) - x;
-            let pc = self.tracks[i].p();
-            for a in 0..4 {
-                for b in a..4 {
-                    p[(a, b)] += wi * (pc[(a, b)] + dx[a] * dx[b]);
-                }
+            let pc = self.tracks.p_upper(i);
+            for (u, &(a, b)) in tracks::UPPER.iter().enumerate() {
+                acc[u] += wi * (pc[u] + dx[a] * dx[b]);
             }
         }
-        for a in 0..4 {
-            for b in 0..a {
-                p[(a, b)] = p[(b, a)];
-            }
+        let mut p = Matrix4::zeros();
+        for (u, &(a, b)) in tracks::UPPER.iter().enumerate() {
+            p[(a, b)] = acc[u];
+            p[(b, a)] = acc[u];
         }
         (Scaling::state_to_si(&x), Scaling::cov_to_si(&p))
     }

@@ -195,14 +195,6 @@ impl Track {
         self.frozen.is_some()
     }
 
-    /// The step the gain is frozen for, if it is. A prediction with this key followed
-    /// by an update leaves the track exactly as it was, so a caller holding the gain
-    /// (a bank's arrays) may skip both calls for it.
-    #[inline]
-    pub fn frozen_key(&self) -> Option<StepKey> {
-        self.frozen
-    }
-
     /// Innovation variance of the predicted state, (m/s)^2.
     #[inline]
     pub fn s(&self) -> f64 {

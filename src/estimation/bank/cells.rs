@@ -20,10 +20,10 @@ use crate::estimation::kalman::Gain;
 /// and DELTA in full, the diagonal of the Gauss-Markov rows DA and DW.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct RowPhi {
-    r0: [f64; 4],
-    r1: [f64; 4],
-    f22: f64,
-    f33: f64,
+    pub(super) r0: [f64; 4],
+    pub(super) r1: [f64; 4],
+    pub(super) f22: f64,
+    pub(super) f33: f64,
 }
 
 impl RowPhi {
@@ -150,6 +150,22 @@ impl Cells {
         self.h[i] = g.half_ln_2pi_s;
     }
 
+    /// The gain in force of cell `i`.
+    #[inline]
+    pub(super) fn gain(&self, i: usize) -> Gain {
+        Gain {
+            k: Vector4::new(self.k[0][i], self.k[1][i], self.k[2][i], self.k[3][i]),
+            s: self.s[i],
+            half_ln_2pi_s: self.h[i],
+        }
+    }
+
+    /// Innovation variance of cell `i`'s gain in force, (m/s)^2.
+    #[inline]
+    pub(super) fn s(&self, i: usize) -> f64 {
+        self.s[i]
+    }
+
     /// State of cell `i`, column `c`.
     #[inline]
     pub(super) fn x(&self, c: usize, i: usize) -> Vector4<f64> {
@@ -246,16 +262,14 @@ impl Cells {
             }
             return best.0;
         }
-        // Four running maxima (independent chains the CPU overlaps), then the first
-        // index holding the maximum: the same cell as one sequential scan, NaNs
-        // skipped alike because `>` is false for them.
-        let mut m = [f64::NEG_INFINITY; 4];
-        let mut chunks = lf.chunks_exact(4);
+        // Eight running maxima (`if f > m` is one vector max instruction per eight
+        // cells), then the first index holding the maximum: the same cell as one
+        // sequential scan, NaNs skipped alike because `>` is false for them.
+        let mut m = [f64::NEG_INFINITY; 8];
+        let mut chunks = lf.chunks_exact(8);
         for q in &mut chunks {
-            for (m, &f) in m.iter_mut().zip(q) {
-                if f > *m {
-                    *m = f;
-                }
+            for l in 0..8 {
+                m[l] = if q[l] > m[l] { q[l] } else { m[l] };
             }
         }
         let mut max = f64::NEG_INFINITY;
