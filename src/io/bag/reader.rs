@@ -11,6 +11,7 @@ use mcap::records::Record;
 
 use super::error::BagError;
 use super::metadata::BagMetadata;
+use super::source::{FileSource, Source};
 use crate::io::msgs::normalize_type_name;
 
 /// Largest uncompressed chunk accepted (bags here are tens of MB).
@@ -112,6 +113,40 @@ pub struct BagReader {
     metadata: Option<BagMetadata>,
     embedded_metadata: Vec<String>,
     skipped_topics: Vec<String>,
+    /// In index mode (the streaming reader's first pass): where the kept messages
+    /// are, instead of the messages.
+    pub(super) index: Option<Index>,
+}
+
+/// Where the messages of a bag are, for [`super::BagStream`]: one entry per record
+/// kept whole (a chunk, or a loose message record), and each file's channels.
+#[derive(Debug, Default)]
+pub(super) struct Index {
+    /// Kept records, in file order (files in order).
+    pub(super) records: Vec<RecordRef>,
+    /// Per file, its channels as the first pass found them.
+    pub(super) channels: Vec<HashMap<u16, ChannelRec>>,
+    /// Messages kept.
+    pub(super) messages: u64,
+    /// The largest log time among them.
+    pub(super) last_log_time: Option<u64>,
+}
+
+/// A record whose messages were kept.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct RecordRef {
+    /// Index of the file in [`BagReader::files`].
+    pub(super) file: usize,
+    /// Byte offset of the record's opcode.
+    pub(super) offset: u64,
+    /// Record body length.
+    pub(super) len: u64,
+    /// Index of the record in the file's data section.
+    pub(super) record: u64,
+    /// A chunk (else one loose message record).
+    pub(super) chunk: bool,
+    /// Earliest log time of its messages.
+    pub(super) start: u64,
 }
 
 struct SchemaRec {
@@ -120,9 +155,13 @@ struct SchemaRec {
     data: Vec<u8>,
 }
 
-struct ChannelRec {
+#[derive(Debug, Clone)]
+pub(super) struct ChannelRec {
     /// `None` when the channel is skipped.
-    usable: Option<(Arc<str>, Arc<str>)>,
+    pub(super) usable: Option<(Arc<str>, Arc<str>)>,
+    /// Where it was defined: record index, offset inside the chunk (0 outside one).
+    /// A message before that position does not see it.
+    pub(super) at: (u64, u64),
 }
 
 struct FileState<'a> {
@@ -130,6 +169,8 @@ struct FileState<'a> {
     schemas: HashMap<u16, SchemaRec>,
     channels: HashMap<u16, ChannelRec>,
     warned_unknown: Vec<u16>,
+    /// Copy message payloads (not in index mode: only counts and times are needed).
+    keep_data: bool,
 }
 
 impl BagReader {
@@ -153,21 +194,29 @@ impl BagReader {
     /// [`BagError::Io`] if a file cannot be read, [`BagError::NotMcap`] for a file that is
     /// not MCAP, [`BagError::NoMcapFiles`] for a directory without `.mcap` files.
     pub fn open_recover(path: impl AsRef<Path>) -> Result<Self, BagError> {
-        let path = path.as_ref();
-        let mut reader = Self::default();
+        Self::open_with(path.as_ref(), None)
+    }
+
+    /// [`Self::open_recover`] in index mode: the messages' places instead of the
+    /// messages (for [`super::BagStream`]).
+    pub(super) fn open_index(path: &Path) -> Result<Self, BagError> {
+        Self::open_with(path, Some(Index::default()))
+    }
+
+    fn open_with(path: &Path, index: Option<Index>) -> Result<Self, BagError> {
+        let mut reader = Self {
+            index,
+            ..Self::default()
+        };
         if path.is_dir() {
             reader.files = reader.find_files(path)?;
         } else {
             reader.files = vec![path.to_path_buf()];
         }
         let mut topics: BTreeMap<String, TopicSummary> = BTreeMap::new();
-        for file in reader.files.clone() {
-            let bytes = std::fs::read(&file).map_err(|source| BagError::Io {
-                path: file.clone(),
-                what: "reading MCAP file",
-                source,
-            })?;
-            if let Err(e) = reader.read_file(&file, &bytes, &mut topics) {
+        for (k, file) in reader.files.clone().into_iter().enumerate() {
+            let mut src = FileSource::open(&file)?;
+            if let Err(e) = reader.read_file(&file, k, &mut src, &mut topics) {
                 if matches!(e, BagError::NotMcap { .. }) {
                     return Err(e);
                 }
@@ -193,7 +242,7 @@ impl BagReader {
             ..Self::default()
         };
         let mut topics: BTreeMap<String, TopicSummary> = BTreeMap::new();
-        if let Err(e) = reader.read_file(&file, bytes, &mut topics) {
+        if let Err(e) = reader.read_file(&file, 0, &mut &bytes[..], &mut topics) {
             if matches!(e, BagError::NotMcap { .. }) {
                 return Err(e);
             }
@@ -334,25 +383,35 @@ impl BagReader {
     fn read_file(
         &mut self,
         path: &Path,
-        bytes: &[u8],
+        file_index: usize,
+        src: &mut dyn Source,
         topics: &mut BTreeMap<String, TopicSummary>,
     ) -> Result<(), BagError> {
+        let io = |source| BagError::Io {
+            path: path.to_path_buf(),
+            what: "reading MCAP file",
+            source,
+        };
         let magic = mcap::MAGIC;
-        if bytes.len() < magic.len() {
-            if magic.starts_with(bytes) && !bytes.is_empty() {
+        let file_len = src.len();
+        let mut head = [0u8; 9];
+        let n = file_len.min(magic.len() as u64) as usize;
+        src.read_at(0, &mut head[..n]).map_err(io)?;
+        if n < magic.len() {
+            if n > 0 && magic.starts_with(&head[..n]) {
                 return Err(BagError::Truncated {
                     path: path.to_path_buf(),
                     offset: 0,
                     record: 0,
                     needed: magic.len() as u64,
-                    available: bytes.len() as u64,
+                    available: n as u64,
                 });
             }
             return Err(BagError::NotMcap {
                 path: path.to_path_buf(),
             });
         }
-        if &bytes[..magic.len()] != magic {
+        if &head[..magic.len()] != magic {
             return Err(BagError::NotMcap {
                 path: path.to_path_buf(),
             });
@@ -362,52 +421,78 @@ impl BagReader {
             schemas: HashMap::new(),
             channels: HashMap::new(),
             warned_unknown: Vec::new(),
+            keep_data: self.index.is_none(),
         };
-        let mut pos = magic.len();
+        let result = self.read_records(&mut state, file_index, src, topics);
+        if let Some(index) = &mut self.index {
+            index.channels.push(state.channels);
+        }
+        result
+    }
+
+    /// The records after the magic, up to the footer or the first damage.
+    fn read_records(
+        &mut self,
+        state: &mut FileState<'_>,
+        file_index: usize,
+        src: &mut dyn Source,
+        topics: &mut BTreeMap<String, TopicSummary>,
+    ) -> Result<(), BagError> {
+        let path = state.path;
+        let io = |source| BagError::Io {
+            path: path.to_path_buf(),
+            what: "reading MCAP file",
+            source,
+        };
+        let magic = mcap::MAGIC;
+        let file_len = src.len();
+        let mut head = [0u8; 9];
+        let mut pos = magic.len() as u64;
         let mut record: u64 = 0;
+        let mut buf = Vec::new();
         loop {
-            let remaining = bytes.len() - pos;
-            if remaining == 0 {
-                return Err(BagError::Truncated {
-                    path: path.to_path_buf(),
-                    offset: pos as u64,
-                    record,
-                    needed: 9,
-                    available: 0,
-                });
-            }
+            let remaining = file_len - pos;
             if remaining < 9 {
                 return Err(BagError::Truncated {
                     path: path.to_path_buf(),
-                    offset: pos as u64,
+                    offset: pos,
                     record,
                     needed: 9,
-                    available: remaining as u64,
+                    available: remaining,
                 });
             }
-            let opcode = bytes[pos];
+            src.read_at(pos, &mut head).map_err(io)?;
+            let opcode = head[0];
             let mut len_bytes = [0u8; 8];
-            len_bytes.copy_from_slice(&bytes[pos + 1..pos + 9]);
+            len_bytes.copy_from_slice(&head[1..9]);
             let len = u64::from_le_bytes(len_bytes);
-            if len > (remaining - 9) as u64 {
+            if len > remaining - 9 {
                 return Err(BagError::Truncated {
                     path: path.to_path_buf(),
-                    offset: pos as u64,
+                    offset: pos,
                     record,
                     needed: len.saturating_add(9),
-                    available: remaining as u64,
+                    available: remaining,
                 });
             }
-            // len fits in the buffer, hence in usize
-            let body = &bytes[pos + 9..pos + 9 + len as usize];
+            // len fits in the file; a record is read whole (at most the largest chunk)
+            let body = src.body(pos + 9, len as usize, &mut buf).map_err(io)?;
             let corrupt = |what: String| BagError::Corrupt {
                 path: path.to_path_buf(),
-                offset: pos as u64,
+                offset: pos,
                 record,
                 opcode,
                 what,
             };
             check_lengths(opcode, body).map_err(corrupt)?;
+            let at = RecordRef {
+                file: file_index,
+                offset: pos,
+                len,
+                record,
+                chunk: opcode == OP_CHUNK,
+                start: 0,
+            };
             match opcode {
                 OP_HEADER => match mcap::parse_record(opcode, body) {
                     Ok(Record::Header(h)) => {
@@ -424,33 +509,35 @@ impl BagReader {
                     Err(e) => return Err(corrupt(format!("header: {e}"))),
                 },
                 OP_FOOTER => {
-                    let end = pos + 9 + len as usize;
-                    let tail = &bytes[end..];
-                    if tail.len() < magic.len() {
+                    let end = pos + 9 + len;
+                    let available = file_len - end;
+                    if available < magic.len() as u64 {
                         return Err(BagError::Truncated {
                             path: path.to_path_buf(),
-                            offset: end as u64,
+                            offset: end,
                             record: record + 1,
                             needed: magic.len() as u64,
-                            available: tail.len() as u64,
+                            available,
                         });
                     }
-                    if &tail[..magic.len()] != magic {
+                    let mut tail = [0u8; 8];
+                    src.read_at(end, &mut tail).map_err(io)?;
+                    if &tail[..] != magic {
                         return Err(corrupt("footer not followed by the MCAP magic".into()));
                     }
                     return Ok(());
                 }
                 OP_SCHEMA | OP_CHANNEL | OP_MESSAGE => {
                     let mut pending = Vec::new();
-                    self.handle_record(&mut state, opcode, body, topics, &mut pending)
+                    self.handle_record(state, opcode, body, topics, &mut pending, (record, 0))
                         .map_err(corrupt)?;
-                    self.commit(topics, pending);
+                    self.commit(topics, pending, at);
                 }
                 OP_CHUNK => {
                     let mut pending = Vec::new();
-                    self.handle_chunk(&mut state, body, topics, &mut pending)
+                    self.handle_chunk(state, body, topics, &mut pending, record)
                         .map_err(corrupt)?;
-                    self.commit(topics, pending);
+                    self.commit(topics, pending, at);
                 }
                 OP_METADATA => match mcap::parse_record(opcode, body) {
                     Ok(Record::Metadata(m)) => {
@@ -465,7 +552,7 @@ impl BagReader {
                 },
                 _ => {}
             }
-            pos += 9 + len as usize;
+            pos += 9 + len;
             record += 1;
         }
     }
@@ -473,13 +560,30 @@ impl BagReader {
     /// Keeps the messages of a record or chunk that was read whole, and counts them. A
     /// chunk damaged half way is dropped whole, counts included (they used to be
     /// counted as they were parsed, so a damaged chunk left counts without messages).
-    fn commit(&mut self, topics: &mut BTreeMap<String, TopicSummary>, pending: Vec<BagMessage>) {
+    /// In index mode the record's place is kept instead of its messages.
+    fn commit(
+        &mut self,
+        topics: &mut BTreeMap<String, TopicSummary>,
+        pending: Vec<BagMessage>,
+        mut at: RecordRef,
+    ) {
         for m in &pending {
             if let Some(t) = topics.get_mut(&*m.topic) {
                 t.message_count += 1;
             }
         }
-        self.messages.extend(pending);
+        match &mut self.index {
+            None => self.messages.extend(pending),
+            Some(index) => {
+                if let Some(start) = pending.iter().map(|m| m.log_time).min() {
+                    at.start = start;
+                    let end = pending.iter().map(|m| m.log_time).max();
+                    index.last_log_time = index.last_log_time.max(end);
+                    index.messages += pending.len() as u64;
+                    index.records.push(at);
+                }
+            }
+        }
     }
 
     fn handle_chunk(
@@ -488,62 +592,9 @@ impl BagReader {
         body: &[u8],
         topics: &mut BTreeMap<String, TopicSummary>,
         pending: &mut Vec<BagMessage>,
+        record: u64,
     ) -> Result<(), String> {
-        let (header, data) = match mcap::parse_record(OP_CHUNK, body) {
-            Ok(Record::Chunk { header, data }) => (header, data),
-            Ok(_) => return Err("not a chunk".into()),
-            Err(e) => return Err(format!("chunk: {e}")),
-        };
-        if header.uncompressed_size > MAX_CHUNK {
-            return Err(format!(
-                "chunk claims {} bytes uncompressed (limit {MAX_CHUNK})",
-                header.uncompressed_size
-            ));
-        }
-        let size = usize::try_from(header.uncompressed_size).map_err(|e| e.to_string())?;
-        // The header's size is a claim, not a fact: a damaged or hostile chunk of a few
-        // bytes can say 1 GiB. Decompress as a stream, reading at most size + 1 bytes,
-        // into a buffer that grows with what actually comes out.
-        let inflate = |reader: &mut dyn Read, what: &str| -> Result<Vec<u8>, String> {
-            let mut out = Vec::with_capacity(size.min(data.len().saturating_mul(16) + 4096));
-            reader
-                .take(header.uncompressed_size + 1)
-                .read_to_end(&mut out)
-                .map_err(|e| format!("{what} decompression failed: {e}"))?;
-            Ok(out)
-        };
-        let owned;
-        let content: &[u8] = match header.compression.as_str() {
-            "" => &data,
-            "zstd" => {
-                let mut decoder = zstd::stream::read::Decoder::with_buffer(&data[..])
-                    .map_err(|e| format!("zstd decompression failed: {e}"))?;
-                owned = inflate(&mut decoder, "zstd")?;
-                &owned
-            }
-            "lz4" => {
-                let mut decoder = lz4::Decoder::new(&data[..])
-                    .map_err(|e| format!("lz4 decompression failed: {e}"))?;
-                owned = inflate(&mut decoder, "lz4")?;
-                &owned
-            }
-            other => return Err(format!("unsupported chunk compression {other:?}")),
-        };
-        if content.len() != size {
-            return Err(format!(
-                "chunk holds {} bytes uncompressed, header says {size}",
-                content.len()
-            ));
-        }
-        if header.uncompressed_crc != 0 {
-            let crc = crc32fast::hash(content);
-            if crc != header.uncompressed_crc {
-                return Err(format!(
-                    "chunk CRC mismatch (stored {:08x}, computed {crc:08x})",
-                    header.uncompressed_crc
-                ));
-            }
-        }
+        let content = decompress_chunk(body)?;
         let mut pos = 0usize;
         while pos < content.len() {
             let rest = content.len() - pos;
@@ -561,7 +612,7 @@ impl BagReader {
             }
             let inner = &content[pos + 9..pos + 9 + len as usize];
             if matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
-                self.handle_record(state, opcode, inner, topics, pending)
+                self.handle_record(state, opcode, inner, topics, pending, (record, pos as u64))
                     .map_err(|e| format!("at chunk offset {pos}: {e}"))?;
             }
             pos += 9 + len as usize;
@@ -576,6 +627,7 @@ impl BagReader {
         body: &[u8],
         topics: &mut BTreeMap<String, TopicSummary>,
         pending: &mut Vec<BagMessage>,
+        at: (u64, u64),
     ) -> Result<(), String> {
         check_lengths(opcode, body)?;
         let rec = mcap::parse_record(opcode, body).map_err(|e| e.to_string())?;
@@ -592,11 +644,12 @@ impl BagReader {
                     return Ok(());
                 }
                 let usable = self.channel_usable(state, &ch, topics);
-                state.channels.insert(ch.id, ChannelRec { usable });
+                state.channels.insert(ch.id, ChannelRec { usable, at });
             }
             Record::Message { header, data } => match state.channels.get(&header.channel_id) {
                 Some(ChannelRec {
                     usable: Some((topic, type_name)),
+                    ..
                 }) => {
                     pending.push(BagMessage {
                         topic: topic.clone(),
@@ -604,10 +657,14 @@ impl BagReader {
                         log_time: header.log_time,
                         publish_time: header.publish_time,
                         sequence: header.sequence,
-                        data: data.into_owned(),
+                        data: if state.keep_data {
+                            data.into_owned()
+                        } else {
+                            Vec::new()
+                        },
                     });
                 }
-                Some(ChannelRec { usable: None }) => {}
+                Some(ChannelRec { usable: None, .. }) => {}
                 None => {
                     if !state.warned_unknown.contains(&header.channel_id) {
                         state.warned_unknown.push(header.channel_id);
@@ -771,6 +828,64 @@ impl BagReader {
     pub fn embedded_metadata(&self) -> &[String] {
         &self.embedded_metadata
     }
+}
+
+/// A chunk record's content, decompressed and checked against the header's size and
+/// CRC.
+pub(super) fn decompress_chunk(body: &[u8]) -> Result<std::borrow::Cow<'_, [u8]>, String> {
+    let (header, data) = match mcap::parse_record(OP_CHUNK, body) {
+        Ok(Record::Chunk { header, data }) => (header, data),
+        Ok(_) => return Err("not a chunk".into()),
+        Err(e) => return Err(format!("chunk: {e}")),
+    };
+    if header.uncompressed_size > MAX_CHUNK {
+        return Err(format!(
+            "chunk claims {} bytes uncompressed (limit {MAX_CHUNK})",
+            header.uncompressed_size
+        ));
+    }
+    let size = usize::try_from(header.uncompressed_size).map_err(|e| e.to_string())?;
+    // The header's size is a claim, not a fact: a damaged or hostile chunk of a few
+    // bytes can say 1 GiB. Decompress as a stream, reading at most size + 1 bytes,
+    // into a buffer that grows with what actually comes out.
+    let inflate = |reader: &mut dyn Read, what: &str| -> Result<Vec<u8>, String> {
+        let mut out = Vec::with_capacity(size.min(data.len().saturating_mul(16) + 4096));
+        reader
+            .take(header.uncompressed_size + 1)
+            .read_to_end(&mut out)
+            .map_err(|e| format!("{what} decompression failed: {e}"))?;
+        Ok(out)
+    };
+    let content: std::borrow::Cow<'_, [u8]> = match header.compression.as_str() {
+        "" => data,
+        "zstd" => {
+            let mut decoder = zstd::stream::read::Decoder::with_buffer(&data[..])
+                .map_err(|e| format!("zstd decompression failed: {e}"))?;
+            std::borrow::Cow::Owned(inflate(&mut decoder, "zstd")?)
+        }
+        "lz4" => {
+            let mut decoder = lz4::Decoder::new(&data[..])
+                .map_err(|e| format!("lz4 decompression failed: {e}"))?;
+            std::borrow::Cow::Owned(inflate(&mut decoder, "lz4")?)
+        }
+        other => return Err(format!("unsupported chunk compression {other:?}")),
+    };
+    if content.len() != size {
+        return Err(format!(
+            "chunk holds {} bytes uncompressed, header says {size}",
+            content.len()
+        ));
+    }
+    if header.uncompressed_crc != 0 {
+        let crc = crc32fast::hash(&content);
+        if crc != header.uncompressed_crc {
+            return Err(format!(
+                "chunk CRC mismatch (stored {:08x}, computed {crc:08x})",
+                header.uncompressed_crc
+            ));
+        }
+    }
+    Ok(content)
 }
 
 /// Checks that every length-prefixed string (and string map) in the fixed part of a record

@@ -8,6 +8,8 @@ use crate::io::msgs::{
     split_schema_text, type_hash_with,
 };
 
+mod stream;
+
 fn fixtures() -> PathBuf {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/rosbag2");
     assert!(

@@ -1,0 +1,87 @@
+//! Where the bag reader takes its bytes from: a file read record by record (positional
+//! reads, so memory holds one record at a time, never the file), or bytes in memory.
+
+use std::fs::File;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::Path;
+
+use super::error::BagError;
+
+/// Random access to an MCAP file's bytes.
+pub(super) trait Source {
+    /// Length in bytes.
+    fn len(&self) -> u64;
+    /// Fills `buf` from `offset`.
+    fn read_at(&mut self, offset: u64, buf: &mut [u8]) -> std::io::Result<()>;
+    /// `len` bytes from `offset`, read into `buf` (reused) or borrowed.
+    fn body<'a>(
+        &'a mut self,
+        offset: u64,
+        len: usize,
+        buf: &'a mut Vec<u8>,
+    ) -> std::io::Result<&'a [u8]> {
+        buf.resize(len, 0);
+        self.read_at(offset, buf)?;
+        Ok(&buf[..])
+    }
+}
+
+impl Source for &[u8] {
+    fn len(&self) -> u64 {
+        <[u8]>::len(self) as u64
+    }
+
+    fn read_at(&mut self, offset: u64, buf: &mut [u8]) -> std::io::Result<()> {
+        let start = usize::try_from(offset).map_err(std::io::Error::other)?;
+        let bytes = self
+            .get(start..start.saturating_add(buf.len()))
+            .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::UnexpectedEof))?;
+        buf.copy_from_slice(bytes);
+        Ok(())
+    }
+
+    fn body<'a>(
+        &'a mut self,
+        offset: u64,
+        len: usize,
+        _buf: &'a mut Vec<u8>,
+    ) -> std::io::Result<&'a [u8]> {
+        let start = usize::try_from(offset).map_err(std::io::Error::other)?;
+        self.get(start..start.saturating_add(len))
+            .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::UnexpectedEof))
+    }
+}
+
+/// A file, with its length taken when opened.
+pub(super) struct FileSource {
+    file: File,
+    len: u64,
+}
+
+impl FileSource {
+    /// Opens `path` for reading.
+    ///
+    /// # Errors
+    /// [`BagError::Io`].
+    pub(super) fn open(path: &Path) -> Result<Self, BagError> {
+        let io = |source| BagError::Io {
+            path: path.to_path_buf(),
+            what: "reading MCAP file",
+            source,
+        };
+        let file = File::open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        Ok(Self { file, len })
+    }
+}
+
+impl Source for FileSource {
+    fn len(&self) -> u64 {
+        self.len
+    }
+
+    fn read_at(&mut self, offset: u64, buf: &mut [u8]) -> std::io::Result<()> {
+        self.file.seek(SeekFrom::Start(offset))?;
+        self.file.read_exact(buf)
+    }
+}
