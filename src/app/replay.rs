@@ -6,6 +6,7 @@
 
 mod nominal;
 mod summary;
+mod threads;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -13,7 +14,7 @@ use std::path::{Path, PathBuf};
 use crate::estimation::estimator::{AXES, Source};
 use crate::estimation::units::{DEG_PER_HOUR, ns_to_s};
 use crate::io::bag::{
-    BagError, BagMessage, BagReader, BagWriter, Compression, Layout, Options, Qos, TopicId,
+    BagError, BagMessage, BagStream, BagWriter, Compression, Layout, Options, Qos, TopicId,
 };
 use crate::io::msgs::{DiagnosticArray, InsHealth, NominalEstimate};
 use crate::io::pipeline::{Output, Pipeline};
@@ -22,6 +23,7 @@ use crate::params::{ParamError, Params, VelocityMsgType};
 
 use nominal::NominalFilters;
 pub use summary::{FinalChannel, LevelChange, ReplaySummary};
+use threads::{Op, OutputTopics, Writer};
 
 /// Decode errors quoted one by one in a summary; the rest are only counted.
 const MAX_QUOTED_ERRORS: usize = 20;
@@ -105,10 +107,14 @@ pub struct ReplayOptions {
     pub with_nominal: bool,
 }
 
-/// Replays `input` (a rosbag2 directory or a bare `.mcap`, read with
-/// [`BagReader::open_recover`], messages in log-time order) through the
+/// Replays `input` (a rosbag2 directory or a bare `.mcap`, read as a [`BagStream`]:
+/// messages in log-time order, memory bounded by the bag's chunks) through the
 /// [`Pipeline`], writing the input topics it used (copied as they are),
 /// [`topics::TRUTH`] if present, [`topics::STATE_IN_BAG`] and [`topics::DIAGNOSTICS`].
+///
+/// Reading, estimation and writing run on three threads joined by bounded channels
+/// (see `threads.rs`); the output is written in the order a single thread would
+/// write it, so the same bag and parameters give the same bytes.
 ///
 /// Damage in the bag (truncation, a corrupt record) and undecodable messages are
 /// reported in the summary, naming file, topic and position; what is valid is still
@@ -121,19 +127,19 @@ pub struct ReplayOptions {
 /// update could be made (the output is written); [`ReplayError::Write`].
 pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, ReplayError> {
     let mut pipeline = Pipeline::new(&opts.params)?;
-    let reader = BagReader::open_recover(input).map_err(ReplayError::Open)?;
-    let bag_notes = reader_notes(&reader);
-    check_input_topics(input, &reader, &pipeline, &opts.params, &bag_notes)?;
-    let mut out = Outputs::create(&reader, &mut pipeline, opts)?;
-    let messages = reader.messages();
-    let start_ns = messages.first().map_or(0, |m| m.log_time);
-    let end_ns = messages.last().map_or(0, |m| m.log_time);
+    let stream = BagStream::open(input).map_err(ReplayError::Open)?;
+    let bag_notes = reader_notes(&stream);
+    check_input_topics(input, &stream, &pipeline, &opts.params, &bag_notes)?;
+    let (w, mut out) = Outputs::create(&stream, &mut pipeline, opts)?;
+    let total = stream.message_count();
+    let start_ns = stream.first_log_time().unwrap_or(0);
+    let end_ns = stream.last_log_time().unwrap_or(0);
     let mut summary = ReplaySummary {
         input: input.to_path_buf(),
         output: PathBuf::new(),
         ins_topic: pipeline.ins_topic().to_string(),
         aid_topic: pipeline.aid_topic().to_string(),
-        messages_read: messages.len() as u64,
+        messages_read: total,
         input_messages: 0,
         states: 0,
         diagnostics: 0,
@@ -146,7 +152,7 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
         bag_notes,
     };
     let mut errors = DecodeErrors {
-        file: reader
+        file: stream
             .files()
             .first()
             .cloned()
@@ -155,20 +161,39 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
         index: [0; 2],
         count: 0,
     };
-    let bar = progress_bar(opts.progress, messages.len());
-    for (i, m) in messages.iter().enumerate() {
-        if let Some(b) = &bar
-            && i % 4096 == 0
-        {
-            b.set_position(i as u64);
+    let bar = progress_bar(opts.progress, usize::try_from(total).unwrap_or(usize::MAX));
+    let output_path = opts.output.path.clone();
+    let written = std::thread::scope(|scope| {
+        let (rx, _reader) = threads::spawn_reader(scope, stream);
+        let mut writer = Writer::spawn(scope, w, out.topics);
+        let mut i = 0u64;
+        for batch in rx {
+            let batch = match batch {
+                Ok(b) => b,
+                Err(e) => {
+                    summary.bag_notes.push(format!(
+                        "reading stopped: {e}; the messages before were replayed"
+                    ));
+                    break;
+                }
+            };
+            for m in batch {
+                if let Some(b) = &bar
+                    && i % 4096 == 0
+                {
+                    b.set_position(i);
+                }
+                i += 1;
+                out.message(m, &mut pipeline, &mut summary, &mut errors, &mut writer);
+            }
         }
-        out.message(m, &mut pipeline, &mut summary, &mut errors)?;
-    }
+        writer.finish(&output_path)
+    });
     if let Some(b) = bar {
         b.finish_and_clear();
     }
     errors.close(&mut summary);
-    summary.output = out.w.finish().map_err(ReplayError::Write)?.mcap_path;
+    summary.output = written.map_err(ReplayError::Write)?.mcap_path;
     summary.counters = *pipeline.estimator().counters();
     summary.channels = final_channels(&pipeline);
     if summary.states == 0 {
@@ -178,14 +203,13 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
 }
 
 /// The reader's damage and notes, as the summary quotes them.
-fn reader_notes(reader: &BagReader) -> Vec<String> {
+fn reader_notes(reader: &BagStream) -> Vec<String> {
     let mut notes: Vec<String> = reader.damage().iter().map(ToString::to_string).collect();
     if !notes.is_empty() {
-        let last = reader.messages().iter().map(|m| m.log_time).max();
-        notes.push(match last {
+        notes.push(match reader.last_log_time() {
             Some(t) => format!(
                 "{} message(s) before the damage were read (up to log time {t} ns) and replayed",
-                reader.messages().len()
+                reader.message_count()
             ),
             None => "no message could be read before the damage".to_string(),
         });
@@ -194,7 +218,7 @@ fn reader_notes(reader: &BagReader) -> Vec<String> {
     notes
 }
 
-fn topic_problem(reader: &BagReader, key: &str, name: &str, ty: VelocityMsgType) -> Option<String> {
+fn topic_problem(reader: &BagStream, key: &str, name: &str, ty: VelocityMsgType) -> Option<String> {
     match reader.topic(name) {
         None => Some(format!("topic {name} ({key}) is not in the bag")),
         Some(t) if t.type_name != ty.ros_name() => Some(format!(
@@ -212,7 +236,7 @@ fn topic_problem(reader: &BagReader, key: &str, name: &str, ty: VelocityMsgType)
 /// otherwise nothing is written and the error lists what the bag does have.
 fn check_input_topics(
     input: &Path,
-    reader: &BagReader,
+    reader: &BagStream,
     pipeline: &Pipeline,
     params: &Params,
     bag_notes: &[String],
@@ -260,22 +284,20 @@ fn progress_bar(wanted: bool, messages: usize) -> Option<indicatif::ProgressBar>
     })
 }
 
-/// The results bag: the copied input topics, the outputs, and the optional plain
-/// nominal filter.
+/// The results bag's topics: the copied input topics, the outputs, and the optional
+/// plain nominal filter.
 struct Outputs {
-    w: BagWriter,
     copied: Vec<(String, TopicId)>,
-    state: TopicId,
-    diagnostics: TopicId,
-    nominal: Option<(TopicId, NominalFilters)>,
+    topics: OutputTopics,
+    nominal: Option<NominalFilters>,
 }
 
 impl Outputs {
     fn create(
-        reader: &BagReader,
+        reader: &BagStream,
         pipeline: &mut Pipeline,
         opts: &ReplayOptions,
-    ) -> Result<Self, ReplayError> {
+    ) -> Result<(BagWriter, Self), ReplayError> {
         let mut w = opts.output.create()?;
         // Copy the topics used, as recorded (schema, QoS, hash).
         let mut copied = Vec::new();
@@ -291,56 +313,74 @@ impl Outputs {
         let diagnostics = w
             .add_topic_for::<DiagnosticArray>(topics::DIAGNOSTICS, &[Qos::default()])
             .map_err(ReplayError::Write)?;
-        let nominal = if opts.with_nominal {
+        let (nominal_id, nominal) = if opts.with_nominal {
             pipeline.keep_updates(true);
             let id = w
                 .add_topic_for::<NominalEstimate>(topics::NOMINAL, &[Qos::default()])
                 .map_err(ReplayError::Write)?;
-            Some((id, NominalFilters::new(&opts.params.estimator)))
+            (Some(id), Some(NominalFilters::new(&opts.params.estimator)))
         } else {
-            None
+            (None, None)
         };
-        Ok(Self {
+        Ok((
             w,
-            copied,
-            state,
-            diagnostics,
-            nominal,
-        })
+            Self {
+                copied,
+                topics: OutputTopics {
+                    state,
+                    diagnostics,
+                    nominal: nominal_id,
+                },
+                nominal,
+            },
+        ))
     }
 
     /// One message of the input bag: copied if its topic is kept, through the pipeline
-    /// if it is an input, and what that produced written or summarised.
+    /// if it is an input, and what that produced queued for writing or summarised.
     fn message(
         &mut self,
-        m: &BagMessage,
+        m: BagMessage,
         pipeline: &mut Pipeline,
         summary: &mut ReplaySummary,
         errors: &mut DecodeErrors,
-    ) -> Result<(), ReplayError> {
+        w: &mut Writer<'_>,
+    ) {
         let Some(&(_, id)) = self.copied.iter().find(|(n, _)| **n == *m.topic) else {
-            return Ok(());
+            return;
         };
-        self.w
-            .write(id, m.log_time, m.publish_time, &m.data)
-            .map_err(ReplayError::Write)?;
         let Some(source) = pipeline.source_of(&m.topic) else {
-            return Ok(());
+            w.push(Op::Copy {
+                topic: id,
+                log_time: m.log_time,
+                publish_time: m.publish_time,
+                data: m.data,
+            });
+            return;
         };
         let time_ns = i64::try_from(m.log_time).unwrap_or(i64::MAX);
         summary.input_messages += 1;
-        for o in pipeline.on_message(&m.topic, time_ns, &m.data) {
+        let outputs = pipeline.on_message(&m.topic, time_ns, &m.data);
+        let updates = match self.nominal {
+            Some(_) => pipeline.take_updates(),
+            None => Vec::new(),
+        };
+        let log_time = m.log_time;
+        // The input itself is written before what it produced, as it always was.
+        w.push(Op::Copy {
+            topic: id,
+            log_time,
+            publish_time: m.publish_time,
+            data: m.data,
+        });
+        for o in outputs {
             match o {
                 Output::State(h) => {
-                    self.w
-                        .write_msg(self.state, m.log_time, m.log_time, &*h)
-                        .map_err(ReplayError::Write)?;
+                    w.push(Op::State(log_time, h));
                     summary.states += 1;
                 }
                 Output::Diagnostics(d) => {
-                    self.w
-                        .write_msg(self.diagnostics, m.log_time, m.log_time, &d)
-                        .map_err(ReplayError::Write)?;
+                    w.push(Op::Diagnostics(log_time, d));
                     summary.diagnostics += 1;
                 }
                 Output::LevelChanged {
@@ -358,22 +398,18 @@ impl Outputs {
                     reason,
                 }),
                 Output::DecodeError { topic, error, .. } => {
-                    errors.quote(summary, source, m, &topic, &error);
+                    errors.quote(summary, source, log_time, &topic, &error);
                 }
                 Output::Rejected { .. } | Output::Reset { .. } => {}
             }
         }
-        if let Some((id, filters)) = &mut self.nominal {
-            for u in pipeline.take_updates() {
-                let msg = filters.step(&u);
-                self.w
-                    .write_msg(*id, m.log_time, m.log_time, &msg)
-                    .map_err(ReplayError::Write)?;
+        if let Some(filters) = &mut self.nominal {
+            for u in updates {
+                w.push(Op::Nominal(log_time, filters.step(&u)));
                 summary.nominal += 1;
             }
         }
         errors.index[usize::from(source == Source::Aid)] += 1;
-        Ok(())
     }
 }
 
@@ -392,7 +428,7 @@ impl DecodeErrors {
         &mut self,
         summary: &mut ReplaySummary,
         source: Source,
-        m: &BagMessage,
+        log_time: u64,
         topic: &str,
         error: &str,
     ) {
@@ -402,8 +438,8 @@ impl DecodeErrors {
                 "{}: topic {topic}: message #{} of the topic at log time {} ns ({:.3} s from start): {error}",
                 self.file.display(),
                 self.index[usize::from(source == Source::Aid)],
-                m.log_time,
-                ns_to_s(i64::try_from(m.log_time - self.start_ns).unwrap_or(0)),
+                log_time,
+                ns_to_s(i64::try_from(log_time - self.start_ns).unwrap_or(0)),
             ));
         }
     }

@@ -117,6 +117,12 @@ impl BagStream {
         self.messages
     }
 
+    /// The smallest log time among them, ns.
+    #[must_use]
+    pub fn first_log_time(&self) -> Option<u64> {
+        self.records.first().map(|r| r.start)
+    }
+
     /// The largest log time among them, ns.
     #[must_use]
     pub fn last_log_time(&self) -> Option<u64> {
