@@ -245,8 +245,15 @@ struct SimulateArgs {
 
 #[derive(Debug, Args)]
 struct ReplayArgs {
-    /// Input bag: a rosbag2 directory or a `.mcap` file.
-    input: PathBuf,
+    /// Input bag: a rosbag2 directory or a `.mcap` file. Several bags, or a directory
+    /// of bags, replay as a fleet: one bag per worker, the outputs in the --output
+    /// directory under each bag's name, one summary line per bag and a total.
+    #[arg(required = true, num_args = 1..)]
+    input: Vec<PathBuf>,
+    /// Workers for a fleet of bags (default: the machine's cores); given with one bag,
+    /// it makes that a fleet of one (output in the --output directory).
+    #[arg(long)]
+    jobs: Option<usize>,
     #[command(flatten)]
     out: OutputArgs,
     /// Print the summary as JSON.
@@ -481,9 +488,14 @@ fn simulate_cmd(a: &SimulateArgs) -> Result<(), ReplayError> {
 }
 
 fn replay_cmd(a: &ReplayArgs) -> Result<(), ReplayError> {
+    let fleet =
+        a.input.len() > 1 || a.jobs.is_some() || a.input.iter().any(|p| replay::is_fleet_dir(p));
+    if fleet {
+        return fleet_cmd(a);
+    }
     let params = a.out.params()?;
     let summary = replay::replay(
-        &a.input,
+        &a.input[0],
         &ReplayOptions {
             params,
             output: a.out.bag_output(),
@@ -503,6 +515,40 @@ fn replay_cmd(a: &ReplayArgs) -> Result<(), ReplayError> {
         print!("{summary}");
     }
     Ok(())
+}
+
+/// Several bags: replayed on `--jobs` workers; exit code 1 when any bag failed.
+fn fleet_cmd(a: &ReplayArgs) -> Result<(), ReplayError> {
+    let bags = replay::expand_inputs(&a.input)?;
+    let jobs = match a.jobs {
+        Some(0) => return Err(ReplayError::Usage("--jobs must be at least 1".into())),
+        Some(n) => n,
+        None => std::thread::available_parallelism().map_or(1, usize::from),
+    };
+    let opts = ReplayOptions {
+        params: a.out.params()?,
+        output: a.out.bag_output(),
+        progress: false,
+        with_nominal: a.with_nominal,
+    };
+    let summary = replay::replay_fleet(&bags, &opts, jobs)?;
+    if a.json {
+        let text = serde_json::to_string_pretty(&replay::fleet_json(&summary))
+            .map_err(|e| ReplayError::Usage(format!("cannot print the summary as JSON: {e}")))?;
+        println!("{text}");
+    } else {
+        print!("{summary}");
+    }
+    match summary.failed() {
+        0 => Ok(()),
+        n => Err(ReplayError::NothingToProcess {
+            file: a.out.output.clone(),
+            reason: format!(
+                "{n} of {} bag(s) failed (see the summary)",
+                summary.items.len()
+            ),
+        }),
+    }
 }
 
 fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {

@@ -4,6 +4,7 @@
 //! Deterministic: the same input bag and parameters give the same bytes out. Nothing
 //! here reads a clock.
 
+mod fleet;
 mod nominal;
 mod summary;
 mod threads;
@@ -21,6 +22,7 @@ use crate::io::pipeline::{Output, Pipeline};
 use crate::io::topics;
 use crate::params::{ParamError, Params, VelocityMsgType};
 
+pub use fleet::{FleetItem, FleetSummary, expand_inputs, fleet_json, is_fleet_dir, replay_fleet};
 use nominal::NominalFilters;
 pub use summary::{FinalChannel, LevelChange, ReplaySummary};
 use threads::{Op, OutputTopics, Writer};
