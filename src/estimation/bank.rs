@@ -26,12 +26,10 @@
 mod cells;
 mod tracks;
 
-use std::ops::Range;
-
 use nalgebra::{Matrix4, Vector4};
 
-use self::cells::{Cells, RowPhi, Simd};
-use self::tracks::{RowQ, Scratch, Tracks};
+use self::cells::{CellPhi, Cells, Simd};
+use self::tracks::{CellQ, Tracks};
 use crate::estimation::kalman::{
     Innovation, KalmanError, StepKey, initial_covariance, propagate_state,
 };
@@ -140,10 +138,10 @@ struct CacheSlot {
     dt_ns: i64,
     /// One per tau row, then the nominal tau.
     rows: Vec<Discrete>,
-    /// The same rows' `Phi` as the cell loops read it.
-    phis: Vec<RowPhi>,
-    /// The same rows' process noise as the track blocks read it.
-    qs: Vec<RowQ>,
+    /// Each cell's `Phi`, as the cell loops read it.
+    phi: CellPhi,
+    /// Each cell's process noise, as the track loops read it.
+    q: CellQ,
     /// Forgetting factor exp(-dt / T_f).
     lambda: f64,
 }
@@ -176,8 +174,8 @@ pub struct Bank {
     cells: Cells,
     /// Discretisation row of each cell.
     row: Vec<u16>,
-    /// The cells of each discretisation row (contiguous).
-    row_cells: Vec<Range<usize>>,
+    /// `sigma_scaled^2` of each cell ((deg/h)^2): selects its Qd.
+    ss: Vec<f64>,
     /// Per column, the cell with the largest L_f.
     best_f: [usize; MAX_COLUMNS],
     cache: Vec<CacheSlot>,
@@ -219,18 +217,14 @@ impl Bank {
             sigmas.push(sigma * Scaling::D[DW]);
             row.push(i as u16);
         }
-        let row_cells = (0..nt)
-            .map(|i| i * ns..(i + 1) * ns)
-            .chain(std::iter::once(n - 1..n))
-            .collect();
         Self {
-            tracks: Tracks::new(&p0s, &sigmas, cfg.gain_freeze_tolerance),
+            tracks: Tracks::new(&p0s, cfg.gain_freeze_tolerance),
+            ss: sigmas.iter().map(|s| s * s).collect(),
             n,
             cfg,
             columns,
             cells: Cells::new(n, columns),
             row,
-            row_cells,
             best_f: [n - 1; MAX_COLUMNS],
             cache: Vec::with_capacity(CACHE_SLOTS),
             steps: 0,
@@ -249,13 +243,19 @@ impl Bank {
                 n: self.n,
                 cells: self.cells.column(c),
                 row: self.row.clone(),
-                row_cells: self.row_cells.clone(),
+                ss: self.ss.clone(),
                 best_f: [self.best_f[c], 0],
                 cache: self.cache.clone(),
                 steps: self.steps,
                 simd: self.simd,
             })
             .collect()
+    }
+
+    /// Runs the loops compiled for `simd` (the tests try every variant).
+    #[cfg(test)]
+    fn set_simd(&mut self, simd: Simd) {
+        self.simd = simd;
     }
 
     /// The configuration.
@@ -303,8 +303,8 @@ impl Bank {
             .collect();
         let slot = CacheSlot {
             dt_ns,
-            phis: rows.iter().map(|d| RowPhi::new(&d.phi)).collect(),
-            qs: rows.iter().map(RowQ::new).collect(),
+            phi: CellPhi::new(&rows.iter().map(|d| d.phi).collect::<Vec<_>>(), &self.row),
+            q: CellQ::new(&rows, &self.row, &self.ss),
             rows,
             lambda: (-dt / self.cfg.forgetting_time).exp(),
         };
@@ -371,7 +371,7 @@ impl Bank {
             let s = if self.tracks.frozen_for(i, key) {
                 self.cells.s(i)
             } else {
-                self.tracks.peek_s(i, &slot.phis[row], &slot.qs[row], r)
+                self.tracks.peek_s(i, &slot.phi, &slot.q, r)
             };
             selected[c] = Innovation {
                 nu: z[c] - x[DV],
@@ -384,18 +384,13 @@ impl Bank {
         }
         let lambda = slot.lambda;
         if !pass[0] {
-            let mut scratch = Scratch::default();
-            for ((phi, q), cells) in slot.phis.iter().zip(&slot.qs).zip(&self.row_cells) {
-                self.tracks
-                    .skip_row(self.simd, cells.clone(), phi, q, key, &mut scratch);
-            }
+            self.tracks
+                .skip(self.simd, &slot.phi, &slot.q, key, &self.cells);
             // Forgetting is in time: it goes on without evidence (the same factor
             // for every cell keeps the selected cell), so a gated sample amounts
             // to a missing one.
-            for (phi, cells) in slot.phis.iter().zip(&self.row_cells) {
-                for c in 0..cols {
-                    self.cells.predict(self.simd, c, cells.clone(), phi, lambda);
-                }
+            for c in 0..cols {
+                self.cells.predict(self.simd, c, &slot.phi, lambda);
             }
             return Ok(BankStep::Gated { selected });
         }
@@ -403,20 +398,15 @@ impl Bank {
         // frozen track's predict and update leave it as it is); their new gains go
         // into the cells' arrays.
         let mut failed: Vec<(usize, KalmanError)> = Vec::new();
-        let mut scratch = Scratch::default();
-        for ((phi, q), cells) in slot.phis.iter().zip(&slot.qs).zip(&self.row_cells) {
-            self.tracks.update_row(
-                self.simd,
-                cells.clone(),
-                phi,
-                q,
-                key,
-                r,
-                &mut self.cells,
-                &mut failed,
-                &mut scratch,
-            );
-        }
+        self.tracks.update(
+            self.simd,
+            &slot.phi,
+            &slot.q,
+            key,
+            r,
+            &mut self.cells,
+            &mut failed,
+        );
         // The state side, every cell: a cell whose update failed is only predicted
         // and takes no evidence (its values from before are put back around the
         // loop: failures are not reachable with r > 0).
@@ -425,24 +415,22 @@ impl Bank {
             .map(|&(i, _)| {
                 let v: [_; MAX_COLUMNS] = std::array::from_fn(|c| {
                     (c < cols)
-                        .then(|| (self.cells.x(c, i), self.cells.lc[c][i], self.cells.lf[c][i]))
+                        .then(|| (self.cells.x(c, i), self.cells.lc(c)[i], self.cells.lf(c)[i]))
                 });
                 v
             })
             .collect();
-        for (phi, cells) in slot.phis.iter().zip(&self.row_cells) {
-            for (c, &zc) in z[..cols].iter().enumerate() {
-                self.cells
-                    .update(self.simd, c, cells.clone(), phi, zc, lambda);
-            }
+        for (c, &zc) in z[..cols].iter().enumerate() {
+            self.cells.update(self.simd, c, &slot.phi, zc, lambda);
         }
         for (&(i, _), v) in failed.iter().zip(&before) {
             let d = &slot.rows[self.row[i] as usize];
             for (c, v) in v.iter().enumerate() {
                 if let Some((x, lc, lf)) = v {
                     self.cells.set_x(c, i, &propagate_state(&d.phi, x));
-                    self.cells.lc[c][i] = *lc;
-                    self.cells.lf[c][i] = *lf;
+                    let [lcs, lfs] = self.cells.likelihoods_mut(c);
+                    lcs[i] = *lc;
+                    lfs[i] = *lf;
                 }
             }
         }
@@ -466,7 +454,7 @@ impl Bank {
     }
 
     fn weights_into(&self, c: usize, w: &mut Vec<(usize, f64)>) {
-        let lf = &self.cells.lf[c];
+        let lf = self.cells.lf(c);
         let max = lf[self.best_f[c]];
         let floor = self.cfg.weight_floor.ln();
         w.clear();
@@ -515,7 +503,7 @@ impl Bank {
     /// The GLR statistic of the nominal model for column `c`:
     /// `2 (max L_c - L_nominal)`.
     pub fn glr(&self, c: usize) -> f64 {
-        let lc = &self.cells.lc[c];
+        let lc = self.cells.lc(c);
         let max = lc.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         2.0 * (max - lc[self.nominal_index()])
     }
@@ -524,8 +512,8 @@ impl Bank {
     /// every output) unchanged and keeps the sums in range over long flights.
     pub fn renormalise(&mut self) {
         let cols = self.columns;
-        for l in [&mut self.cells.lc, &mut self.cells.lf] {
-            for l in &mut l[..cols] {
+        for c in 0..cols {
+            for l in self.cells.likelihoods_mut(c) {
                 let max = l.iter().copied().fold(f64::NEG_INFINITY, f64::max);
                 if max.is_finite() {
                     l.iter_mut().for_each(|v| *v -= max);
@@ -538,7 +526,7 @@ impl Bank {
     /// likelihood.
     pub fn identify(&self, c: usize) -> Identification {
         let (nt, ns) = (self.cfg.taus.len(), self.cfg.sigmas.len());
-        let l = &self.cells.lc[c][..nt * ns];
+        let l = &self.cells.lc(c)[..nt * ns];
         let at = |i: usize, j: usize| l[i * ns + j];
         let (mut bi, mut bj, mut best) = (0, 0, f64::NEG_INFINITY);
         for i in 0..nt {

@@ -117,7 +117,7 @@ mod grid {
         assert!(matches!(step, BankStep::Gated { .. }));
         gated.step(100_000_000, &[0.1], 0.01, 6.0).unwrap();
         missing.step(200_000_000, &[0.1], 0.01, 6.0).unwrap();
-        for (a, b) in gated.cells.lf[0].iter().zip(&missing.cells.lf[0]) {
+        for (a, b) in gated.cells.lf(0).iter().zip(missing.cells.lf(0)) {
             assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{a:?} {b:?}");
         }
         let ((xa, _), (xb, _)) = (gated.mixture(0), missing.mixture(0));
@@ -314,13 +314,19 @@ mod soa {
     /// noise variances that change, renormalisation, and three freeze tolerances.
     #[test]
     fn soa_equals_reference() {
-        for tolerance in [1e-8, 0.0, 1e-6] {
+        let variants = cells::Simd::available();
+        for (tolerance, simd) in [1e-8, 0.0, 1e-6]
+            .into_iter()
+            .flat_map(|t| variants.iter().map(move |&v| (t, v)))
+        {
             let mut cfg = paper_config(GyroModel {
                 tau: 360.0,
                 sigma: 0.01 * DEG_PER_HOUR,
             });
             cfg.gain_freeze_tolerance = tolerance;
-            let mut new = vec![Bank::with_columns(cfg.clone(), 2)];
+            let mut first = Bank::with_columns(cfg.clone(), 2);
+            first.set_simd(simd);
+            let mut new = vec![first];
             let mut old = vec![RefBank::with_columns(cfg.clone(), 2)];
             let mut state = [0.0; 2];
             for k in 0..6000u64 {
@@ -352,6 +358,7 @@ mod soa {
                 }
             }
             assert_eq!(new.len(), 2, "the split happened");
+            assert!(new.iter().all(|b| b.simd == simd));
         }
     }
 }

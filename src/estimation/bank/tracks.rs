@@ -6,17 +6,14 @@
 //! the same freezing rule, the same operations per cell in the same order (a cell's
 //! upper triangle of `P` is all it keeps; `P` is exactly symmetric in `Track` too), so
 //! the results are bit-identical to one `Track` per cell
-//! (`bank::tests::soa_equals_reference`). The only thing that differs is which cells
-//! are visited: a row of cells whose gains are all frozen for the step costs nothing.
+//! (`bank::tests::soa_equals_reference`). What differs is which cells are visited: a
+//! block of cells whose gains are all frozen for the step costs a few comparisons.
 
 use nalgebra::Matrix4;
 
-use super::cells::{Cells, RowPhi, Simd};
+use super::cells::{CellPhi, Cells, Simd, W, padded};
 use crate::estimation::kalman::{Gain, KalmanError, StepKey};
 use crate::estimation::model::Discrete;
-
-/// Cells per block: one AVX-512 vector of f64 (two AVX2 vectors, four SSE2 ones).
-pub(super) const W: usize = 8;
 
 /// ln(2 pi), as in [`crate::estimation::kalman`].
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
@@ -49,18 +46,32 @@ const fn upper(a: usize, b: usize) -> usize {
     }
 }
 
-/// One discretisation row's process noise, upper triangles: `Qd = qa + qg sigma^2`.
-#[derive(Debug, Clone, Copy)]
-pub(super) struct RowQ {
-    qa: [f64; 10],
-    qg: [f64; 10],
+/// Process noise of every cell for one step length, upper triangles:
+/// `Qd = qd_accel + qd_gyro_unit sigma^2`, as [`Discrete::qd`] computes it.
+#[derive(Debug, Clone)]
+pub(super) struct CellQ {
+    e: [Vec<f64>; 10],
 }
 
-impl RowQ {
-    pub(super) fn new(d: &Discrete) -> Self {
+impl CellQ {
+    /// Each cell's Qd from its row's discretisation (`rows[row[i]]`) and its drift
+    /// sigma squared (`ss[i]`), padded with zeros.
+    pub(super) fn new(rows: &[Discrete], row: &[u16], ss: &[f64]) -> Self {
+        let np = padded(row.len());
         Self {
-            qa: UPPER.map(|(a, b)| d.qd_accel[(a, b)]),
-            qg: UPPER.map(|(a, b)| d.qd_gyro_unit[(a, b)]),
+            e: std::array::from_fn(|u| {
+                let (a, b) = UPPER[u];
+                let mut v: Vec<f64> = row
+                    .iter()
+                    .zip(ss)
+                    .map(|(&r, &s2)| {
+                        let d = &rows[r as usize];
+                        d.qd_accel[(a, b)] + d.qd_gyro_unit[(a, b)] * s2
+                    })
+                    .collect();
+                v.resize(np, 0.0);
+                v
+            }),
         }
     }
 }
@@ -68,13 +79,12 @@ impl RowQ {
 /// The covariance side of every cell.
 #[derive(Debug, Clone)]
 pub(super) struct Tracks {
+    n: usize,
     /// Current P (posterior; while frozen, the steady-state posterior), upper
-    /// triangle ([`UPPER`]) per cell: the mixture reads a cell's ten values together.
-    p: Vec<[f64; 10]>,
+    /// triangle ([`UPPER`]), one array per element.
+    p: [Vec<f64>; 10],
     /// Steady-state prior, valid while frozen.
-    p_prior: Vec<[f64; 10]>,
-    /// `sigma_scaled^2` of each cell (deg/h)^2: selects its Qd.
-    ss: Vec<f64>,
+    p_prior: [Vec<f64>; 10],
     /// The step each gain is frozen for.
     frozen: Vec<Option<StepKey>>,
     last_key: Vec<Option<StepKey>>,
@@ -83,48 +93,47 @@ pub(super) struct Tracks {
     freeze_tolerance: f64,
 }
 
-/// One block's results: prior and posterior P, gain and innovation variance.
-#[derive(Debug, Clone)]
-pub(super) struct Block {
+/// One block's results.
+#[derive(Debug, Clone, Copy, Default)]
+struct Block {
     prior: [[f64; W]; 10],
     post: [[f64; W]; 10],
     k: [[f64; W]; 4],
     s: [f64; W],
+    /// The gain changed by less than the tolerance against the gain in force.
+    calm: [bool; W],
 }
 
-/// Working memory of the block loops (one per step, reused across rows).
-#[derive(Debug, Clone)]
-pub(super) struct Scratch {
-    p: [[f64; W]; 10],
-    ss: [f64; W],
-    out: Block,
+/// Block `b` of `v` (cells `b..b + W`), without copying it.
+#[inline(always)]
+fn view(v: &[f64], b: usize) -> &[f64; W] {
+    v.get(b..)
+        .and_then(<[f64]>::first_chunk::<W>)
+        .unwrap_or(&[0.0; W])
 }
 
-impl Default for Scratch {
-    fn default() -> Self {
-        Self {
-            p: [[0.0; W]; 10],
-            ss: [0.0; W],
-            out: Block {
-                prior: [[0.0; W]; 10],
-                post: [[0.0; W]; 10],
-                k: [[0.0; W]; 4],
-                s: [0.0; W],
-            },
-        }
-    }
+/// Block `b` of each of `v`.
+#[inline(always)]
+fn views<const N: usize>(v: &[Vec<f64>; N], b: usize) -> [&[f64; W]; N] {
+    std::array::from_fn(|u| view(&v[u], b))
 }
 
 impl Tracks {
-    /// Tracks at covariances `p0` (internal units) for drift sigmas `sigma_scaled`
-    /// (deg/h); `freeze_tolerance` as in [`crate::estimation::kalman::Track::new`].
-    pub(super) fn new(p0: &[Matrix4<f64>], sigma_scaled: &[f64], freeze_tolerance: f64) -> Self {
+    /// Tracks at covariances `p0` (internal units); `freeze_tolerance` as in
+    /// [`crate::estimation::kalman::Track::new`].
+    pub(super) fn new(p0: &[Matrix4<f64>], freeze_tolerance: f64) -> Self {
         let n = p0.len();
-        let p: Vec<[f64; 10]> = p0.iter().map(|p| UPPER.map(|(a, b)| p[(a, b)])).collect();
+        let np = padded(n);
+        let p: [Vec<f64>; 10] = std::array::from_fn(|u| {
+            let (a, b) = UPPER[u];
+            let mut v: Vec<f64> = p0.iter().map(|p| p[(a, b)]).collect();
+            v.resize(np, 0.0);
+            v
+        });
         Self {
+            n,
             p_prior: p.clone(),
             p,
-            ss: sigma_scaled.iter().map(|s| s * s).collect(),
             frozen: vec![None; n],
             last_key: vec![None; n],
             last_update_key: vec![None; n],
@@ -140,75 +149,70 @@ impl Tracks {
         self.frozen[i] == Some(key)
     }
 
-    /// Covariance of cell `i` (internal units), between steps: its upper triangle,
-    /// in the order of [`UPPER`].
+    /// Element `(a, b)` of cell `i`'s covariance (internal units), between steps.
     #[inline]
-    pub(super) fn p_upper(&self, i: usize) -> &[f64; 10] {
-        &self.p[i]
+    pub(super) fn p(&self, i: usize, a: usize, b: usize) -> f64 {
+        self.p[upper(a, b)][i]
+    }
+
+    /// Cell `i`'s covariance, upper triangle in the order of [`UPPER`].
+    #[inline]
+    pub(super) fn p_upper(&self, i: usize) -> [f64; 10] {
+        std::array::from_fn(|u| self.p[u][i])
     }
 
     /// The innovation variance (m/s)^2 that the step would give cell `i` if its gain
     /// is not frozen for the step, without changing anything (`Track::peek_s`).
-    pub(super) fn peek_s(&self, i: usize, phi: &RowPhi, q: &RowQ, r: f64) -> f64 {
-        let p = |a: usize, b: usize| self.p[i][upper(a, b)];
-        let ss = self.ss[i];
+    pub(super) fn peek_s(&self, i: usize, phi: &CellPhi, q: &CellQ, r: f64) -> f64 {
+        let r0 = [phi.e[0][i], phi.e[1][i], phi.e[2][i], phi.e[3][i]];
         let m: [f64; 4] = std::array::from_fn(|j| {
-            phi.r0[0] * p(0, j) + phi.r0[1] * p(1, j) + phi.r0[2] * p(2, j) + phi.r0[3] * p(3, j)
+            r0[0] * self.p(i, 0, j)
+                + r0[1] * self.p(i, 1, j)
+                + r0[2] * self.p(i, 2, j)
+                + r0[3] * self.p(i, 3, j)
         });
-        m[0] * phi.r0[0]
-            + m[1] * phi.r0[1]
-            + m[2] * phi.r0[2]
-            + m[3] * phi.r0[3]
-            + (q.qa[0] + q.qg[0] * ss)
-            + r
+        m[0] * r0[0] + m[1] * r0[1] + m[2] * r0[2] + m[3] * r0[3] + q.e[0][i] + r
     }
 
-    /// Loads cells `start..start + len` of `src` into a block, the spare lanes
-    /// copies of the first cell (finite values keep the spare lanes cheap).
-    fn load(src: &[[f64; 10]], start: usize, len: usize, out: &mut [[f64; W]; 10]) {
-        for l in 0..W {
-            let cell = &src[start + if l < len { l } else { 0 }];
-            for (o, v) in out.iter_mut().zip(cell) {
-                o[l] = *v;
-            }
-        }
+    /// Lanes of block `b` that hold a cell not frozen for `key`.
+    #[inline]
+    fn active(&self, b: usize, key: StepKey) -> [bool; W] {
+        std::array::from_fn(|l| b + l < self.n && self.frozen[b + l] != Some(key))
     }
 
-    /// M2-M4 of the covariance for the cells of one row that are not frozen for
-    /// `key`, their new gains stored in `cells`; a cell whose innovation variance is
-    /// not positive stays at its prior and is listed in `failed`.
+    /// M2-M4 of the covariance for the cells not frozen for `key`, their new gains
+    /// stored in `cells`; a cell whose innovation variance is not positive stays at
+    /// its prior and is listed in `failed`.
     #[allow(clippy::too_many_arguments)]
-    pub(super) fn update_row(
+    pub(super) fn update(
         &mut self,
         simd: Simd,
-        cells_range: std::ops::Range<usize>,
-        phi: &RowPhi,
-        q: &RowQ,
+        phi: &CellPhi,
+        q: &CellQ,
         key: StepKey,
         r: f64,
         cells: &mut Cells,
         failed: &mut Vec<(usize, KalmanError)>,
-        scratch: &mut Scratch,
     ) {
-        if cells_range.clone().all(|i| self.frozen_for(i, key)) {
-            return;
-        }
-        let Scratch { p, ss, out } = scratch;
-        let end = cells_range.end;
-        for start in cells_range.step_by(W) {
-            let len = W.min(end - start);
-            if (start..start + len).all(|i| self.frozen_for(i, key)) {
+        let mut out = Block::default();
+        for b in (0..self.n).step_by(W) {
+            let active = self.active(b, key);
+            if !active.contains(&true) {
                 continue;
             }
-            Self::load(&self.p, start, len, p);
-            ss[..len].copy_from_slice(&self.ss[start..start + len]);
-            let first = ss[0];
-            ss[len..].iter_mut().for_each(|v| *v = first);
-            run_block(simd, p, ss, phi, q, r, out);
-            for l in 0..len {
-                let i = start + l;
-                if !self.frozen_for(i, key) {
-                    self.commit(i, l, out, key, r, cells, failed);
+            let (pk, ps) = cells.gain_block(b);
+            let args = (
+                views(&self.p, b),
+                views(&phi.e, b),
+                views(&q.e, b),
+                r,
+                pk,
+                ps,
+            );
+            run_block(simd, args, self.freeze_tolerance, &mut out);
+            for (l, &on) in active.iter().enumerate() {
+                if on {
+                    self.commit(b + l, l, &out, key, r, cells, failed);
                 }
             }
         }
@@ -233,13 +237,16 @@ impl Tracks {
         }
         self.last_key[i] = Some(key);
         let s = out.s[l];
-        if !r.is_finite() || r < 0.0 || !s.is_finite() || s <= 0.0 {
+        let bad_r = !r.is_finite() || r < 0.0;
+        if bad_r || !s.is_finite() || s <= 0.0 {
             // Left at its prior, as after a skipped update.
-            self.p[i] = std::array::from_fn(|e| out.prior[e][l]);
+            for (p, v) in self.p.iter_mut().zip(&out.prior) {
+                p[i] = v[l];
+            }
             self.calm_steps[i] = 0;
             failed.push((
                 i,
-                if !r.is_finite() || r < 0.0 {
+                if bad_r {
                     KalmanError::BadVariance { r }
                 } else {
                     KalmanError::NotPositiveDefinite { s }
@@ -247,59 +254,67 @@ impl Tracks {
             ));
             return;
         }
-        self.p[i] = std::array::from_fn(|e| out.post[e][l]);
-        let gain = Gain {
-            k: nalgebra::Vector4::new(out.k[0][l], out.k[1][l], out.k[2][l], out.k[3][l]),
-            s,
-            half_ln_2pi_s: 0.5 * (LN_2PI + s.ln()),
-        };
-        let previous = cells.gain(i);
-        let tol = self.freeze_tolerance;
-        let calm_k = (gain.k - previous.k).abs().max() <= tol * gain.k.abs().max();
-        let calm_s = (gain.s - previous.s).abs() <= tol * gain.s;
+        for (p, v) in self.p.iter_mut().zip(&out.post) {
+            p[i] = v[l];
+        }
         let same_step = self.last_update_key[i] == Some(key);
         self.last_update_key[i] = Some(key);
-        if same_step && calm_k && calm_s {
+        if same_step && out.calm[l] {
             self.calm_steps[i] += 1;
         } else {
             self.calm_steps[i] = 0;
         }
-        if tol > 0.0 && self.calm_steps[i] >= FREEZE_AFTER {
-            self.p_prior[i] = std::array::from_fn(|e| out.prior[e][l]);
+        if self.freeze_tolerance > 0.0 && self.calm_steps[i] >= FREEZE_AFTER {
+            for (p, v) in self.p_prior.iter_mut().zip(&out.prior) {
+                p[i] = v[l];
+            }
             self.frozen[i] = Some(key);
         }
-        cells.set_gain(i, &gain);
+        cells.set_gain(
+            i,
+            &Gain {
+                k: nalgebra::Vector4::new(out.k[0][l], out.k[1][l], out.k[2][l], out.k[3][l]),
+                s,
+                half_ln_2pi_s: 0.5 * (LN_2PI + s.ln()),
+            },
+        );
     }
 
-    /// A gated (missing) sample for the cells of one row: predicted, no update; a
-    /// frozen gain thaws (the covariance now differs from the steady state).
-    pub(super) fn skip_row(
+    /// A gated (missing) sample: every cell predicted, none updated; a frozen gain
+    /// thaws (the covariance now differs from the steady state).
+    pub(super) fn skip(
         &mut self,
         simd: Simd,
-        cells_range: std::ops::Range<usize>,
-        phi: &RowPhi,
-        q: &RowQ,
+        phi: &CellPhi,
+        q: &CellQ,
         key: StepKey,
-        scratch: &mut Scratch,
+        cells: &Cells,
     ) {
-        let Scratch { p, ss, out } = scratch;
-        let end = cells_range.end;
-        for start in cells_range.step_by(W) {
-            let len = W.min(end - start);
-            Self::load(&self.p, start, len, p);
-            ss[..len].copy_from_slice(&self.ss[start..start + len]);
-            let first = ss[0];
-            ss[len..].iter_mut().for_each(|v| *v = first);
-            run_block(simd, p, ss, phi, q, 1.0, out);
-            for l in 0..len {
-                let i = start + l;
-                self.p[i] = if self.frozen_for(i, key) {
+        let mut out = Block::default();
+        for b in (0..self.n).step_by(W) {
+            let (pk, ps) = cells.gain_block(b);
+            let args = (
+                views(&self.p, b),
+                views(&phi.e, b),
+                views(&q.e, b),
+                1.0,
+                pk,
+                ps,
+            );
+            run_block(simd, args, 0.0, &mut out);
+            for l in 0..W.min(self.n - b) {
+                let i = b + l;
+                if self.frozen_for(i, key) {
                     // Frozen for this step: the prior is the stored steady state.
-                    self.p_prior[i]
+                    for (p, v) in self.p.iter_mut().zip(&self.p_prior) {
+                        p[i] = v[i];
+                    }
                 } else {
                     self.last_key[i] = Some(key);
-                    std::array::from_fn(|e| out.prior[e][l])
-                };
+                    for (p, v) in self.p.iter_mut().zip(&out.prior) {
+                        p[i] = v[l];
+                    }
+                }
                 self.frozen[i] = None;
                 self.calm_steps[i] = 0;
             }
@@ -307,40 +322,44 @@ impl Tracks {
     }
 }
 
-fn run_block(
-    simd: Simd,
-    p: &[[f64; W]; 10],
-    ss: &[f64; W],
-    phi: &RowPhi,
-    q: &RowQ,
-    r: f64,
-    out: &mut Block,
-) {
+fn run_block(simd: Simd, args: BlockIn<'_>, tol: f64, out: &mut Block) {
     match simd {
-        Simd::Baseline => block(p, ss, phi, q, r, out),
+        Simd::Baseline => block(args, tol, out),
         // SAFETY: `Simd::detect` found the CPU feature the function is compiled for.
         #[cfg(target_arch = "x86_64")]
-        Simd::Avx2 => unsafe { block_avx2(p, ss, phi, q, r, out) },
+        Simd::Avx2 => unsafe { block_avx2(args, tol, out) },
         // SAFETY: as above.
         #[cfg(target_arch = "x86_64")]
-        Simd::Avx512 => unsafe { block_avx512(p, ss, phi, q, r, out) },
+        Simd::Avx512 => unsafe { block_avx512(args, tol, out) },
     }
 }
 
-/// `P- = Phi P Phi^T + Qd`, `S = P-[0,0] + r`, `K = P-[:,0] (1/S)`, and the Joseph
-/// form `P+ = P- - K c^T - c K^T + S K K^T` (`c = P-[:,0]`), lane by lane; the
-/// operations of `kalman::propagate_covariance` and `kalman::joseph_update`.
+/// The inputs of one block: P, Phi and Qd per lane, r, and the gains in force (K, S).
+type BlockIn<'a> = (
+    [&'a [f64; W]; 10],
+    [&'a [f64; W]; 10],
+    [&'a [f64; W]; 10],
+    f64,
+    [&'a [f64; W]; 4],
+    &'a [f64; W],
+);
+
+/// `P- = Phi P Phi^T + Qd`, `S = P-[0,0] + r`, `K = P-[:,0] (1/S)`, the Joseph form
+/// `P+ = P- - K c^T - c K^T + S K K^T` (`c = P-[:,0]`), and the convergence test
+/// against the gain in force, lane by lane: the operations of
+/// `kalman::propagate_covariance`, `kalman::joseph_update` and
+/// `Track::track_convergence`.
 #[inline(always)]
-fn block(p: &[[f64; W]; 10], ss: &[f64; W], phi: &RowPhi, q: &RowQ, r: f64, out: &mut Block) {
-    let (r0, r1, f22, f33) = (phi.r0, phi.r1, phi.f22, phi.f33);
-    let (qa, qg) = (&q.qa, &q.qg);
+fn block((p, f, q, r, pk, ps): BlockIn<'_>, tol: f64, out: &mut Block) {
     // Straight-line code per lane (no closures: they would not be inlined into the
     // vector loop), the lanes the loop the compiler vectorises.
     for l in 0..W {
         let (p00, p01, p02, p03) = (p[0][l], p[1][l], p[2][l], p[3][l]);
         let (p11, p12, p13) = (p[4][l], p[5][l], p[6][l]);
         let (p22, p23, p33) = (p[7][l], p[8][l], p[9][l]);
-        let s2 = ss[l];
+        let r0 = [f[0][l], f[1][l], f[2][l], f[3][l]];
+        let r1 = [f[4][l], f[5][l], f[6][l], f[7][l]];
+        let (f22, f33) = (f[8][l], f[9][l]);
         // M = Phi P (column j of P is its row j): rows DV, DELTA in full; of the
         // diagonal rows DA, DW only the entries the upper triangle below reads.
         let m00 = r0[0] * p00 + r0[1] * p01 + r0[2] * p02 + r0[3] * p03;
@@ -354,17 +373,17 @@ fn block(p: &[[f64; W]; 10], ss: &[f64; W], phi: &RowPhi, q: &RowQ, r: f64, out:
         let m22 = f22 * p22;
         let m23 = f22 * p23;
         let m33 = f33 * p33;
-        // P- = M Phi^T + Qd, Qd = qa + qg sigma^2.
-        let a00 = m00 * r0[0] + m01 * r0[1] + m02 * r0[2] + m03 * r0[3] + (qa[0] + qg[0] * s2);
-        let a01 = m00 * r1[0] + m01 * r1[1] + m02 * r1[2] + m03 * r1[3] + (qa[1] + qg[1] * s2);
-        let a02 = m02 * f22 + (qa[2] + qg[2] * s2);
-        let a03 = m03 * f33 + (qa[3] + qg[3] * s2);
-        let a11 = m10 * r1[0] + m11 * r1[1] + m12 * r1[2] + m13 * r1[3] + (qa[4] + qg[4] * s2);
-        let a12 = m12 * f22 + (qa[5] + qg[5] * s2);
-        let a13 = m13 * f33 + (qa[6] + qg[6] * s2);
-        let a22 = m22 * f22 + (qa[7] + qg[7] * s2);
-        let a23 = m23 * f33 + (qa[8] + qg[8] * s2);
-        let a33 = m33 * f33 + (qa[9] + qg[9] * s2);
+        // P- = M Phi^T + Qd.
+        let a00 = m00 * r0[0] + m01 * r0[1] + m02 * r0[2] + m03 * r0[3] + q[0][l];
+        let a01 = m00 * r1[0] + m01 * r1[1] + m02 * r1[2] + m03 * r1[3] + q[1][l];
+        let a02 = m02 * f22 + q[2][l];
+        let a03 = m03 * f33 + q[3][l];
+        let a11 = m10 * r1[0] + m11 * r1[1] + m12 * r1[2] + m13 * r1[3] + q[4][l];
+        let a12 = m12 * f22 + q[5][l];
+        let a13 = m13 * f33 + q[6][l];
+        let a22 = m22 * f22 + q[7][l];
+        let a23 = m23 * f33 + q[8][l];
+        let a33 = m33 * f33 + q[9][l];
         let prior = [a00, a01, a02, a03, a11, a12, a13, a22, a23, a33];
         // S, K = c / S with c = P-[:,0], and the Joseph form.
         let s = a00 + r;
@@ -375,6 +394,16 @@ fn block(p: &[[f64; W]; 10], ss: &[f64; W], phi: &RowPhi, q: &RowQ, r: f64, out:
             out.post[u][l] = prior[u] - k[a] * c[b] - c[a] * k[b] + s * k[a] * k[b];
             out.prior[u][l] = prior[u];
         }
+        // max |K - K_prev| <= tol max |K| and |S - S_prev| <= tol S.
+        let dk = [
+            (k[0] - pk[0][l]).abs(),
+            (k[1] - pk[1][l]).abs(),
+            (k[2] - pk[2][l]).abs(),
+            (k[3] - pk[3][l]).abs(),
+        ];
+        let max_dk = dk[0].max(dk[1]).max(dk[2]).max(dk[3]);
+        let max_k = k[0].abs().max(k[1].abs()).max(k[2].abs()).max(k[3].abs());
+        out.calm[l] = max_dk <= tol * max_k && (s - ps[l]).abs() <= tol * s;
         for (o, v) in out.k.iter_mut().zip(k) {
             o[l] = v;
         }
@@ -385,19 +414,12 @@ fn block(p: &[[f64; W]; 10], ss: &[f64; W], phi: &RowPhi, q: &RowQ, r: f64, out:
 // The same block compiled for wider vectors; no "fma" (it would round differently).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn block_avx2(p: &[[f64; W]; 10], ss: &[f64; W], phi: &RowPhi, q: &RowQ, r: f64, out: &mut Block) {
-    block(p, ss, phi, q, r, out);
+fn block_avx2(args: BlockIn<'_>, tol: f64, out: &mut Block) {
+    block(args, tol, out);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn block_avx512(
-    p: &[[f64; W]; 10],
-    ss: &[f64; W],
-    phi: &RowPhi,
-    q: &RowQ,
-    r: f64,
-    out: &mut Block,
-) {
-    block(p, ss, phi, q, r, out);
+fn block_avx512(args: BlockIn<'_>, tol: f64, out: &mut Block) {
+    block(args, tol, out);
 }
