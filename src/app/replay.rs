@@ -134,67 +134,89 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
     check_input_topics(input, &stream, &pipeline, &opts.params, &bag_notes)?;
     let (w, mut out) = Outputs::create(&stream, &mut pipeline, opts)?;
     let total = stream.message_count();
-    let start_ns = stream.first_log_time().unwrap_or(0);
-    let end_ns = stream.last_log_time().unwrap_or(0);
+    let file = stream
+        .files()
+        .first()
+        .cloned()
+        .unwrap_or_else(|| input.to_path_buf());
     let mut summary = ReplaySummary {
         input: input.to_path_buf(),
         output: PathBuf::new(),
         ins_topic: pipeline.ins_topic().to_string(),
         aid_topic: pipeline.aid_topic().to_string(),
-        messages_read: total,
+        messages_read: 0,
         input_messages: 0,
         states: 0,
         diagnostics: 0,
         nominal: 0,
-        duration_s: ns_to_s(i64::try_from(end_ns - start_ns).unwrap_or(i64::MAX)),
+        duration_s: 0.0,
         level_changes: Vec::new(),
         channels: Vec::new(),
         counters: Default::default(),
         decode_errors: Vec::new(),
-        bag_notes,
-    };
-    let mut errors = DecodeErrors {
-        file: stream
-            .files()
-            .first()
-            .cloned()
-            .unwrap_or_else(|| input.to_path_buf()),
-        start_ns,
-        index: [0; 2],
-        count: 0,
+        bag_notes: Vec::new(),
     };
     let bar = progress_bar(opts.progress, usize::try_from(total).unwrap_or(usize::MAX));
     let output_path = opts.output.path.clone();
-    let written = std::thread::scope(|scope| {
-        let (rx, _reader) = threads::spawn_reader(scope, stream);
+    let (written, stream, errors, stopped) = std::thread::scope(|scope| {
+        let (rx, reader) = threads::spawn_reader(scope, stream);
         let mut writer = Writer::spawn(scope, w, out.topics);
+        let mut errors: Option<DecodeErrors> = None;
+        let mut stopped = None;
         let mut i = 0u64;
         for batch in rx {
             let batch = match batch {
                 Ok(b) => b,
                 Err(e) => {
-                    summary.bag_notes.push(format!(
-                        "reading stopped: {e}; the messages before were replayed"
-                    ));
+                    stopped = Some(e);
                     break;
                 }
             };
             for m in batch {
                 if let Some(b) = &bar
-                    && i % 4096 == 0
+                    && i.is_multiple_of(4096)
                 {
                     b.set_position(i);
                 }
                 i += 1;
-                out.message(m, &mut pipeline, &mut summary, &mut errors, &mut writer);
+                // Times are quoted from the first message's (the earliest) log time.
+                let errors = errors.get_or_insert_with(|| DecodeErrors {
+                    file: file.clone(),
+                    start_ns: m.log_time,
+                    index: [0; 2],
+                    count: 0,
+                });
+                out.message(m, &mut pipeline, &mut summary, errors, &mut writer);
             }
         }
-        writer.finish(&output_path)
+        let written = writer.finish(&output_path);
+        (written, reader.join(), errors, stopped)
     });
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    errors.close(&mut summary);
+    let stream = stream.map_err(|_| {
+        ReplayError::Open(BagError::Io {
+            path: input.to_path_buf(),
+            what: "reading the input bag",
+            source: std::io::Error::other("the reader thread panicked"),
+        })
+    })?;
+    let (read, first, last) = stream.yielded();
+    summary.messages_read = read;
+    summary.duration_s = match (first, last) {
+        (Some(a), Some(b)) => ns_to_s(i64::try_from(b - a).unwrap_or(i64::MAX)),
+        _ => 0.0,
+    };
+    summary.bag_notes = reader_notes(&stream);
+    if let Some(e) = stopped {
+        summary.bag_notes.push(format!(
+            "reading stopped: {e}; the messages before were replayed"
+        ));
+    }
+    if let Some(errors) = &errors {
+        errors.close(&mut summary);
+    }
     summary.output = written.map_err(ReplayError::Write)?.mcap_path;
     summary.counters = *pipeline.estimator().counters();
     summary.channels = final_channels(&pipeline);
@@ -205,13 +227,19 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
 }
 
 /// The reader's damage and notes, as the summary quotes them.
+/// Before the replay, from the first pass; after it, with what the stream found and
+/// yielded.
 fn reader_notes(reader: &BagStream) -> Vec<String> {
     let mut notes: Vec<String> = reader.damage().iter().map(ToString::to_string).collect();
     if !notes.is_empty() {
-        notes.push(match reader.last_log_time() {
+        let (read, _, last) = reader.yielded();
+        let (read, last) = match last {
+            Some(_) => (read, last),
+            None => (reader.message_count(), reader.last_log_time()),
+        };
+        notes.push(match last {
             Some(t) => format!(
-                "{} message(s) before the damage were read (up to log time {t} ns) and replayed",
-                reader.message_count()
+                "{read} message(s) before the damage were read (up to log time {t} ns) and replayed"
             ),
             None => "no message could be read before the damage".to_string(),
         });

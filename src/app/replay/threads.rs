@@ -21,33 +21,35 @@ const DEPTH: usize = 8;
 /// the stream.
 pub(super) type Batch = Result<Vec<BagMessage>, BagError>;
 
-/// Starts the reader thread on `stream`.
+/// Starts the reader thread on `stream`; it hands the stream back when done (for
+/// the damage it met and what it yielded).
 pub(super) fn spawn_reader<'s>(
     scope: &'s Scope<'s, '_>,
-    stream: BagStream,
-) -> (Receiver<Batch>, ScopedJoinHandle<'s, ()>) {
+    mut stream: BagStream,
+) -> (Receiver<Batch>, ScopedJoinHandle<'s, BagStream>) {
     let (tx, rx) = sync_channel::<Batch>(DEPTH);
     let handle = scope.spawn(move || {
         let mut batch = Vec::with_capacity(BATCH);
-        for m in stream {
+        for m in stream.by_ref() {
             match m {
                 Ok(m) => {
                     batch.push(m);
                     if batch.len() == BATCH {
                         let full = std::mem::replace(&mut batch, Vec::with_capacity(BATCH));
                         if tx.send(Ok(full)).is_err() {
-                            return; // the replay stopped listening
+                            return stream; // the replay stopped listening
                         }
                     }
                 }
                 Err(e) => {
                     let _ = tx.send(Ok(std::mem::take(&mut batch)));
                     let _ = tx.send(Err(e));
-                    return;
+                    return stream;
                 }
             }
         }
         let _ = tx.send(Ok(batch));
+        stream
     });
     (rx, handle)
 }

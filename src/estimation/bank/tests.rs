@@ -293,7 +293,7 @@ mod soa {
                 "mixture {c}, step {k}"
             );
             assert_eq!(bits(&a.glr(c)), bits(&b.glr(c)), "glr {c}, step {k}");
-            if k % 50 == 0 {
+            if k.is_multiple_of(50) {
                 assert_eq!(
                     bits(&a.weights(c)),
                     bits(&b.weights(c)),

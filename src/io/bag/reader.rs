@@ -3,7 +3,6 @@
 //! chunk before the damage.
 
 use std::collections::{BTreeMap, HashMap};
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -12,7 +11,12 @@ use mcap::records::Record;
 use super::error::BagError;
 use super::metadata::BagMetadata;
 use super::source::{FileSource, Source};
+
+mod records;
+mod summary;
+
 use crate::io::msgs::normalize_type_name;
+pub(super) use records::{check_lengths, chunk_records, decompress_chunk};
 
 /// Largest uncompressed chunk accepted (bags here are tens of MB).
 const MAX_CHUNK: u64 = 1 << 30;
@@ -109,7 +113,7 @@ pub struct BagReader {
     topics: Vec<TopicSummary>,
     messages: Vec<BagMessage>,
     notes: Vec<ReadNote>,
-    damage: Vec<BagError>,
+    pub(super) damage: Vec<BagError>,
     metadata: Option<BagMetadata>,
     embedded_metadata: Vec<String>,
     skipped_topics: Vec<String>,
@@ -130,6 +134,8 @@ pub(super) struct Index {
     pub(super) messages: u64,
     /// The largest log time among them.
     pub(super) last_log_time: Option<u64>,
+    /// Files whose places came from their summary.
+    pub(super) from_summary: usize,
 }
 
 /// A record whose messages were kept.
@@ -216,6 +222,13 @@ impl BagReader {
         let mut topics: BTreeMap<String, TopicSummary> = BTreeMap::new();
         for (k, file) in reader.files.clone().into_iter().enumerate() {
             let mut src = FileSource::open(&file)?;
+            // The streaming reader's first pass takes a file's summary where it has one
+            // that can be trusted (nothing decompressed), else reads it linearly.
+            if reader.index.is_some()
+                && reader.read_file_summary(&file, k, &mut src, &mut topics)?
+            {
+                continue;
+            }
             if let Err(e) = reader.read_file(&file, k, &mut src, &mut topics) {
                 if matches!(e, BagError::NotMcap { .. }) {
                     return Err(e);
@@ -236,13 +249,24 @@ impl BagReader {
     /// [`BagError::NotMcap`] for bytes that are not MCAP; other damage is listed in
     /// [`Self::damage`].
     pub fn from_bytes(bytes: &[u8], label: impl AsRef<Path>) -> Result<Self, BagError> {
-        let file = label.as_ref().to_path_buf();
+        Self::from_bytes_with(bytes, label.as_ref(), None)
+    }
+
+    /// [`Self::from_bytes`] in index mode (for [`super::BagStream::from_bytes`]).
+    pub(super) fn from_bytes_index(bytes: &[u8], label: &Path) -> Result<Self, BagError> {
+        Self::from_bytes_with(bytes, label, Some(Index::default()))
+    }
+
+    fn from_bytes_with(bytes: &[u8], file: &Path, index: Option<Index>) -> Result<Self, BagError> {
         let mut reader = Self {
-            files: vec![file.clone()],
+            files: vec![file.to_path_buf()],
+            index,
             ..Self::default()
         };
         let mut topics: BTreeMap<String, TopicSummary> = BTreeMap::new();
-        if let Err(e) = reader.read_file(&file, 0, &mut &bytes[..], &mut topics) {
+        let summary = reader.index.is_some()
+            && reader.read_file_summary(file, 0, &mut &bytes[..], &mut topics)?;
+        if !summary && let Err(e) = reader.read_file(file, 0, &mut &bytes[..], &mut topics) {
             if matches!(e, BagError::NotMcap { .. }) {
                 return Err(e);
             }
@@ -595,29 +619,13 @@ impl BagReader {
         record: u64,
     ) -> Result<(), String> {
         let content = decompress_chunk(body)?;
-        let mut pos = 0usize;
-        while pos < content.len() {
-            let rest = content.len() - pos;
-            if rest < 9 {
-                return Err(format!("chunk ends inside a record at chunk offset {pos}"));
-            }
-            let opcode = content[pos];
-            let mut len_bytes = [0u8; 8];
-            len_bytes.copy_from_slice(&content[pos + 1..pos + 9]);
-            let len = u64::from_le_bytes(len_bytes);
-            if len > (rest - 9) as u64 {
-                return Err(format!(
-                    "record at chunk offset {pos} (opcode {opcode:#04x}) runs past the chunk end"
-                ));
-            }
-            let inner = &content[pos + 9..pos + 9 + len as usize];
+        chunk_records(&content, |opcode, pos, inner| {
             if matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
                 self.handle_record(state, opcode, inner, topics, pending, (record, pos as u64))
                     .map_err(|e| format!("at chunk offset {pos}: {e}"))?;
             }
-            pos += 9 + len as usize;
-        }
-        Ok(())
+            Ok(())
+        })
     }
 
     fn handle_record(
@@ -827,139 +835,5 @@ impl BagReader {
     #[must_use]
     pub fn embedded_metadata(&self) -> &[String] {
         &self.embedded_metadata
-    }
-}
-
-/// A chunk record's content, decompressed and checked against the header's size and
-/// CRC.
-pub(super) fn decompress_chunk(body: &[u8]) -> Result<std::borrow::Cow<'_, [u8]>, String> {
-    let (header, data) = match mcap::parse_record(OP_CHUNK, body) {
-        Ok(Record::Chunk { header, data }) => (header, data),
-        Ok(_) => return Err("not a chunk".into()),
-        Err(e) => return Err(format!("chunk: {e}")),
-    };
-    if header.uncompressed_size > MAX_CHUNK {
-        return Err(format!(
-            "chunk claims {} bytes uncompressed (limit {MAX_CHUNK})",
-            header.uncompressed_size
-        ));
-    }
-    let size = usize::try_from(header.uncompressed_size).map_err(|e| e.to_string())?;
-    // The header's size is a claim, not a fact: a damaged or hostile chunk of a few
-    // bytes can say 1 GiB. Decompress as a stream, reading at most size + 1 bytes,
-    // into a buffer that grows with what actually comes out.
-    let inflate = |reader: &mut dyn Read, what: &str| -> Result<Vec<u8>, String> {
-        let mut out = Vec::with_capacity(size.min(data.len().saturating_mul(16) + 4096));
-        reader
-            .take(header.uncompressed_size + 1)
-            .read_to_end(&mut out)
-            .map_err(|e| format!("{what} decompression failed: {e}"))?;
-        Ok(out)
-    };
-    let content: std::borrow::Cow<'_, [u8]> = match header.compression.as_str() {
-        "" => data,
-        "zstd" => {
-            let mut decoder = zstd::stream::read::Decoder::with_buffer(&data[..])
-                .map_err(|e| format!("zstd decompression failed: {e}"))?;
-            std::borrow::Cow::Owned(inflate(&mut decoder, "zstd")?)
-        }
-        "lz4" => {
-            let mut decoder = lz4::Decoder::new(&data[..])
-                .map_err(|e| format!("lz4 decompression failed: {e}"))?;
-            std::borrow::Cow::Owned(inflate(&mut decoder, "lz4")?)
-        }
-        other => return Err(format!("unsupported chunk compression {other:?}")),
-    };
-    if content.len() != size {
-        return Err(format!(
-            "chunk holds {} bytes uncompressed, header says {size}",
-            content.len()
-        ));
-    }
-    if header.uncompressed_crc != 0 {
-        let crc = crc32fast::hash(&content);
-        if crc != header.uncompressed_crc {
-            return Err(format!(
-                "chunk CRC mismatch (stored {:08x}, computed {crc:08x})",
-                header.uncompressed_crc
-            ));
-        }
-    }
-    Ok(content)
-}
-
-/// Checks that every length-prefixed string (and string map) in the fixed part of a record
-/// fits in the record, before the record is handed to the mcap crate's parser (which would
-/// otherwise reserve memory for a corrupt length).
-fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), String> {
-    struct Cur<'a> {
-        body: &'a [u8],
-        pos: usize,
-    }
-    impl Cur<'_> {
-        fn skip(&mut self, n: usize) -> Result<(), String> {
-            if self.body.len() - self.pos < n {
-                return Err(format!(
-                    "field at record byte {} needs {n} bytes, {} left",
-                    self.pos,
-                    self.body.len() - self.pos
-                ));
-            }
-            self.pos += n;
-            Ok(())
-        }
-        fn u32(&mut self) -> Result<usize, String> {
-            let at = self.pos;
-            self.skip(4)?;
-            let mut b = [0u8; 4];
-            b.copy_from_slice(&self.body[at..at + 4]);
-            usize::try_from(u32::from_le_bytes(b)).map_err(|e| e.to_string())
-        }
-        fn string(&mut self) -> Result<(), String> {
-            let n = self.u32()?;
-            self.skip(n)
-        }
-        fn map(&mut self) -> Result<(), String> {
-            let n = self.u32()?;
-            let end = self.pos.checked_add(n).ok_or("map length overflows")?;
-            if end > self.body.len() {
-                return Err(format!("map of {n} bytes runs past the record end"));
-            }
-            while self.pos < end {
-                self.string()?;
-                self.string()?;
-            }
-            if self.pos != end {
-                return Err("map entries run past the map length".into());
-            }
-            Ok(())
-        }
-    }
-    let mut c = Cur { body, pos: 0 };
-    match opcode {
-        OP_HEADER => {
-            c.string()?;
-            c.string()
-        }
-        OP_SCHEMA => {
-            c.skip(2)?;
-            c.string()?;
-            c.string()
-        }
-        OP_CHANNEL => {
-            c.skip(4)?;
-            c.string()?;
-            c.string()?;
-            c.map()
-        }
-        OP_CHUNK => {
-            c.skip(8 + 8 + 8 + 4)?;
-            c.string()
-        }
-        OP_METADATA => {
-            c.string()?;
-            c.map()
-        }
-        _ => Ok(()),
     }
 }

@@ -85,3 +85,43 @@ impl Source for FileSource {
         self.file.read_exact(buf)
     }
 }
+
+/// A source the streaming reader can keep: a file, or bytes it owns.
+pub(super) enum Owned {
+    /// A file.
+    File(FileSource),
+    /// Bytes in memory.
+    Bytes(std::sync::Arc<[u8]>),
+}
+
+impl Source for Owned {
+    fn len(&self) -> u64 {
+        match self {
+            Owned::File(f) => f.len(),
+            Owned::Bytes(b) => b.len() as u64,
+        }
+    }
+
+    fn read_at(&mut self, offset: u64, buf: &mut [u8]) -> std::io::Result<()> {
+        match self {
+            Owned::File(f) => f.read_at(offset, buf),
+            Owned::Bytes(b) => (&b[..]).read_at(offset, buf),
+        }
+    }
+
+    fn body<'a>(
+        &'a mut self,
+        offset: u64,
+        len: usize,
+        buf: &'a mut Vec<u8>,
+    ) -> std::io::Result<&'a [u8]> {
+        match self {
+            Owned::File(f) => f.body(offset, len, buf),
+            Owned::Bytes(b) => {
+                let start = usize::try_from(offset).map_err(std::io::Error::other)?;
+                b.get(start..start.saturating_add(len))
+                    .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::UnexpectedEof))
+            }
+        }
+    }
+}

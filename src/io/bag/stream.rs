@@ -2,15 +2,22 @@
 //! bounded by its largest chunk (times the number of chunks that overlap in time),
 //! never by the bag's size.
 //!
-//! Two passes. The first is [`BagReader`]'s own, in index mode: it reads the files
-//! record by record, decompresses and checks every chunk, and keeps the places of the
-//! records it would have kept (and their earliest log time) instead of their
-//! messages, so topics, counts, notes and damage are exactly the in-memory reader's.
-//! The second reads those records again, a chunk when the log time reaches its
-//! earliest message, and merges the chunks open at once: the same messages in the
-//! same order as [`BagReader::messages`] (a stable sort by log time of the files'
-//! messages in file order). A bag with a summary is read the same way: the linear
-//! pass is what finds damage, and it costs one more decompression of the input.
+//! Two passes. The first is [`BagReader`]'s own, in index mode: where a file has a
+//! summary (footer, chunk indexes, statistics) it takes topics, counts and the
+//! chunks' places from it and from the data section's record headers, without
+//! decompressing; otherwise (no summary, a truncated or damaged file) it reads the
+//! file record by record, decompresses and checks every chunk, and keeps the places
+//! of the records it would have kept instead of their messages, so topics, counts,
+//! notes and damage are exactly the in-memory reader's. The second pass reads those
+//! records, a chunk when the log time reaches its earliest message, and merges the
+//! chunks open at once: the same messages in the same order as
+//! [`BagReader::messages`] (a stable sort by log time of the files' messages in file
+//! order).
+//!
+//! Damage that only reading a chunk shows (its CRC, a record inside it) is found by
+//! the second pass in a file read from its summary: the chunk is dropped whole and
+//! the file's later chunks are not read, as the linear pass does; it is listed in
+//! [`BagStream::damage`] once the stream has passed it.
 
 use std::cmp::Reverse;
 use std::collections::{BinaryHeap, HashMap, VecDeque};
@@ -21,11 +28,15 @@ use mcap::records::Record;
 use super::error::BagError;
 use super::metadata::BagMetadata;
 use super::reader::{
-    BagMessage, BagReader, ChannelRec, ReadNote, RecordRef, TopicSummary, decompress_chunk,
+    BagMessage, BagReader, ChannelRec, ReadNote, RecordRef, TopicSummary, check_lengths,
+    chunk_records, decompress_chunk,
 };
-use super::source::{FileSource, Source};
+use super::source::{FileSource, Owned, Source};
 
+const OP_SCHEMA: u8 = 0x03;
+const OP_CHANNEL: u8 = 0x04;
 const OP_MESSAGE: u8 = 0x05;
+const OP_CHUNK: u8 = 0x06;
 
 /// Merge key of a message: log time, then its place in the files.
 type Key = (u64, usize, u64, u64, usize);
@@ -37,13 +48,22 @@ pub struct BagStream {
     records: Vec<RecordRef>,
     next: usize,
     channels: Vec<HashMap<u16, ChannelRec>>,
-    sources: Vec<Option<FileSource>>,
+    sources: Vec<Option<Owned>>,
+    /// Files whose reading stopped at damage the second pass found.
+    stopped: Vec<bool>,
+    /// Damage of the first pass, then of the second.
+    damage: Vec<BagError>,
+    /// Messages yielded so far, and the log times of the first and last.
+    yielded: u64,
+    first: Option<u64>,
+    last: Option<u64>,
     /// Open records' messages, each sorted by log time, and their merge heads.
     open: Vec<Option<VecDeque<(u64, BagMessage)>>>,
     heap: BinaryHeap<Reverse<Key>>,
     buf: Vec<u8>,
     messages: u64,
     last_log_time: Option<u64>,
+    from_summary: usize,
     failed: bool,
 }
 
@@ -55,13 +75,38 @@ impl BagStream {
     /// directory without `.mcap` files. Damage is reported in [`Self::damage`], and the
     /// stream yields what lies before it.
     pub fn open(path: impl AsRef<Path>) -> Result<Self, BagError> {
-        let mut info = BagReader::open_index(path.as_ref())?;
+        Ok(Self::new(BagReader::open_index(path.as_ref())?, None))
+    }
+
+    /// The same for one MCAP file held in memory (`label` names it in notes and
+    /// errors).
+    ///
+    /// # Errors
+    /// [`BagError::NotMcap`] for bytes that are not MCAP.
+    pub fn from_bytes(
+        bytes: impl Into<std::sync::Arc<[u8]>>,
+        label: impl AsRef<Path>,
+    ) -> Result<Self, BagError> {
+        let bytes: std::sync::Arc<[u8]> = bytes.into();
+        let info = BagReader::from_bytes_index(&bytes, label.as_ref())?;
+        Ok(Self::new(info, Some(bytes)))
+    }
+
+    fn new(mut info: BagReader, bytes: Option<std::sync::Arc<[u8]>>) -> Self {
         let index = info.index.take().unwrap_or_default();
         let mut records = index.records;
         // Stable: equal start times keep file order.
         records.sort_by_key(|r| r.start);
-        Ok(Self {
-            sources: info.files().iter().map(|_| None).collect(),
+        let files = info.files().len();
+        Self {
+            sources: (0..files)
+                .map(|_| bytes.clone().map(Owned::Bytes))
+                .collect(),
+            stopped: vec![false; files],
+            damage: std::mem::take(&mut info.damage),
+            yielded: 0,
+            first: None,
+            last: None,
             info,
             records,
             next: 0,
@@ -71,8 +116,9 @@ impl BagStream {
             buf: Vec::new(),
             messages: index.messages,
             last_log_time: index.last_log_time,
+            from_summary: index.from_summary,
             failed: false,
-        })
+        }
     }
 
     /// The `.mcap` files read.
@@ -99,10 +145,24 @@ impl BagStream {
         self.info.notes()
     }
 
-    /// Damage met in the first pass (empty for an intact bag).
+    /// Damage met: by the first pass, and by the second as far as the stream has
+    /// gone (empty for an intact bag).
     #[must_use]
     pub fn damage(&self) -> &[BagError] {
-        self.info.damage()
+        &self.damage
+    }
+
+    /// How many of the files were indexed from their summary (the others by the
+    /// linear pass).
+    #[must_use]
+    pub fn files_from_summary(&self) -> usize {
+        self.from_summary
+    }
+
+    /// Messages yielded so far, and the log times (ns) of the first and the last.
+    #[must_use]
+    pub fn yielded(&self) -> (u64, Option<u64>, Option<u64>) {
+        (self.yielded, self.first, self.last)
     }
 
     /// The parsed `metadata.yaml` of a directory bag.
@@ -111,19 +171,15 @@ impl BagStream {
         self.info.metadata()
     }
 
-    /// Messages the stream yields in all.
+    /// Messages the stream yields in all: as the first pass counted them (or the
+    /// summary's statistics say; fewer when the second pass finds damage).
     #[must_use]
     pub fn message_count(&self) -> u64 {
         self.messages
     }
 
-    /// The smallest log time among them, ns.
-    #[must_use]
-    pub fn first_log_time(&self) -> Option<u64> {
-        self.records.first().map(|r| r.start)
-    }
-
-    /// The largest log time among them, ns.
+    /// The largest log time the linear pass saw, ns (`None` for a file read from its
+    /// summary: see [`Self::yielded`]).
     #[must_use]
     pub fn last_log_time(&self) -> Option<u64> {
         self.last_log_time
@@ -136,13 +192,13 @@ impl BagStream {
             path: path.clone(),
             offset: r.offset,
             record: r.record,
-            opcode: if r.chunk { 0x06 } else { OP_MESSAGE },
-            what: format!("changed since it was first read: {what}"),
+            opcode: if r.chunk { OP_CHUNK } else { OP_MESSAGE },
+            what,
         };
         let len = usize::try_from(r.len).map_err(|e| corrupt(e.to_string()))?;
         let mut src = match self.sources[r.file].take() {
             Some(src) => src,
-            None => FileSource::open(&path)?,
+            None => Owned::File(FileSource::open(&path)?),
         };
         let mut buf = std::mem::take(&mut self.buf);
         let body = src
@@ -154,9 +210,12 @@ impl BagStream {
             })?;
         let channels = &self.channels[r.file];
         let mut out = Vec::new();
-        let mut take = |pos: (u64, u64), body: &[u8]| -> Result<(), String> {
-            let Ok(Record::Message { header, data }) = mcap::parse_record(OP_MESSAGE, body) else {
-                return Err("message record unreadable".into());
+        let mut take = |pos: (u64, u64), opcode: u8, body: &[u8]| -> Result<(), String> {
+            // Checked as the linear pass checks them: a bad record damages the chunk.
+            check_lengths(opcode, body)?;
+            let rec = mcap::parse_record(opcode, body).map_err(|e| e.to_string())?;
+            let Record::Message { header, data } = rec else {
+                return Ok(());
             };
             if let Some(ChannelRec {
                 usable: Some((topic, type_name)),
@@ -178,28 +237,29 @@ impl BagStream {
             }
             Ok(())
         };
-        if r.chunk {
-            let content = decompress_chunk(body).map_err(corrupt)?;
-            let mut pos = 0usize;
-            while content.len() - pos >= 9 {
-                let opcode = content[pos];
-                let mut len_bytes = [0u8; 8];
-                len_bytes.copy_from_slice(&content[pos + 1..pos + 9]);
-                let len = usize::try_from(u64::from_le_bytes(len_bytes))
-                    .ok()
-                    .filter(|&l| l <= content.len() - pos - 9)
-                    .ok_or_else(|| corrupt("record runs past the chunk end".into()))?;
-                if opcode == OP_MESSAGE {
-                    take((r.record, pos as u64), &content[pos + 9..pos + 9 + len])
-                        .map_err(corrupt)?;
-                }
-                pos += 9 + len;
-            }
+        let read = if r.chunk {
+            decompress_chunk(body).and_then(|content| {
+                chunk_records(&content, |opcode, pos, inner| {
+                    if matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
+                        take((r.record, pos as u64), opcode, inner)
+                            .map_err(|e| format!("at chunk offset {pos}: {e}"))?;
+                    }
+                    Ok(())
+                })
+            })
         } else {
-            take((r.record, 0), body).map_err(corrupt)?;
-        }
+            take((r.record, 0), OP_MESSAGE, body)
+        };
         self.buf = buf;
         self.sources[r.file] = Some(src);
+        read.map_err(corrupt)?;
+        if out.iter().any(|(_, m)| m.log_time < r.start) {
+            // A file read from its summary: the header's earliest time is a claim.
+            return Err(corrupt(format!(
+                "a message is older than the chunk header's start time {} ns",
+                r.start
+            )));
+        }
         // Stable: equal log times keep their order in the record.
         out.sort_by_key(|(_, m)| m.log_time);
         let slot = match self.open.iter().position(Option::is_none) {
@@ -221,8 +281,9 @@ impl BagStream {
 impl Iterator for BagStream {
     type Item = Result<BagMessage, BagError>;
 
-    /// The next message in log-time order. After an error (the file changed or became
-    /// unreadable since the first pass) the stream ends.
+    /// The next message in log-time order. Damage in a chunk is listed in
+    /// [`BagStream::damage`] and its file's later chunks are skipped; after an I/O
+    /// error the stream yields it and ends.
     fn next(&mut self) -> Option<Self::Item> {
         if self.failed {
             return None;
@@ -237,9 +298,20 @@ impl Iterator for BagStream {
                 break;
             }
             self.next += 1;
-            if let Err(e) = self.load(r) {
-                self.failed = true;
-                return Some(Err(e));
+            if self.stopped[r.file] {
+                continue;
+            }
+            match self.load(r) {
+                Ok(()) => {}
+                Err(e @ BagError::Corrupt { .. }) => {
+                    // As the linear pass: the chunk dropped whole, the file ends here.
+                    self.stopped[r.file] = true;
+                    self.damage.push(e);
+                }
+                Err(e) => {
+                    self.failed = true;
+                    return Some(Err(e));
+                }
             }
         }
         let Reverse((_, file, offset, _, slot)) = self.heap.pop()?;
@@ -251,6 +323,9 @@ impl Iterator for BagStream {
                 .push(Reverse((n.log_time, file, offset, *at, slot))),
             None => self.open[slot] = None,
         }
+        self.yielded += 1;
+        self.first.get_or_insert(m.log_time);
+        self.last = Some(m.log_time);
         Some(Ok(m))
     }
 }
