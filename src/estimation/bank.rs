@@ -28,8 +28,8 @@ mod tracks;
 
 use nalgebra::{Matrix4, Vector4};
 
-use self::cells::{CellPhi, Cells, Simd};
-use self::tracks::{CellQ, Tracks};
+use self::cells::{Cells, Simd, StepBlock};
+use self::tracks::Tracks;
 use crate::estimation::kalman::{
     Innovation, KalmanError, StepKey, initial_covariance, propagate_state,
 };
@@ -138,10 +138,8 @@ struct CacheSlot {
     dt_ns: i64,
     /// One per tau row, then the nominal tau.
     rows: Vec<Discrete>,
-    /// Each cell's `Phi`, as the cell loops read it.
-    phi: CellPhi,
-    /// Each cell's process noise, as the track loops read it.
-    q: CellQ,
+    /// Each cell's `Phi` and process noise, as the loops read them.
+    step: Vec<StepBlock>,
     /// Forgetting factor exp(-dt / T_f).
     lambda: f64,
 }
@@ -301,10 +299,12 @@ impl Bank {
             .chain(std::iter::once(&self.cfg.nominal.tau))
             .map(|&tau| model.discretize(tau, dt))
             .collect();
+        let mut step =
+            cells::step_blocks(&rows.iter().map(|d| d.phi).collect::<Vec<_>>(), &self.row);
+        tracks::fill_noise(&mut step, &rows, &self.row, &self.ss);
         let slot = CacheSlot {
             dt_ns,
-            phi: CellPhi::new(&rows.iter().map(|d| d.phi).collect::<Vec<_>>(), &self.row),
-            q: CellQ::new(&rows, &self.row, &self.ss),
+            step,
             rows,
             lambda: (-dt / self.cfg.forgetting_time).exp(),
         };
@@ -371,7 +371,7 @@ impl Bank {
             let s = if self.tracks.frozen_for(i, key) {
                 self.cells.s(i)
             } else {
-                self.tracks.peek_s(i, &slot.phi, &slot.q, r)
+                self.tracks.peek_s(i, &slot.step, r)
             };
             selected[c] = Innovation {
                 nu: z[c] - x[DV],
@@ -385,12 +385,12 @@ impl Bank {
         let lambda = slot.lambda;
         if !pass[0] {
             self.tracks
-                .skip(self.simd, &slot.phi, &slot.q, key, &self.cells);
+                .skip(self.simd, &slot.step, key, self.cells.gains());
             // Forgetting is in time: it goes on without evidence (the same factor
             // for every cell keeps the selected cell), so a gated sample amounts
             // to a missing one.
             for c in 0..cols {
-                self.cells.predict(self.simd, c, &slot.phi, lambda);
+                self.cells.predict(self.simd, c, &slot.step, lambda);
             }
             return Ok(BankStep::Gated { selected });
         }
@@ -400,11 +400,10 @@ impl Bank {
         let mut failed: Vec<(usize, KalmanError)> = Vec::new();
         self.tracks.update(
             self.simd,
-            &slot.phi,
-            &slot.q,
+            &slot.step,
             key,
             r,
-            &mut self.cells,
+            self.cells.gains_mut(),
             &mut failed,
         );
         // The state side, every cell: a cell whose update failed is only predicted
@@ -421,7 +420,7 @@ impl Bank {
             })
             .collect();
         for (c, &zc) in z[..cols].iter().enumerate() {
-            self.cells.update(self.simd, c, &slot.phi, zc, lambda);
+            self.cells.update(self.simd, c, &slot.step, zc, lambda);
         }
         for (&(i, _), v) in failed.iter().zip(&before) {
             let d = &slot.rows[self.row[i] as usize];

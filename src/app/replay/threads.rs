@@ -12,10 +12,10 @@ use crate::io::bag::{BagError, BagMessage, BagStream, BagWriter, Summary, TopicI
 use crate::io::msgs::{DiagnosticArray, InsHealth, NominalEstimate};
 
 /// Messages per batch handed between threads.
-const BATCH: usize = 512;
+const BATCH: usize = 4096;
 
 /// Batches in flight per channel.
-const DEPTH: usize = 8;
+const DEPTH: usize = 4;
 
 /// What the reader thread sends: messages in log-time order, or the error that ended
 /// the stream.

@@ -13,7 +13,6 @@
 use nalgebra::{Matrix4, Vector4};
 
 use super::MAX_COLUMNS;
-use crate::estimation::kalman::Gain;
 
 /// Cells per block: one AVX-512 vector of f64 (two AVX2 vectors, four SSE2 ones).
 pub(super) const W: usize = 8;
@@ -67,63 +66,62 @@ impl Simd {
     }
 }
 
-/// The entries of `Phi` that are not structurally zero, per cell (rows DV and DELTA
-/// in full, then the diagonal of the Gauss-Markov rows DA and DW), for one step
-/// length: `e[0..4]` row 0, `e[4..8]` row 1, `e[8]` = `Phi[2,2]`, `e[9]` = `Phi[3,3]`.
-#[derive(Debug, Clone)]
-pub(super) struct CellPhi {
-    pub(super) e: [Vec<f64>; 10],
+/// What a step of one length gives each cell, a block of [`W`] cells together: the
+/// entries of `Phi` that are not structurally zero (`phi[0..4]` row DV, `phi[4..8]`
+/// row DELTA, `phi[8]` = `Phi[DA,DA]`, `phi[9]` = `Phi[DW,DW]`), and the upper
+/// triangle of the process noise `Qd` (filled in by the tracks).
+#[derive(Debug, Clone, Copy, Default)]
+pub(super) struct StepBlock {
+    pub(super) phi: [[f64; W]; 10],
+    pub(super) q: [[f64; W]; 10],
 }
 
-impl CellPhi {
-    /// Each cell's entries from its row's `Phi` (`phis[row[i]]`), padded with zeros.
-    pub(super) fn new(phis: &[Matrix4<f64>], row: &[u16]) -> Self {
-        let np = padded(row.len());
-        let at = |e: usize, phi: &Matrix4<f64>| match e {
-            0..4 => phi[(0, e)],
-            4..8 => phi[(1, e - 4)],
-            8 => phi[(2, 2)],
-            _ => phi[(3, 3)],
-        };
-        Self {
-            e: std::array::from_fn(|e| {
-                let mut v: Vec<f64> = row.iter().map(|&r| at(e, &phis[r as usize])).collect();
-                v.resize(np, 0.0);
-                v
-            }),
+/// Each cell's `Phi` from its row's (`phis[row[i]]`), padding cells zero.
+pub(super) fn step_blocks(phis: &[Matrix4<f64>], row: &[u16]) -> Vec<StepBlock> {
+    let at = |e: usize, phi: &Matrix4<f64>| match e {
+        0..4 => phi[(0, e)],
+        4..8 => phi[(1, e - 4)],
+        8 => phi[(2, 2)],
+        _ => phi[(3, 3)],
+    };
+    let mut blocks = vec![StepBlock::default(); padded(row.len()) / W];
+    for (i, &r) in row.iter().enumerate() {
+        let b = &mut blocks[i / W];
+        for (e, v) in b.phi.iter_mut().enumerate() {
+            v[i % W] = at(e, &phis[r as usize]);
         }
     }
+    blocks
 }
 
-/// Per-cell arrays: the gain in force (frozen, or of the last update), the state of
-/// each column (internal units) and its two log-likelihoods.
+/// The gains in force of a block of cells (frozen, or of the last update).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct GainBlock {
+    /// Gain K, one array per component.
+    pub(super) k: [[f64; W]; 4],
+    /// Innovation variance S, (m/s)^2.
+    pub(super) s: [f64; W],
+    /// `1/2 ln(2 pi S)`.
+    pub(super) h: [f64; W],
+}
+
+/// The states of a block of cells, one column (internal units).
+#[derive(Debug, Clone, Copy, Default)]
+struct StateBlock {
+    x: [[f64; W]; 4],
+}
+
+/// Per-cell data: the gains in force, the state of each column and its two
+/// log-likelihoods (these as plain arrays over the cells: the bank scans them).
 #[derive(Debug, Clone)]
 pub(super) struct Cells {
     n: usize,
-    /// Gain K, one array per component.
-    k: [Vec<f64>; 4],
-    /// Innovation variance S, (m/s)^2.
-    s: Vec<f64>,
-    /// `1/2 ln(2 pi S)`.
-    h: Vec<f64>,
-    /// State per column, one array per component.
-    x: [[Vec<f64>; 4]; MAX_COLUMNS],
+    gains: Vec<GainBlock>,
+    x: [Vec<StateBlock>; MAX_COLUMNS],
     /// Cumulative log-likelihood L_c per column.
     lc: [Vec<f64>; MAX_COLUMNS],
     /// Forgetting log-likelihood L_f per column.
     lf: [Vec<f64>; MAX_COLUMNS],
-}
-
-#[inline(always)]
-fn ld(v: &[f64], b: usize) -> [f64; W] {
-    let mut a = [0.0; W];
-    a.copy_from_slice(&v[b..b + W]);
-    a
-}
-
-#[inline(always)]
-fn st(v: &mut [f64], b: usize, a: &[f64; W]) {
-    v[b..b + W].copy_from_slice(a);
 }
 
 impl Cells {
@@ -131,35 +129,55 @@ impl Cells {
     /// columns' arrays stay empty).
     pub(super) fn new(n: usize, columns: usize) -> Self {
         let np = padded(n);
-        let col = |c: usize| {
-            if c < columns {
-                vec![0.0; np]
-            } else {
-                Vec::new()
-            }
-        };
+        let on = |c: usize| c < columns;
         Self {
             n,
-            k: std::array::from_fn(|_| vec![0.0; np]),
-            s: vec![1.0; np],
-            h: vec![0.0; np],
-            x: std::array::from_fn(|c| std::array::from_fn(|_| col(c))),
-            lc: std::array::from_fn(col),
-            lf: std::array::from_fn(col),
+            gains: vec![
+                GainBlock {
+                    k: [[0.0; W]; 4],
+                    s: [1.0; W],
+                    h: [0.0; W],
+                };
+                np / W
+            ],
+            x: std::array::from_fn(|c| {
+                if on(c) {
+                    vec![StateBlock::default(); np / W]
+                } else {
+                    Vec::new()
+                }
+            }),
+            lc: std::array::from_fn(|c| if on(c) { vec![0.0; np] } else { Vec::new() }),
+            lf: std::array::from_fn(|c| if on(c) { vec![0.0; np] } else { Vec::new() }),
         }
     }
 
     /// Column `c` alone, as column 0 of a one-column set.
     pub(super) fn column(&self, c: usize) -> Self {
-        let first = |v: &Vec<f64>, i: usize| if i == 0 { v.clone() } else { Vec::new() };
         Self {
             n: self.n,
-            k: self.k.clone(),
-            s: self.s.clone(),
-            h: self.h.clone(),
-            x: std::array::from_fn(|i| std::array::from_fn(|j| first(&self.x[c][j], i))),
-            lc: std::array::from_fn(|i| first(&self.lc[c], i)),
-            lf: std::array::from_fn(|i| first(&self.lf[c], i)),
+            gains: self.gains.clone(),
+            x: std::array::from_fn(|i| {
+                if i == 0 {
+                    self.x[c].clone()
+                } else {
+                    Vec::new()
+                }
+            }),
+            lc: std::array::from_fn(|i| {
+                if i == 0 {
+                    self.lc[c].clone()
+                } else {
+                    Vec::new()
+                }
+            }),
+            lf: std::array::from_fn(|i| {
+                if i == 0 {
+                    self.lf[c].clone()
+                } else {
+                    Vec::new()
+                }
+            }),
         }
     }
 
@@ -181,76 +199,86 @@ impl Cells {
         [&mut self.lc[c][..n], &mut self.lf[c][..n]]
     }
 
-    /// Stores the gain cell `i` will use from now on.
+    /// The gain blocks, to read.
     #[inline]
-    pub(super) fn set_gain(&mut self, i: usize, g: &Gain) {
-        for (k, v) in self.k.iter_mut().zip(g.k.iter()) {
-            k[i] = *v;
-        }
-        self.s[i] = g.s;
-        self.h[i] = g.half_ln_2pi_s;
+    pub(super) fn gains(&self) -> &[GainBlock] {
+        &self.gains
     }
 
-    /// The gains of block `b` (its first cell): K and S.
+    /// The gain blocks, to change.
     #[inline]
-    pub(super) fn gain_block(&self, b: usize) -> ([&[f64; W]; 4], &[f64; W]) {
-        fn view(v: &[f64], b: usize) -> &[f64; W] {
-            v.get(b..)
-                .and_then(<[f64]>::first_chunk::<W>)
-                .unwrap_or(&[0.0; W])
-        }
-        (
-            std::array::from_fn(|j| view(&self.k[j], b)),
-            view(&self.s, b),
-        )
+    pub(super) fn gains_mut(&mut self) -> &mut [GainBlock] {
+        &mut self.gains
     }
 
     /// Innovation variance of cell `i`'s gain in force, (m/s)^2.
     #[inline]
     pub(super) fn s(&self, i: usize) -> f64 {
-        self.s[i]
+        self.gains[i / W].s[i % W]
     }
 
     /// State of cell `i`, column `c`.
     #[inline]
     pub(super) fn x(&self, c: usize, i: usize) -> Vector4<f64> {
-        let x = &self.x[c];
-        Vector4::new(x[0][i], x[1][i], x[2][i], x[3][i])
+        let x = &self.x[c][i / W].x;
+        let l = i % W;
+        Vector4::new(x[0][l], x[1][l], x[2][l], x[3][l])
     }
 
     /// Sets the state of cell `i`, column `c`.
     #[inline]
     pub(super) fn set_x(&mut self, c: usize, i: usize, v: &Vector4<f64>) {
-        for (x, v) in self.x[c].iter_mut().zip(v.iter()) {
-            x[i] = *v;
+        let x = &mut self.x[c][i / W].x;
+        for (x, v) in x.iter_mut().zip(v.iter()) {
+            x[i % W] = *v;
         }
     }
 
     /// M1 and the state part of M4 of every cell, column `c`: `x- = Phi x`,
     /// `nu = z - x-[DV]`, `x = x- + K nu`, `l = -(1/2 ln 2 pi S + nu^2 / 2S)`,
     /// `L_c += l`, `L_f = lambda L_f + l`.
-    pub(super) fn update(&mut self, simd: Simd, c: usize, phi: &CellPhi, z: f64, lambda: f64) {
+    pub(super) fn update(&mut self, simd: Simd, c: usize, step: &[StepBlock], z: f64, lambda: f64) {
+        let Cells {
+            gains, x, lc, lf, ..
+        } = self;
+        let args = (
+            &gains[..],
+            &mut x[c][..],
+            &mut lc[c][..],
+            &mut lf[c][..],
+            step,
+        );
         match simd {
-            Simd::Baseline => update_all(self, c, phi, z, lambda),
+            Simd::Baseline => update_all(args, z, lambda),
             // SAFETY: `Simd::detect` found the CPU feature the function is compiled for.
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => unsafe { update_all_avx2(self, c, phi, z, lambda) },
+            Simd::Avx2 => unsafe { update_all_avx2(args, z, lambda) },
             // SAFETY: as above.
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx512 => unsafe { update_all_avx512(self, c, phi, z, lambda) },
+            Simd::Avx512 => unsafe { update_all_avx512(args, z, lambda) },
         }
     }
 
     /// M1 alone, for a gated (missing) sample: `x = Phi x`, `L_f = lambda L_f`.
-    pub(super) fn predict(&mut self, simd: Simd, c: usize, phi: &CellPhi, lambda: f64) {
+    pub(super) fn predict(&mut self, simd: Simd, c: usize, step: &[StepBlock], lambda: f64) {
+        let Cells {
+            gains, x, lc, lf, ..
+        } = self;
+        let args = (
+            &gains[..],
+            &mut x[c][..],
+            &mut lc[c][..],
+            &mut lf[c][..],
+            step,
+        );
         match simd {
-            Simd::Baseline => predict_all(self, c, phi, lambda),
+            Simd::Baseline => predict_all(args, lambda),
             // SAFETY: `Simd::detect` found the CPU feature the function is compiled for.
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx2 => unsafe { predict_all_avx2(self, c, phi, lambda) },
+            Simd::Avx2 => unsafe { predict_all_avx2(args, lambda) },
             // SAFETY: as above.
             #[cfg(target_arch = "x86_64")]
-            Simd::Avx512 => unsafe { predict_all_avx512(self, c, phi, lambda) },
+            Simd::Avx512 => unsafe { predict_all_avx512(args, lambda) },
         }
     }
 
@@ -267,87 +295,120 @@ impl Cells {
             }
             return best.0;
         }
-        // W running maxima (`if f > m` is one vector max instruction per block),
-        // then the first index holding the maximum: the same cell as one sequential
-        // scan, NaNs skipped alike because `>` is false for them.
+        // W running maxima and where each was first met (`if f > m` is one vector
+        // compare per block), then the earliest of the lanes holding the maximum: the
+        // same cell as one sequential scan, NaNs skipped alike because `>` is false
+        // for them.
         let mut m = [f64::NEG_INFINITY; W];
+        let mut at = [usize::MAX; W];
         let mut chunks = lf.chunks_exact(W);
-        for q in &mut chunks {
+        for (b, q) in (&mut chunks).enumerate() {
             for l in 0..W {
-                m[l] = if q[l] > m[l] { q[l] } else { m[l] };
+                if q[l] > m[l] {
+                    m[l] = q[l];
+                    at[l] = b * W + l;
+                }
             }
         }
-        let mut max = f64::NEG_INFINITY;
-        for &f in m.iter().chain(chunks.remainder()) {
-            if f > max {
-                max = f;
+        let base = lf.len() - chunks.remainder().len();
+        let mut best = (usize::MAX, f64::NEG_INFINITY);
+        for l in 0..W {
+            if m[l] > best.1 || (m[l] == best.1 && at[l] < best.0) {
+                best = (at[l], m[l]);
             }
         }
-        if max == f64::NEG_INFINITY {
-            return 0;
+        for (j, &f) in chunks.remainder().iter().enumerate() {
+            if f > best.1 {
+                best = (base + j, f);
+            }
         }
-        lf.iter().position(|&f| f == max).unwrap_or(0)
+        if best.0 == usize::MAX { 0 } else { best.0 }
+    }
+}
+
+/// The arrays one column's loop reads and writes.
+type ColumnArgs<'a> = (
+    &'a [GainBlock],
+    &'a mut [StateBlock],
+    &'a mut [f64],
+    &'a mut [f64],
+    &'a [StepBlock],
+);
+
+/// One block of one column: new states and likelihoods, computed into locals (which
+/// nothing else can alias, so the lane loop vectorises).
+#[inline(always)]
+fn update_block(
+    g: &GainBlock,
+    a: &[[f64; W]; 4],
+    f: &[[f64; W]; 10],
+    lc: &[f64; W],
+    lf: &[f64; W],
+    z: f64,
+    lambda: f64,
+) -> ([[f64; W]; 4], [f64; W], [f64; W]) {
+    let mut x = [[0.0; W]; 4];
+    let (mut cv, mut fv) = ([0.0; W], [0.0; W]);
+    for l in 0..W {
+        let p0 = f[0][l] * a[0][l] + f[1][l] * a[1][l] + f[2][l] * a[2][l] + f[3][l] * a[3][l];
+        let p1 = f[4][l] * a[0][l] + f[5][l] * a[1][l] + f[6][l] * a[2][l] + f[7][l] * a[3][l];
+        let nu = z - p0;
+        x[0][l] = p0 + g.k[0][l] * nu;
+        x[1][l] = p1 + g.k[1][l] * nu;
+        x[2][l] = f[8][l] * a[2][l] + g.k[2][l] * nu;
+        x[3][l] = f[9][l] * a[3][l] + g.k[3][l] * nu;
+        let ll = -(g.h[l] + 0.5 * nu * nu / g.s[l]);
+        cv[l] = lc[l] + ll;
+        fv[l] = lambda * lf[l] + ll;
+    }
+    (x, cv, fv)
+}
+
+#[inline(always)]
+fn update_all((gains, x, lc, lf, step): ColumnArgs<'_>, z: f64, lambda: f64) {
+    let blocks = gains
+        .iter()
+        .zip(x.iter_mut())
+        .zip(
+            lc.as_chunks_mut::<W>()
+                .0
+                .iter_mut()
+                .zip(lf.as_chunks_mut::<W>().0),
+        )
+        .zip(step);
+    for (((g, xb), (cv, fv)), st) in blocks {
+        let (nx, ncv, nfv) = update_block(g, &xb.x, &st.phi, cv, fv, z, lambda);
+        xb.x = nx;
+        *cv = ncv;
+        *fv = nfv;
     }
 }
 
 #[inline(always)]
-fn update_all(cells: &mut Cells, c: usize, phi: &CellPhi, z: f64, lambda: f64) {
-    let Cells {
-        k, s, h, x, lc, lf, ..
-    } = cells;
-    let [x0, x1, x2, x3] = &mut x[c];
-    let (lc, lf) = (&mut lc[c], &mut lf[c]);
-    let e = &phi.e;
-    for b in (0..s.len()).step_by(W) {
-        let (a0, a1, a2, a3) = (ld(x0, b), ld(x1, b), ld(x2, b), ld(x3, b));
-        let (k0, k1, k2, k3) = (ld(&k[0], b), ld(&k[1], b), ld(&k[2], b), ld(&k[3], b));
-        let (sv, hv, mut cv, mut fv) = (ld(s, b), ld(h, b), ld(lc, b), ld(lf, b));
-        let f: [[f64; W]; 10] = std::array::from_fn(|j| ld(&e[j], b));
-        let (mut n0, mut n1, mut n2, mut n3) = ([0.0; W], [0.0; W], [0.0; W], [0.0; W]);
-        for l in 0..W {
-            let p0 = f[0][l] * a0[l] + f[1][l] * a1[l] + f[2][l] * a2[l] + f[3][l] * a3[l];
-            let p1 = f[4][l] * a0[l] + f[5][l] * a1[l] + f[6][l] * a2[l] + f[7][l] * a3[l];
-            let nu = z - p0;
-            n0[l] = p0 + k0[l] * nu;
-            n1[l] = p1 + k1[l] * nu;
-            n2[l] = f[8][l] * a2[l] + k2[l] * nu;
-            n3[l] = f[9][l] * a3[l] + k3[l] * nu;
-            let ll = -(hv[l] + 0.5 * nu * nu / sv[l]);
-            cv[l] += ll;
-            fv[l] = lambda * fv[l] + ll;
-        }
-        st(x0, b, &n0);
-        st(x1, b, &n1);
-        st(x2, b, &n2);
-        st(x3, b, &n3);
-        st(lc, b, &cv);
-        st(lf, b, &fv);
+fn predict_block(
+    a: &[[f64; W]; 4],
+    f: &[[f64; W]; 10],
+    lf: &[f64; W],
+    lambda: f64,
+) -> ([[f64; W]; 4], [f64; W]) {
+    let mut x = [[0.0; W]; 4];
+    let mut fv = [0.0; W];
+    for l in 0..W {
+        x[0][l] = f[0][l] * a[0][l] + f[1][l] * a[1][l] + f[2][l] * a[2][l] + f[3][l] * a[3][l];
+        x[1][l] = f[4][l] * a[0][l] + f[5][l] * a[1][l] + f[6][l] * a[2][l] + f[7][l] * a[3][l];
+        x[2][l] = f[8][l] * a[2][l];
+        x[3][l] = f[9][l] * a[3][l];
+        fv[l] = lf[l] * lambda;
     }
+    (x, fv)
 }
 
 #[inline(always)]
-fn predict_all(cells: &mut Cells, c: usize, phi: &CellPhi, lambda: f64) {
-    let Cells { x, lf, .. } = cells;
-    let [x0, x1, x2, x3] = &mut x[c];
-    let lf = &mut lf[c];
-    let e = &phi.e;
-    for b in (0..lf.len()).step_by(W) {
-        let (a0, a1, a2, a3) = (ld(x0, b), ld(x1, b), ld(x2, b), ld(x3, b));
-        let mut fv = ld(lf, b);
-        let f: [[f64; W]; 10] = std::array::from_fn(|j| ld(&e[j], b));
-        let (mut n0, mut n1, mut n2, mut n3) = ([0.0; W], [0.0; W], [0.0; W], [0.0; W]);
-        for l in 0..W {
-            n0[l] = f[0][l] * a0[l] + f[1][l] * a1[l] + f[2][l] * a2[l] + f[3][l] * a3[l];
-            n1[l] = f[4][l] * a0[l] + f[5][l] * a1[l] + f[6][l] * a2[l] + f[7][l] * a3[l];
-            n2[l] = f[8][l] * a2[l];
-            n3[l] = f[9][l] * a3[l];
-            fv[l] *= lambda;
-        }
-        st(x0, b, &n0);
-        st(x1, b, &n1);
-        st(x2, b, &n2);
-        st(x3, b, &n3);
-        st(lf, b, &fv);
+fn predict_all((_, x, _, lf, step): ColumnArgs<'_>, lambda: f64) {
+    for ((xb, fv), st) in x.iter_mut().zip(lf.as_chunks_mut::<W>().0).zip(step) {
+        let (nx, nfv) = predict_block(&xb.x, &st.phi, fv, lambda);
+        xb.x = nx;
+        *fv = nfv;
     }
 }
 
@@ -355,24 +416,24 @@ fn predict_all(cells: &mut Cells, c: usize, phi: &CellPhi, lambda: f64) {
 // multiply-add rounds once where the scalar code rounds twice.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn update_all_avx2(cells: &mut Cells, c: usize, phi: &CellPhi, z: f64, lambda: f64) {
-    update_all(cells, c, phi, z, lambda);
+fn update_all_avx2(args: ColumnArgs<'_>, z: f64, lambda: f64) {
+    update_all(args, z, lambda);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn update_all_avx512(cells: &mut Cells, c: usize, phi: &CellPhi, z: f64, lambda: f64) {
-    update_all(cells, c, phi, z, lambda);
+fn update_all_avx512(args: ColumnArgs<'_>, z: f64, lambda: f64) {
+    update_all(args, z, lambda);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn predict_all_avx2(cells: &mut Cells, c: usize, phi: &CellPhi, lambda: f64) {
-    predict_all(cells, c, phi, lambda);
+fn predict_all_avx2(args: ColumnArgs<'_>, lambda: f64) {
+    predict_all(args, lambda);
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-fn predict_all_avx512(cells: &mut Cells, c: usize, phi: &CellPhi, lambda: f64) {
-    predict_all(cells, c, phi, lambda);
+fn predict_all_avx512(args: ColumnArgs<'_>, lambda: f64) {
+    predict_all(args, lambda);
 }

@@ -11,8 +11,8 @@
 
 use nalgebra::Matrix4;
 
-use super::cells::{CellPhi, Cells, Simd, W, padded};
-use crate::estimation::kalman::{Gain, KalmanError, StepKey};
+use super::cells::{GainBlock, Simd, StepBlock, W, padded};
+use crate::estimation::kalman::{KalmanError, StepKey};
 use crate::estimation::model::Discrete;
 
 /// ln(2 pi), as in [`crate::estimation::kalman`].
@@ -46,45 +46,33 @@ const fn upper(a: usize, b: usize) -> usize {
     }
 }
 
-/// Process noise of every cell for one step length, upper triangles:
-/// `Qd = qd_accel + qd_gyro_unit sigma^2`, as [`Discrete::qd`] computes it.
-#[derive(Debug, Clone)]
-pub(super) struct CellQ {
-    e: [Vec<f64>; 10],
-}
-
-impl CellQ {
-    /// Each cell's Qd from its row's discretisation (`rows[row[i]]`) and its drift
-    /// sigma squared (`ss[i]`), padded with zeros.
-    pub(super) fn new(rows: &[Discrete], row: &[u16], ss: &[f64]) -> Self {
-        let np = padded(row.len());
-        Self {
-            e: std::array::from_fn(|u| {
-                let (a, b) = UPPER[u];
-                let mut v: Vec<f64> = row
-                    .iter()
-                    .zip(ss)
-                    .map(|(&r, &s2)| {
-                        let d = &rows[r as usize];
-                        d.qd_accel[(a, b)] + d.qd_gyro_unit[(a, b)] * s2
-                    })
-                    .collect();
-                v.resize(np, 0.0);
-                v
-            }),
+/// Fills in each cell's process noise in `blocks`: the upper triangle of
+/// `Qd = qd_accel + qd_gyro_unit sigma^2` from its row's discretisation
+/// (`rows[row[i]]`) and its drift sigma squared (`ss[i]`), as [`Discrete::qd`]
+/// computes it.
+pub(super) fn fill_noise(blocks: &mut [StepBlock], rows: &[Discrete], row: &[u16], ss: &[f64]) {
+    for (i, (&r, &s2)) in row.iter().zip(ss).enumerate() {
+        let d = &rows[r as usize];
+        for (u, &(a, b)) in UPPER.iter().enumerate() {
+            blocks[i / W].q[u][i % W] = d.qd_accel[(a, b)] + d.qd_gyro_unit[(a, b)] * s2;
         }
     }
+}
+
+/// The covariances of a block of cells, upper triangles ([`UPPER`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct TrackBlock {
+    /// Current P (posterior; while frozen, the steady-state posterior).
+    p: [[f64; W]; 10],
+    /// Steady-state prior, valid while frozen.
+    p_prior: [[f64; W]; 10],
 }
 
 /// The covariance side of every cell.
 #[derive(Debug, Clone)]
 pub(super) struct Tracks {
     n: usize,
-    /// Current P (posterior; while frozen, the steady-state posterior), upper
-    /// triangle ([`UPPER`]), one array per element.
-    p: [Vec<f64>; 10],
-    /// Steady-state prior, valid while frozen.
-    p_prior: [Vec<f64>; 10],
+    blocks: Vec<TrackBlock>,
     /// The step each gain is frozen for.
     frozen: Vec<Option<StepKey>>,
     last_key: Vec<Option<StepKey>>,
@@ -96,26 +84,18 @@ pub(super) struct Tracks {
 /// One block's results.
 #[derive(Debug, Clone, Copy, Default)]
 struct Block {
+    /// The prior P of every lane.
     prior: [[f64; W]; 10],
-    post: [[f64; W]; 10],
+    /// What each lane's P becomes: the posterior where the update is taken, the
+    /// prior where it is active but the update fails, else unchanged.
+    p: [[f64; W]; 10],
+    /// Each lane's gain and S after the step (unchanged where no update is taken).
     k: [[f64; W]; 4],
     s: [f64; W],
+    /// The update is taken (active, S finite and positive, r valid).
+    ok: [bool; W],
     /// The gain changed by less than the tolerance against the gain in force.
     calm: [bool; W],
-}
-
-/// Block `b` of `v` (cells `b..b + W`), without copying it.
-#[inline(always)]
-fn view(v: &[f64], b: usize) -> &[f64; W] {
-    v.get(b..)
-        .and_then(<[f64]>::first_chunk::<W>)
-        .unwrap_or(&[0.0; W])
-}
-
-/// Block `b` of each of `v`.
-#[inline(always)]
-fn views<const N: usize>(v: &[Vec<f64>; N], b: usize) -> [&[f64; W]; N] {
-    std::array::from_fn(|u| view(&v[u], b))
 }
 
 impl Tracks {
@@ -123,17 +103,17 @@ impl Tracks {
     /// [`crate::estimation::kalman::Track::new`].
     pub(super) fn new(p0: &[Matrix4<f64>], freeze_tolerance: f64) -> Self {
         let n = p0.len();
-        let np = padded(n);
-        let p: [Vec<f64>; 10] = std::array::from_fn(|u| {
-            let (a, b) = UPPER[u];
-            let mut v: Vec<f64> = p0.iter().map(|p| p[(a, b)]).collect();
-            v.resize(np, 0.0);
-            v
-        });
+        let mut blocks = vec![TrackBlock::default(); padded(n) / W];
+        for (i, p) in p0.iter().enumerate() {
+            let b = &mut blocks[i / W];
+            for (u, &(r, c)) in UPPER.iter().enumerate() {
+                b.p[u][i % W] = p[(r, c)];
+                b.p_prior[u][i % W] = p[(r, c)];
+            }
+        }
         Self {
             n,
-            p_prior: p.clone(),
-            p,
+            blocks,
             frozen: vec![None; n],
             last_key: vec![None; n],
             last_update_key: vec![None; n],
@@ -149,135 +129,101 @@ impl Tracks {
         self.frozen[i] == Some(key)
     }
 
-    /// Element `(a, b)` of cell `i`'s covariance (internal units), between steps.
-    #[inline]
-    pub(super) fn p(&self, i: usize, a: usize, b: usize) -> f64 {
-        self.p[upper(a, b)][i]
-    }
-
-    /// Cell `i`'s covariance, upper triangle in the order of [`UPPER`].
+    /// Cell `i`'s covariance (internal units) between steps, upper triangle in the
+    /// order of [`UPPER`].
     #[inline]
     pub(super) fn p_upper(&self, i: usize) -> [f64; 10] {
-        std::array::from_fn(|u| self.p[u][i])
+        let b = &self.blocks[i / W];
+        std::array::from_fn(|u| b.p[u][i % W])
     }
 
     /// The innovation variance (m/s)^2 that the step would give cell `i` if its gain
     /// is not frozen for the step, without changing anything (`Track::peek_s`).
-    pub(super) fn peek_s(&self, i: usize, phi: &CellPhi, q: &CellQ, r: f64) -> f64 {
-        let r0 = [phi.e[0][i], phi.e[1][i], phi.e[2][i], phi.e[3][i]];
+    pub(super) fn peek_s(&self, i: usize, step: &[StepBlock], r: f64) -> f64 {
+        let (b, l) = (i / W, i % W);
+        let (st, p) = (&step[b], &self.blocks[b].p);
+        let e = |a: usize, c: usize| p[upper(a, c)][l];
+        let r0 = [st.phi[0][l], st.phi[1][l], st.phi[2][l], st.phi[3][l]];
         let m: [f64; 4] = std::array::from_fn(|j| {
-            r0[0] * self.p(i, 0, j)
-                + r0[1] * self.p(i, 1, j)
-                + r0[2] * self.p(i, 2, j)
-                + r0[3] * self.p(i, 3, j)
+            r0[0] * e(0, j) + r0[1] * e(1, j) + r0[2] * e(2, j) + r0[3] * e(3, j)
         });
-        m[0] * r0[0] + m[1] * r0[1] + m[2] * r0[2] + m[3] * r0[3] + q.e[0][i] + r
+        m[0] * r0[0] + m[1] * r0[1] + m[2] * r0[2] + m[3] * r0[3] + st.q[0][l] + r
     }
 
     /// Lanes of block `b` that hold a cell not frozen for `key`.
     #[inline]
     fn active(&self, b: usize, key: StepKey) -> [bool; W] {
-        std::array::from_fn(|l| b + l < self.n && self.frozen[b + l] != Some(key))
+        let base = b * W;
+        std::array::from_fn(|l| base + l < self.n && self.frozen[base + l] != Some(key))
     }
 
     /// M2-M4 of the covariance for the cells not frozen for `key`, their new gains
-    /// stored in `cells`; a cell whose innovation variance is not positive stays at
+    /// stored in `gains`; a cell whose innovation variance is not positive stays at
     /// its prior and is listed in `failed`.
-    #[allow(clippy::too_many_arguments)]
     pub(super) fn update(
         &mut self,
         simd: Simd,
-        phi: &CellPhi,
-        q: &CellQ,
+        step: &[StepBlock],
         key: StepKey,
         r: f64,
-        cells: &mut Cells,
+        gains: &mut [GainBlock],
         failed: &mut Vec<(usize, KalmanError)>,
     ) {
+        let bad_r = !r.is_finite() || r < 0.0;
         let mut out = Block::default();
-        for b in (0..self.n).step_by(W) {
+        for b in 0..self.blocks.len() {
             let active = self.active(b, key);
             if !active.contains(&true) {
                 continue;
             }
-            let (pk, ps) = cells.gain_block(b);
-            let args = (
-                views(&self.p, b),
-                views(&phi.e, b),
-                views(&q.e, b),
-                r,
-                pk,
-                ps,
-            );
+            let (tb, st, g) = (&mut self.blocks[b], &step[b], &mut gains[b]);
+            let args = (&tb.p, st, r, &g.k, &g.s, &active);
             run_block(simd, args, self.freeze_tolerance, &mut out);
-            for (l, &on) in active.iter().enumerate() {
-                if on {
-                    self.commit(b + l, l, &out, key, r, cells, failed);
+            tb.p = out.p;
+            g.k = out.k;
+            g.s = out.s;
+            let ok = out.ok;
+            for l in 0..W {
+                let i = b * W + l;
+                if !active[l] {
+                    continue;
                 }
-            }
-        }
-    }
-
-    /// Cell `i` takes lane `l` of a block: `Track::predict_full` then
-    /// `Track::update_full` and its convergence test, in their order.
-    #[allow(clippy::too_many_arguments)]
-    fn commit(
-        &mut self,
-        i: usize,
-        l: usize,
-        out: &Block,
-        key: StepKey,
-        r: f64,
-        cells: &mut Cells,
-        failed: &mut Vec<(usize, KalmanError)>,
-    ) {
-        if self.frozen[i].take().is_some() {
-            // Thaw: carry on from the steady-state posterior.
-            self.calm_steps[i] = 0;
-        }
-        self.last_key[i] = Some(key);
-        let s = out.s[l];
-        let bad_r = !r.is_finite() || r < 0.0;
-        if bad_r || !s.is_finite() || s <= 0.0 {
-            // Left at its prior, as after a skipped update.
-            for (p, v) in self.p.iter_mut().zip(&out.prior) {
-                p[i] = v[l];
-            }
-            self.calm_steps[i] = 0;
-            failed.push((
-                i,
-                if bad_r {
-                    KalmanError::BadVariance { r }
+                // Track::predict_full: a frozen gain thaws.
+                if self.frozen[i].take().is_some() {
+                    self.calm_steps[i] = 0;
+                }
+                self.last_key[i] = Some(key);
+                if !ok[l] {
+                    self.calm_steps[i] = 0;
+                    failed.push((
+                        i,
+                        if bad_r {
+                            KalmanError::BadVariance { r }
+                        } else {
+                            KalmanError::NotPositiveDefinite {
+                                s: out.prior[0][l] + r,
+                            }
+                        },
+                    ));
+                    continue;
+                }
+                // Track::update_full's convergence test.
+                let same_step = self.last_update_key[i] == Some(key);
+                self.last_update_key[i] = Some(key);
+                if same_step && out.calm[l] {
+                    self.calm_steps[i] += 1;
                 } else {
-                    KalmanError::NotPositiveDefinite { s }
-                },
-            ));
-            return;
-        }
-        for (p, v) in self.p.iter_mut().zip(&out.post) {
-            p[i] = v[l];
-        }
-        let same_step = self.last_update_key[i] == Some(key);
-        self.last_update_key[i] = Some(key);
-        if same_step && out.calm[l] {
-            self.calm_steps[i] += 1;
-        } else {
-            self.calm_steps[i] = 0;
-        }
-        if self.freeze_tolerance > 0.0 && self.calm_steps[i] >= FREEZE_AFTER {
-            for (p, v) in self.p_prior.iter_mut().zip(&out.prior) {
-                p[i] = v[l];
+                    self.calm_steps[i] = 0;
+                }
+                if self.freeze_tolerance > 0.0 && self.calm_steps[i] >= FREEZE_AFTER {
+                    for u in 0..10 {
+                        tb.p_prior[u][l] = out.prior[u][l];
+                    }
+                    self.frozen[i] = Some(key);
+                }
+                g.h[l] = 0.5 * (LN_2PI + out.s[l].ln());
             }
-            self.frozen[i] = Some(key);
         }
-        cells.set_gain(
-            i,
-            &Gain {
-                k: nalgebra::Vector4::new(out.k[0][l], out.k[1][l], out.k[2][l], out.k[3][l]),
-                s,
-                half_ln_2pi_s: 0.5 * (LN_2PI + s.ln()),
-            },
-        );
     }
 
     /// A gated (missing) sample: every cell predicted, none updated; a frozen gain
@@ -285,35 +231,32 @@ impl Tracks {
     pub(super) fn skip(
         &mut self,
         simd: Simd,
-        phi: &CellPhi,
-        q: &CellQ,
+        step: &[StepBlock],
         key: StepKey,
-        cells: &Cells,
+        gains: &[GainBlock],
     ) {
         let mut out = Block::default();
-        for b in (0..self.n).step_by(W) {
-            let (pk, ps) = cells.gain_block(b);
-            let args = (
-                views(&self.p, b),
-                views(&phi.e, b),
-                views(&q.e, b),
-                1.0,
-                pk,
-                ps,
+        for b in 0..self.blocks.len() {
+            let (tb, st, g) = (&mut self.blocks[b], &step[b], &gains[b]);
+            run_block(
+                simd,
+                (&tb.p, st, 1.0, &g.k, &g.s, &[false; W]),
+                0.0,
+                &mut out,
             );
-            run_block(simd, args, 0.0, &mut out);
-            for l in 0..W.min(self.n - b) {
-                let i = b + l;
-                if self.frozen_for(i, key) {
+            for l in 0..W.min(self.n.saturating_sub(b * W)) {
+                let i = b * W + l;
+                let frozen = self.frozen[i] == Some(key);
+                for u in 0..10 {
                     // Frozen for this step: the prior is the stored steady state.
-                    for (p, v) in self.p.iter_mut().zip(&self.p_prior) {
-                        p[i] = v[i];
-                    }
-                } else {
+                    tb.p[u][l] = if frozen {
+                        tb.p_prior[u][l]
+                    } else {
+                        out.prior[u][l]
+                    };
+                }
+                if !frozen {
                     self.last_key[i] = Some(key);
-                    for (p, v) in self.p.iter_mut().zip(&out.prior) {
-                        p[i] = v[l];
-                    }
                 }
                 self.frozen[i] = None;
                 self.calm_steps[i] = 0;
@@ -334,14 +277,15 @@ fn run_block(simd: Simd, args: BlockIn<'_>, tol: f64, out: &mut Block) {
     }
 }
 
-/// The inputs of one block: P, Phi and Qd per lane, r, and the gains in force (K, S).
+/// The inputs of one block: P, the step (Phi, Qd), r, the gains in force (K, S),
+/// and which lanes are active (not frozen for the step).
 type BlockIn<'a> = (
-    [&'a [f64; W]; 10],
-    [&'a [f64; W]; 10],
-    [&'a [f64; W]; 10],
+    &'a [[f64; W]; 10],
+    &'a StepBlock,
     f64,
-    [&'a [f64; W]; 4],
+    &'a [[f64; W]; 4],
     &'a [f64; W],
+    &'a [bool; W],
 );
 
 /// `P- = Phi P Phi^T + Qd`, `S = P-[0,0] + r`, `K = P-[:,0] (1/S)`, the Joseph form
@@ -350,7 +294,9 @@ type BlockIn<'a> = (
 /// `kalman::propagate_covariance`, `kalman::joseph_update` and
 /// `Track::track_convergence`.
 #[inline(always)]
-fn block((p, f, q, r, pk, ps): BlockIn<'_>, tol: f64, out: &mut Block) {
+fn block((p, st, r, pk, ps, active): BlockIn<'_>, tol: f64, out: &mut Block) {
+    let bad_r = !r.is_finite() || r < 0.0;
+    let (f, q) = (&st.phi, &st.q);
     // Straight-line code per lane (no closures: they would not be inlined into the
     // vector loop), the lanes the loop the compiler vectorises.
     for l in 0..W {
@@ -390,8 +336,19 @@ fn block((p, f, q, r, pk, ps): BlockIn<'_>, tol: f64, out: &mut Block) {
         let inv = 1.0 / s;
         let c = [a00, a01, a02, a03];
         let k = [a00 * inv, a01 * inv, a02 * inv, a03 * inv];
+        // Taken where active and S is a finite positive number (Track::update_full);
+        // an active lane that fails stays at its prior, as after a skipped update.
+        let ok = active[l] && !bad_r && s.is_finite() && s > 0.0;
+        out.ok[l] = ok;
         for (u, &(a, b)) in UPPER.iter().enumerate() {
-            out.post[u][l] = prior[u] - k[a] * c[b] - c[a] * k[b] + s * k[a] * k[b];
+            let post = prior[u] - k[a] * c[b] - c[a] * k[b] + s * k[a] * k[b];
+            out.p[u][l] = if ok {
+                post
+            } else if active[l] {
+                prior[u]
+            } else {
+                p[u][l]
+            };
             out.prior[u][l] = prior[u];
         }
         // max |K - K_prev| <= tol max |K| and |S - S_prev| <= tol S.
@@ -404,10 +361,10 @@ fn block((p, f, q, r, pk, ps): BlockIn<'_>, tol: f64, out: &mut Block) {
         let max_dk = dk[0].max(dk[1]).max(dk[2]).max(dk[3]);
         let max_k = k[0].abs().max(k[1].abs()).max(k[2].abs()).max(k[3].abs());
         out.calm[l] = max_dk <= tol * max_k && (s - ps[l]).abs() <= tol * s;
-        for (o, v) in out.k.iter_mut().zip(k) {
-            o[l] = v;
+        for j in 0..4 {
+            out.k[j][l] = if ok { k[j] } else { pk[j][l] };
         }
-        out.s[l] = s;
+        out.s[l] = if ok { s } else { ps[l] };
     }
 }
 
