@@ -14,9 +14,7 @@ use std::path::{Path, PathBuf};
 
 use crate::estimation::estimator::{AXES, Source};
 use crate::estimation::units::{DEG_PER_HOUR, ns_to_s};
-use crate::io::bag::{
-    BagError, BagMessage, BagStream, BagWriter, Compression, Layout, Options, Qos, TopicId,
-};
+use crate::io::bag::{BagError, BagStream, BagWriter, Compression, Layout, Options, Qos, TopicId};
 use crate::io::msgs::{DiagnosticArray, InsHealth, NominalEstimate};
 use crate::io::pipeline::{Output, Pipeline};
 use crate::io::topics;
@@ -25,7 +23,7 @@ use crate::params::{ParamError, Params, VelocityMsgType};
 pub use fleet::{FleetItem, FleetSummary, expand_inputs, fleet_json, is_fleet_dir, replay_fleet};
 use nominal::NominalFilters;
 pub use summary::{FinalChannel, LevelChange, ReplaySummary};
-use threads::{Op, OutputTopics, Writer};
+use threads::{Item, Reader, Writer};
 
 /// Decode errors quoted one by one in a summary; the rest are only counted.
 const MAX_QUOTED_ERRORS: usize = 20;
@@ -159,12 +157,12 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
     let bar = progress_bar(opts.progress, usize::try_from(total).unwrap_or(usize::MAX));
     let output_path = opts.output.path.clone();
     let (written, stream, errors, stopped) = std::thread::scope(|scope| {
-        let (rx, reader) = threads::spawn_reader(scope, stream);
-        let mut writer = Writer::spawn(scope, w, out.topics);
+        let reader = Reader::spawn(scope, stream);
+        let mut writer = Writer::spawn(scope, w);
         let mut errors: Option<DecodeErrors> = None;
         let mut stopped = None;
         let mut i = 0u64;
-        for batch in rx {
+        while let Some(batch) = reader.next() {
             let batch = match batch {
                 Ok(b) => b,
                 Err(e) => {
@@ -172,7 +170,7 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
                     break;
                 }
             };
-            for m in batch {
+            for (m, data) in batch.iter() {
                 if let Some(b) = &bar
                     && i.is_multiple_of(4096)
                 {
@@ -186,16 +184,17 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
                     index: [0; 2],
                     count: 0,
                 });
-                out.message(m, &mut pipeline, &mut summary, errors, &mut writer);
+                out.message(m, data, &mut pipeline, &mut summary, errors, &mut writer);
             }
+            reader.recycle(batch);
         }
         let written = writer.finish(&output_path);
-        (written, reader.join(), errors, stopped)
+        (written, reader.finish(), errors, stopped)
     });
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    let stream = stream.map_err(|_| {
+    let stream = stream.ok_or_else(|| {
         ReplayError::Open(BagError::Io {
             path: input.to_path_buf(),
             what: "reading the input bag",
@@ -318,8 +317,11 @@ fn progress_bar(wanted: bool, messages: usize) -> Option<indicatif::ProgressBar>
 /// plain nominal filter.
 struct Outputs {
     copied: Vec<(String, TopicId)>,
-    topics: OutputTopics,
-    nominal: Option<NominalFilters>,
+    state: TopicId,
+    diagnostics: TopicId,
+    nominal: Option<(TopicId, NominalFilters)>,
+    /// Named in an encoding error.
+    path: PathBuf,
 }
 
 impl Outputs {
@@ -343,25 +345,23 @@ impl Outputs {
         let diagnostics = w
             .add_topic_for::<DiagnosticArray>(topics::DIAGNOSTICS, &[Qos::default()])
             .map_err(ReplayError::Write)?;
-        let (nominal_id, nominal) = if opts.with_nominal {
+        let nominal = if opts.with_nominal {
             pipeline.keep_updates(true);
             let id = w
                 .add_topic_for::<NominalEstimate>(topics::NOMINAL, &[Qos::default()])
                 .map_err(ReplayError::Write)?;
-            (Some(id), Some(NominalFilters::new(&opts.params.estimator)))
+            Some((id, NominalFilters::new(&opts.params.estimator)))
         } else {
-            (None, None)
+            None
         };
         Ok((
             w,
             Self {
                 copied,
-                topics: OutputTopics {
-                    state,
-                    diagnostics,
-                    nominal: nominal_id,
-                },
+                state,
+                diagnostics,
                 nominal,
+                path: opts.output.path.clone(),
             },
         ))
     }
@@ -370,7 +370,8 @@ impl Outputs {
     /// if it is an input, and what that produced queued for writing or summarised.
     fn message(
         &mut self,
-        m: BagMessage,
+        m: &Item<std::sync::Arc<str>>,
+        data: &[u8],
         pipeline: &mut Pipeline,
         summary: &mut ReplaySummary,
         errors: &mut DecodeErrors,
@@ -379,38 +380,28 @@ impl Outputs {
         let Some(&(_, id)) = self.copied.iter().find(|(n, _)| **n == *m.topic) else {
             return;
         };
+        // The input itself is written before what it produced, as it always was.
+        w.push(id, m.log_time, m.publish_time, data);
         let Some(source) = pipeline.source_of(&m.topic) else {
-            w.push(Op::Copy {
-                topic: id,
-                log_time: m.log_time,
-                publish_time: m.publish_time,
-                data: m.data,
-            });
             return;
         };
         let time_ns = i64::try_from(m.log_time).unwrap_or(i64::MAX);
-        summary.input_messages += 1;
-        let outputs = pipeline.on_message(&m.topic, time_ns, &m.data);
-        let updates = match self.nominal {
-            Some(_) => pipeline.take_updates(),
-            None => Vec::new(),
-        };
         let log_time = m.log_time;
-        // The input itself is written before what it produced, as it always was.
-        w.push(Op::Copy {
-            topic: id,
-            log_time,
-            publish_time: m.publish_time,
-            data: m.data,
-        });
-        for o in outputs {
+        summary.input_messages += 1;
+        for o in pipeline.on_message(&m.topic, time_ns, data) {
             match o {
                 Output::State(h) => {
-                    w.push(Op::State(log_time, h));
+                    w.push_msg(self.state, topics::STATE_IN_BAG, log_time, &*h, &self.path);
                     summary.states += 1;
                 }
                 Output::Diagnostics(d) => {
-                    w.push(Op::Diagnostics(log_time, d));
+                    w.push_msg(
+                        self.diagnostics,
+                        topics::DIAGNOSTICS,
+                        log_time,
+                        &d,
+                        &self.path,
+                    );
                     summary.diagnostics += 1;
                 }
                 Output::LevelChanged {
@@ -433,9 +424,15 @@ impl Outputs {
                 Output::Rejected { .. } | Output::Reset { .. } => {}
             }
         }
-        if let Some(filters) = &mut self.nominal {
-            for u in updates {
-                w.push(Op::Nominal(log_time, filters.step(&u)));
+        if let Some((id, filters)) = &mut self.nominal {
+            for u in pipeline.take_updates() {
+                w.push_msg(
+                    *id,
+                    topics::NOMINAL,
+                    log_time,
+                    &filters.step(&u),
+                    &self.path,
+                );
                 summary.nominal += 1;
             }
         }

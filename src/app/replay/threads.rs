@@ -1,15 +1,22 @@
 //! The replay's I/O on threads of its own: one reads and decompresses the input bag,
-//! one encodes and compresses the output, while the caller's thread decodes, runs the
-//! estimator and builds the messages. Bounded channels between them (a few batches of
-//! messages each), so memory stays flat whatever the bag's length, and the output is
-//! written in exactly the order the caller hands it over: the same bytes as a replay
-//! on one thread.
+//! one compresses and writes the output, while the caller's thread decodes, runs the
+//! estimator, builds the messages and encodes them. Bounded channels between them (a
+//! few batches each), so memory stays flat whatever the bag's length, and the output
+//! is written in exactly the order the caller hands it over: the same bytes as a
+//! replay on one thread.
+//!
+//! A batch is one byte buffer with the payloads end to end and a list of where each
+//! message lies in it, and the buffers travel back to be refilled: no allocation per
+//! message crosses a thread (a `free` on another thread than the `malloc` is what
+//! made the first version of this slower than one thread).
 
-use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
+use std::ops::Range;
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, sync_channel};
 use std::thread::{Scope, ScopedJoinHandle};
 
-use crate::io::bag::{BagError, BagMessage, BagStream, BagWriter, Summary, TopicId};
-use crate::io::msgs::{DiagnosticArray, InsHealth, NominalEstimate};
+use crate::io::bag::{BagError, BagStream, BagWriter, Summary, TopicId};
+use crate::io::msgs::CDR_LE_HEADER;
 
 /// Messages per batch handed between threads.
 const BATCH: usize = 4096;
@@ -17,111 +24,154 @@ const BATCH: usize = 4096;
 /// Batches in flight per channel.
 const DEPTH: usize = 4;
 
+/// One message of a batch: where its payload lies in the batch's bytes.
+#[derive(Debug, Clone)]
+pub(super) struct Item<T> {
+    /// Topic (input) or output topic id.
+    pub(super) topic: T,
+    /// Log time, ns.
+    pub(super) log_time: u64,
+    /// Publish time, ns.
+    pub(super) publish_time: u64,
+    range: Range<usize>,
+}
+
+/// Messages and their payloads, end to end.
+#[derive(Debug)]
+pub(super) struct Batch<T> {
+    bytes: Vec<u8>,
+    items: Vec<Item<T>>,
+}
+
+impl<T> Default for Batch<T> {
+    fn default() -> Self {
+        Self {
+            bytes: Vec::new(),
+            items: Vec::new(),
+        }
+    }
+}
+
+impl<T> Batch<T> {
+    fn clear(&mut self) {
+        self.bytes.clear();
+        self.items.clear();
+    }
+
+    fn push(&mut self, topic: T, log_time: u64, publish_time: u64, data: &[u8]) {
+        let start = self.bytes.len();
+        self.bytes.extend_from_slice(data);
+        self.items.push(Item {
+            topic,
+            log_time,
+            publish_time,
+            range: start..self.bytes.len(),
+        });
+    }
+
+    /// The messages, each with its payload.
+    pub(super) fn iter(&self) -> impl Iterator<Item = (&Item<T>, &[u8])> {
+        self.items.iter().map(|m| (m, &self.bytes[m.range.clone()]))
+    }
+}
+
+/// A batch of input messages (topic names shared with the stream).
+pub(super) type InBatch = Batch<Arc<str>>;
+
 /// What the reader thread sends: messages in log-time order, or the error that ended
 /// the stream.
-pub(super) type Batch = Result<Vec<BagMessage>, BagError>;
+pub(super) type FromReader = Result<InBatch, BagError>;
 
-/// Starts the reader thread on `stream`; it hands the stream back when done (for
-/// the damage it met and what it yielded).
-pub(super) fn spawn_reader<'s>(
-    scope: &'s Scope<'s, '_>,
-    mut stream: BagStream,
-) -> (Receiver<Batch>, ScopedJoinHandle<'s, BagStream>) {
-    let (tx, rx) = sync_channel::<Batch>(DEPTH);
-    let handle = scope.spawn(move || {
-        let mut batch = Vec::with_capacity(BATCH);
-        for m in stream.by_ref() {
-            match m {
-                Ok(m) => {
-                    batch.push(m);
-                    if batch.len() == BATCH {
-                        let full = std::mem::replace(&mut batch, Vec::with_capacity(BATCH));
-                        if tx.send(Ok(full)).is_err() {
-                            return stream; // the replay stopped listening
+/// The reader thread's ends at the caller: batches in, empty buffers back.
+pub(super) struct Reader<'s> {
+    rx: Receiver<FromReader>,
+    back: SyncSender<InBatch>,
+    handle: ScopedJoinHandle<'s, BagStream>,
+}
+
+impl<'s> Reader<'s> {
+    /// Starts the reader thread on `stream`.
+    pub(super) fn spawn(scope: &'s Scope<'s, '_>, mut stream: BagStream) -> Self {
+        let (tx, rx) = sync_channel::<FromReader>(DEPTH);
+        let (back, recycled) = sync_channel::<InBatch>(DEPTH + 2);
+        let handle = scope.spawn(move || {
+            let fresh = |recycled: &Receiver<InBatch>| {
+                let mut b = recycled.try_recv().unwrap_or_default();
+                b.clear();
+                b
+            };
+            let mut batch = fresh(&recycled);
+            for m in stream.by_ref() {
+                match m {
+                    Ok(m) => {
+                        batch.push(m.topic, m.log_time, m.publish_time, &m.data);
+                        if batch.items.len() == BATCH {
+                            let full = std::mem::replace(&mut batch, fresh(&recycled));
+                            if tx.send(Ok(full)).is_err() {
+                                return stream; // the replay stopped listening
+                            }
                         }
                     }
-                }
-                Err(e) => {
-                    let _ = tx.send(Ok(std::mem::take(&mut batch)));
-                    let _ = tx.send(Err(e));
-                    return stream;
+                    Err(e) => {
+                        let _ = tx.send(Ok(batch));
+                        let _ = tx.send(Err(e));
+                        return stream;
+                    }
                 }
             }
-        }
-        let _ = tx.send(Ok(batch));
-        stream
-    });
-    (rx, handle)
-}
+            let _ = tx.send(Ok(batch));
+            stream
+        });
+        Self { rx, back, handle }
+    }
 
-/// One write of the output bag.
-pub(super) enum Op {
-    /// An input message copied as it is.
-    Copy {
-        /// Its topic in the output.
-        topic: TopicId,
-        /// Log time, ns.
-        log_time: u64,
-        /// Publish time, ns.
-        publish_time: u64,
-        /// CDR payload.
-        data: Vec<u8>,
-    },
-    /// `/ins_health/state` at log time `.0`.
-    State(u64, Box<InsHealth>),
-    /// `/diagnostics` at log time `.0`.
-    Diagnostics(u64, DiagnosticArray),
-    /// The plain nominal filter's estimate at log time `.0`.
-    Nominal(u64, NominalEstimate),
-}
+    /// The next batch (`None` at the end).
+    pub(super) fn next(&self) -> Option<FromReader> {
+        self.rx.recv().ok()
+    }
 
-/// The output topics the writer thread writes [`Op`]s to.
-#[derive(Debug, Clone, Copy)]
-pub(super) struct OutputTopics {
-    pub(super) state: TopicId,
-    pub(super) diagnostics: TopicId,
-    pub(super) nominal: Option<TopicId>,
+    /// Hands a batch's buffers back for refilling.
+    pub(super) fn recycle(&self, batch: InBatch) {
+        let _ = self.back.try_send(batch);
+    }
+
+    /// Waits for the thread and takes the stream back (for the damage it met and
+    /// what it yielded); `None` if the thread panicked.
+    pub(super) fn finish(self) -> Option<BagStream> {
+        drop(self.rx);
+        self.handle.join().ok()
+    }
 }
 
 /// The writer thread, and the batch being filled for it.
 pub(super) struct Writer<'s> {
-    tx: Option<SyncSender<Vec<Op>>>,
+    tx: Option<SyncSender<Batch<TopicId>>>,
+    recycled: Receiver<Batch<TopicId>>,
     handle: ScopedJoinHandle<'s, Result<Summary, BagError>>,
-    batch: Vec<Op>,
+    batch: Batch<TopicId>,
+    /// The first message that could not be encoded.
+    failure: Option<BagError>,
 }
 
 impl<'s> Writer<'s> {
-    /// Starts the writer thread on `w`. It writes every [`Op`] in order; after a
+    /// Starts the writer thread on `w`. It writes every message in order; after a
     /// failed write it drops the rest (so that the caller never blocks) and reports
     /// the first error when finished.
-    pub(super) fn spawn(scope: &'s Scope<'s, '_>, mut w: BagWriter, topics: OutputTopics) -> Self {
-        let (tx, rx) = sync_channel::<Vec<Op>>(DEPTH);
+    pub(super) fn spawn(scope: &'s Scope<'s, '_>, mut w: BagWriter) -> Self {
+        let (tx, rx) = sync_channel::<Batch<TopicId>>(DEPTH);
+        let (back, recycled) = sync_channel::<Batch<TopicId>>(DEPTH + 2);
         let handle = scope.spawn(move || {
             let mut failure = None;
             for batch in rx {
-                if failure.is_some() {
-                    continue;
-                }
-                for op in batch {
-                    let written = match op {
-                        Op::Copy {
-                            topic,
-                            log_time,
-                            publish_time,
-                            data,
-                        } => w.write(topic, log_time, publish_time, &data),
-                        Op::State(t, h) => w.write_msg(topics.state, t, t, &*h),
-                        Op::Diagnostics(t, d) => w.write_msg(topics.diagnostics, t, t, &d),
-                        Op::Nominal(t, n) => match topics.nominal {
-                            Some(id) => w.write_msg(id, t, t, &n),
-                            None => Ok(()),
-                        },
-                    };
-                    if let Err(e) = written {
-                        failure = Some(e);
-                        break;
+                if failure.is_none() {
+                    for (m, data) in batch.iter() {
+                        if let Err(e) = w.write(m.topic, m.log_time, m.publish_time, data) {
+                            failure = Some(e);
+                            break;
+                        }
                     }
                 }
+                let _ = back.try_send(batch);
             }
             match failure {
                 Some(e) => Err(e),
@@ -130,21 +180,67 @@ impl<'s> Writer<'s> {
         });
         Self {
             tx: Some(tx),
+            recycled,
             handle,
-            batch: Vec::with_capacity(BATCH),
+            batch: Batch::default(),
+            failure: None,
         }
     }
 
-    /// Queues one write.
-    pub(super) fn push(&mut self, op: Op) {
-        self.batch.push(op);
-        if self.batch.len() >= BATCH {
+    /// Queues a message already encoded.
+    pub(super) fn push(&mut self, topic: TopicId, log_time: u64, publish_time: u64, data: &[u8]) {
+        self.batch.push(topic, log_time, publish_time, data);
+        self.full();
+    }
+
+    /// Encodes `msg` as CDR (as [`crate::io::msgs::encode_cdr`] does, straight into the
+    /// batch) and queues it, stamped `time` (log and publish time).
+    pub(super) fn push_msg<T: serde::Serialize>(
+        &mut self,
+        topic: TopicId,
+        name: &str,
+        time: u64,
+        msg: &T,
+        path: &std::path::Path,
+    ) {
+        let start = self.batch.bytes.len();
+        self.batch.bytes.extend_from_slice(&CDR_LE_HEADER);
+        let encoded =
+            cdr_encoding::to_writer::<T, byteorder::LittleEndian, _>(&mut self.batch.bytes, msg);
+        if let Err(source) = encoded {
+            self.batch.bytes.truncate(start);
+            self.failure.get_or_insert(BagError::Encode {
+                path: path.to_path_buf(),
+                topic: name.to_string(),
+                source: crate::io::msgs::CdrError::Encode {
+                    type_name: std::any::type_name::<T>(),
+                    source,
+                },
+            });
+            return;
+        }
+        self.batch.items.push(Item {
+            topic,
+            log_time: time,
+            publish_time: time,
+            range: start..self.batch.bytes.len(),
+        });
+        self.full();
+    }
+
+    fn full(&mut self) {
+        if self.batch.items.len() >= BATCH {
             self.send();
         }
     }
 
     fn send(&mut self) {
-        let batch = std::mem::replace(&mut self.batch, Vec::with_capacity(BATCH));
+        let mut next = match self.recycled.try_recv() {
+            Ok(b) => b,
+            Err(TryRecvError::Empty | TryRecvError::Disconnected) => Batch::default(),
+        };
+        next.clear();
+        let batch = std::mem::replace(&mut self.batch, next);
         if let Some(tx) = &self.tx
             && tx.send(batch).is_err()
         {
@@ -156,16 +252,21 @@ impl<'s> Writer<'s> {
     /// Writes what is queued, finishes the bag and waits for the thread.
     ///
     /// # Errors
-    /// The first failed write, or the failure to finish the bag.
+    /// The first message that could not be encoded, the first failed write, or the
+    /// failure to finish the bag.
     pub(super) fn finish(mut self, path: &std::path::Path) -> Result<Summary, BagError> {
         self.send();
         drop(self.tx.take());
-        self.handle.join().unwrap_or_else(|_| {
+        let written = self.handle.join().unwrap_or_else(|_| {
             Err(BagError::Io {
                 path: path.to_path_buf(),
                 what: "writing the output bag",
                 source: std::io::Error::other("the writer thread panicked"),
             })
-        })
+        });
+        match self.failure {
+            Some(e) => Err(e),
+            None => written,
+        }
     }
 }
