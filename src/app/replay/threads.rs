@@ -12,7 +12,7 @@
 
 use std::ops::Range;
 use std::sync::Arc;
-use std::sync::mpsc::{Receiver, SyncSender, TryRecvError, sync_channel};
+use std::sync::mpsc::{Receiver, SyncSender, sync_channel};
 use std::thread::{Scope, ScopedJoinHandle};
 
 use crate::io::bag::{BagError, BagStream, BagWriter, Summary, TopicId};
@@ -235,10 +235,7 @@ impl<'s> Writer<'s> {
     }
 
     fn send(&mut self) {
-        let mut next = match self.recycled.try_recv() {
-            Ok(b) => b,
-            Err(TryRecvError::Empty | TryRecvError::Disconnected) => Batch::default(),
-        };
+        let mut next = self.recycled.try_recv().unwrap_or_default();
         next.clear();
         let batch = std::mem::replace(&mut self.batch, next);
         if let Some(tx) = &self.tx
