@@ -126,6 +126,16 @@ pub struct ReplayOptions {
 /// missing, has another type or no messages (no output is written), or when no aid
 /// update could be made (the output is written); [`ReplayError::Write`].
 pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, ReplayError> {
+    replay_on(input, opts, true)
+}
+
+/// [`replay`], with reading and writing on threads of their own or (`threaded`
+/// false) all on the caller's thread; the same bytes either way.
+pub(crate) fn replay_on(
+    input: &Path,
+    opts: &ReplayOptions,
+    threaded: bool,
+) -> Result<ReplaySummary, ReplayError> {
     let mut pipeline = Pipeline::new(&opts.params)?;
     let stream = BagStream::open(input).map_err(ReplayError::Open)?;
     let bag_notes = reader_notes(&stream);
@@ -157,8 +167,11 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
     let bar = progress_bar(opts.progress, usize::try_from(total).unwrap_or(usize::MAX));
     let output_path = opts.output.path.clone();
     let (written, stream, errors, stopped) = std::thread::scope(|scope| {
-        let reader = Reader::spawn(scope, stream);
-        let mut writer = Writer::spawn(scope, w);
+        let (mut reader, mut writer) = if threaded {
+            (Reader::spawn(scope, stream), Writer::spawn(scope, w))
+        } else {
+            (Reader::inline(stream), Writer::inline(w))
+        };
         let mut errors: Option<DecodeErrors> = None;
         let mut stopped = None;
         let mut i = 0u64;

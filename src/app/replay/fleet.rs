@@ -7,7 +7,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::{BagOutput, ReplayError, ReplayOptions, ReplaySummary, replay};
+use super::{BagOutput, ReplayError, ReplayOptions, ReplaySummary, replay_on};
 use crate::io::bag::Layout;
 
 /// One bag of a fleet replay: its summary or its error.
@@ -158,7 +158,9 @@ pub fn replay_fleet(
                     ..opts.clone()
                 };
                 let t = Instant::now();
-                let result = replay(input, &one);
+                // Several workers are the parallelism: each replays on its own
+                // thread alone (no reader and writer threads).
+                let result = replay_on(input, &one, jobs == 1);
                 FleetItem {
                     input: input.clone(),
                     output: output.clone(),

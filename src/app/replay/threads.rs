@@ -82,14 +82,37 @@ pub(super) type InBatch = Batch<Arc<str>>;
 /// the stream.
 pub(super) type FromReader = Result<InBatch, BagError>;
 
-/// The reader thread's ends at the caller: batches in, empty buffers back.
-pub(super) struct Reader<'s> {
-    rx: Receiver<FromReader>,
-    back: SyncSender<InBatch>,
-    handle: ScopedJoinHandle<'s, BagStream>,
+/// The reader thread's ends at the caller (batches in, empty buffers back), or the
+/// stream read on the caller's thread (a fleet's workers: the parallelism is across
+/// bags there, and a thread less per bag is less overhead).
+pub(super) enum Reader<'s> {
+    /// On a thread of its own.
+    Thread {
+        rx: Receiver<FromReader>,
+        back: SyncSender<InBatch>,
+        handle: ScopedJoinHandle<'s, BagStream>,
+    },
+    /// On the caller's thread.
+    Inline {
+        stream: BagStream,
+        spare: Option<InBatch>,
+        /// The error that ended the stream, after the batch before it.
+        pending: Option<BagError>,
+        done: bool,
+    },
 }
 
 impl<'s> Reader<'s> {
+    /// Reads `stream` on the caller's thread, a batch at a time.
+    pub(super) fn inline(stream: BagStream) -> Self {
+        Reader::Inline {
+            stream,
+            spare: None,
+            pending: None,
+            done: false,
+        }
+    }
+
     /// Starts the reader thread on `stream`.
     pub(super) fn spawn(scope: &'s Scope<'s, '_>, mut stream: BagStream) -> Self {
         let (tx, rx) = sync_channel::<FromReader>(DEPTH);
@@ -122,38 +145,104 @@ impl<'s> Reader<'s> {
             let _ = tx.send(Ok(batch));
             stream
         });
-        Self { rx, back, handle }
+        Reader::Thread { rx, back, handle }
     }
 
     /// The next batch (`None` at the end).
-    pub(super) fn next(&self) -> Option<FromReader> {
-        self.rx.recv().ok()
+    pub(super) fn next(&mut self) -> Option<FromReader> {
+        match self {
+            Reader::Thread { rx, .. } => rx.recv().ok(),
+            Reader::Inline {
+                stream,
+                spare,
+                pending,
+                done,
+            } => {
+                if let Some(e) = pending.take() {
+                    return Some(Err(e));
+                }
+                if *done {
+                    return None;
+                }
+                let mut batch = spare.take().unwrap_or_default();
+                batch.clear();
+                while batch.items.len() < BATCH {
+                    match stream.next() {
+                        Some(Ok(m)) => batch.push(m.topic, m.log_time, m.publish_time, &m.data),
+                        Some(Err(e)) => {
+                            *done = true;
+                            if batch.items.is_empty() {
+                                return Some(Err(e));
+                            }
+                            // The messages before it first, the error next time.
+                            *pending = Some(e);
+                            break;
+                        }
+                        None => {
+                            *done = true;
+                            break;
+                        }
+                    }
+                }
+                Some(Ok(batch))
+            }
+        }
     }
 
     /// Hands a batch's buffers back for refilling.
-    pub(super) fn recycle(&self, batch: InBatch) {
-        let _ = self.back.try_send(batch);
+    pub(super) fn recycle(&mut self, batch: InBatch) {
+        match self {
+            Reader::Thread { back, .. } => {
+                let _ = back.try_send(batch);
+            }
+            Reader::Inline { spare, .. } => *spare = Some(batch),
+        }
     }
 
     /// Waits for the thread and takes the stream back (for the damage it met and
     /// what it yielded); `None` if the thread panicked.
     pub(super) fn finish(self) -> Option<BagStream> {
-        drop(self.rx);
-        self.handle.join().ok()
+        match self {
+            Reader::Thread { rx, handle, .. } => {
+                drop(rx);
+                handle.join().ok()
+            }
+            Reader::Inline { stream, .. } => Some(stream),
+        }
     }
 }
 
-/// The writer thread, and the batch being filled for it.
+/// Where a full batch goes: to the writer thread, or into the bag at once.
+enum Sink<'s> {
+    Thread {
+        tx: Option<SyncSender<Batch<TopicId>>>,
+        recycled: Receiver<Batch<TopicId>>,
+        handle: ScopedJoinHandle<'s, Result<Summary, BagError>>,
+    },
+    Inline {
+        w: BagWriter,
+        failure: Option<BagError>,
+    },
+}
+
+/// The writer (a thread of its own, or inline), and the batch being filled for it.
 pub(super) struct Writer<'s> {
-    tx: Option<SyncSender<Batch<TopicId>>>,
-    recycled: Receiver<Batch<TopicId>>,
-    handle: ScopedJoinHandle<'s, Result<Summary, BagError>>,
+    sink: Sink<'s>,
     batch: Batch<TopicId>,
     /// The first message that could not be encoded.
     failure: Option<BagError>,
 }
 
 impl<'s> Writer<'s> {
+    /// Writes into `w` on the caller's thread, a batch at a time.
+    pub(super) fn inline(w: BagWriter) -> Self {
+        Self {
+            sink: Sink::Inline { w, failure: None },
+            batch: Batch::default(),
+            failure: None,
+        }
+    }
+
     /// Starts the writer thread on `w`. It writes every message in order; after a
     /// failed write it drops the rest (so that the caller never blocks) and reports
     /// the first error when finished.
@@ -179,9 +268,11 @@ impl<'s> Writer<'s> {
             }
         });
         Self {
-            tx: Some(tx),
-            recycled,
-            handle,
+            sink: Sink::Thread {
+                tx: Some(tx),
+                recycled,
+                handle,
+            },
             batch: Batch::default(),
             failure: None,
         }
@@ -235,14 +326,29 @@ impl<'s> Writer<'s> {
     }
 
     fn send(&mut self) {
-        let mut next = self.recycled.try_recv().unwrap_or_default();
-        next.clear();
-        let batch = std::mem::replace(&mut self.batch, next);
-        if let Some(tx) = &self.tx
-            && tx.send(batch).is_err()
-        {
-            // The thread is gone (it panicked): finish() reports it.
-            self.tx = None;
+        match &mut self.sink {
+            Sink::Thread { tx, recycled, .. } => {
+                let mut next = recycled.try_recv().unwrap_or_default();
+                next.clear();
+                let batch = std::mem::replace(&mut self.batch, next);
+                if let Some(t) = tx
+                    && t.send(batch).is_err()
+                {
+                    // The thread is gone (it panicked): finish() reports it.
+                    *tx = None;
+                }
+            }
+            Sink::Inline { w, failure } => {
+                if failure.is_none() {
+                    for (m, data) in self.batch.iter() {
+                        if let Err(e) = w.write(m.topic, m.log_time, m.publish_time, data) {
+                            *failure = Some(e);
+                            break;
+                        }
+                    }
+                }
+                self.batch.clear();
+            }
         }
     }
 
@@ -253,14 +359,22 @@ impl<'s> Writer<'s> {
     /// failure to finish the bag.
     pub(super) fn finish(mut self, path: &std::path::Path) -> Result<Summary, BagError> {
         self.send();
-        drop(self.tx.take());
-        let written = self.handle.join().unwrap_or_else(|_| {
-            Err(BagError::Io {
-                path: path.to_path_buf(),
-                what: "writing the output bag",
-                source: std::io::Error::other("the writer thread panicked"),
-            })
-        });
+        let written = match self.sink {
+            Sink::Thread { tx, handle, .. } => {
+                drop(tx);
+                handle.join().unwrap_or_else(|_| {
+                    Err(BagError::Io {
+                        path: path.to_path_buf(),
+                        what: "writing the output bag",
+                        source: std::io::Error::other("the writer thread panicked"),
+                    })
+                })
+            }
+            Sink::Inline { w, failure } => match failure {
+                Some(e) => Err(e),
+                None => w.finish(),
+            },
+        };
         match self.failure {
             Some(e) => Err(e),
             None => written,
