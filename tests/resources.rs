@@ -25,6 +25,10 @@ use ins_health::simulate::{self, SimulateOptions};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
 
+/// One test at a time: both time their replays on the machine's two cores, and
+/// RUSAGE_CHILDREN covers every child of the process.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// Peak RSS so far of the children waited for, bytes (ru_maxrss is in KiB on Linux).
 fn children_peak_rss() -> u64 {
     // SAFETY: getrusage writes the struct it is given and nothing else.
@@ -76,6 +80,9 @@ fn replay(input: &Path, output: &Path, extra: &[&str]) -> f64 {
 #[test]
 #[ignore = "long: simulates and replays a 24 h flight; run in release"]
 fn replay_memory_is_flat_from_1_h_to_24_h() {
+    let _one = SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     let dir = scratch("rss");
     let (short, long) = (dir.join("1h.mcap"), dir.join("24h.mcap"));
     simulate_bag(&short, 1.0, 1);
@@ -117,6 +124,9 @@ fn replay_memory_is_flat_from_1_h_to_24_h() {
 #[test]
 #[ignore = "long: 20 replays and a fleet; run in release"]
 fn fleet_of_20_bags_on_2_workers() {
+    let _one = SERIAL
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     let dir = scratch("fleet20");
     let bags: Vec<PathBuf> = (0..20)
         .map(|k| {

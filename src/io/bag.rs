@@ -17,7 +17,7 @@ pub use error::BagError;
 pub use metadata::{BagMetadata, FileInfo, TopicInfo};
 pub use qos::{Durability, History, Liveliness, Qos, QosTime, Reliability};
 pub use reader::{BagMessage, BagReader, NoteKind, ReadNote, TopicSummary};
-pub use stream::BagStream;
+pub use stream::{BagStream, MessageRef};
 pub use writer::{BagWriter, Compression, Layout, Options, Summary, TopicId};
 
 /// ROS distribution written into bags (`ros_distro`, `ROS_DISTRO`).

@@ -19,10 +19,10 @@ use crate::io::bag::{BagError, BagStream, BagWriter, Summary, TopicId};
 use crate::io::msgs::CDR_LE_HEADER;
 
 /// Messages per batch handed between threads.
-const BATCH: usize = 4096;
+const BATCH: usize = 2048;
 
 /// Batches in flight per channel.
-const DEPTH: usize = 4;
+const DEPTH: usize = 2;
 
 /// One message of a batch: where its payload lies in the batch's bytes.
 #[derive(Debug, Clone)]
@@ -44,10 +44,13 @@ pub(super) struct Batch<T> {
 }
 
 impl<T> Default for Batch<T> {
+    /// Room for a whole batch from the start (pages are only taken as they are
+    /// written): buffers that never grow by reallocation keep the heap from
+    /// fragmenting over a long replay.
     fn default() -> Self {
         Self {
-            bytes: Vec::new(),
-            items: Vec::new(),
+            bytes: Vec::with_capacity(BATCH * 512),
+            items: Vec::with_capacity(BATCH),
         }
     }
 }
@@ -94,7 +97,7 @@ pub(super) enum Reader<'s> {
     },
     /// On the caller's thread.
     Inline {
-        stream: BagStream,
+        stream: Box<BagStream>,
         spare: Option<InBatch>,
         /// The error that ended the stream, after the batch before it.
         pending: Option<BagError>,
@@ -106,7 +109,7 @@ impl<'s> Reader<'s> {
     /// Reads `stream` on the caller's thread, a batch at a time.
     pub(super) fn inline(stream: BagStream) -> Self {
         Reader::Inline {
-            stream,
+            stream: Box::new(stream),
             spare: None,
             pending: None,
             done: false,
@@ -116,7 +119,7 @@ impl<'s> Reader<'s> {
     /// Starts the reader thread on `stream`.
     pub(super) fn spawn(scope: &'s Scope<'s, '_>, mut stream: BagStream) -> Self {
         let (tx, rx) = sync_channel::<FromReader>(DEPTH);
-        let (back, recycled) = sync_channel::<InBatch>(DEPTH + 2);
+        let (back, recycled) = sync_channel::<InBatch>(DEPTH + 1);
         let handle = scope.spawn(move || {
             let fresh = |recycled: &Receiver<InBatch>| {
                 let mut b = recycled.try_recv().unwrap_or_default();
@@ -124,10 +127,10 @@ impl<'s> Reader<'s> {
                 b
             };
             let mut batch = fresh(&recycled);
-            for m in stream.by_ref() {
+            while let Some(m) = stream.next_ref() {
                 match m {
                     Ok(m) => {
-                        batch.push(m.topic, m.log_time, m.publish_time, &m.data);
+                        batch.push(m.topic.clone(), m.log_time, m.publish_time, m.data);
                         if batch.items.len() == BATCH {
                             let full = std::mem::replace(&mut batch, fresh(&recycled));
                             if tx.send(Ok(full)).is_err() {
@@ -167,8 +170,10 @@ impl<'s> Reader<'s> {
                 let mut batch = spare.take().unwrap_or_default();
                 batch.clear();
                 while batch.items.len() < BATCH {
-                    match stream.next() {
-                        Some(Ok(m)) => batch.push(m.topic, m.log_time, m.publish_time, &m.data),
+                    match stream.next_ref() {
+                        Some(Ok(m)) => {
+                            batch.push(m.topic.clone(), m.log_time, m.publish_time, m.data);
+                        }
                         Some(Err(e)) => {
                             *done = true;
                             if batch.items.is_empty() {
@@ -207,7 +212,7 @@ impl<'s> Reader<'s> {
                 drop(rx);
                 handle.join().ok()
             }
-            Reader::Inline { stream, .. } => Some(stream),
+            Reader::Inline { stream, .. } => Some(*stream),
         }
     }
 }
@@ -220,7 +225,7 @@ enum Sink<'s> {
         handle: ScopedJoinHandle<'s, Result<Summary, BagError>>,
     },
     Inline {
-        w: BagWriter,
+        w: Box<BagWriter>,
         failure: Option<BagError>,
     },
 }
@@ -237,7 +242,10 @@ impl<'s> Writer<'s> {
     /// Writes into `w` on the caller's thread, a batch at a time.
     pub(super) fn inline(w: BagWriter) -> Self {
         Self {
-            sink: Sink::Inline { w, failure: None },
+            sink: Sink::Inline {
+                w: Box::new(w),
+                failure: None,
+            },
             batch: Batch::default(),
             failure: None,
         }
@@ -248,7 +256,7 @@ impl<'s> Writer<'s> {
     /// the first error when finished.
     pub(super) fn spawn(scope: &'s Scope<'s, '_>, mut w: BagWriter) -> Self {
         let (tx, rx) = sync_channel::<Batch<TopicId>>(DEPTH);
-        let (back, recycled) = sync_channel::<Batch<TopicId>>(DEPTH + 2);
+        let (back, recycled) = sync_channel::<Batch<TopicId>>(DEPTH + 1);
         let handle = scope.spawn(move || {
             let mut failure = None;
             for batch in rx {

@@ -16,7 +16,7 @@ mod records;
 mod summary;
 
 use crate::io::msgs::normalize_type_name;
-pub(super) use records::{check_lengths, chunk_records, decompress_chunk};
+pub(super) use records::{Inflater, check_lengths, chunk_records};
 
 /// Largest uncompressed chunk accepted (bags here are tens of MB).
 const MAX_CHUNK: u64 = 1 << 30;
@@ -120,6 +120,7 @@ pub struct BagReader {
     /// In index mode (the streaming reader's first pass): where the kept messages
     /// are, instead of the messages.
     pub(super) index: Option<Index>,
+    inflater: Inflater,
 }
 
 /// Where the messages of a bag are, for [`super::BagStream`]: one entry per record
@@ -618,14 +619,18 @@ impl BagReader {
         pending: &mut Vec<BagMessage>,
         record: u64,
     ) -> Result<(), String> {
-        let content = decompress_chunk(body)?;
-        chunk_records(&content, |opcode, pos, inner| {
-            if matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
-                self.handle_record(state, opcode, inner, topics, pending, (record, pos as u64))
-                    .map_err(|e| format!("at chunk offset {pos}: {e}"))?;
-            }
-            Ok(())
-        })
+        let mut inflater = std::mem::take(&mut self.inflater);
+        let read = inflater.chunk(body).and_then(|content| {
+            chunk_records(content, |opcode, pos, inner| {
+                if matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
+                    self.handle_record(state, opcode, inner, topics, pending, (record, pos as u64))
+                        .map_err(|e| format!("at chunk offset {pos}: {e}"))?;
+                }
+                Ok(())
+            })
+        });
+        self.inflater = inflater;
+        read
     }
 
     fn handle_record(

@@ -20,16 +20,17 @@
 //! [`BagStream::damage`] once the stream has passed it.
 
 use std::cmp::Reverse;
-use std::collections::{BinaryHeap, HashMap, VecDeque};
+use std::collections::{BinaryHeap, HashMap};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use mcap::records::Record;
 
 use super::error::BagError;
 use super::metadata::BagMetadata;
 use super::reader::{
-    BagMessage, BagReader, ChannelRec, ReadNote, RecordRef, TopicSummary, check_lengths,
-    chunk_records, decompress_chunk,
+    BagMessage, BagReader, ChannelRec, Inflater, ReadNote, RecordRef, TopicSummary, check_lengths,
+    chunk_records,
 };
 use super::source::{FileSource, Owned, Source};
 
@@ -38,8 +39,65 @@ const OP_CHANNEL: u8 = 0x04;
 const OP_MESSAGE: u8 = 0x05;
 const OP_CHUNK: u8 = 0x06;
 
-/// Merge key of a message: log time, then its place in the files.
+/// Merge key of an open record's next message: log time, then its place in the
+/// files (file, record offset, offset in the record), then the slot holding it.
 type Key = (u64, usize, u64, u64, usize);
+
+/// One message of an open record.
+#[derive(Debug, Clone)]
+struct Entry {
+    /// Offset in the record (for the merge's tie-break).
+    at: u64,
+    log_time: u64,
+    publish_time: u64,
+    sequence: u32,
+    /// Index in [`BagStream::names`].
+    name: u32,
+    data: std::ops::Range<usize>,
+}
+
+/// An open record: its messages' payloads end to end and the messages by log time,
+/// reused from record to record.
+#[derive(Debug, Default)]
+struct Slot {
+    bytes: Vec<u8>,
+    entries: Vec<Entry>,
+    next: usize,
+    file: usize,
+    offset: u64,
+}
+
+/// A message as the stream holds it, borrowed until the next call.
+#[derive(Debug, Clone, Copy)]
+pub struct MessageRef<'a> {
+    /// Topic name.
+    pub topic: &'a Arc<str>,
+    /// Full type name (`pkg/msg/Type`, normalised).
+    pub type_name: &'a Arc<str>,
+    /// Log time (ns since epoch).
+    pub log_time: u64,
+    /// Publish time (ns since epoch).
+    pub publish_time: u64,
+    /// Sequence number of the MCAP message record.
+    pub sequence: u32,
+    /// CDR payload with its encapsulation header.
+    pub data: &'a [u8],
+}
+
+impl MessageRef<'_> {
+    /// An owned copy.
+    #[must_use]
+    pub fn to_message(self) -> BagMessage {
+        BagMessage {
+            topic: self.topic.clone(),
+            type_name: self.type_name.clone(),
+            log_time: self.log_time,
+            publish_time: self.publish_time,
+            sequence: self.sequence,
+            data: self.data.to_vec(),
+        }
+    }
+}
 
 /// A bag read as a stream of messages in log-time order; see the module docs.
 pub struct BagStream {
@@ -57,10 +115,17 @@ pub struct BagStream {
     yielded: u64,
     first: Option<u64>,
     last: Option<u64>,
-    /// Open records' messages, each sorted by log time, and their merge heads.
-    open: Vec<Option<VecDeque<(u64, BagMessage)>>>,
+    /// Open records' messages (slots free once read), and their merge heads.
+    slots: Vec<Slot>,
+    free: Vec<usize>,
     heap: BinaryHeap<Reverse<Key>>,
+    /// (topic, type) of each usable channel met, by index.
+    names: Vec<(Arc<str>, Arc<str>)>,
+    name_of: HashMap<(usize, u16), u32>,
+    /// The slot of the message last handed out, freed at the next call.
+    last_slot: Option<usize>,
     buf: Vec<u8>,
+    inflater: Inflater,
     messages: u64,
     last_log_time: Option<u64>,
     from_summary: usize,
@@ -111,9 +176,14 @@ impl BagStream {
             records,
             next: 0,
             channels: index.channels,
-            open: Vec::new(),
+            slots: Vec::new(),
+            free: Vec::new(),
             heap: BinaryHeap::new(),
+            names: Vec::new(),
+            name_of: HashMap::new(),
+            last_slot: None,
             buf: Vec::new(),
+            inflater: Inflater::default(),
             messages: index.messages,
             last_log_time: index.last_log_time,
             from_summary: index.from_summary,
@@ -208,8 +278,18 @@ impl BagStream {
                 what: "reading MCAP file",
                 source,
             })?;
+        let slot_i = self.free.pop().unwrap_or_else(|| {
+            self.slots.push(Slot::default());
+            self.slots.len() - 1
+        });
+        let mut slot = std::mem::take(&mut self.slots[slot_i]);
+        slot.bytes.clear();
+        slot.entries.clear();
+        slot.next = 0;
+        slot.file = r.file;
+        slot.offset = r.offset;
         let channels = &self.channels[r.file];
-        let mut out = Vec::new();
+        let (names, name_of) = (&mut self.names, &mut self.name_of);
         let mut take = |pos: (u64, u64), opcode: u8, body: &[u8]| -> Result<(), String> {
             // Checked as the linear pass checks them: a bad record damages the chunk.
             check_lengths(opcode, body)?;
@@ -223,23 +303,29 @@ impl BagStream {
             }) = channels.get(&header.channel_id)
                 && *at < pos
             {
-                out.push((
-                    pos.1,
-                    BagMessage {
-                        topic: topic.clone(),
-                        type_name: type_name.clone(),
-                        log_time: header.log_time,
-                        publish_time: header.publish_time,
-                        sequence: header.sequence,
-                        data: data.into_owned(),
-                    },
-                ));
+                let name = *name_of
+                    .entry((r.file, header.channel_id))
+                    .or_insert_with(|| {
+                        names.push((topic.clone(), type_name.clone()));
+                        u32::try_from(names.len() - 1).unwrap_or(u32::MAX)
+                    });
+                let start = slot.bytes.len();
+                slot.bytes.extend_from_slice(&data);
+                slot.entries.push(Entry {
+                    at: pos.1,
+                    log_time: header.log_time,
+                    publish_time: header.publish_time,
+                    sequence: header.sequence,
+                    name,
+                    data: start..slot.bytes.len(),
+                });
             }
             Ok(())
         };
+        let mut inflater = std::mem::take(&mut self.inflater);
         let read = if r.chunk {
-            decompress_chunk(body).and_then(|content| {
-                chunk_records(&content, |opcode, pos, inner| {
+            inflater.chunk(body).and_then(|content| {
+                chunk_records(content, |opcode, pos, inner| {
                     if matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
                         take((r.record, pos as u64), opcode, inner)
                             .map_err(|e| format!("at chunk offset {pos}: {e}"))?;
@@ -250,41 +336,45 @@ impl BagStream {
         } else {
             take((r.record, 0), OP_MESSAGE, body)
         };
+        self.inflater = inflater;
         self.buf = buf;
         self.sources[r.file] = Some(src);
-        read.map_err(corrupt)?;
-        if out.iter().any(|(_, m)| m.log_time < r.start) {
-            // A file read from its summary: the header's earliest time is a claim.
-            return Err(corrupt(format!(
-                "a message is older than the chunk header's start time {} ns",
-                r.start
-            )));
+        let checked = read.map_err(&corrupt).and_then(|()| {
+            if slot.entries.iter().any(|m| m.log_time < r.start) {
+                // A file read from its summary: the header's earliest time is a claim.
+                return Err(corrupt(format!(
+                    "a message is older than the chunk header's start time {} ns",
+                    r.start
+                )));
+            }
+            Ok(())
+        });
+        if let Err(e) = checked {
+            self.slots[slot_i] = slot;
+            self.free.push(slot_i);
+            return Err(e);
         }
         // Stable: equal log times keep their order in the record.
-        out.sort_by_key(|(_, m)| m.log_time);
-        let slot = match self.open.iter().position(Option::is_none) {
-            Some(i) => i,
-            None => {
-                self.open.push(None);
-                self.open.len() - 1
-            }
-        };
-        if let Some((at, m)) = out.first() {
-            self.heap
-                .push(Reverse((m.log_time, r.file, r.offset, *at, slot)));
+        slot.entries.sort_by_key(|m| m.log_time);
+        match slot.entries.first() {
+            Some(m) => self
+                .heap
+                .push(Reverse((m.log_time, r.file, r.offset, m.at, slot_i))),
+            None => self.free.push(slot_i),
         }
-        self.open[slot] = Some(out.into());
+        self.slots[slot_i] = slot;
         Ok(())
     }
-}
 
-impl Iterator for BagStream {
-    type Item = Result<BagMessage, BagError>;
-
-    /// The next message in log-time order. Damage in a chunk is listed in
-    /// [`BagStream::damage`] and its file's later chunks are skipped; after an I/O
-    /// error the stream yields it and ends.
-    fn next(&mut self) -> Option<Self::Item> {
+    /// The next message in log-time order, borrowed from the stream until the next
+    /// call (no copy of its payload): what the iterator yields, owned. Damage in a
+    /// chunk is listed in [`BagStream::damage`] and its file's later chunks are
+    /// skipped; after an I/O error the stream yields it and ends.
+    pub fn next_ref(&mut self) -> Option<Result<MessageRef<'_>, BagError>> {
+        if let Some(s) = self.last_slot.take() {
+            // The previous message's record is read out: its slot can be reused now.
+            self.free.push(s);
+        }
         if self.failed {
             return None;
         }
@@ -314,18 +404,37 @@ impl Iterator for BagStream {
                 }
             }
         }
-        let Reverse((_, file, offset, _, slot)) = self.heap.pop()?;
-        let queue = self.open[slot].as_mut()?;
-        let (_, m) = queue.pop_front()?;
-        match queue.front() {
-            Some((at, n)) => self
+        let Reverse((_, file, offset, _, slot_i)) = self.heap.pop()?;
+        let slot = &mut self.slots[slot_i];
+        let k = slot.next;
+        slot.next += 1;
+        match slot.entries.get(slot.next) {
+            Some(n) => self
                 .heap
-                .push(Reverse((n.log_time, file, offset, *at, slot))),
-            None => self.open[slot] = None,
+                .push(Reverse((n.log_time, file, offset, n.at, slot_i))),
+            None => self.last_slot = Some(slot_i),
         }
+        let m = slot.entries.get(k)?;
         self.yielded += 1;
         self.first.get_or_insert(m.log_time);
         self.last = Some(m.log_time);
-        Some(Ok(m))
+        let (topic, type_name) = self.names.get(m.name as usize)?;
+        Some(Ok(MessageRef {
+            topic,
+            type_name,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+            sequence: m.sequence,
+            data: slot.bytes.get(m.data.clone())?,
+        }))
+    }
+}
+
+impl Iterator for BagStream {
+    type Item = Result<BagMessage, BagError>;
+
+    /// [`BagStream::next_ref`], owned.
+    fn next(&mut self) -> Option<Self::Item> {
+        self.next_ref().map(|m| m.map(MessageRef::to_message))
     }
 }

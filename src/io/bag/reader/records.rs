@@ -11,64 +11,105 @@ use super::{MAX_CHUNK, OP_CHANNEL, OP_CHUNK, OP_HEADER, OP_METADATA, OP_SCHEMA};
 pub(super) const OP_CHUNK_INDEX: u8 = 0x08;
 pub(super) const OP_STATISTICS: u8 = 0x0B;
 
-/// A chunk record's content, decompressed and checked against the header's size and
-/// CRC.
-pub(in crate::io::bag) fn decompress_chunk(
-    body: &[u8],
-) -> Result<std::borrow::Cow<'_, [u8]>, String> {
-    let (header, data) = match mcap::parse_record(OP_CHUNK, body) {
-        Ok(Record::Chunk { header, data }) => (header, data),
-        Ok(_) => return Err("not a chunk".into()),
-        Err(e) => return Err(format!("chunk: {e}")),
-    };
-    if header.uncompressed_size > MAX_CHUNK {
-        return Err(format!(
-            "chunk claims {} bytes uncompressed (limit {MAX_CHUNK})",
-            header.uncompressed_size
-        ));
+/// Decompresses chunks, keeping what can be reused from one chunk to the next (the
+/// zstd context, the output buffer): a chunk costs no allocation once the first is
+/// done.
+#[derive(Default)]
+pub(in crate::io::bag) struct Inflater {
+    zstd: Option<zstd::zstd_safe::DCtx<'static>>,
+    out: Vec<u8>,
+}
+
+impl std::fmt::Debug for Inflater {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Inflater").finish_non_exhaustive()
     }
-    let size = usize::try_from(header.uncompressed_size).map_err(|e| e.to_string())?;
-    // The header's size is a claim, not a fact: a damaged or hostile chunk of a few
-    // bytes can say 1 GiB. Decompress as a stream, reading at most size + 1 bytes,
-    // into a buffer that grows with what actually comes out.
-    let inflate = |reader: &mut dyn Read, what: &str| -> Result<Vec<u8>, String> {
-        let mut out = Vec::with_capacity(size.min(data.len().saturating_mul(16) + 4096));
-        reader
-            .take(header.uncompressed_size + 1)
-            .read_to_end(&mut out)
-            .map_err(|e| format!("{what} decompression failed: {e}"))?;
-        Ok(out)
-    };
-    let content: std::borrow::Cow<'_, [u8]> = match header.compression.as_str() {
-        "" => data,
-        "zstd" => {
-            let mut decoder = zstd::stream::read::Decoder::with_buffer(&data[..])
-                .map_err(|e| format!("zstd decompression failed: {e}"))?;
-            std::borrow::Cow::Owned(inflate(&mut decoder, "zstd")?)
-        }
-        "lz4" => {
-            let mut decoder = lz4::Decoder::new(&data[..])
-                .map_err(|e| format!("lz4 decompression failed: {e}"))?;
-            std::borrow::Cow::Owned(inflate(&mut decoder, "lz4")?)
-        }
-        other => return Err(format!("unsupported chunk compression {other:?}")),
-    };
-    if content.len() != size {
-        return Err(format!(
-            "chunk holds {} bytes uncompressed, header says {size}",
-            content.len()
-        ));
-    }
-    if header.uncompressed_crc != 0 {
-        let crc = crc32fast::hash(&content);
-        if crc != header.uncompressed_crc {
+}
+
+impl Inflater {
+    /// A chunk record's content, decompressed and checked against the header's size
+    /// and CRC: borrowed from `body` for an uncompressed chunk, else in the
+    /// inflater's buffer (valid until the next call).
+    ///
+    /// # Errors
+    /// What is wrong with the chunk, in words.
+    pub(in crate::io::bag) fn chunk<'a>(&'a mut self, body: &'a [u8]) -> Result<&'a [u8], String> {
+        let (header, data) = match mcap::parse_record(OP_CHUNK, body) {
+            Ok(Record::Chunk { header, data }) => (header, data),
+            Ok(_) => return Err("not a chunk".into()),
+            Err(e) => return Err(format!("chunk: {e}")),
+        };
+        if header.uncompressed_size > MAX_CHUNK {
             return Err(format!(
-                "chunk CRC mismatch (stored {:08x}, computed {crc:08x})",
-                header.uncompressed_crc
+                "chunk claims {} bytes uncompressed (limit {MAX_CHUNK})",
+                header.uncompressed_size
             ));
         }
+        let size = usize::try_from(header.uncompressed_size).map_err(|e| e.to_string())?;
+        // The header's size is a claim, not a fact: a damaged or hostile chunk of a few
+        // bytes can say 1 GiB. Decompress as a stream, reading at most size + 1 bytes,
+        // into a buffer that grows with what actually comes out.
+        let data: &'a [u8] = match data {
+            std::borrow::Cow::Borrowed(d) => d,
+            // parse_record borrows the body; an owned copy would be a parser change.
+            std::borrow::Cow::Owned(_) => return Err("chunk data not borrowed".into()),
+        };
+        let out = &mut self.out;
+        let mut inflate = |reader: &mut dyn Read, what: &str| -> Result<(), String> {
+            out.clear();
+            out.reserve(size.min(data.len().saturating_mul(16) + 4096));
+            reader
+                .take(header.uncompressed_size + 1)
+                .read_to_end(out)
+                .map_err(|e| format!("{what} decompression failed: {e}"))?;
+            Ok(())
+        };
+        let content: &[u8] = match header.compression.as_str() {
+            "" => data,
+            "zstd" => {
+                let dctx = match &mut self.zstd {
+                    Some(d) => d,
+                    None => self.zstd.insert(
+                        zstd::zstd_safe::DCtx::try_create()
+                            .ok_or("zstd decompression failed: no context")?,
+                    ),
+                };
+                dctx.reset(zstd::zstd_safe::ResetDirective::SessionOnly)
+                    .map_err(|c| {
+                        format!(
+                            "zstd decompression failed: {}",
+                            zstd::zstd_safe::get_error_name(c)
+                        )
+                    })?;
+                let mut decoder = zstd::stream::read::Decoder::with_context(data, dctx);
+                inflate(&mut decoder, "zstd")?;
+                &self.out
+            }
+            "lz4" => {
+                let mut decoder = lz4::Decoder::new(data)
+                    .map_err(|e| format!("lz4 decompression failed: {e}"))?;
+                inflate(&mut decoder, "lz4")?;
+                &self.out
+            }
+            other => return Err(format!("unsupported chunk compression {other:?}")),
+        };
+        if content.len() != size {
+            return Err(format!(
+                "chunk holds {} bytes uncompressed, header says {size}",
+                content.len()
+            ));
+        }
+        if header.uncompressed_crc != 0 {
+            let crc = crc32fast::hash(content);
+            if crc != header.uncompressed_crc {
+                return Err(format!(
+                    "chunk CRC mismatch (stored {:08x}, computed {crc:08x})",
+                    header.uncompressed_crc
+                ));
+            }
+        }
+        Ok(content)
     }
-    Ok(content)
 }
 
 /// Checks that every length-prefixed string (and string map) in the fixed part of a record
