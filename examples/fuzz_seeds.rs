@@ -109,6 +109,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             n += seed_messages(&BagReader::open(&replayed)?, &out, "replayed-")?;
         }
         write(&out.join("bag_reader"), name, &bytes)?;
+        write(&out.join("bag_stream"), name, &bytes)?;
         write(
             &out.join("estimator"),
             name,

@@ -8,8 +8,10 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
 SECONDS_PER_TARGET="${1:-15}"
 export RUSTC_BOOTSTRAP=1
-TARGETS=(cdr_decode bag_reader params_yaml estimator pipeline)
+TARGETS=(cdr_decode bag_reader bag_stream params_yaml estimator pipeline)
 [ -d corpus/cdr_decode ] || bash ./seed_corpus.sh
+# (a corpus seeded before bag_stream existed: it takes the bag reader's seeds)
+[ -d corpus/bag_stream ] || { mkdir -p corpus/bag_stream && cp corpus/bag_reader/* corpus/bag_stream/; }
 cargo fuzz build --sanitizer none -O -a
 status=0
 for t in "${TARGETS[@]}"; do
