@@ -69,7 +69,13 @@ fn benches(c: &mut Criterion) {
         })
     });
     g.bench_function("reader/paper_1h", |b| {
-        b.iter(|| black_box(BagReader::open(bag()).map(|r| r.messages().len()).unwrap_or(0)))
+        b.iter(|| {
+            black_box(
+                BagReader::open(bag())
+                    .map(|r| r.messages().len())
+                    .unwrap_or(0),
+            )
+        })
     });
     g.finish();
     let _ = std::fs::remove_dir_all(&dir);
