@@ -4,24 +4,26 @@
 //! Deterministic: the same input bag and parameters give the same bytes out. Nothing
 //! here reads a clock.
 
+mod fleet;
 mod nominal;
 mod summary;
+mod threads;
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::estimation::estimator::{AXES, Event, Source};
 use crate::estimation::units::{DEG_PER_HOUR, ns_to_s};
-use crate::io::bag::{
-    BagError, BagMessage, BagReader, BagWriter, Compression, Layout, Options, Qos, TopicId,
-};
+use crate::io::bag::{BagError, BagStream, BagWriter, Compression, Layout, Options, Qos, TopicId};
 use crate::io::msgs::{DiagnosticArray, InsHealth, NominalEstimate};
 use crate::io::pipeline::{Output, Pipeline};
 use crate::io::topics;
 use crate::params::{ParamError, Params, VelocityMsgType};
 
+pub use fleet::{FleetItem, FleetSummary, expand_inputs, fleet_json, is_fleet_dir, replay_fleet};
 use nominal::NominalFilters;
 pub use summary::{FinalChannel, LevelChange, OverallLevel, ReplaySummary};
+use threads::{Item, Reader, Writer};
 
 /// Decode errors quoted one by one in a summary; the rest are only counted.
 const MAX_QUOTED_ERRORS: usize = 20;
@@ -105,10 +107,14 @@ pub struct ReplayOptions {
     pub with_nominal: bool,
 }
 
-/// Replays `input` (a rosbag2 directory or a bare `.mcap`, read with
-/// [`BagReader::open_recover`], messages in log-time order) through the
+/// Replays `input` (a rosbag2 directory or a bare `.mcap`, read as a [`BagStream`]:
+/// messages in log-time order, memory bounded by the bag's chunks) through the
 /// [`Pipeline`], writing the input topics it used (copied as they are),
 /// [`topics::TRUTH`] if present, [`topics::STATE_IN_BAG`] and [`topics::DIAGNOSTICS`].
+///
+/// Reading, estimation and writing run on three threads joined by bounded channels
+/// (see `threads.rs`); the output is written in the order a single thread would
+/// write it, so the same bag and parameters give the same bytes.
 ///
 /// Damage in the bag (truncation, a corrupt record) and undecodable messages are
 /// reported in the summary, naming file, topic and position; what is valid is still
@@ -120,10 +126,22 @@ pub struct ReplayOptions {
 /// missing, has another type or no messages (no output is written), or when no aid
 /// update could be made (the output is written); [`ReplayError::Write`].
 pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, ReplayError> {
+    replay_on(input, opts, true)
+}
+
+/// [`replay`], with reading and writing on threads of their own or (`threaded`
+/// false) all on the caller's thread; the same bytes either way.
+pub(crate) fn replay_on(
+    input: &Path,
+    opts: &ReplayOptions,
+    threaded: bool,
+) -> Result<ReplaySummary, ReplayError> {
     let mut pipeline = Pipeline::new(&opts.params)?;
-    let reader = BagReader::open_recover(input).map_err(ReplayError::Open)?;
-    let mut bag_notes = reader_notes(&reader);
-    check_input_topics(input, &reader, &pipeline, &opts.params, &bag_notes)?;
+    let stream = BagStream::open(input).map_err(ReplayError::Open)?;
+    let bag_notes = reader_notes(&stream);
+    check_input_topics(input, &stream, &pipeline, &opts.params, &bag_notes)?;
+    // Optional inputs the bag lacks: noted (after the reader's notes) in the summary.
+    let mut missing_inputs = Vec::new();
     for (key, name, instead) in [
         (
             "imu_topic",
@@ -136,55 +154,101 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
             "the site parameters give the latitude and height",
         ),
     ] {
-        if let Some(n) = name.filter(|n| reader.topic(n).is_none()) {
-            bag_notes.push(format!("{key} {n} is not in the bag: {instead}"));
+        if let Some(n) = name.filter(|n| stream.topic(n).is_none()) {
+            missing_inputs.push(format!("{key} {n} is not in the bag: {instead}"));
         }
     }
-    let mut out = Outputs::create(&reader, &mut pipeline, opts)?;
-    let messages = reader.messages();
-    let start_ns = messages.first().map_or(0, |m| m.log_time);
-    let end_ns = messages.last().map_or(0, |m| m.log_time);
+    let (w, mut out) = Outputs::create(&stream, &mut pipeline, opts)?;
+    let total = stream.message_count();
+    let file = stream
+        .files()
+        .first()
+        .cloned()
+        .unwrap_or_else(|| input.to_path_buf());
     let mut summary = ReplaySummary {
         input: input.to_path_buf(),
         output: PathBuf::new(),
         ins_topic: pipeline.ins_topic().to_string(),
         aid_topic: pipeline.aid_topic().to_string(),
-        messages_read: messages.len() as u64,
+        messages_read: 0,
         input_messages: 0,
         states: 0,
         diagnostics: 0,
         nominal: 0,
-        duration_s: ns_to_s(i64::try_from(end_ns - start_ns).unwrap_or(i64::MAX)),
+        duration_s: 0.0,
         level_changes: Vec::new(),
         channels: Vec::new(),
         counters: Default::default(),
         decode_errors: Vec::new(),
-        bag_notes,
+        bag_notes: Vec::new(),
     };
-    let mut errors = DecodeErrors {
-        file: reader
-            .files()
-            .first()
-            .cloned()
-            .unwrap_or_else(|| input.to_path_buf()),
-        start_ns,
-        index: [0; 2],
-        count: 0,
-    };
-    let bar = progress_bar(opts.progress, messages.len());
-    for (i, m) in messages.iter().enumerate() {
-        if let Some(b) = &bar
-            && i % 4096 == 0
-        {
-            b.set_position(i as u64);
+    let bar = progress_bar(opts.progress, usize::try_from(total).unwrap_or(usize::MAX));
+    let output_path = opts.output.path.clone();
+    let (written, stream, errors, stopped) = std::thread::scope(|scope| {
+        let (mut reader, mut writer) = if threaded {
+            (Reader::spawn(scope, stream), Writer::spawn(scope, w))
+        } else {
+            (Reader::inline(stream), Writer::inline(w))
+        };
+        let mut errors: Option<DecodeErrors> = None;
+        let mut stopped = None;
+        let mut i = 0u64;
+        while let Some(batch) = reader.next() {
+            let batch = match batch {
+                Ok(b) => b,
+                Err(e) => {
+                    stopped = Some(e);
+                    break;
+                }
+            };
+            for (m, data) in batch.iter() {
+                if let Some(b) = &bar
+                    && i.is_multiple_of(4096)
+                {
+                    b.set_position(i);
+                }
+                i += 1;
+                // Times are quoted from the first message's (the earliest) log time.
+                let errors = errors.get_or_insert_with(|| DecodeErrors {
+                    file: file.clone(),
+                    start_ns: m.log_time,
+                    index: [0; 2],
+                    count: 0,
+                });
+                out.message(m, data, &mut pipeline, &mut summary, errors, &mut writer);
+            }
+            reader.recycle(batch);
         }
-        out.message(m, &mut pipeline, &mut summary, &mut errors)?;
-    }
+        let written = writer.finish(&output_path);
+        (written, reader.finish(), errors, stopped)
+    });
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    errors.close(&mut summary);
-    summary.output = out.w.finish().map_err(ReplayError::Write)?.mcap_path;
+    let stream = stream.ok_or_else(|| {
+        ReplayError::Open(BagError::Io {
+            path: input.to_path_buf(),
+            what: "reading the input bag",
+            source: std::io::Error::other("the reader thread panicked"),
+        })
+    })?;
+    let (read, first, last) = stream.yielded();
+    summary.messages_read = read;
+    summary.duration_s = match (first, last) {
+        (Some(a), Some(b)) => ns_to_s(i64::try_from(b - a).unwrap_or(i64::MAX)),
+        _ => 0.0,
+    };
+    summary.bag_notes = reader_notes(&stream);
+    summary.bag_notes.extend(missing_inputs);
+    if let Some(e) = stopped {
+        summary.bag_notes.push(format!(
+            "reading stopped: {e}; the messages before were replayed"
+        ));
+    }
+    if let Some(errors) = &errors {
+        errors.close(&mut summary);
+    }
+    summary.output = written.map_err(ReplayError::Write)?.mcap_path;
     summary.counters = *pipeline.estimator().counters();
     summary.channels = final_channels(&pipeline);
     if summary.states == 0 {
@@ -194,14 +258,19 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
 }
 
 /// The reader's damage and notes, as the summary quotes them.
-fn reader_notes(reader: &BagReader) -> Vec<String> {
+/// Before the replay, from the first pass; after it, with what the stream found and
+/// yielded.
+fn reader_notes(reader: &BagStream) -> Vec<String> {
     let mut notes: Vec<String> = reader.damage().iter().map(ToString::to_string).collect();
     if !notes.is_empty() {
-        let last = reader.messages().iter().map(|m| m.log_time).max();
+        let (read, _, last) = reader.yielded();
+        let (read, last) = match last {
+            Some(_) => (read, last),
+            None => (reader.message_count(), reader.last_log_time()),
+        };
         notes.push(match last {
             Some(t) => format!(
-                "{} message(s) before the damage were read (up to log time {t} ns) and replayed",
-                reader.messages().len()
+                "{read} message(s) before the damage were read (up to log time {t} ns) and replayed"
             ),
             None => "no message could be read before the damage".to_string(),
         });
@@ -210,7 +279,7 @@ fn reader_notes(reader: &BagReader) -> Vec<String> {
     notes
 }
 
-fn topic_problem(reader: &BagReader, key: &str, name: &str, ty: VelocityMsgType) -> Option<String> {
+fn topic_problem(reader: &BagStream, key: &str, name: &str, ty: VelocityMsgType) -> Option<String> {
     match reader.topic(name) {
         None => Some(format!("topic {name} ({key}) is not in the bag")),
         Some(t) if t.type_name != ty.ros_name() => Some(format!(
@@ -228,7 +297,7 @@ fn topic_problem(reader: &BagReader, key: &str, name: &str, ty: VelocityMsgType)
 /// otherwise nothing is written and the error lists what the bag does have.
 fn check_input_topics(
     input: &Path,
-    reader: &BagReader,
+    reader: &BagStream,
     pipeline: &Pipeline,
     params: &Params,
     bag_notes: &[String],
@@ -276,22 +345,23 @@ fn progress_bar(wanted: bool, messages: usize) -> Option<indicatif::ProgressBar>
     })
 }
 
-/// The results bag: the copied input topics, the outputs, and the optional plain
-/// nominal filter.
+/// The results bag's topics: the copied input topics, the outputs, and the optional
+/// plain nominal filter.
 struct Outputs {
-    w: BagWriter,
     copied: Vec<(String, TopicId)>,
     state: TopicId,
     diagnostics: TopicId,
     nominal: Option<(TopicId, NominalFilters)>,
+    /// Named in an encoding error.
+    path: PathBuf,
 }
 
 impl Outputs {
     fn create(
-        reader: &BagReader,
+        reader: &BagStream,
         pipeline: &mut Pipeline,
         opts: &ReplayOptions,
-    ) -> Result<Self, ReplayError> {
+    ) -> Result<(BagWriter, Self), ReplayError> {
         let mut w = opts.output.create()?;
         // Copy the topics used, as recorded (schema, QoS, hash).
         let mut copied = Vec::new();
@@ -317,47 +387,54 @@ impl Outputs {
         } else {
             None
         };
-        Ok(Self {
+        Ok((
             w,
-            copied,
-            state,
-            diagnostics,
-            nominal,
-        })
+            Self {
+                copied,
+                state,
+                diagnostics,
+                nominal,
+                path: opts.output.path.clone(),
+            },
+        ))
     }
 
     /// One message of the input bag: copied if its topic is kept, through the pipeline
-    /// if it is an input, and what that produced written or summarised.
+    /// if it is an input, and what that produced queued for writing or summarised.
     fn message(
         &mut self,
-        m: &BagMessage,
+        m: &Item<std::sync::Arc<str>>,
+        data: &[u8],
         pipeline: &mut Pipeline,
         summary: &mut ReplaySummary,
         errors: &mut DecodeErrors,
-    ) -> Result<(), ReplayError> {
+        w: &mut Writer<'_>,
+    ) {
         let Some(&(_, id)) = self.copied.iter().find(|(n, _)| **n == *m.topic) else {
-            return Ok(());
+            return;
         };
-        self.w
-            .write(id, m.log_time, m.publish_time, &m.data)
-            .map_err(ReplayError::Write)?;
+        // The input itself is written before what it produced, as it always was.
+        w.push(id, m.log_time, m.publish_time, data);
         let Some(source) = pipeline.source_of(&m.topic) else {
-            return Ok(());
+            return;
         };
         let time_ns = i64::try_from(m.log_time).unwrap_or(i64::MAX);
+        let log_time = m.log_time;
         summary.input_messages += 1;
-        for o in pipeline.on_message(&m.topic, time_ns, &m.data) {
+        for o in pipeline.on_message(&m.topic, time_ns, data) {
             match o {
                 Output::State(h) => {
-                    self.w
-                        .write_msg(self.state, m.log_time, m.log_time, &*h)
-                        .map_err(ReplayError::Write)?;
+                    w.push_msg(self.state, topics::STATE_IN_BAG, log_time, &*h, &self.path);
                     summary.states += 1;
                 }
                 Output::Diagnostics(d) => {
-                    self.w
-                        .write_msg(self.diagnostics, m.log_time, m.log_time, &d)
-                        .map_err(ReplayError::Write)?;
+                    w.push_msg(
+                        self.diagnostics,
+                        topics::DIAGNOSTICS,
+                        log_time,
+                        &d,
+                        &self.path,
+                    );
                     summary.diagnostics += 1;
                 }
                 Output::Event(Event::LevelChanged {
@@ -375,22 +452,24 @@ impl Outputs {
                     reason,
                 }),
                 Output::DecodeError { topic, error, .. } => {
-                    errors.quote(summary, source, m, &topic, &error);
+                    errors.quote(summary, source, log_time, &topic, &error);
                 }
                 Output::Event(_) => {}
             }
         }
         if let Some((id, filters)) = &mut self.nominal {
             for u in pipeline.take_updates() {
-                let msg = filters.step(&u);
-                self.w
-                    .write_msg(*id, m.log_time, m.log_time, &msg)
-                    .map_err(ReplayError::Write)?;
+                w.push_msg(
+                    *id,
+                    topics::NOMINAL,
+                    log_time,
+                    &filters.step(&u),
+                    &self.path,
+                );
                 summary.nominal += 1;
             }
         }
         errors.index[usize::from(source == Source::Aid)] += 1;
-        Ok(())
     }
 }
 
@@ -409,7 +488,7 @@ impl DecodeErrors {
         &mut self,
         summary: &mut ReplaySummary,
         source: Source,
-        m: &BagMessage,
+        log_time: u64,
         topic: &str,
         error: &str,
     ) {
@@ -419,8 +498,8 @@ impl DecodeErrors {
                 "{}: topic {topic}: message #{} of the topic at log time {} ns ({:.3} s from start): {error}",
                 self.file.display(),
                 self.index[usize::from(source == Source::Aid)],
-                m.log_time,
-                ns_to_s(i64::try_from(m.log_time - self.start_ns).unwrap_or(0)),
+                log_time,
+                ns_to_s(i64::try_from(log_time - self.start_ns).unwrap_or(0)),
             ));
         }
     }

@@ -23,10 +23,15 @@
 //! (`q = 2 sigma^2 / tau` is identified within an hour, `tau` and `sigma` separately
 //! only over tens of hours), and a grid gives the interval directly and cannot diverge.
 
+mod cells;
+mod tracks;
+
 use nalgebra::{Matrix4, Vector4};
 
+use self::cells::{Cells, Simd, StepBlock};
+use self::tracks::Tracks;
 use crate::estimation::kalman::{
-    Innovation, KalmanError, StepKey, Track, initial_covariance, propagate_state,
+    Innovation, KalmanError, StepKey, initial_covariance, propagate_state,
 };
 use crate::estimation::model::{DV, DW, Discrete, GyroModel, LoopModel, Scaling};
 pub use crate::estimation::surface::Identification;
@@ -40,7 +45,7 @@ pub(crate) const MAX_OBSERVATION: f64 = 1e4;
 
 /// Configuration of a bank (SI).
 #[derive(Debug, Clone, PartialEq)]
-pub(crate) struct BankConfig {
+pub struct BankConfig {
     /// Shared loop model (g, R, accelerometer).
     pub model: LoopModel,
     /// The a-priori gyro model (the nominal cell).
@@ -103,6 +108,8 @@ struct CacheSlot {
     dt_ns: i64,
     /// One per tau row, then the nominal tau.
     rows: Vec<Discrete>,
+    /// Each cell's `Phi` and process noise, as the loops read them.
+    step: Vec<StepBlock>,
     /// Forgetting factor exp(-dt / T_f).
     lambda: f64,
 }
@@ -116,24 +123,32 @@ struct CacheSlot {
 /// channels stop agreeing (different noise, a sample gated on one channel only), the
 /// owner splits the bank into one bank per column and carries on; results are the
 /// same either way, to the last bit.
+///
+/// # Layout
+/// The per-sample work of a cell whose gain has frozen is a state step and two
+/// likelihoods; the cells keep those quantities in arrays over the cells
+/// ([`cells`](self::cells)), and a step runs one loop per discretisation row (the
+/// cells of one `tau` share `Phi`), vectorised. Only the covariance tracks that are
+/// not frozen for the step's key are visited one by one.
 #[derive(Debug, Clone)]
 pub(crate) struct Bank {
     cfg: BankConfig,
     columns: usize,
     /// Covariance tracks: grid cells row-major over (tau, sigma), then the nominal cell.
-    tracks: Vec<Track>,
-    /// State of each cell, per column (internal units).
-    x: Vec<[Vector4<f64>; MAX_COLUMNS]>,
+    tracks: Tracks,
+    /// Number of cells.
+    n: usize,
+    /// Gains, states and likelihoods per cell, as arrays.
+    cells: Cells,
     /// Discretisation row of each cell.
     row: Vec<u16>,
-    /// Cumulative log-likelihood L_c per cell, per column.
-    lc: Vec<[f64; MAX_COLUMNS]>,
-    /// Forgetting log-likelihood L_f per cell, per column.
-    lf: Vec<[f64; MAX_COLUMNS]>,
+    /// `sigma_scaled^2` of each cell ((deg/h)^2): selects its Qd.
+    ss: Vec<f64>,
     /// Per column, the cell with the largest L_f.
     best_f: [usize; MAX_COLUMNS],
     cache: Vec<CacheSlot>,
     steps: u64,
+    simd: Simd,
 }
 
 impl Bank {
@@ -147,8 +162,10 @@ impl Bank {
     /// covariance tracks.
     pub(crate) fn with_columns(cfg: BankConfig, columns: usize) -> Self {
         let columns = columns.clamp(1, MAX_COLUMNS);
-        let n = cfg.taus.len() * cfg.sigmas.len() + 1;
-        let mut tracks = Vec::with_capacity(n);
+        let (nt, ns) = (cfg.taus.len(), cfg.sigmas.len());
+        let n = nt * ns + 1;
+        let mut p0s = Vec::with_capacity(n);
+        let mut sigmas = Vec::with_capacity(n);
         let mut row = Vec::with_capacity(n);
         let p0 = |sigma: f64| {
             initial_covariance(
@@ -163,26 +180,24 @@ impl Bank {
             .iter()
             .enumerate()
             .flat_map(|(i, _)| cfg.sigmas.iter().map(move |&s| (i, s)))
-            .chain(std::iter::once((cfg.taus.len(), cfg.nominal.sigma)));
+            .chain(std::iter::once((nt, cfg.nominal.sigma)));
         for (i, sigma) in cells {
-            tracks.push(Track::new(
-                p0(sigma),
-                sigma * Scaling::D[DW],
-                cfg.gain_freeze_tolerance,
-            ));
+            p0s.push(p0(sigma));
+            sigmas.push(sigma * Scaling::D[DW]);
             row.push(i as u16);
         }
         Self {
+            tracks: Tracks::new(&p0s, cfg.gain_freeze_tolerance),
+            ss: sigmas.iter().map(|s| s * s).collect(),
+            n,
             cfg,
             columns,
-            tracks,
-            x: vec![[Vector4::zeros(); MAX_COLUMNS]; n],
+            cells: Cells::new(n, columns),
             row,
-            lc: vec![[0.0; MAX_COLUMNS]; n],
-            lf: vec![[0.0; MAX_COLUMNS]; n],
             best_f: [n - 1; MAX_COLUMNS],
             cache: Vec::with_capacity(CACHE_SLOTS),
             steps: 0,
+            simd: Simd::detect(),
         }
     }
 
@@ -194,15 +209,22 @@ impl Bank {
                 cfg: self.cfg.clone(),
                 columns: 1,
                 tracks: self.tracks.clone(),
-                x: self.x.iter().map(|x| [x[c], Vector4::zeros()]).collect(),
+                n: self.n,
+                cells: self.cells.column(c),
                 row: self.row.clone(),
-                lc: self.lc.iter().map(|l| [l[c], 0.0]).collect(),
-                lf: self.lf.iter().map(|l| [l[c], 0.0]).collect(),
+                ss: self.ss.clone(),
                 best_f: [self.best_f[c], 0],
                 cache: self.cache.clone(),
                 steps: self.steps,
+                simd: self.simd,
             })
             .collect()
+    }
+
+    /// Runs the loops compiled for `simd` (the tests try every variant).
+    #[cfg(test)]
+    fn set_simd(&mut self, simd: Simd) {
+        self.simd = simd;
     }
 
     /// The configuration.
@@ -219,12 +241,12 @@ impl Bank {
     #[cfg(test)]
     /// Number of cells, the nominal one included.
     pub(crate) fn len(&self) -> usize {
-        self.tracks.len()
+        self.n
     }
 
     /// Index of the nominal cell.
     pub(crate) fn nominal_index(&self) -> usize {
-        self.tracks.len() - 1
+        self.n - 1
     }
 
     #[cfg(test)]
@@ -239,15 +261,19 @@ impl Bank {
         }
         let dt = crate::estimation::units::ns_to_s(dt_ns);
         let model = self.cfg.model;
-        let rows = self
+        let rows: Vec<Discrete> = self
             .cfg
             .taus
             .iter()
             .chain(std::iter::once(&self.cfg.nominal.tau))
             .map(|&tau| model.discretize(tau, dt))
             .collect();
+        let mut step =
+            cells::step_blocks(&rows.iter().map(|d| d.phi).collect::<Vec<_>>(), &self.row);
+        tracks::fill_noise(&mut step, &rows, &self.row, &self.ss);
         let slot = CacheSlot {
             dt_ns,
+            step,
             rows,
             lambda: (-dt / self.cfg.forgetting_time).exp(),
         };
@@ -309,11 +335,16 @@ impl Bank {
         let mut pass = [true; MAX_COLUMNS];
         for c in 0..cols {
             let i = self.best_f[c];
-            let d = &slot.rows[self.row[i] as usize];
-            let x = propagate_state(&d.phi, &self.x[i][c]);
+            let row = self.row[i] as usize;
+            let x = propagate_state(&slot.rows[row].phi, &self.cells.x(c, i));
+            let s = if self.tracks.frozen_for(i, key) {
+                self.cells.s(i)
+            } else {
+                self.tracks.peek_s(i, &slot.step, r)
+            };
             selected[c] = Innovation {
                 nu: z[c] - x[DV],
-                s: self.tracks[i].peek_s(d, key, r),
+                s,
             };
             pass[c] = selected[c].normalised().abs() <= gate;
         }
@@ -322,100 +353,118 @@ impl Bank {
         }
         let lambda = slot.lambda;
         if !pass[0] {
-            for (i, track) in self.tracks.iter_mut().enumerate() {
-                let d = &slot.rows[self.row[i] as usize];
-                track.predict(d, key, r);
-                track.skip_update();
-                for x in &mut self.x[i][..cols] {
-                    *x = propagate_state(&d.phi, x);
-                }
-                // Forgetting is in time: it goes on without evidence (the same factor
-                // for every cell keeps the selected cell), so a gated sample amounts
-                // to a missing one.
-                for f in &mut self.lf[i][..cols] {
-                    *f *= lambda;
-                }
+            self.tracks
+                .skip(self.simd, &slot.step, key, self.cells.gains());
+            // Forgetting is in time: it goes on without evidence (the same factor
+            // for every cell keeps the selected cell), so a gated sample amounts
+            // to a missing one.
+            for c in 0..cols {
+                self.cells.predict(self.simd, c, &slot.step, lambda);
             }
             return Ok(BankStep::Gated { selected });
         }
-        let mut best = [(0usize, f64::NEG_INFINITY); MAX_COLUMNS];
-        let mut failure = None;
-        for (i, track) in self.tracks.iter_mut().enumerate() {
+        // The covariance side: only the tracks not frozen for this key have work (a
+        // frozen track's predict and update leave it as it is); their new gains go
+        // into the cells' arrays.
+        let mut failed: Vec<(usize, KalmanError)> = Vec::new();
+        self.tracks.update(
+            self.simd,
+            &slot.step,
+            key,
+            r,
+            self.cells.gains_mut(),
+            &mut failed,
+        );
+        // The state side, every cell: a cell whose update failed is only predicted
+        // and takes no evidence (its values from before are put back around the
+        // loop: failures are not reachable with r > 0).
+        let before: Vec<_> = failed
+            .iter()
+            .map(|&(i, _)| {
+                let v: [_; MAX_COLUMNS] = std::array::from_fn(|c| {
+                    (c < cols)
+                        .then(|| (self.cells.x(c, i), self.cells.lc(c)[i], self.cells.lf(c)[i]))
+                });
+                v
+            })
+            .collect();
+        for (c, &zc) in z[..cols].iter().enumerate() {
+            self.cells.update(self.simd, c, &slot.step, zc, lambda);
+        }
+        for (&(i, _), v) in failed.iter().zip(&before) {
             let d = &slot.rows[self.row[i] as usize];
-            track.predict(d, key, r);
-            let gain = match track.update() {
-                Ok(g) => g,
-                Err(e) => {
-                    failure = Some(e);
-                    for x in &mut self.x[i][..cols] {
-                        *x = propagate_state(&d.phi, x);
-                    }
-                    continue;
-                }
-            };
-            let (xs, lc, lf) = (&mut self.x[i], &mut self.lc[i], &mut self.lf[i]);
-            for c in 0..cols {
-                let x = propagate_state(&d.phi, &xs[c]);
-                let nu = z[c] - x[DV];
-                xs[c] = x + gain.k * nu;
-                let l = gain.log_likelihood(nu);
-                lc[c] += l;
-                let f = lambda * lf[c] + l;
-                lf[c] = f;
-                if f > best[c].1 {
-                    best[c] = (i, f);
+            for (c, v) in v.iter().enumerate() {
+                if let Some((x, lc, lf)) = v {
+                    self.cells.set_x(c, i, &propagate_state(&d.phi, x));
+                    let [lcs, lfs] = self.cells.likelihoods_mut(c);
+                    lcs[i] = *lc;
+                    lfs[i] = *lf;
                 }
             }
         }
-        for (b, &(i, _)) in self.best_f.iter_mut().zip(&best[..cols]) {
-            *b = i;
+        let skip: Vec<usize> = failed.iter().map(|f| f.0).collect();
+        for c in 0..cols {
+            self.best_f[c] = self.cells.best_f(c, &skip);
         }
         self.steps += 1;
-        match failure {
-            Some(e) => Err(e),
+        match failed.last() {
+            Some(&(_, e)) => Err(e),
             None => Ok(BankStep::Updated { selected }),
         }
     }
 
+    #[cfg(test)]
     /// Mixture weights of column `c`: `w_c ~ exp(L_f,c - max L_f)`, small ones
     /// dropped. Returns `(index, weight)` pairs summing to 1.
     pub(crate) fn weights(&self, c: usize) -> Vec<(usize, f64)> {
-        let max = self.lf[self.best_f[c]][c];
+        let mut w = Vec::new();
+        self.weights_into(c, &mut w);
+        w
+    }
+
+    fn weights_into(&self, c: usize, w: &mut Vec<(usize, f64)>) {
+        let lf = self.cells.lf(c);
+        let max = lf[self.best_f[c]];
         let floor = self.cfg.weight_floor.ln();
-        let mut w: Vec<(usize, f64)> = self
-            .lf
-            .iter()
-            .enumerate()
-            .filter_map(|(i, l)| {
-                let d = l[c] - max;
-                (d >= floor).then(|| (i, d.exp()))
-            })
-            .collect();
+        w.clear();
+        w.extend(lf.iter().enumerate().filter_map(|(i, l)| {
+            let d = l - max;
+            (d >= floor).then(|| (i, d.exp()))
+        }));
         let sum: f64 = w.iter().map(|p| p.1).sum();
         w.iter_mut().for_each(|p| p.1 /= sum);
-        w
     }
 
     /// Mixture state and covariance of column `c`, SI:
     /// `x = sum w x_c`, `P = sum w (P_c + (x_c - x)(x_c - x)^T)`.
     pub(crate) fn mixture(&self, c: usize) -> (Vector4<f64>, Matrix4<f64>) {
-        let w = self.weights(c);
-        let x: Vector4<f64> = w.iter().map(|&(i, wi)| self.x[i][c] * wi).sum();
+        thread_local! {
+            // The weights of one call: kept between calls (two per aid update) so
+            // that a call does not allocate.
+            static WEIGHTS: std::cell::RefCell<Vec<(usize, f64)>> =
+                const { std::cell::RefCell::new(Vec::new()) };
+        }
+        WEIGHTS.with_borrow_mut(|w| {
+            self.weights_into(c, w);
+            self.mixture_of(c, w)
+        })
+    }
+
+    fn mixture_of(&self, c: usize, w: &[(usize, f64)]) -> (Vector4<f64>, Matrix4<f64>) {
+        let x: Vector4<f64> = w.iter().map(|&(i, wi)| self.cells.x(c, i) * wi).sum();
         // Upper triangle only, mirrored: exactly symmetric and half the work.
-        let mut p = Matrix4::zeros();
-        for &(i, wi) in &w {
-            let dx = self.x[i][c] - x;
-            let pc = self.tracks[i].p();
-            for a in 0..4 {
-                for b in a..4 {
-                    p[(a, b)] += wi * (pc[(a, b)] + dx[a] * dx[b]);
-                }
+        let mut acc = [0.0; 10];
+        for &(i, wi) in w {
+            let dx = self.cells.x(c, i) - x;
+            let pc = self.tracks.p_upper(i);
+            for (u, &(a, b)) in tracks::UPPER.iter().enumerate() {
+                acc[u] += wi * (pc[u] + dx[a] * dx[b]);
             }
         }
-        for a in 0..4 {
-            for b in 0..a {
-                p[(a, b)] = p[(b, a)];
-            }
+        let mut p = Matrix4::zeros();
+        for (u, &(a, b)) in tracks::UPPER.iter().enumerate() {
+            p[(a, b)] = acc[u];
+            p[(b, a)] = acc[u];
         }
         (Scaling::state_to_si(&x), Scaling::cov_to_si(&p))
     }
@@ -423,29 +472,28 @@ impl Bank {
     /// The GLR statistic of the nominal model for column `c`:
     /// `2 (max L_c - L_nominal)`.
     pub(crate) fn glr(&self, c: usize) -> f64 {
-        let max = self
-            .lc
-            .iter()
-            .map(|l| l[c])
-            .fold(f64::NEG_INFINITY, f64::max);
-        2.0 * (max - self.lc[self.nominal_index()][c])
+        let lc = self.cells.lc(c);
+        let max = lc.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        2.0 * (max - lc[self.nominal_index()])
     }
 
     /// The windowed GLR statistic of column `c`: the same on the forgetting
     /// log-likelihoods, `2 (max L_f - L_f,nominal)`; it forgets with the mixture's
     /// time constant, so it follows a drift model that changes in flight.
     pub(crate) fn glr_windowed(&self, c: usize) -> f64 {
-        2.0 * (self.lf[self.best_f[c]][c] - self.lf[self.nominal_index()][c])
+        let lf = self.cells.lf(c);
+        2.0 * (lf[self.best_f[c]] - lf[self.nominal_index()])
     }
 
     /// Subtracts the maxima from `L_c` and `L_f`, which leaves every difference (and so
     /// every output) unchanged and keeps the sums in range over long flights.
     pub(crate) fn renormalise(&mut self) {
-        for l in [&mut self.lc, &mut self.lf] {
-            for c in 0..self.columns {
-                let max = l.iter().map(|v| v[c]).fold(f64::NEG_INFINITY, f64::max);
+        let cols = self.columns;
+        for c in 0..cols {
+            for l in self.cells.likelihoods_mut(c) {
+                let max = l.iter().copied().fold(f64::NEG_INFINITY, f64::max);
                 if max.is_finite() {
-                    l.iter_mut().for_each(|v| v[c] -= max);
+                    l.iter_mut().for_each(|v| *v -= max);
                 }
             }
         }
@@ -465,16 +513,20 @@ impl Bank {
     /// log-likelihoods.
     pub(crate) fn identify(&self, c: usize) -> Identification {
         let ns = self.cfg.sigmas.len();
-        self.grid().identify(|i, j| self.lc[i * ns + j][c])
+        let lc = self.cells.lc(c);
+        self.grid().identify(|i, j| lc[i * ns + j])
     }
 
     /// The edge test of column `c` on the windowed (forgetting) log-likelihoods, `id`
     /// its current identification.
     pub(crate) fn edge_test(&self, c: usize, id: &Identification) -> EdgeTest {
         let ns = self.cfg.sigmas.len();
-        self.grid().edge_test(|i, j| self.lf[i * ns + j][c], id)
+        let lf = self.cells.lf(c);
+        self.grid().edge_test(|i, j| lf[i * ns + j], id)
     }
 }
 
+#[cfg(test)]
+mod reference;
 #[cfg(test)]
 mod tests;

@@ -90,7 +90,7 @@ pub struct Estimator {
 impl BankConfig {
     /// The bank of `p`: the loop and nominal models, the log grid over the box, the
     /// initial uncertainty and the identification settings.
-    pub(crate) fn from_params(p: &EstimatorParams) -> Self {
+    pub fn from_params(p: &EstimatorParams) -> Self {
         Self {
             model: p.loop_model(),
             nominal: p.nominal_gyro(),

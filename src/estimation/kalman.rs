@@ -197,16 +197,6 @@ impl Track {
         self.frozen.is_some()
     }
 
-    /// The innovation variance S ((m/s)^2) that [`Track::predict`] with these
-    /// arguments would give, without changing anything (call it between steps).
-    #[inline]
-    pub(crate) fn peek_s(&self, d: &Discrete, key: StepKey, r: f64) -> f64 {
-        if self.frozen == Some(key) {
-            return self.gain.s;
-        }
-        propagate_covariance(&d.phi, &self.p, &d.qd(self.sigma_scaled))[(DV, DV)] + r
-    }
-
     /// M2: `P- = Phi P+ Phi^T + Qd` over step `d`; `key` names the step and the
     /// observation variance `r` ((m/s)^2) the update will use.
     #[inline]
@@ -390,7 +380,7 @@ pub(crate) fn propagate_state(phi: &Matrix4<f64>, x: &Vector4<f64>) -> Vector4<f
 /// Initial covariance of a cell (internal units):
 /// `P0 = diag(sV0^2, sdelta0^2, sigma_a^2, sigma_w^2)`, the sensor errors from their
 /// steady-state distribution.
-pub(crate) fn initial_covariance(
+pub fn initial_covariance(
     model: &LoopModel,
     initial_velocity_sigma: f64,
     initial_tilt_sigma: f64,

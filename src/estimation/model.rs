@@ -45,7 +45,7 @@ pub(crate) const DELTA: usize = 1;
 /// Index of the accelerometer error da in the state.
 pub(crate) const DA: usize = 2;
 /// Index of the gyro drift dw in the state.
-pub(crate) const DW: usize = 3;
+pub const DW: usize = 3;
 
 /// Conversion between SI and the filters' internal units.
 ///
@@ -55,7 +55,7 @@ pub struct Scaling;
 
 impl Scaling {
     /// Diagonal of D (internal units per SI unit).
-    pub(crate) const D: [f64; N] = [1.0, 1.0 / MILLIRAD, 1.0 / MILLI_G, 1.0 / DEG_PER_HOUR];
+    pub const D: [f64; N] = [1.0, 1.0 / MILLIRAD, 1.0 / MILLI_G, 1.0 / DEG_PER_HOUR];
 
     /// Internal state to SI.
     pub(crate) fn state_to_si(x: &Vector4<f64>) -> Vector4<f64> {
