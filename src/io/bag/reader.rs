@@ -1,17 +1,26 @@
 //! Bag reader: a bare `.mcap` file or a rosbag2 directory, read from the start record by
-//! record (no summary or index needed), so a truncated file still yields every complete
-//! chunk before the damage.
+//! record (no summary or index needed: `linear.rs`), so a truncated file still yields
+//! every complete chunk before the damage. The file is read a record at a time, never
+//! whole.
+//!
+//! [`BagReader`] keeps the messages in memory. In index mode it keeps their places
+//! instead (for [`super::BagStream`]), and takes them from a file's summary where the
+//! file has one that can be trusted (`summary.rs`).
 
 use std::collections::{BTreeMap, HashMap};
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use mcap::records::Record;
-
 use super::error::BagError;
 use super::metadata::BagMetadata;
+use super::source::{FileSource, Source};
+
+mod linear;
+mod records;
+mod summary;
+
 use crate::io::msgs::normalize_type_name;
+pub(super) use records::{Inflater, check_lengths, chunk_records};
 
 /// Largest uncompressed chunk accepted (bags here are tens of MB).
 const MAX_CHUNK: u64 = 1 << 30;
@@ -108,10 +117,47 @@ pub struct BagReader {
     topics: Vec<TopicSummary>,
     messages: Vec<BagMessage>,
     notes: Vec<ReadNote>,
-    damage: Vec<BagError>,
+    pub(super) damage: Vec<BagError>,
     metadata: Option<BagMetadata>,
     embedded_metadata: Vec<String>,
     skipped_topics: Vec<String>,
+    /// In index mode (the streaming reader's first pass): where the kept messages
+    /// are, instead of the messages.
+    pub(super) index: Option<Index>,
+    inflater: Inflater,
+}
+
+/// Where the messages of a bag are, for [`super::BagStream`]: one entry per record
+/// kept whole (a chunk, or a loose message record), and each file's channels.
+#[derive(Debug, Default)]
+pub(super) struct Index {
+    /// Kept records, in file order (files in order).
+    pub(super) records: Vec<RecordRef>,
+    /// Per file, its channels as the first pass found them.
+    pub(super) channels: Vec<HashMap<u16, ChannelRec>>,
+    /// Messages kept.
+    pub(super) messages: u64,
+    /// The largest log time among them.
+    pub(super) last_log_time: Option<u64>,
+    /// Files whose places came from their summary.
+    pub(super) from_summary: usize,
+}
+
+/// A record whose messages were kept.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct RecordRef {
+    /// Index of the file in [`BagReader::files`].
+    pub(super) file: usize,
+    /// Byte offset of the record's opcode.
+    pub(super) offset: u64,
+    /// Record body length.
+    pub(super) len: u64,
+    /// Index of the record in the file's data section.
+    pub(super) record: u64,
+    /// A chunk (else one loose message record).
+    pub(super) chunk: bool,
+    /// Earliest log time of its messages.
+    pub(super) start: u64,
 }
 
 struct SchemaRec {
@@ -120,9 +166,13 @@ struct SchemaRec {
     data: Vec<u8>,
 }
 
-struct ChannelRec {
+#[derive(Debug, Clone)]
+pub(super) struct ChannelRec {
     /// `None` when the channel is skipped.
-    usable: Option<(Arc<str>, Arc<str>)>,
+    pub(super) usable: Option<(Arc<str>, Arc<str>)>,
+    /// Where it was defined: record index, offset inside the chunk (0 outside one).
+    /// A message before that position does not see it.
+    pub(super) at: (u64, u64),
 }
 
 struct FileState<'a> {
@@ -130,6 +180,8 @@ struct FileState<'a> {
     schemas: HashMap<u16, SchemaRec>,
     channels: HashMap<u16, ChannelRec>,
     warned_unknown: Vec<u16>,
+    /// Copy message payloads (not in index mode: only counts and times are needed).
+    keep_data: bool,
 }
 
 impl BagReader {
@@ -153,21 +205,36 @@ impl BagReader {
     /// [`BagError::Io`] if a file cannot be read, [`BagError::NotMcap`] for a file that is
     /// not MCAP, [`BagError::NoMcapFiles`] for a directory without `.mcap` files.
     pub fn open_recover(path: impl AsRef<Path>) -> Result<Self, BagError> {
-        let path = path.as_ref();
-        let mut reader = Self::default();
+        Self::open_with(path.as_ref(), None)
+    }
+
+    /// [`Self::open_recover`] in index mode: the messages' places instead of the
+    /// messages (for [`super::BagStream`]).
+    pub(super) fn open_index(path: &Path) -> Result<Self, BagError> {
+        Self::open_with(path, Some(Index::default()))
+    }
+
+    fn open_with(path: &Path, index: Option<Index>) -> Result<Self, BagError> {
+        let mut reader = Self {
+            index,
+            ..Self::default()
+        };
         if path.is_dir() {
             reader.files = reader.find_files(path)?;
         } else {
             reader.files = vec![path.to_path_buf()];
         }
         let mut topics: BTreeMap<String, TopicSummary> = BTreeMap::new();
-        for file in reader.files.clone() {
-            let bytes = std::fs::read(&file).map_err(|source| BagError::Io {
-                path: file.clone(),
-                what: "reading MCAP file",
-                source,
-            })?;
-            if let Err(e) = reader.read_file(&file, &bytes, &mut topics) {
+        for (k, file) in reader.files.clone().into_iter().enumerate() {
+            let mut src = FileSource::open(&file)?;
+            // The streaming reader's first pass takes a file's summary where it has one
+            // that can be trusted (nothing decompressed), else reads it linearly.
+            if reader.index.is_some()
+                && reader.read_file_summary(&file, k, &mut src, &mut topics)?
+            {
+                continue;
+            }
+            if let Err(e) = reader.read_file(&file, k, &mut src, &mut topics) {
                 if matches!(e, BagError::NotMcap { .. }) {
                     return Err(e);
                 }
@@ -187,13 +254,24 @@ impl BagReader {
     /// [`BagError::NotMcap`] for bytes that are not MCAP; other damage is listed in
     /// [`Self::damage`].
     pub fn from_bytes(bytes: &[u8], label: impl AsRef<Path>) -> Result<Self, BagError> {
-        let file = label.as_ref().to_path_buf();
+        Self::from_bytes_with(bytes, label.as_ref(), None)
+    }
+
+    /// [`Self::from_bytes`] in index mode (for [`super::BagStream::from_bytes`]).
+    pub(super) fn from_bytes_index(bytes: &[u8], label: &Path) -> Result<Self, BagError> {
+        Self::from_bytes_with(bytes, label, Some(Index::default()))
+    }
+
+    fn from_bytes_with(bytes: &[u8], file: &Path, index: Option<Index>) -> Result<Self, BagError> {
         let mut reader = Self {
-            files: vec![file.clone()],
+            files: vec![file.to_path_buf()],
+            index,
             ..Self::default()
         };
         let mut topics: BTreeMap<String, TopicSummary> = BTreeMap::new();
-        if let Err(e) = reader.read_file(&file, bytes, &mut topics) {
+        let summary = reader.index.is_some()
+            && reader.read_file_summary(file, 0, &mut &bytes[..], &mut topics)?;
+        if !summary && let Err(e) = reader.read_file(file, 0, &mut &bytes[..], &mut topics) {
             if matches!(e, BagError::NotMcap { .. }) {
                 return Err(e);
             }
@@ -330,393 +408,6 @@ impl BagReader {
         }
     }
 
-    #[allow(clippy::too_many_lines)]
-    fn read_file(
-        &mut self,
-        path: &Path,
-        bytes: &[u8],
-        topics: &mut BTreeMap<String, TopicSummary>,
-    ) -> Result<(), BagError> {
-        let magic = mcap::MAGIC;
-        if bytes.len() < magic.len() {
-            if magic.starts_with(bytes) && !bytes.is_empty() {
-                return Err(BagError::Truncated {
-                    path: path.to_path_buf(),
-                    offset: 0,
-                    record: 0,
-                    needed: magic.len() as u64,
-                    available: bytes.len() as u64,
-                });
-            }
-            return Err(BagError::NotMcap {
-                path: path.to_path_buf(),
-            });
-        }
-        if &bytes[..magic.len()] != magic {
-            return Err(BagError::NotMcap {
-                path: path.to_path_buf(),
-            });
-        }
-        let mut state = FileState {
-            path,
-            schemas: HashMap::new(),
-            channels: HashMap::new(),
-            warned_unknown: Vec::new(),
-        };
-        let mut pos = magic.len();
-        let mut record: u64 = 0;
-        loop {
-            let remaining = bytes.len() - pos;
-            if remaining == 0 {
-                return Err(BagError::Truncated {
-                    path: path.to_path_buf(),
-                    offset: pos as u64,
-                    record,
-                    needed: 9,
-                    available: 0,
-                });
-            }
-            if remaining < 9 {
-                return Err(BagError::Truncated {
-                    path: path.to_path_buf(),
-                    offset: pos as u64,
-                    record,
-                    needed: 9,
-                    available: remaining as u64,
-                });
-            }
-            let opcode = bytes[pos];
-            let mut len_bytes = [0u8; 8];
-            len_bytes.copy_from_slice(&bytes[pos + 1..pos + 9]);
-            let len = u64::from_le_bytes(len_bytes);
-            if len > (remaining - 9) as u64 {
-                return Err(BagError::Truncated {
-                    path: path.to_path_buf(),
-                    offset: pos as u64,
-                    record,
-                    needed: len.saturating_add(9),
-                    available: remaining as u64,
-                });
-            }
-            // len fits in the buffer, hence in usize
-            let body = &bytes[pos + 9..pos + 9 + len as usize];
-            let corrupt = |what: String| BagError::Corrupt {
-                path: path.to_path_buf(),
-                offset: pos as u64,
-                record,
-                opcode,
-                what,
-            };
-            check_lengths(opcode, body).map_err(corrupt)?;
-            match opcode {
-                OP_HEADER => match mcap::parse_record(opcode, body) {
-                    Ok(Record::Header(h)) => {
-                        if h.profile != "ros2" {
-                            self.note(
-                                path,
-                                None,
-                                NoteKind::NotRos2Profile,
-                                format!("profile is {:?}, not \"ros2\"", h.profile),
-                            );
-                        }
-                    }
-                    Ok(_) => {}
-                    Err(e) => return Err(corrupt(format!("header: {e}"))),
-                },
-                OP_FOOTER => {
-                    let end = pos + 9 + len as usize;
-                    let tail = &bytes[end..];
-                    if tail.len() < magic.len() {
-                        return Err(BagError::Truncated {
-                            path: path.to_path_buf(),
-                            offset: end as u64,
-                            record: record + 1,
-                            needed: magic.len() as u64,
-                            available: tail.len() as u64,
-                        });
-                    }
-                    if &tail[..magic.len()] != magic {
-                        return Err(corrupt("footer not followed by the MCAP magic".into()));
-                    }
-                    return Ok(());
-                }
-                OP_SCHEMA | OP_CHANNEL | OP_MESSAGE => {
-                    let mut pending = Vec::new();
-                    self.handle_record(&mut state, opcode, body, topics, &mut pending)
-                        .map_err(corrupt)?;
-                    self.commit(topics, pending);
-                }
-                OP_CHUNK => {
-                    let mut pending = Vec::new();
-                    self.handle_chunk(&mut state, body, topics, &mut pending)
-                        .map_err(corrupt)?;
-                    self.commit(topics, pending);
-                }
-                OP_METADATA => match mcap::parse_record(opcode, body) {
-                    Ok(Record::Metadata(m)) => {
-                        if m.name == "rosbag2"
-                            && let Some(text) = m.metadata.get("serialized_metadata")
-                        {
-                            self.embedded_metadata.push(text.clone());
-                        }
-                    }
-                    Ok(_) => {}
-                    Err(e) => return Err(corrupt(format!("metadata: {e}"))),
-                },
-                _ => {}
-            }
-            pos += 9 + len as usize;
-            record += 1;
-        }
-    }
-
-    /// Keeps the messages of a record or chunk that was read whole, and counts them. A
-    /// chunk damaged half way is dropped whole, counts included (they used to be
-    /// counted as they were parsed, so a damaged chunk left counts without messages).
-    fn commit(&mut self, topics: &mut BTreeMap<String, TopicSummary>, pending: Vec<BagMessage>) {
-        for m in &pending {
-            if let Some(t) = topics.get_mut(&*m.topic) {
-                t.message_count += 1;
-            }
-        }
-        self.messages.extend(pending);
-    }
-
-    fn handle_chunk(
-        &mut self,
-        state: &mut FileState<'_>,
-        body: &[u8],
-        topics: &mut BTreeMap<String, TopicSummary>,
-        pending: &mut Vec<BagMessage>,
-    ) -> Result<(), String> {
-        let (header, data) = match mcap::parse_record(OP_CHUNK, body) {
-            Ok(Record::Chunk { header, data }) => (header, data),
-            Ok(_) => return Err("not a chunk".into()),
-            Err(e) => return Err(format!("chunk: {e}")),
-        };
-        if header.uncompressed_size > MAX_CHUNK {
-            return Err(format!(
-                "chunk claims {} bytes uncompressed (limit {MAX_CHUNK})",
-                header.uncompressed_size
-            ));
-        }
-        let size = usize::try_from(header.uncompressed_size).map_err(|e| e.to_string())?;
-        // The header's size is a claim, not a fact: a damaged or hostile chunk of a few
-        // bytes can say 1 GiB. Decompress as a stream, reading at most size + 1 bytes,
-        // into a buffer that grows with what actually comes out.
-        let inflate = |reader: &mut dyn Read, what: &str| -> Result<Vec<u8>, String> {
-            let mut out = Vec::with_capacity(size.min(data.len().saturating_mul(16) + 4096));
-            reader
-                .take(header.uncompressed_size + 1)
-                .read_to_end(&mut out)
-                .map_err(|e| format!("{what} decompression failed: {e}"))?;
-            Ok(out)
-        };
-        let owned;
-        let content: &[u8] = match header.compression.as_str() {
-            "" => &data,
-            "zstd" => {
-                let mut decoder = zstd::stream::read::Decoder::with_buffer(&data[..])
-                    .map_err(|e| format!("zstd decompression failed: {e}"))?;
-                owned = inflate(&mut decoder, "zstd")?;
-                &owned
-            }
-            "lz4" => {
-                let mut decoder = lz4::Decoder::new(&data[..])
-                    .map_err(|e| format!("lz4 decompression failed: {e}"))?;
-                owned = inflate(&mut decoder, "lz4")?;
-                &owned
-            }
-            other => return Err(format!("unsupported chunk compression {other:?}")),
-        };
-        if content.len() != size {
-            return Err(format!(
-                "chunk holds {} bytes uncompressed, header says {size}",
-                content.len()
-            ));
-        }
-        if header.uncompressed_crc != 0 {
-            let crc = crc32fast::hash(content);
-            if crc != header.uncompressed_crc {
-                return Err(format!(
-                    "chunk CRC mismatch (stored {:08x}, computed {crc:08x})",
-                    header.uncompressed_crc
-                ));
-            }
-        }
-        let mut pos = 0usize;
-        while pos < content.len() {
-            let rest = content.len() - pos;
-            if rest < 9 {
-                return Err(format!("chunk ends inside a record at chunk offset {pos}"));
-            }
-            let opcode = content[pos];
-            let mut len_bytes = [0u8; 8];
-            len_bytes.copy_from_slice(&content[pos + 1..pos + 9]);
-            let len = u64::from_le_bytes(len_bytes);
-            if len > (rest - 9) as u64 {
-                return Err(format!(
-                    "record at chunk offset {pos} (opcode {opcode:#04x}) runs past the chunk end"
-                ));
-            }
-            let inner = &content[pos + 9..pos + 9 + len as usize];
-            if matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
-                self.handle_record(state, opcode, inner, topics, pending)
-                    .map_err(|e| format!("at chunk offset {pos}: {e}"))?;
-            }
-            pos += 9 + len as usize;
-        }
-        Ok(())
-    }
-
-    fn handle_record(
-        &mut self,
-        state: &mut FileState<'_>,
-        opcode: u8,
-        body: &[u8],
-        topics: &mut BTreeMap<String, TopicSummary>,
-        pending: &mut Vec<BagMessage>,
-    ) -> Result<(), String> {
-        check_lengths(opcode, body)?;
-        let rec = mcap::parse_record(opcode, body).map_err(|e| e.to_string())?;
-        match rec {
-            Record::Schema { header, data } => {
-                state.schemas.entry(header.id).or_insert(SchemaRec {
-                    name: header.name,
-                    encoding: header.encoding,
-                    data: data.into_owned(),
-                });
-            }
-            Record::Channel(ch) => {
-                if state.channels.contains_key(&ch.id) {
-                    return Ok(());
-                }
-                let usable = self.channel_usable(state, &ch, topics);
-                state.channels.insert(ch.id, ChannelRec { usable });
-            }
-            Record::Message { header, data } => match state.channels.get(&header.channel_id) {
-                Some(ChannelRec {
-                    usable: Some((topic, type_name)),
-                }) => {
-                    pending.push(BagMessage {
-                        topic: topic.clone(),
-                        type_name: type_name.clone(),
-                        log_time: header.log_time,
-                        publish_time: header.publish_time,
-                        sequence: header.sequence,
-                        data: data.into_owned(),
-                    });
-                }
-                Some(ChannelRec { usable: None }) => {}
-                None => {
-                    if !state.warned_unknown.contains(&header.channel_id) {
-                        state.warned_unknown.push(header.channel_id);
-                        let path = state.path.to_path_buf();
-                        self.note(
-                            &path,
-                            None,
-                            NoteKind::UnknownChannel,
-                            format!(
-                                "message(s) on undefined channel {} skipped",
-                                header.channel_id
-                            ),
-                        );
-                    }
-                }
-            },
-            _ => {}
-        }
-        Ok(())
-    }
-
-    fn channel_usable(
-        &mut self,
-        state: &FileState<'_>,
-        ch: &mcap::records::Channel,
-        topics: &mut BTreeMap<String, TopicSummary>,
-    ) -> Option<(Arc<str>, Arc<str>)> {
-        let path = state.path.to_path_buf();
-        let skip = |reader: &mut Self, why: String| {
-            reader.skipped_topics.push(ch.topic.clone());
-            reader.note(&path, Some(&ch.topic), NoteKind::ChannelSkipped, why);
-            None
-        };
-        if ch.message_encoding != "cdr" {
-            return skip(
-                self,
-                format!(
-                    "message encoding {:?} is not cdr; skipped",
-                    ch.message_encoding
-                ),
-            );
-        }
-        let Some(schema) = state.schemas.get(&ch.schema_id) else {
-            return skip(
-                self,
-                format!("schema {} is not defined; channel skipped", ch.schema_id),
-            );
-        };
-        if schema.encoding != "ros2msg" {
-            return skip(
-                self,
-                format!(
-                    "schema encoding {:?} is not ros2msg (only .msg text is supported); skipped",
-                    schema.encoding
-                ),
-            );
-        }
-        if schema.name.contains("/srv/")
-            || schema.name.contains("/action/")
-            || ch.topic.ends_with("/_service_event")
-        {
-            return skip(
-                self,
-                format!("service/action channel ({}); skipped", schema.name),
-            );
-        }
-        let type_name = normalize_type_name(&schema.name);
-        if type_name.split('/').count() != 3 {
-            return skip(
-                self,
-                format!("type name {:?} is not pkg/msg/Type", schema.name),
-            );
-        }
-        if type_name != schema.name {
-            self.note(
-                &path,
-                Some(&ch.topic),
-                NoteKind::TypeNameNormalized,
-                format!("old-style type name {} read as {type_name}", schema.name),
-            );
-        }
-        let entry = topics
-            .entry(ch.topic.clone())
-            .or_insert_with(|| TopicSummary {
-                name: ch.topic.clone(),
-                type_name: type_name.clone(),
-                message_count: 0,
-                schema_text: String::from_utf8_lossy(&schema.data).into_owned(),
-                offered_qos_profiles: ch
-                    .metadata
-                    .get("offered_qos_profiles")
-                    .cloned()
-                    .unwrap_or_default(),
-                type_hash: ch
-                    .metadata
-                    .get("topic_type_hash")
-                    .cloned()
-                    .unwrap_or_default(),
-            });
-        if entry.type_name != type_name {
-            let first = entry.type_name.clone();
-            return skip(
-                self,
-                format!("type {type_name} differs from {first} seen before on the topic"),
-            );
-        }
-        Some((Arc::from(ch.topic.as_str()), Arc::from(type_name.as_str())))
-    }
-
     /// The `.mcap` files read.
     #[must_use]
     pub fn files(&self) -> &[PathBuf] {
@@ -770,81 +461,5 @@ impl BagReader {
     #[must_use]
     pub fn embedded_metadata(&self) -> &[String] {
         &self.embedded_metadata
-    }
-}
-
-/// Checks that every length-prefixed string (and string map) in the fixed part of a record
-/// fits in the record, before the record is handed to the mcap crate's parser (which would
-/// otherwise reserve memory for a corrupt length).
-fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), String> {
-    struct Cur<'a> {
-        body: &'a [u8],
-        pos: usize,
-    }
-    impl Cur<'_> {
-        fn skip(&mut self, n: usize) -> Result<(), String> {
-            if self.body.len() - self.pos < n {
-                return Err(format!(
-                    "field at record byte {} needs {n} bytes, {} left",
-                    self.pos,
-                    self.body.len() - self.pos
-                ));
-            }
-            self.pos += n;
-            Ok(())
-        }
-        fn u32(&mut self) -> Result<usize, String> {
-            let at = self.pos;
-            self.skip(4)?;
-            let mut b = [0u8; 4];
-            b.copy_from_slice(&self.body[at..at + 4]);
-            usize::try_from(u32::from_le_bytes(b)).map_err(|e| e.to_string())
-        }
-        fn string(&mut self) -> Result<(), String> {
-            let n = self.u32()?;
-            self.skip(n)
-        }
-        fn map(&mut self) -> Result<(), String> {
-            let n = self.u32()?;
-            let end = self.pos.checked_add(n).ok_or("map length overflows")?;
-            if end > self.body.len() {
-                return Err(format!("map of {n} bytes runs past the record end"));
-            }
-            while self.pos < end {
-                self.string()?;
-                self.string()?;
-            }
-            if self.pos != end {
-                return Err("map entries run past the map length".into());
-            }
-            Ok(())
-        }
-    }
-    let mut c = Cur { body, pos: 0 };
-    match opcode {
-        OP_HEADER => {
-            c.string()?;
-            c.string()
-        }
-        OP_SCHEMA => {
-            c.skip(2)?;
-            c.string()?;
-            c.string()
-        }
-        OP_CHANNEL => {
-            c.skip(4)?;
-            c.string()?;
-            c.string()?;
-            c.map()
-        }
-        OP_CHUNK => {
-            c.skip(8 + 8 + 8 + 4)?;
-            c.string()
-        }
-        OP_METADATA => {
-            c.string()?;
-            c.map()
-        }
-        _ => Ok(()),
     }
 }
