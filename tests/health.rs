@@ -222,40 +222,49 @@ fn poisson_quantiles() {
     assert_eq!(poisson_quantile_99(10.0), 18);
 }
 
+/// Runs every cell of truths x aid rates (`n` flights each, each cell its own noise and
+/// drift streams, so that the counts pooled over the cells are independent), prints the
+/// occupancy table and asserts each cell's occupancy and flicker; returns all flights.
+fn healthy_grid(
+    truths: &[(f64, f64)],
+    n: usize,
+    make: impl Fn(GyroModel, f64, u64) -> HealthScenario + Sync,
+) -> Vec<HealthRun> {
+    println!("| truth, aid | level occupancy after 10 min, flags |");
+    println!("|---|---|");
+    let mut all = Vec::new();
+    let cells = truths.iter().flat_map(|&t| [5.0, 10.0].map(|aid| (t, aid)));
+    for (cell, ((sigma, tau), aid)) in (1u64..).zip(cells) {
+        let g = gyro(sigma, tau);
+        let runs = monte_carlo(|seed| make(g, aid, seed), 1000 * cell, n);
+        let s = summarise(&runs);
+        let label = format!("{sigma} deg/h, {tau} s, {aid} Hz");
+        print_row(&label, &s);
+        let ok = ok_min_unflagged(&runs);
+        assert!(
+            ok >= 0.99,
+            "{label}: OK {ok:.4} in a flight without a flag; {s}"
+        );
+        assert!(s.changes_per_hour_max <= 2.0, "{label}: {s}");
+        all.extend(runs);
+    }
+    all
+}
+
 /// Healthy units across the box (nominal = truth), 2 h each, aid 5 and 10 Hz: OK at
 /// least 99 % of the time after 10 min in every flight, at most 2 level changes per
 /// hour, flags only as the default budget allows.
 #[test]
 #[ignore = "long: Monte Carlo over the box, run in release"]
 fn healthy_units_across_the_box_read_ok() {
-    let n = seeds(10, 2);
     let budget = ins_health::EstimatorParams::default().false_alarms_per_hour;
-    let mut all = Vec::new();
-    let mut cell = 0;
-    println!("| truth, aid | level occupancy after 10 min, flags |");
-    println!("|---|---|");
-    for sigma in [0.001, 0.01, 0.1, 1.0, 10.0] {
-        for tau in [60.0, 600.0, 3600.0, 36000.0] {
-            for aid in [5.0, 10.0] {
-                let g = gyro(sigma, tau);
-                // Every cell its own noise and drift streams: the counts pooled over
-                // the cells are then independent.
-                cell += 1;
-                let runs = monte_carlo(
-                    |seed| HealthScenario::healthy(g, aid, 2.0, seed),
-                    1000 * cell,
-                    n,
-                );
-                let s = summarise(&runs);
-                let label = format!("{sigma} deg/h, {tau} s, {aid} Hz");
-                print_row(&label, &s);
-                let ok = ok_min_unflagged(&runs);
-                assert!(ok >= 0.99, "{label}: OK {ok:.4} in a flight without a flag");
-                assert!(s.changes_per_hour_max <= 2.0, "{label}: {s}");
-                all.extend(runs);
-            }
-        }
-    }
+    let truths: Vec<(f64, f64)> = [0.001, 0.01, 0.1, 1.0, 10.0]
+        .into_iter()
+        .flat_map(|sigma| [60.0, 600.0, 3600.0, 36000.0].map(|tau| (sigma, tau)))
+        .collect();
+    let all = healthy_grid(&truths, seeds(10, 2), |g, aid, seed| {
+        HealthScenario::healthy(g, aid, 2.0, seed)
+    });
     let s = summarise(&all);
     println!("all healthy cells: {s}");
     assert_healthy("all healthy cells", &all, budget);
@@ -429,24 +438,11 @@ fn the_default_budget_holds_over_many_hours() {
 #[test]
 #[ignore = "long: strapdown Monte Carlo, run in release"]
 fn on_the_strapdown_simulator() {
-    let n = seeds(10, 1);
     let budget = ins_health::EstimatorParams::default().false_alarms_per_hour;
-    let mut healthy = Vec::new();
-    println!("| strapdown truth, aid | level occupancy after 10 min, flags |");
-    println!("|---|---|");
-    for (sigma, tau) in [(0.01, 360.0), (0.1, 600.0), (1.0, 3600.0), (0.3, 36000.0)] {
-        for aid in [5.0, 10.0] {
-            let g = gyro(sigma, tau);
-            let runs = monte_carlo(|seed| HealthScenario::strapdown(g, aid, 2.0, seed), 1, n);
-            let s = summarise(&runs);
-            let label = format!("{sigma} deg/h, {tau} s, {aid} Hz");
-            print_row(&label, &s);
-            let ok = ok_min_unflagged(&runs);
-            assert!(ok >= 0.99, "{label}: OK {ok:.4} without a flag; {s}");
-            assert!(s.changes_per_hour_max <= 2.0, "{label}: {s}");
-            healthy.extend(runs);
-        }
-    }
+    let truths = [(0.01, 360.0), (0.1, 600.0), (1.0, 3600.0), (0.3, 36000.0)];
+    let healthy = healthy_grid(&truths, seeds(10, 1), |g, aid, seed| {
+        HealthScenario::strapdown(g, aid, 2.0, seed)
+    });
     let s = summarise(&healthy);
     println!("strapdown, all healthy: {s}");
     assert_healthy("strapdown healthy", &healthy, budget);
