@@ -25,7 +25,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from check_bags import typestore_with_ours  # noqa: E402
 
 INPUTS = ('/ins/velocity', '/aid/velocity')
-STATUS_NAMES = ['ins_health: east channel', 'ins_health: north channel', 'ins_health: inputs']
+STATUS_NAMES = ['ins_health: east channel', 'ins_health: north channel', 'ins_health: inputs',
+                'ins_health: overall']
 
 
 def check_state(msg, where: str) -> None:

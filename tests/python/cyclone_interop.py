@@ -246,10 +246,10 @@ def main() -> int:
             check(all(cov[4 * r + k] == cov[4 * k + r] for r in range(4) for k in range(4)), f"{c.axis}: covariance symmetric")
 
     # Diagnostics: names, hardware id, levels consistent with the states, final status.
-    names = {"ins_health: east channel", "ins_health: north channel", "ins_health: inputs"}
+    names = {"ins_health: east channel", "ins_health: north channel", "ins_health: inputs", "ins_health: overall"}
     # 1 Hz of message time (header stamps), plus one on each level change.
     check(n_before_term >= int(seconds), f"{n_before_term} diagnostics arrays before SIGTERM (>= 1 Hz over {seconds:.0f} s)")
-    check(all({s.name for s in d.status} == names for d in diags), "every array has the east, north and inputs statuses")
+    check(all({s.name for s in d.status} == names for d in diags), "every array has the east, north, inputs and overall statuses")
     check(all(s.hardware_id == HARDWARE_ID for d in diags for s in d.status), f"hardware_id {HARDWARE_ID!r} (set with -p)")
     final = diags[n_before_term:]
     check(
