@@ -306,7 +306,7 @@ pub fn check_value(check: Check, value: &FieldRef<'_>, unit: &str) -> Result<(),
             if !(x.is_finite() && **x >= min && **x <= max) =>
         {
             Err(format!(
-                "must be a finite number in [{min}, {max}] (SI), got {x}"
+                "must be a finite number in [{min}, {max}]{unit_sp}, got {x}"
             ))
         }
         (Check::Count { min, max }, FieldRef::Usize(n)) if **n < min || **n > max => {

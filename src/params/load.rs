@@ -182,7 +182,15 @@ fn set_value(
         reason,
     };
     let unit = alt.map_or(spec.unit(), |a| a.unit);
-    let check = spec.check();
+    // The range rules are in SI: a value given in another unit is checked against the
+    // range expressed in that unit (so that `site_latitude_deg: 55` is 55 deg, not 55 rad).
+    let check = match (spec.check(), alt) {
+        (Check::Range { min, max }, Some(a)) => Check::Range {
+            min: min / a.factor,
+            max: max / a.factor,
+        },
+        (c, _) => c,
+    };
     match spec.set(p) {
         FieldMut::F64(slot) => {
             let raw = match value {

@@ -83,6 +83,27 @@ fn suffix_forms_convert_exactly() {
 }
 
 #[test]
+fn ranged_suffix_forms_are_checked_in_their_own_unit() {
+    // The range of site_latitude is +-pi/2 rad; in degrees it is +-90.
+    let p = load(&block("site_latitude_deg: 55.0")).unwrap();
+    assert_eq!(
+        p.estimator.site_latitude,
+        55.0 * std::f64::consts::PI / 180.0
+    );
+    let p = load(&block("site_latitude_deg: -90")).unwrap();
+    assert_eq!(p.estimator.site_latitude, -std::f64::consts::FRAC_PI_2);
+    let (e, msg) = err(&block("site_latitude_deg: 91.0"));
+    assert!(matches!(e, ParamError::InvalidValue { .. }), "{msg}");
+    assert!(
+        msg.contains("'site_latitude_deg'") || msg.contains("'site_latitude'"),
+        "{msg}"
+    );
+    assert!(msg.contains("deg") && msg.contains("90"), "{msg}");
+    let (_, msg) = err(&block("site_latitude: 2.0"));
+    assert!(msg.contains("1.5707963267948966] rad, got 2"), "{msg}");
+}
+
+#[test]
 fn suffix_only_where_documented() {
     let (e, msg) = err(&block("tau_w_min_deg_h: 1.0"));
     assert!(matches!(e, ParamError::UnknownKey { .. }), "{msg}");
