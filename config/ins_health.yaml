@@ -79,3 +79,6 @@
     imu_topic: ""                    # topic: The INS's sensor_msgs/msg/Imu with orientation (attitude and specific force); empty: none (the attitude and specific force then come from the INS velocity).
     imu_frame: enu                   # enu|ned: World frame of the IMU orientation: enu (REP 103) or ned.
     position_topic: ""               # topic: The INS's sensor_msgs/msg/NavSatFix (latitude, height); empty: none (site_latitude, site_height are used).
+
+    # --- ROS conventions ---
+    odom_twist_frame: child          # child|header: Frame of nav_msgs/msg/Odometry's twist: child (the message's definition: child_frame_id, the body; rotated into the navigation frame by pose.pose.orientation) or header (a navigation-frame velocity, for publishers that put one there).

@@ -25,7 +25,8 @@
 //! Keys are the field names of [`EstimatorParams`] and [`IoParams`] (flat; a nested
 //! map is flattened with dots as rcl does, which yields an unknown key). Wildcard
 //! blocks apply first, then blocks naming the node; blocks for other nodes are
-//! ignored.
+//! ignored, and so are unknown keys under a wildcard block (rclcpp's rules; an unknown
+//! key under the node's own name is an error, see `load`).
 
 use crate::estimation::params::{
     Alt, Check, Choice, FieldMut, FieldRef, Spec, choice_param_type, declare_params,
@@ -40,7 +41,10 @@ mod table;
 mod tests;
 mod value;
 
-pub use table::{ParamInfo, parameter_markdown, parameter_table};
+pub use load::node_name_matches;
+pub use table::{
+    ParamInfo, RosParam, RosValue, parameter_markdown, parameter_table, ros_parameters,
+};
 
 /// ROS message type carrying a velocity on an input topic.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
@@ -103,6 +107,39 @@ impl Choice for VelocityMsgType {
 }
 choice_param_type!(VelocityMsgType);
 
+/// Which frame `nav_msgs/msg/Odometry`'s twist is expressed in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub enum OdomTwistFrame {
+    /// `child_frame_id`, the body, as `nav_msgs/msg/Odometry` defines it: the twist is
+    /// rotated into the navigation frame by `pose.pose.orientation`.
+    #[default]
+    Child,
+    /// The header's (navigation) frame: for publishers that put a navigation-frame
+    /// velocity into the twist against the message's definition.
+    Header,
+}
+
+impl Choice for OdomTwistFrame {
+    fn as_str(&self) -> &'static str {
+        match self {
+            OdomTwistFrame::Child => "child",
+            OdomTwistFrame::Header => "header",
+        }
+    }
+    fn set_str(&mut self, text: &str) -> bool {
+        match text {
+            "child" => *self = OdomTwistFrame::Child,
+            "header" => *self = OdomTwistFrame::Header,
+            _ => return false,
+        }
+        true
+    }
+    fn choices(&self) -> Vec<&'static str> {
+        vec!["child", "header"]
+    }
+}
+choice_param_type!(OdomTwistFrame);
+
 use Check::Any;
 
 declare_params! {
@@ -148,6 +185,12 @@ declare_params! {
         /// The INS's sensor_msgs/msg/NavSatFix (latitude, height); empty: none (site_latitude, site_height are used).
         position_topic: String = String::new();
         unit "topic", check Check::Name(names::check_optional_topic);
+
+        // ROS conventions (issue 14): the Odometry twist frame.
+        section "ROS conventions";
+        /// Frame of nav_msgs/msg/Odometry's twist: child (the message's definition: child_frame_id, the body; rotated into the navigation frame by pose.pose.orientation) or header (a navigation-frame velocity, for publishers that put one there).
+        odom_twist_frame: OdomTwistFrame = OdomTwistFrame::Child;
+        unit "child|header", check Any;
     }
 }
 
@@ -301,7 +344,8 @@ pub enum ParamError {
         /// The parser's message.
         message: String,
     },
-    /// The file holds no `ros__parameters` block that applies to the node.
+    /// The file holds no `ros__parameters` block that applies to the node (logged as a
+    /// warning: rclcpp goes on without the file's parameters, and so does this loader).
     #[error(
         "{origin}: no 'ros__parameters' block for node '{node}' (expected '/**:' or \
          '{node}:'; blocks found: {})",

@@ -475,7 +475,7 @@ fn node_cmd(a: NodeArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
             format!("unexpected argument '{first}' (ROS arguments go after --ros-args)").into(),
         );
     }
-    let ros_args = RosArgs::parse(&ros)?;
+    let ros_args = RosArgs::parse(&ros, crate::ros::node::NODE_NAME)?;
     node::init_logging(&ros_args);
     let setup = NodeSetup::from_ros_args(ros_args)?;
     let live = LivePipeline::new(&setup.params)?;

@@ -16,7 +16,7 @@ use crate::io::msgs::{
     NavSatFix, Odometry, RosMsg, SimTruth, Time, Twist, TwistStamped, TwistWithCovariance,
     TwistWithCovarianceStamped, Vector3, Vector3Stamped,
 };
-use crate::params::{Frame, VelocityMsgType};
+use crate::params::{Frame, OdomTwistFrame, VelocityMsgType};
 use crate::sim::{SimConfig, Truth};
 
 /// `frame_id` of the `InsHealth` header: the navigation frame the channels are in.
@@ -67,15 +67,67 @@ fn sample(
     }
 }
 
+/// How far a quaternion's norm may be from 1 before it is refused rather than
+/// normalised: a float32 round trip or a few digits printed lose about 1e-7; a
+/// zero quaternion (an orientation never filled in) is far outside.
+const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+
+/// The navigation-frame velocity and x,y variances of an `Odometry` whose twist is in
+/// `child_frame_id` (the body): `v_nav = R(q) v_body`, `Sigma_nav = R Sigma_body R^T` on
+/// the 3x3 linear block of the twist covariance (known when its diagonal is finite,
+/// the x and y variances > 0 and every element finite).
+fn odometry_in_nav_frame(m: &Odometry) -> Result<(Vector3, Option<[f64; 2]>), DecodeError> {
+    use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3 as V3};
+    let o = m.pose.pose.orientation;
+    let q = Quaternion::new(o.w, o.x, o.y, o.z);
+    let norm = q.norm();
+    if !(norm.is_finite() && (norm - 1.0).abs() <= QUATERNION_NORM_TOLERANCE) {
+        return Err(DecodeError::Incomplete {
+            type_name: Odometry::TYPE_NAME,
+            what: "with a pose.pose.orientation that is not a unit quaternion (the twist \
+                   is in child_frame_id and cannot be rotated; odom_twist_frame: header \
+                   takes it as a navigation-frame velocity)",
+        });
+    }
+    let r = UnitQuaternion::from_quaternion(q)
+        .to_rotation_matrix()
+        .into_inner();
+    let l = m.twist.twist.linear;
+    let v = r * V3::new(l.x, l.y, l.z);
+    let c = &m.twist.covariance;
+    let body = Matrix3::from_fn(|i, j| c[6 * i + j]);
+    let known = body.iter().all(|x| x.is_finite()) && c[0] > 0.0 && c[7] > 0.0 && c[14] >= 0.0;
+    let variance = known
+        .then(|| {
+            let nav = r * body * r.transpose();
+            [nav[(0, 0)], nav[(1, 1)]]
+        })
+        .filter(|v| v.iter().all(|x| x.is_finite() && *x > 0.0));
+    Ok((
+        Vector3 {
+            x: v.x,
+            y: v.y,
+            z: v.z,
+        },
+        variance,
+    ))
+}
+
 /// Decodes a CDR message of type `ty` into a velocity sample in `frame`: the linear
-/// twist of a `TwistStamped`, `TwistWithCovarianceStamped` or `Odometry` (with the x,y
-/// covariance when valid), the vector of a `Vector3Stamped`. The stamp is the header's.
+/// twist of a `TwistStamped` or `TwistWithCovarianceStamped` (with the x,y covariance
+/// when valid), the vector of a `Vector3Stamped`, and for an `Odometry` its twist
+/// rotated from `child_frame_id` into the navigation frame by `pose.pose.orientation`
+/// (`odom` [`OdomTwistFrame::Child`], the message's definition) or taken as it is
+/// ([`OdomTwistFrame::Header`]). The stamp is the header's.
 ///
 /// # Errors
-/// [`DecodeError`] when the bytes are not a CDR message of that type.
+/// [`DecodeError::Cdr`] when the bytes are not a CDR message of that type,
+/// [`DecodeError::Incomplete`] for an `Odometry` to rotate whose orientation is not a
+/// unit quaternion.
 pub(crate) fn decode_velocity(
     ty: VelocityMsgType,
     frame: Frame,
+    odom: OdomTwistFrame,
     cdr: &[u8],
 ) -> Result<VelocitySample, DecodeError> {
     let err = |source| DecodeError::Cdr {
@@ -102,12 +154,18 @@ pub(crate) fn decode_velocity(
         }
         VelocityMsgType::Odometry => {
             let m: Odometry = msgs::decode_cdr(cdr).map_err(err)?;
-            sample(
-                &m.header,
-                &m.twist.twist.linear,
-                frame,
-                xy_variance(&m.twist.covariance),
-            )
+            match odom {
+                OdomTwistFrame::Child => {
+                    let (v, variance) = odometry_in_nav_frame(&m)?;
+                    sample(&m.header, &v, frame, variance)
+                }
+                OdomTwistFrame::Header => sample(
+                    &m.header,
+                    &m.twist.twist.linear,
+                    frame,
+                    xy_variance(&m.twist.covariance),
+                ),
+            }
         }
     })
 }
@@ -513,7 +571,10 @@ pub(crate) fn header(stamp_ns: i64, frame_id: &str) -> Header {
 
 /// A sample as a CDR message of type `ty`, the velocity expressed in `frame` (the
 /// simulator's samples are ENU). The covariance, where the type has one, is unknown
-/// (-1), as the simulator's aid noise is the estimator's `aid_velocity_sigma`.
+/// (-1), as the simulator's aid noise is the estimator's `aid_velocity_sigma`. An
+/// `Odometry` is written as its definition says, with the body axes those of `frame`
+/// (orientation the identity), so its twist in `child_frame_id` is the sample's
+/// velocity; [`odometry_msg`] writes one for a body with any attitude.
 ///
 /// # Errors
 /// [`msgs::CdrError`] if encoding fails.
@@ -558,12 +619,69 @@ pub fn encode_velocity(
             header: h,
             vector: linear,
         }),
-        VelocityMsgType::Odometry => msgs::encode_cdr(&Odometry {
-            header: h,
-            child_frame_id: "base_link".into(),
-            twist: twc,
-            ..Odometry::default()
-        }),
+        VelocityMsgType::Odometry => {
+            let v = nalgebra::Vector3::new(linear.x, linear.y, linear.z);
+            let mut m = odometry_msg(
+                s.stamp_ns,
+                (frame.as_str(), "base_link"),
+                &nalgebra::UnitQuaternion::identity(),
+                &v,
+                &nalgebra::Matrix3::zeros(),
+            );
+            m.twist.covariance = twc.covariance;
+            msgs::encode_cdr(&m)
+        }
+    }
+}
+
+/// A `nav_msgs/msg/Odometry` as a standard-conforming publisher writes it: the body's
+/// attitude `orientation` (body to the navigation frame `frame_id`) in
+/// `pose.pose.orientation`, and the navigation-frame velocity `v_nav` (m/s) and its 3x3
+/// covariance `cov_nav` (m^2/s^2) expressed in the body frame `child_frame_id`
+/// (`v_body = R^T v_nav`, `Sigma_body = R^T Sigma_nav R`); the angular part unknown.
+pub(crate) fn odometry_msg(
+    stamp_ns: i64,
+    (frame_id, child_frame_id): (&str, &str),
+    orientation: &nalgebra::UnitQuaternion<f64>,
+    v_nav: &nalgebra::Vector3<f64>,
+    cov_nav: &nalgebra::Matrix3<f64>,
+) -> Odometry {
+    let r = orientation.to_rotation_matrix().into_inner();
+    let v = r.transpose() * v_nav;
+    let c = r.transpose() * cov_nav * r;
+    let mut covariance = [0.0; 36];
+    for i in 0..3 {
+        for j in 0..3 {
+            covariance[6 * i + j] = c[(i, j)];
+        }
+        covariance[6 * (i + 3) + i + 3] = -1.0;
+    }
+    Odometry {
+        header: header(stamp_ns, frame_id),
+        child_frame_id: child_frame_id.to_string(),
+        pose: msgs::PoseWithCovariance {
+            pose: msgs::Pose {
+                orientation: msgs::Quaternion {
+                    x: orientation.i,
+                    y: orientation.j,
+                    z: orientation.k,
+                    w: orientation.w,
+                },
+                ..msgs::Pose::default()
+            },
+            ..msgs::PoseWithCovariance::default()
+        },
+        twist: TwistWithCovariance {
+            twist: Twist {
+                linear: Vector3 {
+                    x: v.x,
+                    y: v.y,
+                    z: v.z,
+                },
+                ..Twist::default()
+            },
+            covariance,
+        },
     }
 }
 
@@ -717,6 +835,7 @@ mod tests {
         let s = decode_velocity(
             VelocityMsgType::TwistStamped,
             Frame::Ned,
+            OdomTwistFrame::Child,
             &encode_cdr(&ts).unwrap(),
         )
         .unwrap();
@@ -740,6 +859,7 @@ mod tests {
         let s = decode_velocity(
             VelocityMsgType::TwistWithCovarianceStamped,
             Frame::Enu,
+            OdomTwistFrame::Child,
             &bytes,
         )
         .unwrap();
@@ -750,6 +870,7 @@ mod tests {
         let s = decode_velocity(
             VelocityMsgType::TwistWithCovarianceStamped,
             Frame::Enu,
+            OdomTwistFrame::Child,
             &bytes,
         )
         .unwrap();
@@ -761,12 +882,131 @@ mod tests {
         let s = decode_velocity(
             VelocityMsgType::Vector3Stamped,
             Frame::Enu,
+            OdomTwistFrame::Child,
             &encode_cdr(&v3).unwrap(),
         )
         .unwrap();
         assert_eq!(s.velocity, [1.0, 2.0, 3.0]);
-        let err =
-            decode_velocity(VelocityMsgType::Odometry, Frame::Enu, &[0, 1, 0, 0, 1]).unwrap_err();
+        let err = decode_velocity(
+            VelocityMsgType::Odometry,
+            Frame::Enu,
+            OdomTwistFrame::Child,
+            &[0, 1, 0, 0, 1],
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("nav_msgs/msg/Odometry"), "{err}");
+    }
+
+    /// A body turning at 0.3 rad/s and rocking in roll and pitch, its navigation-frame
+    /// velocity and covariance known (the truth), published as `Odometry` by a
+    /// standard-conforming encoder: the decoder returns the truth.
+    #[test]
+    fn odometry_twist_of_a_rotating_body_is_rotated_into_the_navigation_frame() {
+        use nalgebra::{Matrix3, UnitQuaternion, Vector3 as V3};
+        let truth_cov = Matrix3::new(0.04, 0.01, 0.0, 0.01, 0.09, 0.002, 0.0, 0.002, 0.25);
+        let mut max_err = 0.0_f64;
+        let mut max_body_gap = 0.0_f64;
+        for frame in [Frame::Enu, Frame::Ned] {
+            for k in 0..200 {
+                let t = f64::from(k) * 0.1;
+                let att = UnitQuaternion::from_euler_angles(
+                    0.2 * (0.5 * t).sin(),
+                    0.1 * (0.3 * t).cos(),
+                    0.3 * t,
+                );
+                let v = V3::new(10.0 * (0.05 * t).cos(), 5.0 * (0.07 * t).sin(), 0.5);
+                let m = odometry_msg(k.into(), ("odom", "base_link"), &att, &v, &truth_cov);
+                let bytes = encode_cdr(&m).unwrap();
+                let s = decode_velocity(
+                    VelocityMsgType::Odometry,
+                    frame,
+                    OdomTwistFrame::Child,
+                    &bytes,
+                )
+                .unwrap();
+                assert_eq!(s.frame, frame);
+                for i in 0..3 {
+                    max_err = max_err.max((s.velocity[i] - v[i]).abs());
+                }
+                let var = s.variance.unwrap();
+                max_err = max_err.max((var[0] - truth_cov[(0, 0)]).abs());
+                max_err = max_err.max((var[1] - truth_cov[(1, 1)]).abs());
+                // Read as a navigation-frame velocity, the body-frame twist is wrong.
+                let h = decode_velocity(
+                    VelocityMsgType::Odometry,
+                    frame,
+                    OdomTwistFrame::Header,
+                    &bytes,
+                )
+                .unwrap();
+                max_body_gap = max_body_gap.max((h.velocity[0] - v[0]).abs());
+            }
+        }
+        assert!(
+            max_err < 1e-12,
+            "rotated twist differs from the truth by {max_err}"
+        );
+        assert!(max_body_gap > 5.0, "{max_body_gap}");
+    }
+
+    /// `odom_twist_frame: header` takes the twist as it is, whatever the orientation; a
+    /// twist to rotate with no valid orientation is a decode error, not a guess.
+    #[test]
+    fn odometry_header_frame_and_invalid_orientation() {
+        use nalgebra::{Matrix3, UnitQuaternion, Vector3 as V3};
+        let v = V3::new(3.0, -4.0, 0.0);
+        let att = UnitQuaternion::from_euler_angles(0.0, 0.0, 1.0);
+        let mut m = odometry_msg(5, ("odom", "base_link"), &att, &v, &Matrix3::identity());
+        // A publisher that writes the navigation-frame velocity into the twist.
+        m.twist.twist.linear = Vector3 {
+            x: 3.0,
+            y: -4.0,
+            z: 0.0,
+        };
+        let bytes = encode_cdr(&m).unwrap();
+        let s = decode_velocity(
+            VelocityMsgType::Odometry,
+            Frame::Enu,
+            OdomTwistFrame::Header,
+            &bytes,
+        )
+        .unwrap();
+        assert_eq!(s.velocity, [3.0, -4.0, 0.0]);
+        m.pose.pose.orientation = msgs::Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 0.0,
+        };
+        let bytes = encode_cdr(&m).unwrap();
+        let err = decode_velocity(
+            VelocityMsgType::Odometry,
+            Frame::Enu,
+            OdomTwistFrame::Child,
+            &bytes,
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("unit quaternion"), "{err}");
+        assert!(
+            decode_velocity(
+                VelocityMsgType::Odometry,
+                Frame::Enu,
+                OdomTwistFrame::Header,
+                &bytes
+            )
+            .is_ok()
+        );
+        // An unknown covariance (-1) stays unknown after the rotation.
+        let mut m = odometry_msg(5, ("odom", "base_link"), &att, &v, &Matrix3::identity());
+        m.twist.covariance[0] = -1.0;
+        let s = decode_velocity(
+            VelocityMsgType::Odometry,
+            Frame::Enu,
+            OdomTwistFrame::Child,
+            &encode_cdr(&m).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(s.variance, None);
+        assert!((s.velocity[0] - 3.0).abs() < 1e-12 && (s.velocity[1] + 4.0).abs() < 1e-12);
     }
 }

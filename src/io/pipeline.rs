@@ -180,10 +180,12 @@ impl Pipeline {
         let io = &self.params.io;
         let decoded = match source {
             Source::Ins => {
-                convert::decode_velocity(self.ins_type, io.ins_frame, cdr).map(Input::Ins)
+                convert::decode_velocity(self.ins_type, io.ins_frame, io.odom_twist_frame, cdr)
+                    .map(Input::Ins)
             }
             Source::Aid => {
-                convert::decode_velocity(self.aid_type, io.aid_frame, cdr).map(Input::Aid)
+                convert::decode_velocity(self.aid_type, io.aid_frame, io.odom_twist_frame, cdr)
+                    .map(Input::Aid)
             }
             Source::Imu => convert::decode_imu(io.imu_frame, cdr).map(Input::Imu),
             Source::Position => convert::decode_position(cdr).map(Input::Position),

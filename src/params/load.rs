@@ -2,6 +2,14 @@
 //! file (wildcards first, then the node's own), nested keys flattened as rcl does,
 //! every key resolved against the declarations, typed, range-checked and converted to
 //! SI, with the file, line and column in every error.
+//!
+//! rclcpp's rules for shared files: blocks of other nodes are ignored, and so is a file
+//! with no block for this node (a warning); a key that the node does not declare is
+//! ignored (a warning, with the nearest key) under a wildcard block (`/**`, `/*`,
+//! `/ns/*`), because such blocks serve every node of a launch. Under a block that names
+//! this node (`ins_health:`, `/ns/ins_health:`, `/**/ins_health:`) an unknown key is an
+//! error with a suggestion: there it can only be a typo. `qos_overrides.*` (rclcpp's
+//! QoS overriding parameters, which this node does not offer) are ignored everywhere.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -35,6 +43,29 @@ impl Block<'_> {
     fn is_wildcard(&self) -> bool {
         self.segments.iter().any(|s| s.contains('*'))
     }
+
+    /// Whether the block names the node itself (its last segment is a name, not `*` or
+    /// `**`): unknown keys there are errors.
+    fn names_the_node(&self) -> bool {
+        self.segments.last().is_some_and(|s| !s.contains('*'))
+    }
+}
+
+/// Prefix of rclcpp's QoS overriding parameters.
+const QOS_OVERRIDES: &str = "qos_overrides.";
+
+/// Whether a node-name pattern as a parameters file or a node-prefixed `-p` writes it
+/// (`ins_health`, `/ns/ins_health`, `/**`, `/**/ins_health`) matches the fully qualified
+/// node name `fqn`; a name without a leading `/` is taken from the root, as rclcpp does.
+#[must_use]
+pub fn node_name_matches(pattern: &str, fqn: &str) -> bool {
+    let pattern: Vec<String> = node_fqn(pattern)
+        .split('/')
+        .filter(|s| !s.is_empty())
+        .map(str::to_owned)
+        .collect();
+    let name: Vec<&str> = fqn.split('/').filter(|s| !s.is_empty()).collect();
+    glob_match(&pattern, &name)
 }
 
 /// Matches node-name segments against a pattern where `**` is any number of segments
@@ -262,9 +293,11 @@ impl Params {
     /// # Errors
     /// - [`ParamError::Syntax`]: the text is not YAML.
     /// - [`ParamError::Structure`]: not laid out as `node: ros__parameters: {...}`.
-    /// - [`ParamError::NoNodeBlock`]: no block applies to this node.
     /// - [`ParamError::UnknownKey`], [`ParamError::WrongType`],
-    ///   [`ParamError::InvalidValue`], [`ParamError::Conflict`]: a bad parameter.
+    ///   [`ParamError::InvalidValue`], [`ParamError::Conflict`]: a bad parameter
+    ///   (an unknown key only under a block naming the node).
+    ///
+    /// A file with no block for this node applies nothing: a warning, not an error.
     pub fn from_yaml_str(
         text: &str,
         source_name: &str,
@@ -337,28 +370,55 @@ impl Params {
             .filter(|b| glob_match(&b.segments, &name_segments))
             .collect();
         if matching.is_empty() {
-            return Err(ParamError::NoNodeBlock {
-                origin: source_name.to_owned(),
-                node: fqn,
-                found: blocks.iter().map(Block::name).collect(),
-            });
+            // rclcpp applies nothing from such a file and goes on; say so.
+            tracing::warn!(
+                "{}",
+                ParamError::NoNodeBlock {
+                    origin: source_name.to_owned(),
+                    node: fqn,
+                    found: blocks.iter().map(Block::name).collect(),
+                }
+            );
+            return Ok(());
         }
         let mut params = self.clone();
         for block in matching {
-            params.apply_block(block.entries, source_name)?;
+            params.apply_block(block.entries, source_name, block.names_the_node())?;
         }
         *self = params;
         Ok(())
     }
 
-    fn apply_block(&mut self, entries: &[Entry], origin: &str) -> Result<(), ParamError> {
+    /// Applies one block; `strict` (a block naming the node) makes an unknown key an
+    /// error, else it is ignored with a warning.
+    fn apply_block(
+        &mut self,
+        entries: &[Entry],
+        origin: &str,
+        strict: bool,
+    ) -> Result<(), ParamError> {
         let mut flat = Vec::new();
         flatten(entries, "", origin, &mut flat);
         // Resolve every key first so that a conflict is reported whatever the order.
         let mut seen: HashMap<&'static str, (&str, &str)> = HashMap::new();
         let mut resolved = Vec::with_capacity(flat.len());
         for f in &flat {
-            let (spec, alt) = resolve(&f.key, &f.origin)?;
+            if f.key.starts_with(QOS_OVERRIDES) {
+                tracing::debug!(
+                    "{}: '{}' ignored (QoS overrides are not offered)",
+                    f.origin,
+                    f.key
+                );
+                continue;
+            }
+            let (spec, alt) = match resolve(&f.key, &f.origin) {
+                Ok(r) => r,
+                Err(e) if !strict => {
+                    tracing::warn!("{e}; ignored: the block is for every node");
+                    continue;
+                }
+                Err(e) => return Err(e),
+            };
             if let Some((other, other_origin)) = seen.insert(spec.key(), (&f.key, &f.origin)) {
                 return Err(ParamError::Conflict {
                     origin: f.origin.clone(),

@@ -184,3 +184,93 @@ pub(crate) fn format_field(f: &FieldRef<'_>) -> String {
         FieldRef::Choice(c) => c.as_str().to_owned(),
     }
 }
+
+/// A parameter's value as a ROS parameter (`rcl_interfaces/msg/ParameterValue`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum RosValue {
+    /// `PARAMETER_DOUBLE`, SI.
+    Double(f64),
+    /// `PARAMETER_INTEGER`.
+    Integer(i64),
+    /// `PARAMETER_BOOL`.
+    Bool(bool),
+    /// `PARAMETER_STRING` (names and choices too).
+    Str(String),
+}
+
+/// One parameter as the node declares it to ROS: its value and what
+/// `rcl_interfaces/msg/ParameterDescriptor` says of it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RosParam {
+    /// Key (SI form).
+    pub key: &'static str,
+    /// Current value.
+    pub value: RosValue,
+    /// Meaning, with the unit.
+    pub description: String,
+    /// The rule the value obeys, in words, and that it is read-only.
+    pub constraints: String,
+    /// `floating_point_range` (SI), when the rule is a closed range.
+    pub float_range: Option<(f64, f64)>,
+    /// `integer_range`, when the rule is a count range.
+    pub integer_range: Option<(i64, i64)>,
+}
+
+/// Every parameter of `p` as the node declares it (read-only: the estimator is built
+/// from them at start), in file order.
+pub fn ros_parameters(p: &Params) -> Vec<RosParam> {
+    use crate::estimation::params::Check;
+    AnySpec::all()
+        .map(|s| {
+            let value = match s.get(p) {
+                FieldRef::F64(x) => RosValue::Double(*x),
+                FieldRef::Usize(n) => RosValue::Integer(i64::try_from(*n).unwrap_or(i64::MAX)),
+                FieldRef::Bool(b) => RosValue::Bool(*b),
+                FieldRef::Str(t) => RosValue::Str(t.clone()),
+                FieldRef::Choice(c) => RosValue::Str(c.as_str().to_owned()),
+            };
+            let unit = match s.unit() {
+                "-" | "" => String::new(),
+                u => format!(" Unit: {u}."),
+            };
+            let (rule, float_range, integer_range) = match (s.check(), s.get(p)) {
+                (Check::Positive, _) => ("finite, > 0".to_owned(), None, None),
+                (Check::NonNegative, _) => ("finite, >= 0".to_owned(), None, None),
+                (Check::OpenUnit, _) => ("> 0 and < 1".to_owned(), None, None),
+                (Check::Range { min, max }, _) => {
+                    (format!("in [{min}, {max}]"), Some((min, max)), None)
+                }
+                (Check::Count { min, max }, _) => (
+                    format!("integer in {min}..={max}"),
+                    None,
+                    Some((
+                        i64::try_from(min).unwrap_or(i64::MAX),
+                        i64::try_from(max).unwrap_or(i64::MAX),
+                    )),
+                ),
+                (_, FieldRef::Choice(c)) => (format!("one of {}", c.choices().join(", ")), None, None),
+                (Check::Name(_), _) => ("a valid ROS name".to_owned(), None, None),
+                (Check::Any, _) => (String::new(), None, None),
+            };
+            let alt = s
+                .alt()
+                .map(|a| format!(" In a file also as {}{} ({}).", s.key(), a.suffix, a.unit))
+                .unwrap_or_default();
+            let rule = if rule.is_empty() {
+                String::new()
+            } else {
+                format!("{rule}; ")
+            };
+            RosParam {
+                key: s.key(),
+                value,
+                description: format!("{}{unit}{alt}", s.doc().trim()),
+                constraints: format!(
+                    "{rule}read-only: set at start by --params-file or -p (the estimator is built from it)"
+                ),
+                float_range,
+                integer_range,
+            }
+        })
+        .collect()
+}

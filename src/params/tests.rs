@@ -12,8 +12,9 @@ fn load(text: &str) -> Result<Params, ParamError> {
     Params::from_yaml_str(text, FILE, "ins_health")
 }
 
+/// A block naming the node, where an unknown key is an error.
 fn block(body: &str) -> String {
-    let mut s = String::from("/**:\n  ros__parameters:\n");
+    let mut s = String::from("ins_health:\n  ros__parameters:\n");
     for line in body.lines() {
         s.push_str("    ");
         s.push_str(line);
@@ -247,14 +248,51 @@ fn unreadable_file() {
 
 #[test]
 fn no_block_for_node() {
-    let (e, msg) = err("other_node:\n  ros__parameters:\n    aid_timeout: 1.0\n");
-    assert!(matches!(e, ParamError::NoNodeBlock { .. }), "{msg}");
-    assert!(msg.contains(FILE) && msg.contains("/ins_health") && msg.contains("/other_node"));
-    let (e, _) = err("");
-    assert!(matches!(e, ParamError::NoNodeBlock { .. }));
+    // rclcpp: a shared file without our block applies nothing and is no error.
+    let p = load("other_node:\n  ros__parameters:\n    aid_timeout: 1.0\n").unwrap();
+    assert_eq!(p, Params::default());
+    assert_eq!(load("").unwrap(), Params::default());
     let (e, msg) = err("ins_health:\n  aid_timeout: 1.0\n");
     assert!(matches!(e, ParamError::Structure { .. }), "{msg}");
     assert!(msg.contains("aid_timeout") && msg.contains(FILE), "{msg}");
+}
+
+/// Under `/**` (a block for every node of a launch) keys we do not declare are
+/// someone else's: ignored. Under our own name an unknown key is a typo: an error with
+/// a suggestion. `qos_overrides.*` are ignored in both.
+#[test]
+fn wildcard_blocks_ignore_unknown_keys_own_block_does_not() {
+    let shared = "/**:\n  ros__parameters:\n    aid_timeout: 3.0\n    other_nodes_rate: 5\n    \
+                  qos_overrides:\n      /diagnostics:\n        publisher:\n          depth: 20\n";
+    let p = load(shared).unwrap();
+    assert_eq!(p.estimator.aid_timeout, 3.0);
+    let star = "/*:\n  ros__parameters:\n    aid_timout: 3.0\n";
+    assert_eq!(load(star).unwrap(), Params::default());
+    let own = "ins_health:\n  ros__parameters:\n    aid_timout: 3.0\n";
+    let (e, msg) = err(own);
+    match &e {
+        ParamError::UnknownKey { suggestion, .. } => {
+            assert_eq!(suggestion.as_deref(), Some("aid_timeout"));
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(msg.contains("config/test.yaml:3:5"), "{msg}");
+    let own_qos = "/**/ins_health:\n  ros__parameters:\n    qos_overrides.x.depth: 3\n";
+    assert_eq!(load(own_qos).unwrap(), Params::default());
+    // A wrong value is an error wherever it is.
+    let (e, _) = err("/**:\n  ros__parameters:\n    aid_timeout: -1.0\n");
+    assert!(matches!(e, ParamError::InvalidValue { .. }));
+}
+
+#[test]
+fn node_name_patterns() {
+    assert!(node_name_matches("ins_health", "/ins_health"));
+    assert!(node_name_matches("/ins_health", "/ins_health"));
+    assert!(!node_name_matches("ins_health", "/robot/ins_health"));
+    assert!(node_name_matches("/robot/ins_health", "/robot/ins_health"));
+    assert!(node_name_matches("/**", "/robot/ins_health"));
+    assert!(node_name_matches("/**/ins_health", "/robot/ins_health"));
+    assert!(!node_name_matches("other", "/ins_health"));
 }
 
 #[test]
@@ -289,8 +327,8 @@ fn namespaced_node_names() {
     let nested = "ns:\n  ins_health:\n    ros__parameters:\n      aid_timeout: 7.0\n";
     let p = Params::from_yaml_str(nested, FILE, "/ns/ins_health").unwrap();
     assert_eq!(p.estimator.aid_timeout, 7.0);
-    let e = Params::from_yaml_str(nested, FILE, "ins_health").unwrap_err();
-    assert!(matches!(e, ParamError::NoNodeBlock { .. }));
+    let p = Params::from_yaml_str(nested, FILE, "ins_health").unwrap();
+    assert_eq!(p, Params::default());
     let star = "/**/ins_health:\n  ros__parameters:\n    aid_timeout: 8.0\n";
     let p = Params::from_yaml_str(star, FILE, "/a/b/ins_health").unwrap();
     assert_eq!(p.estimator.aid_timeout, 8.0);

@@ -1,11 +1,18 @@
 //! ROS 2 command-line arguments: the part of argv after `--ros-args`.
 //!
 //! Understands what `ros2 run` and `ros2 launch` pass to a node:
-//! - `-p name:=value` / `--param name:=value`: a parameter override (YAML scalar text);
-//! - `--params-file FILE`: a ROS 2 parameters file (applied in order, before every `-p`);
+//! - `-p [node:]name:=value` / `--param ...`: a parameter override (YAML scalar text); with
+//!   a node prefix only for a node whose fully qualified name it matches (as a
+//!   parameters file's node name: `ins_health` is `/ins_health`, wildcards allowed);
+//! - `--params-file FILE`: a ROS 2 parameters file. Files and `-p` are applied in
+//!   command-line order, a later one overriding an earlier one, as rcl does (it parses
+//!   both into one set of overrides as it meets them);
 //! - `-r [node:]from:=to` / `--remap ...`: a topic remap rule; `__ns:=/x`, `__node:=name`
-//!   (and `__name:=name`) rename the node;
-//! - `--log-level [logger:=]LEVEL`: kept and mapped to a `tracing` filter;
+//!   (and `__name:=name`) rename the node. A rule with a node prefix applies only to the
+//!   node of that (original) name: `other:__ns:=/x` leaves this node alone;
+//! - `--log-level [logger:=]LEVEL`: kept and mapped to a `tracing` filter; `unset` gives
+//!   a logger back to its parent's level, and the default level back to `info` (rcutils'
+//!   default);
 //! - `--enclave`, `-e`, `--log-file-name` (one value) and the `--enable-*`/`--disable-*`
 //!   logging switches: accepted and ignored.
 //!
@@ -69,17 +76,31 @@ pub(crate) struct Remap {
 pub(crate) struct LogLevel {
     /// Logger name (`None`: the default level).
     pub logger: Option<String>,
-    /// `tracing` level name: `trace`, `debug`, `info`, `warn`, `error` or `off`.
-    pub level: &'static str,
+    /// `tracing` level name: `debug`, `info`, `warn` or `error`; `None` for `unset`.
+    pub level: Option<&'static str>,
+}
+
+/// One source of parameters, in command-line order.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) enum ParamSource {
+    /// `--params-file FILE`.
+    File(PathBuf),
+    /// `-p [node:]name:=value`.
+    Override {
+        /// The node-name prefix, when given (`None`: every node).
+        node: Option<String>,
+        /// Parameter name.
+        name: String,
+        /// Value as YAML scalar text.
+        value: String,
+    },
 }
 
 /// Parsed ROS arguments.
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
 pub(crate) struct RosArgs {
-    /// `--params-file` paths, in order.
-    pub params_files: Vec<PathBuf>,
-    /// `-p` overrides `(name, value)`, in order.
-    pub params: Vec<(String, String)>,
+    /// `--params-file`s and `-p` overrides, in command-line order.
+    pub params: Vec<ParamSource>,
     /// Remap rules, in order (the first match wins).
     pub remaps: Vec<Remap>,
     /// `__ns:=` (the last one given).
@@ -126,13 +147,13 @@ fn assignment(flag: &str, value: &str) -> Result<(String, String), RosArgsError>
         })
 }
 
-fn log_level(text: &str) -> Result<&'static str, RosArgsError> {
+fn log_level(text: &str) -> Result<Option<&'static str>, RosArgsError> {
     Ok(match text.to_ascii_lowercase().as_str() {
-        "debug" => "debug",
-        "info" => "info",
-        "warn" | "warning" => "warn",
-        "error" | "fatal" => "error",
-        "unset" => "trace",
+        "debug" => Some("debug"),
+        "info" => Some("info"),
+        "warn" | "warning" => Some("warn"),
+        "error" | "fatal" => Some("error"),
+        "unset" => None,
         _ => {
             return Err(RosArgsError::BadLogLevel {
                 level: text.to_owned(),
@@ -143,12 +164,16 @@ fn log_level(text: &str) -> Result<&'static str, RosArgsError> {
 
 impl RosArgs {
     /// Parses the ROS arguments (without the `--ros-args` / `--` markers; see
-    /// [`split_ros_args`]).
+    /// [`split_ros_args`]) of the node whose name in the code is `node_name` (the name
+    /// node-prefixed `__ns`/`__node` rules are matched against, as rcl does).
     ///
     /// # Errors
     /// [`RosArgsError`] for a missing value, a `-p`/`-r` without `:=`, an unknown
     /// argument, an invalid `__ns`/`__node` or an unknown log level.
-    pub(crate) fn parse<S: AsRef<str>>(args: &[S]) -> Result<RosArgs, RosArgsError> {
+    pub(crate) fn parse<S: AsRef<str>>(
+        args: &[S],
+        node_name: &str,
+    ) -> Result<RosArgs, RosArgsError> {
         let mut out = RosArgs::default();
         let mut it = args.iter().map(AsRef::as_ref);
         while let Some(flag) = it.next() {
@@ -160,9 +185,18 @@ impl RosArgs {
             match flag {
                 "-p" | "--param" => {
                     let (k, v) = assignment(flag, value()?)?;
-                    out.params.push((k, v));
+                    // Parameter names hold dots, never ':': a ':' ends a node prefix.
+                    let (node, name) = match k.split_once(':') {
+                        Some((n, p)) => (Some(n.to_owned()), p.to_owned()),
+                        None => (None, k),
+                    };
+                    out.params.push(ParamSource::Override {
+                        node,
+                        name,
+                        value: v,
+                    });
                 }
-                "--params-file" => out.params_files.push(PathBuf::from(value()?)),
+                "--params-file" => out.params.push(ParamSource::File(PathBuf::from(value()?))),
                 "-r" | "--remap" => {
                     let text = value()?;
                     let (lhs, to) = assignment(flag, text)?;
@@ -170,7 +204,9 @@ impl RosArgs {
                         Some((n, f)) => (Some(n.to_owned()), f.to_owned()),
                         None => (None, lhs),
                     };
+                    let for_us = node.as_deref().is_none_or(|n| n == node_name);
                     match from.as_str() {
+                        "__ns" | "__node" | "__name" if !for_us => {}
                         "__ns" => {
                             out.namespace = Some(normalize_namespace(&to)?);
                         }
@@ -185,7 +221,7 @@ impl RosArgs {
                     let text = value()?;
                     let setting = match text.split_once(":=") {
                         Some((logger, level)) => LogLevel {
-                            logger: Some(logger.to_owned()),
+                            logger: Some(logger.to_owned()).filter(|l| !l.is_empty()),
                             level: log_level(level)?,
                         },
                         None => LogLevel {
@@ -233,22 +269,45 @@ impl RosArgs {
     }
 
     /// A `tracing` filter directive equivalent to the `--log-level` settings
-    /// (`None` without any), e.g. `info,ins_health=debug`.
+    /// (`None` without any), e.g. `info,ins_health=debug`. Later settings of one logger
+    /// replace earlier ones; `unset` removes a logger's setting and sets the default
+    /// level back to `info`.
     #[must_use]
     pub(crate) fn log_filter(&self) -> Option<String> {
         if self.log_levels.is_empty() {
             return None;
         }
-        let parts: Vec<String> = self
-            .log_levels
-            .iter()
-            .map(|l| match &l.logger {
-                // ROS logger names use dots; the node's own logger is its name.
-                Some(name) => format!("{}={}", name.replace('.', "::"), l.level),
-                None => l.level.to_owned(),
-            })
+        let mut default = "info";
+        let mut loggers: Vec<(String, &'static str)> = Vec::new();
+        for l in &self.log_levels {
+            match &l.logger {
+                None => default = l.level.unwrap_or("info"),
+                Some(name) => {
+                    // ROS logger names use dots; the node's own logger is its name.
+                    let target = name.replace('.', "::");
+                    loggers.retain(|(t, _)| *t != target);
+                    if let Some(level) = l.level {
+                        loggers.push((target, level));
+                    }
+                }
+            }
+        }
+        let parts: Vec<String> = std::iter::once(default.to_owned())
+            .chain(loggers.iter().map(|(t, l)| format!("{t}={l}")))
             .collect();
         Some(parts.join(","))
+    }
+
+    /// The `-p` overrides and parameters files that apply to the node `fqn`, in
+    /// command-line order (a node-prefixed `-p` only when its prefix matches `fqn`).
+    pub(crate) fn param_sources<'a>(
+        &'a self,
+        fqn: &'a str,
+    ) -> impl Iterator<Item = &'a ParamSource> {
+        self.params.iter().filter(move |p| match p {
+            ParamSource::Override { node: Some(n), .. } => crate::params::node_name_matches(n, fqn),
+            _ => true,
+        })
     }
 
     /// Resolves a topic name as the node sees it: expands it against the namespace and
@@ -366,7 +425,7 @@ mod tests {
     use super::*;
 
     fn parse(args: &[&str]) -> RosArgs {
-        match RosArgs::parse(args) {
+        match RosArgs::parse(args, "ins_health") {
             Ok(a) => a,
             Err(e) => panic!("{e}"),
         }
@@ -415,12 +474,17 @@ mod tests {
             "/e",
             "--disable-rosout-logs",
         ]);
-        assert_eq!(a.params_files, [PathBuf::from("f.yaml")]);
+        let ov = |name: &str, value: &str| ParamSource::Override {
+            node: None,
+            name: name.into(),
+            value: value.into(),
+        };
         assert_eq!(
             a.params,
             [
-                ("aid_timeout".to_owned(), "3.0".to_owned()),
-                ("ins_frame".to_owned(), "ned".to_owned())
+                ParamSource::File(PathBuf::from("f.yaml")),
+                ov("aid_timeout", "3.0"),
+                ov("ins_frame", "ned"),
             ]
         );
         assert_eq!(a.remaps.len(), 2);
@@ -434,27 +498,27 @@ mod tests {
     #[test]
     fn errors() {
         assert_eq!(
-            RosArgs::parse(&["-p"]),
+            RosArgs::parse(&["-p"], "ins_health"),
             Err(RosArgsError::MissingValue { flag: "-p".into() })
         );
         assert!(matches!(
-            RosArgs::parse(&["-p", "a=1"]),
+            RosArgs::parse(&["-p", "a=1"], "ins_health"),
             Err(RosArgsError::NoAssignment { .. })
         ));
         assert!(matches!(
-            RosArgs::parse(&["--bogus"]),
+            RosArgs::parse(&["--bogus"], "ins_health"),
             Err(RosArgsError::Unknown { .. })
         ));
         assert!(matches!(
-            RosArgs::parse(&["-r", "__node:=a/b"]),
+            RosArgs::parse(&["-r", "__node:=a/b"], "ins_health"),
             Err(RosArgsError::BadName { .. })
         ));
         assert!(matches!(
-            RosArgs::parse(&["-r", "__ns:=/a//b"]),
+            RosArgs::parse(&["-r", "__ns:=/a//b"], "ins_health"),
             Err(RosArgsError::BadName { .. })
         ));
         assert!(matches!(
-            RosArgs::parse(&["--log-level", "loud"]),
+            RosArgs::parse(&["--log-level", "loud"], "ins_health"),
             Err(RosArgsError::BadLogLevel { .. })
         ));
     }
@@ -520,5 +584,87 @@ mod tests {
         assert!(a.resolve_topic("ins_health", "1abc").is_err());
         assert!(a.resolve_topic("ins_health", "a-b").is_err());
         Ok(())
+    }
+
+    /// `-p node:name:=value` is a parameter `name` for the node `node` only.
+    #[test]
+    fn node_prefixed_parameter() {
+        let a = parse(&[
+            "-p",
+            "ins_health:aid_timeout:=3.0",
+            "-p",
+            "other:aid_timeout:=9.0",
+            "-p",
+            "/robot/ins_health:hardware_id:=imu",
+        ]);
+        let names = |fqn: &str| -> Vec<(String, String)> {
+            a.param_sources(fqn)
+                .filter_map(|p| match p {
+                    ParamSource::Override { name, value, .. } => {
+                        Some((name.clone(), value.clone()))
+                    }
+                    ParamSource::File(_) => None,
+                })
+                .collect()
+        };
+        assert_eq!(names("/ins_health"), [("aid_timeout".into(), "3.0".into())]);
+        assert_eq!(
+            names("/robot/ins_health"),
+            [("hardware_id".into(), "imu".into())]
+        );
+        assert!(names("/x/other").is_empty());
+    }
+
+    /// Files and overrides keep their command-line order.
+    #[test]
+    fn params_in_command_line_order() {
+        let a = parse(&["-p", "a:=1", "--params-file", "f.yaml", "-p", "b:=2"]);
+        let kinds: Vec<&str> = a
+            .param_sources("/ins_health")
+            .map(|p| match p {
+                ParamSource::File(_) => "file",
+                ParamSource::Override { .. } => "p",
+            })
+            .collect();
+        assert_eq!(kinds, ["p", "file", "p"]);
+    }
+
+    /// `unset` is not `trace`: the default back to info, a logger back to the default.
+    #[test]
+    fn log_level_unset() {
+        assert_eq!(
+            parse(&["--log-level", "unset"]).log_filter().as_deref(),
+            Some("info")
+        );
+        assert_eq!(
+            parse(&["--log-level", "debug", "--log-level", "unset"])
+                .log_filter()
+                .as_deref(),
+            Some("info")
+        );
+        assert_eq!(
+            parse(&[
+                "--log-level",
+                "warn",
+                "--log-level",
+                "ins_health:=debug",
+                "--log-level",
+                "rustdds:=error",
+                "--log-level",
+                "ins_health:=unset",
+            ])
+            .log_filter()
+            .as_deref(),
+            Some("warn,rustdds=error")
+        );
+    }
+
+    /// `other:__ns:=/x` and `other:__node:=y` are for the node `other`, not this one.
+    #[test]
+    fn node_prefixed_name_remaps() {
+        let a = parse(&["-r", "other:__ns:=/x", "-r", "other:__node:=y"]);
+        assert_eq!(a.node_fqn("ins_health"), "/ins_health");
+        let a = parse(&["-r", "ins_health:__ns:=/x", "-r", "ins_health:__node:=y"]);
+        assert_eq!(a.node_fqn("ins_health"), "/x/y");
     }
 }

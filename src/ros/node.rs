@@ -36,8 +36,8 @@ use crate::io::msgs::{
 };
 use crate::io::pipeline::{self, Pipeline};
 use crate::io::topics;
-use crate::params::{ParamError, Params, VelocityMsgType};
-use crate::ros::args::{RosArgs, RosArgsError};
+use crate::params::{ParamError, Params, RosValue, VelocityMsgType};
+use crate::ros::args::{ParamSource, RosArgs, RosArgsError};
 use crate::ros::discovery::{DiscoveryConfig, DiscoveryError};
 use crate::ros::{Clock, message_type_name};
 
@@ -136,18 +136,21 @@ impl NodeSetup {
     }
 }
 
-/// Parameters from the ROS arguments: defaults, each `--params-file`, each `-p`.
+/// Parameters from the ROS arguments: defaults, then each `--params-file` and `-p` that
+/// applies to the node, in command-line order.
 ///
 /// # Errors
 /// [`NodeError::Params`] naming the file or `-p` at fault.
 pub(crate) fn load_params(ros_args: &RosArgs) -> Result<Params, NodeError> {
     let fqn = ros_args.node_fqn(NODE_NAME);
     let mut params = Params::default();
-    for f in &ros_args.params_files {
-        params.apply_yaml_file(f, &fqn)?;
-    }
-    for (k, v) in &ros_args.params {
-        params.apply_override(k, v, "-p")?;
+    for source in ros_args.param_sources(&fqn) {
+        match source {
+            ParamSource::File(f) => params.apply_yaml_file(f, &fqn)?,
+            ParamSource::Override { name, value, .. } => {
+                params.apply_override(name, value, "-p")?;
+            }
+        }
     }
     params.validate()?;
     Ok(params)
@@ -184,6 +187,44 @@ pub(crate) fn init_logging(ros_args: &RosArgs) {
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
+}
+
+/// Declares every parameter with its value and descriptor, read-only: `ros2 param
+/// list/get/describe/dump` show them all, `ros2 param set` is refused with the reason.
+fn declare_parameters(mut options: NodeOptions, params: &Params) -> NodeOptions {
+    use ros2_client::parameters::{NumericRange, ParameterDescriptor};
+    for p in crate::params::ros_parameters(params) {
+        let value = match p.value {
+            RosValue::Double(x) => ParameterValue::Double(x),
+            RosValue::Integer(n) => ParameterValue::Integer(n),
+            RosValue::Bool(b) => ParameterValue::Boolean(b),
+            RosValue::Str(s) => ParameterValue::String(s),
+        };
+        let range = match (p.float_range, p.integer_range) {
+            (Some((from_value, to_value)), _) => NumericRange::FloatingPointRange {
+                from_value,
+                to_value,
+                step: 0.0,
+            },
+            (None, Some((from_value, to_value))) => NumericRange::IntegerRange {
+                from_value,
+                to_value,
+                step: 1,
+            },
+            (None, None) => NumericRange::NotSpecified,
+        };
+        let descriptor = ParameterDescriptor {
+            name: p.key.to_owned(),
+            param_type: value.to_parameter_type(),
+            description: p.description,
+            additional_constraints: p.constraints,
+            read_only: true,
+            dynamic_typing: false,
+            range,
+        };
+        options = options.declare_parameter_with_descriptor(descriptor, value);
+    }
+    options
 }
 
 fn sensor_qos() -> QosProfile {
@@ -355,10 +396,7 @@ where
                 reason: format!("{e:?}"),
             }
         })?;
-    let options = NodeOptions::new().enable_rosout(true).declare_parameter(
-        "use_sim_time",
-        ParameterValue::Boolean(params.io.use_sim_time),
-    );
+    let options = declare_parameters(NodeOptions::new().enable_rosout(true), &params);
     let mut node = context
         .new_node(node_name, options)
         .map_err(|e| NodeError::Dds(format!("node: {e:?}")))?;
