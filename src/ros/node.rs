@@ -159,7 +159,8 @@ pub(crate) fn load_params(ros_args: &RosArgs) -> Result<Params, NodeError> {
 /// Sets up `tracing` with RustDDS's `log` records bridged in. The filter is `RUST_LOG`
 /// when set, else the `--log-level` settings, else `info`; unless the filter names them,
 /// RustDDS is held at `error` (it warns about every same-host reader proxy it cannot
-/// route to yet) and ros2-client at `warn`.
+/// route to yet; its spurious `leave_multicast_group` error at shutdown is dropped) and
+/// ros2-client at `warn`.
 pub(crate) fn init_logging(ros_args: &RosArgs) {
     use tracing_subscriber::EnvFilter;
     let base = std::env::var("RUST_LOG")
@@ -168,12 +169,21 @@ pub(crate) fn init_logging(ros_args: &RosArgs) {
         .or_else(|| ros_args.log_filter())
         .unwrap_or_else(|| "info".into());
     let mut directives = Vec::new();
-    for (target, level) in [
-        ("rustdds", "error"),
-        ("ros2_client", "warn"),
-        ("ros2_client::distributions", "error"),
+    // RustDDS 0.15 leaves the multicast group when a UDP listener drops even if it never
+    // joined one (loopback only: no multicast), and logs the failure at error level at
+    // every clean shutdown; that `error!` is the only one in its module, whose warnings
+    // are held back anyway, so the module is silenced unless the filter names RustDDS.
+    for (target, level, unless) in [
+        ("rustdds", "error", "rustdds"),
+        ("rustdds::network::udp_listener", "off", "rustdds"),
+        ("ros2_client", "warn", "ros2_client"),
+        (
+            "ros2_client::distributions",
+            "error",
+            "ros2_client::distributions",
+        ),
     ] {
-        if !base.contains(target) {
+        if !base.contains(unless) {
             directives.push(format!("{target}={level}"));
         }
     }

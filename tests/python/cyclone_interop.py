@@ -5,7 +5,8 @@ Cyclone publishes the first SECONDS of a bag's `/ins/velocity` and `/aid/velocit
 `/ins_health/state` (ins_health_msgs/msg/InsHealth) and `/diagnostics`
 (diagnostic_msgs/msg/DiagnosticArray) from the node, with every IDL type built at run
 time from `msg/msg/*.msg` and the bag's schemas (rosmsg_idl.py). What it sent is also
-written to an MCAP file and replayed with `ins-health replay`; the decoded live states
+written to an MCAP file and replayed with `ins-health replay`; the node's parameter
+services are called with rmw_cyclonedds's request header (param_services.py); the decoded live states
 must equal the replay's field by field (the replay output is decoded by
 mcap-ros2-support, an independent decoder). The diagnostics are checked against the
 states: names, hardware_id (set with `-p`), levels, counters, and the final status the
@@ -52,6 +53,7 @@ from cyclonedds.topic import Topic  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 from rosmsg_idl import MsgTypes  # noqa: E402
+from param_services import check_parameters  # noqa: E402
 
 failures: list[str] = []
 
@@ -175,6 +177,14 @@ def main() -> int:
             "the node's subscriptions matched Cyclone's writers",
         )
         time.sleep(1.0)  # and its writers our readers (SEDP both ways)
+        # Parameter services, called as rmw_cyclonedds does (16-byte request header).
+        check_parameters(dp, check, ROOT / "config" / "ins_health.yaml", {
+            "hardware_id": HARDWARE_ID,
+            "tau_w_nominal": 360.0,
+            "tau_w_cells": 13,
+            "use_sim_time": False,
+            "ins_frame": "enu",
+        })
 
         t_start, s_start = time.monotonic(), sent[0][2]
         for topic, _, stamp, _, m in sent:
