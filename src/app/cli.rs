@@ -478,7 +478,7 @@ fn node_cmd(a: NodeArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
     let ros_args = RosArgs::parse(&ros, crate::ros::node::NODE_NAME)?;
     node::init_logging(&ros_args);
     let setup = NodeSetup::from_ros_args(ros_args)?;
-    let live = LivePipeline::new(&setup.params)?;
+    let live = LivePipeline::named(&setup.params, setup.ros_args.node_name(node::NODE_NAME))?;
     node::run(setup, move |_| live)?;
     Ok(ExitCode::SUCCESS)
 }

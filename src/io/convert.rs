@@ -22,7 +22,9 @@ use crate::sim::{SimConfig, Truth};
 /// `frame_id` of the `InsHealth` header: the navigation frame the channels are in.
 pub(crate) const HEALTH_FRAME_ID: &str = "enu";
 
-/// Name prefix of every diagnostic status.
+/// Name prefix of every diagnostic status by default: the node's name. As
+/// diagnostic_updater does, a node renamed with `__node` names its statuses after its
+/// real name (`Pipeline::set_node_name`), so two instances do not collide.
 pub(crate) const DIAGNOSTIC_PREFIX: &str = "ins_health";
 
 /// An input message that could not be turned into a sample.
@@ -357,72 +359,85 @@ pub(crate) struct ChannelStatus<'a> {
     pub thresholds: &'a Thresholds,
 }
 
-fn channel_status(axis: &str, s: &ChannelStatus<'_>, hardware_id: &str) -> DiagnosticStatus {
+/// A diagnostics key from words: lower case, spaces and dashes to underscores.
+fn key(words: &str) -> String {
+    words
+        .chars()
+        .map(|c| match c {
+            ' ' | '-' => '_',
+            c => c.to_ascii_lowercase(),
+        })
+        .collect()
+}
+
+fn channel_status(
+    prefix: &str,
+    axis: &str,
+    s: &ChannelStatus<'_>,
+    hardware_id: &str,
+) -> DiagnosticStatus {
     let mut values = Vec::new();
     if let Some(o) = s.output {
         let id = &o.identification;
         let dh = |x: f64| x / DEG_PER_HOUR;
+        // One plain number (or true/false) per key, the unit in the key's suffix, so
+        // that dashboards (Foxglove, PlotJuggler, rqt_plot) plot them as they are.
         values.extend([
-            kv("sigma_w [deg/h]", format!("{:.4}", dh(id.sigma))),
+            kv("sigma_w_deg_h", format!("{:.6}", dh(id.sigma))),
+            kv("sigma_w_lo_deg_h", format!("{:.6}", dh(id.sigma_lo))),
+            kv("sigma_w_hi_deg_h", format!("{:.6}", dh(id.sigma_hi))),
+            kv("tau_w_s", format!("{:.1}", id.tau)),
+            kv("tau_w_lo_s", format!("{:.1}", id.tau_lo)),
+            kv("tau_w_hi_s", format!("{:.1}", id.tau_hi)),
             kv(
-                "sigma_w 95% interval [deg/h]",
-                format!("[{:.4}, {:.4}]", dh(id.sigma_lo), dh(id.sigma_hi)),
+                "sigma_w_nominal_deg_h",
+                format!("{:.6}", dh(o.nominal_sigma)),
             ),
-            kv("tau_w [s]", format!("{:.0}", id.tau)),
+            kv("tau_w_nominal_s", format!("{:.1}", o.nominal_tau)),
+            kv("glr", format!("{:.3}", o.glr)),
+            kv("glr_threshold", format!("{:.3}", s.thresholds.glr)),
+            kv("glr_since_start", format!("{:.3}", o.glr_since_start)),
+            kv("block_nis", format!("{:.3}", o.nis_block)),
             kv(
-                "tau_w 95% interval [s]",
-                format!("[{:.0}, {:.0}]", id.tau_lo, id.tau_hi),
+                "block_nis_threshold",
+                format!("{:.3}", s.thresholds.nis_raise),
             ),
+            kv("edge_statistic", format!("{:.3}", o.edge_statistic)),
+            kv("edge_threshold", format!("{:.3}", s.thresholds.edge)),
+            kv("tilt_mrad", format!("{:.6}", o.state[1] * 1e3)),
             kv(
-                "nominal sigma_w [deg/h]",
-                format!("{:.4}", dh(o.nominal_sigma)),
+                "tilt_sigma_mrad",
+                format!("{:.6}", o.covariance[5].max(0.0).sqrt() * 1e3),
             ),
-            kv("nominal tau_w [s]", format!("{:.0}", o.nominal_tau)),
-            kv("GLR", format!("{:.2}", o.glr)),
-            kv("GLR threshold", format!("{:.2}", s.thresholds.glr)),
-            kv("GLR since start", format!("{:.2}", o.glr_since_start)),
-            kv("block NIS", format!("{:.2}", o.nis_block)),
-            kv(
-                "block NIS threshold",
-                format!("{:.2}", s.thresholds.nis_raise),
-            ),
-            kv("edge statistic", format!("{:.2}", o.edge_statistic)),
-            kv("edge threshold", format!("{:.2}", s.thresholds.edge)),
-            kv("tilt [mrad]", format!("{:.4}", o.state[1] * 1e3)),
-            kv(
-                "tilt sigma [mrad]",
-                format!("{:.4}", o.covariance[5].max(0.0).sqrt() * 1e3),
-            ),
-            kv("gyro drift [deg/h]", format!("{:.4}", dh(o.state[3]))),
-            kv("innovation [m/s]", format!("{:.4}", o.innovation)),
-            kv(
-                "innovation sigma [m/s]",
-                format!("{:.4}", o.innovation_sigma),
-            ),
-            kv("model mismatch", o.flags.model_mismatch),
-            kv("output inconsistent", o.flags.output_inconsistent),
-            kv("param at edge", o.flags.param_at_edge),
-            kv("drift below box", o.flags.drift_below_box),
+            kv("gyro_drift_deg_h", format!("{:.6}", dh(o.state[3]))),
+            kv("innovation_m_s", format!("{:.6}", o.innovation)),
+            kv("innovation_sigma_m_s", format!("{:.6}", o.innovation_sigma)),
+            kv("model_mismatch", o.flags.model_mismatch),
+            kv("output_inconsistent", o.flags.output_inconsistent),
+            kv("param_at_edge", o.flags.param_at_edge),
+            kv("drift_below_box", o.flags.drift_below_box),
             kv("stale", s.level == Level::Stale),
-            kv("alarms: model mismatch", o.alarms.mismatch),
-            kv("alarms: output inconsistent", o.alarms.inconsistent),
-            kv("alarms: param at edge", o.alarms.edge),
-            kv(
-                "false alarms per hour (budget)",
-                format!("{}", s.thresholds.budget),
-            ),
+            kv("alarms_model_mismatch", o.alarms.mismatch),
+            kv("alarms_output_inconsistent", o.alarms.inconsistent),
+            kv("alarms_param_at_edge", o.alarms.edge),
+            kv("false_alarms_per_hour", format!("{}", s.thresholds.budget)),
         ]);
     }
     DiagnosticStatus {
         level: s.level.as_u8(),
-        name: format!("{DIAGNOSTIC_PREFIX}: {axis} channel"),
+        name: format!("{prefix}: {axis} channel"),
         message: s.reason.to_string(),
         hardware_id: hardware_id.to_string(),
         values,
     }
 }
 
-fn inputs_status(c: &InputCounters, optional: [bool; 2], hardware_id: &str) -> DiagnosticStatus {
+fn inputs_status(
+    prefix: &str,
+    c: &InputCounters,
+    optional: [bool; 2],
+    hardware_id: &str,
+) -> DiagnosticStatus {
     let mut values = Vec::new();
     let inputs = [
         ("INS", &c.ins, true),
@@ -431,13 +446,13 @@ fn inputs_status(c: &InputCounters, optional: [bool; 2], hardware_id: &str) -> D
         ("position", &c.position, optional[1]),
     ];
     for (name, n, _) in inputs.into_iter().filter(|i| i.2) {
-        values.push(kv(&format!("{name} accepted"), n.accepted));
+        values.push(kv(&key(&format!("{name} accepted")), n.accepted));
         for (reason, v) in n.by_reason() {
-            values.push(kv(&format!("{name} rejected: {reason}"), v));
+            values.push(kv(&key(&format!("{name} rejected {reason}")), v));
         }
     }
     values.push(kv("resets", c.resets));
-    values.push(kv("aid gaps", c.gaps));
+    values.push(kv("aid_gaps", c.gaps));
     let rejected = c.ins.rejected() + c.aid.rejected();
     let level = if rejected > 0 && c.aid.accepted == 0 {
         Level::Error
@@ -446,7 +461,7 @@ fn inputs_status(c: &InputCounters, optional: [bool; 2], hardware_id: &str) -> D
     };
     DiagnosticStatus {
         level: level.as_u8(),
-        name: format!("{DIAGNOSTIC_PREFIX}: inputs"),
+        name: format!("{prefix}: inputs"),
         message: format!(
             "INS {} accepted, {} rejected; aid {} accepted, {} rejected",
             c.ins.accepted,
@@ -462,7 +477,7 @@ fn inputs_status(c: &InputCounters, optional: [bool; 2], hardware_id: &str) -> D
 /// The coupled model's own status: azimuth, aid latency, where the attitude and the
 /// position come from. Its level is OK: what it reports is information; the channels
 /// carry the verdict.
-fn coupled_status(c: &CoupledOutput, hardware_id: &str) -> DiagnosticStatus {
+fn coupled_status(prefix: &str, c: &CoupledOutput, hardware_id: &str) -> DiagnosticStatus {
     let pu = crate::estimation::coupled::model::PU;
     let (lo, hi) = (
         c.latency - Z95 * c.latency_sigma,
@@ -480,7 +495,7 @@ fn coupled_status(c: &CoupledOutput, hardware_id: &str) -> DiagnosticStatus {
     };
     DiagnosticStatus {
         level: Level::Ok.as_u8(),
-        name: format!("{DIAGNOSTIC_PREFIX}: coupled model"),
+        name: format!("{prefix}: coupled model"),
         message: format!(
             "azimuth error {:.3} mrad (sd {:.3}); aid latency {:.3} s [{lo:.3}, {hi:.3}]; attitude from {attitude}; latitude from {position}",
             c.state[pu] * 1e3,
@@ -489,32 +504,36 @@ fn coupled_status(c: &CoupledOutput, hardware_id: &str) -> DiagnosticStatus {
         ),
         hardware_id: hardware_id.to_string(),
         values: vec![
-            kv("azimuth error [mrad]", format!("{:.4}", c.state[pu] * 1e3)),
+            kv("azimuth_error_mrad", format!("{:.6}", c.state[pu] * 1e3)),
             kv(
-                "azimuth error sigma [mrad]",
-                format!("{:.4}", c.sigma[pu] * 1e3),
+                "azimuth_error_sigma_mrad",
+                format!("{:.6}", c.sigma[pu] * 1e3),
             ),
-            kv("aid latency [s]", format!("{:.4}", c.latency)),
-            kv("aid latency lo [s]", format!("{lo:.4}")),
-            kv("aid latency hi [s]", format!("{hi:.4}")),
+            kv("aid_latency_s", format!("{:.6}", c.latency)),
+            kv("aid_latency_lo_s", format!("{lo:.6}")),
+            kv("aid_latency_hi_s", format!("{hi:.6}")),
             kv(
-                "aid latency compensated [s]",
-                format!("{:.4}", c.latency_compensated),
+                "aid_latency_compensated_s",
+                format!("{:.6}", c.latency_compensated),
             ),
-            kv("attitude source", attitude),
-            kv("position source", position),
+            kv("attitude_source", attitude),
+            kv("position_source", position),
         ],
     }
 }
 
 /// The channels' levels combined as `diagnostic_aggregator` does ([`Level::combine`]),
 /// the same level as `InsHealth.level`; the message is the worst channel's reason.
-fn overall_status(channels: &[ChannelStatus<'_>; 2], hardware_id: &str) -> DiagnosticStatus {
+fn overall_status(
+    prefix: &str,
+    channels: &[ChannelStatus<'_>; 2],
+    hardware_id: &str,
+) -> DiagnosticStatus {
     let level = Level::combine(channels.iter().map(|c| c.level));
     let w = usize::from(channels[1].level > channels[0].level);
     DiagnosticStatus {
         level: level.as_u8(),
-        name: format!("{DIAGNOSTIC_PREFIX}: overall"),
+        name: format!("{prefix}: overall"),
         message: format!(
             "{}: {}",
             crate::estimation::estimator::AXES[w],
@@ -528,12 +547,15 @@ fn overall_status(channels: &[ChannelStatus<'_>; 2], hardware_id: &str) -> Diagn
     }
 }
 
-/// A `diagnostic_msgs/DiagnosticArray` at `stamp_ns`: one status per channel
-/// (`ins_health: east channel`, `ins_health: north channel`), `ins_health: inputs`
-/// (with the IMU and position inputs when they are configured), and with the coupled
-/// model `ins_health: coupled model`; last `ins_health: overall`, the channels combined.
+/// A `diagnostic_msgs/DiagnosticArray` at `stamp_ns`, statuses named
+/// `<prefix>: <task>` as diagnostic_updater names them (`prefix` the node's name): one
+/// per channel (`ins_health: east channel`, `ins_health: north channel`),
+/// `ins_health: inputs` (with the IMU and position inputs when they are configured),
+/// and with the coupled model `ins_health: coupled model`; last `ins_health: overall`,
+/// the channels combined. Values are one plain number, `true`/`false` or word per key,
+/// the unit in the key (`tau_w_s`, `sigma_w_lo_deg_h`).
 pub(crate) fn diagnostics_msg(
-    stamp_ns: i64,
+    (stamp_ns, prefix): (i64, &str),
     channels: &[ChannelStatus<'_>; 2],
     counters: &InputCounters,
     (optional, coupled): ([bool; 2], Option<&CoupledOutput>),
@@ -542,13 +564,13 @@ pub(crate) fn diagnostics_msg(
     let mut status: Vec<DiagnosticStatus> = channels
         .iter()
         .zip(crate::estimation::estimator::AXES)
-        .map(|(s, axis)| channel_status(axis, s, hardware_id))
+        .map(|(s, axis)| channel_status(prefix, axis, s, hardware_id))
         .collect();
-    status.push(inputs_status(counters, optional, hardware_id));
+    status.push(inputs_status(prefix, counters, optional, hardware_id));
     if let Some(c) = coupled {
-        status.push(coupled_status(c, hardware_id));
+        status.push(coupled_status(prefix, c, hardware_id));
     }
-    status.push(overall_status(channels, hardware_id));
+    status.push(overall_status(prefix, channels, hardware_id));
     DiagnosticArray {
         header: Header {
             stamp: Time::from_nanos(stamp_ns),

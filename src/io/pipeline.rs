@@ -62,6 +62,7 @@ pub struct Pipeline {
     ins_type: VelocityMsgType,
     aid_type: VelocityMsgType,
     params: Params,
+    diag_prefix: String,
     diag_period_ns: i64,
     next_diag_ns: Option<i64>,
     last: Option<Box<Update>>,
@@ -93,6 +94,7 @@ impl Pipeline {
             aid_type: params.io.aid_type,
             diag_period_ns: s_to_ns(params.io.diagnostics_period).max(1),
             params: params.clone(),
+            diag_prefix: convert::DIAGNOSTIC_PREFIX.to_owned(),
             next_diag_ns: None,
             last: None,
             levels: [Level::Ok; 2],
@@ -101,6 +103,12 @@ impl Pipeline {
             reason_at_ns: [None; 2],
             kept: None,
         })
+    }
+
+    /// Names the diagnostic statuses after the node `name` (its base name, after
+    /// `__node` remapping), as diagnostic_updater does; `ins_health` by default.
+    pub fn set_node_name(&mut self, name: &str) {
+        name.clone_into(&mut self.diag_prefix);
     }
 
     /// The resolved INS topic (absolute).
@@ -301,7 +309,7 @@ impl Pipeline {
         let optional = [self.imu_topic.is_some(), self.position_topic.is_some()];
         let coupled = self.last.as_deref().and_then(|u| u.coupled.as_ref());
         convert::diagnostics_msg(
-            time_ns,
+            (time_ns, &self.diag_prefix),
             &channels,
             self.estimator.counters(),
             (optional, coupled),
@@ -332,6 +340,90 @@ mod tests {
             },
         };
         encode_cdr(&m).unwrap()
+    }
+
+    /// What diagnostic_aggregator's GenericAnalyzer matches (`startswith`, `contains`,
+    /// `name`, `expected`, `find_and_remove_prefix`), from the parsed analyzer.
+    fn analyzer_matches(a: &serde_json::Value, name: &str) -> bool {
+        let list = |k: &str| -> Vec<String> {
+            match a.get(k) {
+                Some(serde_json::Value::String(s)) => vec![s.clone()],
+                Some(serde_json::Value::Array(v)) => v
+                    .iter()
+                    .filter_map(|x| x.as_str().map(str::to_owned))
+                    .collect(),
+                _ => Vec::new(),
+            }
+        };
+        list("startswith")
+            .iter()
+            .chain(&list("find_and_remove_prefix"))
+            .any(|p| name.starts_with(p.as_str()))
+            || list("contains").iter().any(|c| name.contains(c.as_str()))
+            || list("name")
+                .iter()
+                .chain(&list("expected"))
+                .any(|n| n == name)
+    }
+
+    /// `config/analyzers.yaml` groups every status the node publishes (paper and
+    /// coupled models) under one GenericAnalyzer, and every name it expects is published.
+    #[test]
+    fn analyzers_yaml_matches_the_published_names() {
+        let text = include_str!("../../config/analyzers.yaml");
+        let doc: serde_json::Value = serde_saphyr::from_str(text).unwrap();
+        let params = &doc["analyzers"]["ros__parameters"];
+        let analyzers: Vec<&serde_json::Value> = params
+            .as_object()
+            .unwrap()
+            .values()
+            .filter(|v| v["type"] == "diagnostic_aggregator/GenericAnalyzer")
+            .collect();
+        assert_eq!(analyzers.len(), 1);
+        let mut coupled = Params::default();
+        coupled.estimator.error_model = crate::params::ErrorModel::Coupled;
+        let mut published = std::collections::BTreeSet::new();
+        for p in [Params::default(), coupled] {
+            let pipe = Pipeline::new(&p).unwrap();
+            let mut d = pipe.diagnostics(0);
+            if p.estimator.error_model == crate::params::ErrorModel::Coupled {
+                // The coupled status appears once there is an update; run a few.
+                let mut pipe = pipe;
+                for ev in Simulator::new(SimConfig::paper(5.0, 1)) {
+                    let (topic, s) = ev.on_default_topic();
+                    pipe.on_message(topic, s.stamp_ns, &twist(&s));
+                }
+                d = pipe.diagnostics(5_000_000_000);
+                assert!(
+                    d.status
+                        .iter()
+                        .any(|s| s.name == "ins_health: coupled model")
+                );
+            }
+            for st in &d.status {
+                let n = analyzers
+                    .iter()
+                    .filter(|a| analyzer_matches(a, &st.name))
+                    .count();
+                assert_eq!(n, 1, "{} is matched by {n} analyzers", st.name);
+                published.insert(st.name.clone());
+            }
+        }
+        for e in analyzers[0]["expected"].as_array().unwrap() {
+            assert!(
+                published.contains(e.as_str().unwrap()),
+                "{e} is never published"
+            );
+        }
+        // A renamed node's statuses carry its name (and need their own analyzer).
+        let mut renamed = Pipeline::new(&Params::default()).unwrap();
+        renamed.set_node_name("ins_health_2");
+        let d = renamed.diagnostics(0);
+        assert!(
+            d.status
+                .iter()
+                .all(|s| s.name.starts_with("ins_health_2: "))
+        );
     }
 
     #[test]

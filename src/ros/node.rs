@@ -610,13 +610,25 @@ pub struct LivePipeline {
 }
 
 impl LivePipeline {
-    /// The pipeline for `params`.
+    /// The pipeline for `params` of a node with the default name.
     ///
     /// # Errors
     /// [`ParamError`] when the parameters do not validate.
+    #[cfg(test)]
     pub(crate) fn new(params: &Params) -> Result<Self, ParamError> {
+        Self::named(params, NODE_NAME)
+    }
+
+    /// The pipeline for `params` of the node named `node_name` (after `__node`
+    /// remapping): the diagnostic statuses are named after it.
+    ///
+    /// # Errors
+    /// [`ParamError`] when the parameters do not validate.
+    pub(crate) fn named(params: &Params, node_name: &str) -> Result<Self, ParamError> {
+        let mut pipeline = Pipeline::new(params)?;
+        pipeline.set_node_name(node_name);
         Ok(LivePipeline {
-            pipeline: Pipeline::new(params)?,
+            pipeline,
             sim_time: params.io.use_sim_time,
             jump_ns: crate::estimation::units::s_to_ns(params.estimator.time_jump_reset).max(1),
             newest: None,

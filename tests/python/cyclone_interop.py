@@ -274,14 +274,21 @@ def main() -> int:
             check(st.level == bytes([last.channels[k].level]) or st.level == last.channels[k].level,
                   f"final {axis} diagnostics level {st.level!r} = state level {last.channels[k].level}")
             values = {kv.key: kv.value for kv in st.values}
-            sigma = f"{last.channels[k].sigma_w / (3.141592653589793 / 180 / 3600):.4f}"
-            check(values.get("sigma_w [deg/h]") == sigma, f"final {axis} sigma_w {values.get('sigma_w [deg/h]')} deg/h = state {sigma}")
+            sigma = f"{last.channels[k].sigma_w / (3.141592653589793 / 180 / 3600):.6f}"
+            check(values.get("sigma_w_deg_h") == sigma, f"final {axis} sigma_w_deg_h {values.get('sigma_w_deg_h')} = state {sigma}")
+            for key in ("tau_w_s", "tau_w_lo_s", "tau_w_hi_s", "sigma_w_lo_deg_h", "sigma_w_hi_deg_h", "glr", "block_nis"):
+                try:
+                    float(values.get(key, "x"))
+                    ok = True
+                except ValueError:
+                    ok = False
+                check(ok, f"final {axis} {key} is a plain number ({values.get(key)!r})")
         inputs = {kv.key: kv.value for kv in fin["ins_health: inputs"].values}
-        check(inputs.get("INS accepted") == str(last.inputs.ins.accepted) or
-              abs(int(inputs.get("INS accepted", "-9")) - last.inputs.ins.accepted) <= 1,
-              f"final INS accepted {inputs.get('INS accepted')} = state {last.inputs.ins.accepted}")
-        check(inputs.get("aid accepted") == str(last.inputs.aid.accepted),
-              f"final aid accepted {inputs.get('aid accepted')} = state {last.inputs.aid.accepted}")
+        check(inputs.get("ins_accepted") == str(last.inputs.ins.accepted) or
+              abs(int(inputs.get("ins_accepted", "-9")) - last.inputs.ins.accepted) <= 1,
+              f"final ins_accepted {inputs.get('ins_accepted')} = state {last.inputs.ins.accepted}")
+        check(inputs.get("aid_accepted") == str(last.inputs.aid.accepted),
+              f"final aid_accepted {inputs.get('aid_accepted')} = state {last.inputs.aid.accepted}")
 
     if failures:
         print(f"{len(failures)} checks FAILED", flush=True)
