@@ -7,11 +7,13 @@
 //! - [`args`]: rcl's `--ros-args` grammar and name resolution.
 //! - [`discovery`]: `ROS_AUTOMATIC_DISCOVERY_RANGE` / `ROS_LOCALHOST_ONLY` and the
 //!   loopback-only default.
+//! - `rosout`: `tracing` events at INFO and above onto `/rosout`.
 
 pub mod args;
 pub mod discovery;
 pub mod live;
 pub mod node;
+pub(crate) mod rosout;
 
 use serde::{Deserialize, Serialize};
 

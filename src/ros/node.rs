@@ -192,10 +192,15 @@ pub(crate) fn init_logging(ros_args: &RosArgs) {
         .unwrap_or_else(|_| EnvFilter::new("info,rustdds=warn,ros2_client=warn"));
     // A second call (tests) keeps the first subscriber.
     // Colours only on a terminal: journald, log files and pipes get plain text.
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
+    use tracing_subscriber::{layer::SubscriberExt, util::SubscriberInitExt};
+    let fmt = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()));
+    // The same filter for stderr and /rosout (which keeps INFO and above of it).
+    let _ = tracing_subscriber::registry()
+        .with(filter)
+        .with(fmt)
+        .with(crate::ros::rosout::RosoutLayer)
         .try_init();
 }
 
@@ -354,6 +359,36 @@ impl Outputs {
     }
 }
 
+/// The node's `/rosout` writer and logger name, publishing the queued records.
+struct Rosout {
+    writer: std::sync::Arc<Option<Publisher<ros2_client::log::Log>>>,
+    name: String,
+}
+
+impl Rosout {
+    /// Publishes what `tracing` queued since the last call (every [`TICK`]).
+    fn publish(&self) {
+        let Some(w) = self.writer.as_ref() else {
+            return;
+        };
+        for r in crate::ros::rosout::take() {
+            let log = ros2_client::log::Log {
+                stamp: ros2_client::builtin_interfaces::Time::from_nanos(r.stamp_ns),
+                level: r.level,
+                name: r.logger(&self.name),
+                msg: r.msg,
+                file: r.file,
+                function: String::new(),
+                line: r.line,
+            };
+            // Not logged through tracing: it would queue another record.
+            if let Err(e) = w.publish(log) {
+                eprintln!("rosout: publish failed: {e}");
+            }
+        }
+    }
+}
+
 /// Runs the node until SIGINT or SIGTERM. `make_pipeline` gets the final parameters.
 ///
 /// # Errors
@@ -494,6 +529,10 @@ where
     if let Some(c) = &clock_sub {
         streams.push(c.cdr_stream().map(|b| (usize::MAX, b)).boxed_local());
     }
+    let rosout = Rosout {
+        writer: ros2_client::RosoutRaw::rosout_writer(&node.logging_handle()),
+        name: ros_args.node_name(NODE_NAME).to_owned(),
+    };
     let mut tick = tokio::time::interval(TICK);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     tracing::info!(
@@ -535,6 +574,7 @@ where
             _ = tick.tick() => {
                 let out = pipeline.on_time(clock.now_ns());
                 outputs.publish(out).await;
+                rosout.publish();
             }
             _ = sigint.recv() => break "SIGINT",
             _ = sigterm.recv() => break "SIGTERM",
@@ -558,6 +598,7 @@ where
     }
     let out = pipeline.on_shutdown(clock.now_ns());
     outputs.publish(out).await;
+    rosout.publish();
     tokio::time::sleep(FLUSH).await;
     drop(streams);
     drop(outputs);

@@ -53,7 +53,7 @@ from cyclonedds.topic import Topic  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 from rosmsg_idl import MsgTypes  # noqa: E402
-from param_services import check_parameters  # noqa: E402
+from param_services import check_parameters, check_rosout, rosout_reader  # noqa: E402
 
 failures: list[str] = []
 
@@ -160,11 +160,13 @@ def main() -> int:
         writers = {t: DataWriter(dp, Topic(dp, "rt" + t, types.idl(Twist)), qos=sensor) for t in VELOCITY_TOPICS}
         state_r = DataReader(dp, Topic(dp, "rt/ins_health/state", types.idl(State)), qos=reliable_in)
         diag_r = DataReader(dp, Topic(dp, "rt/diagnostics", types.idl(Diag)), qos=reliable_in)
-        live, diags = [], []
+        log_r = rosout_reader(dp)
+        live, diags, logs = [], [], []
 
         def drain():
             live.extend(s for s in state_r.take(N=1000) if isinstance(s, types.idl(State)))
             diags.extend(s for s in diag_r.take(N=1000) if isinstance(s, types.idl(Diag)))
+            logs.extend(r for r in log_r.take(N=1000) if hasattr(r, "msg"))
 
         # Discovery: wait until the node's readers have matched both writers.
         deadline = time.monotonic() + 20
@@ -289,6 +291,17 @@ def main() -> int:
               f"final ins_accepted {inputs.get('ins_accepted')} = state {last.inputs.ins.accepted}")
         check(inputs.get("aid_accepted") == str(last.inputs.aid.accepted),
               f"final aid_accepted {inputs.get('aid_accepted')} = state {last.inputs.aid.accepted}")
+
+    # /rosout: the start record and one record per channel level change of the states.
+    changes = []
+    for k, axis in enumerate(("east", "north")):
+        prev = 0
+        for s in live:
+            lv = s.channels[k].level
+            if lv != prev:
+                changes.append(f"{axis} channel: ")
+                prev = lv
+    check_rosout(logs, check, "ins_health", changes)
 
     if failures:
         print(f"{len(failures)} checks FAILED", flush=True)

@@ -232,3 +232,37 @@ def check_parameters(dp, check, config_path, expect: dict) -> None:
     if s is not None and s.results:
         res = s.results[0]
         check(not res.successful and "read-only" in res.reason, f"set_parameters on aid_timeout refused: {res.reason!r}")
+
+
+@dataclass
+class Time(IdlStruct, typename="builtin_interfaces::msg::dds_::Time_"):
+    sec: t.int32
+    nanosec: t.uint32
+
+
+@dataclass
+class Log(IdlStruct, typename=MSG + "Log_"):
+    stamp: Time
+    level: t.uint8
+    name: str
+    msg: str
+    file: str
+    function: str
+    line: t.uint32
+
+
+def rosout_reader(dp):
+    """A reader of `/rosout` with rcl's QoS (reliable, transient local, last 1000)."""
+    qos = Qos(Policy.Reliability.Reliable(1_000_000_000), Policy.Durability.TransientLocal,
+              Policy.History.KeepLast(1000))
+    return DataReader(dp, Topic(dp, "rt/rosout", Log), qos=qos)
+
+
+def check_rosout(records, check, node: str, level_changes: list[str]) -> None:
+    """The node's start record and one INFO record per channel level change."""
+    mine = [r for r in records if r.name == node]
+    print(f"/rosout: {len(records)} records, {len(mine)} from logger {node!r}")
+    check(any(r.level == 20 and " up: " in r.msg for r in mine), "/rosout: the node's start record (INFO)")
+    texts = [r.msg for r in mine if r.level == 20]
+    missing = [c for c in level_changes if not any(m.startswith(c) for m in texts)]
+    check(not missing, f"/rosout: an INFO record for each of the {len(level_changes)} level changes (missing {missing[:3]})")
