@@ -82,3 +82,4 @@
 
     # --- ROS conventions ---
     odom_twist_frame: child          # child|header: Frame of nav_msgs/msg/Odometry's twist: child (the message's definition: child_frame_id, the body; rotated into the navigation frame by pose.pose.orientation) or header (a navigation-frame velocity, for publishers that put one there).
+    frame_id: "enu"                  # string: frame_id of the ins_health/state header: the navigation frame the channels are in (east, north).

@@ -186,11 +186,14 @@ declare_params! {
         position_topic: String = String::new();
         unit "topic", check Check::Name(names::check_optional_topic);
 
-        // ROS conventions (issue 14): the Odometry twist frame.
+        // ROS conventions (issue 14): the Odometry twist frame, the output frame_id.
         section "ROS conventions";
         /// Frame of nav_msgs/msg/Odometry's twist: child (the message's definition: child_frame_id, the body; rotated into the navigation frame by pose.pose.orientation) or header (a navigation-frame velocity, for publishers that put one there).
         odom_twist_frame: OdomTwistFrame = OdomTwistFrame::Child;
         unit "child|header", check Any;
+        /// frame_id of the ins_health/state header: the navigation frame the channels are in (east, north).
+        frame_id: String = "enu".into();
+        unit "string", check Any;
     }
 }
 

@@ -19,8 +19,32 @@ use crate::io::msgs::{
 use crate::params::{Frame, OdomTwistFrame, VelocityMsgType};
 use crate::sim::{SimConfig, Truth};
 
-/// `frame_id` of the `InsHealth` header: the navigation frame the channels are in.
+/// `frame_id` of the `InsHealth` header by default (parameter `frame_id`): the
+/// navigation frame the channels are in.
 pub(crate) const HEALTH_FRAME_ID: &str = "enu";
+
+/// The `header.frame_id` of a serialized message that starts with a `std_msgs/Header`
+/// (every velocity input type), without decoding the rest; `None` if the bytes are too
+/// short or not UTF-8.
+pub(crate) fn header_frame_id(cdr: &[u8]) -> Option<&str> {
+    let len: [u8; 4] = cdr.get(12..16)?.try_into().ok()?;
+    let len = match cdr.get(1)? {
+        1 | 3 => u32::from_le_bytes(len),
+        0 | 2 => u32::from_be_bytes(len),
+        _ => return None,
+    };
+    let len = usize::try_from(len).ok()?;
+    // The CDR string length counts its terminating NUL.
+    let bytes = cdr.get(16..16 + len.checked_sub(1)?)?;
+    std::str::from_utf8(bytes).ok()
+}
+
+/// Whether an input's `frame_id` contradicts the configured frame: REP 103 marks NED
+/// frames with a `_ned` suffix, so one on an input configured as ENU is a mistake in the
+/// configuration or the publisher (nothing can be said of a frame without the suffix).
+pub(crate) fn frame_contradicts(frame_id: &str, frame: Frame) -> bool {
+    frame == Frame::Enu && frame_id.ends_with("_ned")
+}
 
 /// Name prefix of every diagnostic status by default: the node's name. As
 /// diagnostic_updater does, a node renamed with `__node` names its statuses after its
@@ -1030,5 +1054,21 @@ mod tests {
         .unwrap();
         assert_eq!(s.variance, None);
         assert!((s.velocity[0] - 3.0).abs() < 1e-12 && (s.velocity[1] + 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn header_frame_id_and_the_ned_suffix() {
+        let m = TwistStamped {
+            header: header(7, "odom_ned"),
+            twist: Twist::default(),
+        };
+        let bytes = encode_cdr(&m).unwrap();
+        assert_eq!(header_frame_id(&bytes), Some("odom_ned"));
+        assert!(frame_contradicts("odom_ned", Frame::Enu));
+        assert!(!frame_contradicts("odom_ned", Frame::Ned));
+        assert!(!frame_contradicts("odom", Frame::Enu));
+        assert_eq!(header_frame_id(&bytes[..14]), None);
+        let empty = encode_cdr(&TwistStamped::default()).unwrap();
+        assert_eq!(header_frame_id(&empty), Some(""));
     }
 }

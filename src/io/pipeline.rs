@@ -62,6 +62,7 @@ pub struct Pipeline {
     ins_type: VelocityMsgType,
     aid_type: VelocityMsgType,
     params: Params,
+    frame_warned: [bool; 2],
     diag_prefix: String,
     diag_period_ns: i64,
     next_diag_ns: Option<i64>,
@@ -95,6 +96,7 @@ impl Pipeline {
             diag_period_ns: s_to_ns(params.io.diagnostics_period).max(1),
             params: params.clone(),
             diag_prefix: convert::DIAGNOSTIC_PREFIX.to_owned(),
+            frame_warned: [false; 2],
             next_diag_ns: None,
             last: None,
             levels: [Level::Ok; 2],
@@ -186,6 +188,25 @@ impl Pipeline {
             return out;
         };
         let io = &self.params.io;
+        let frame = match source {
+            Source::Ins => Some((0, io.ins_frame, "ins_frame")),
+            Source::Aid => Some((1, io.aid_frame, "aid_frame")),
+            _ => None,
+        };
+        if let Some((k, frame, key)) = frame
+            && !self.frame_warned[k]
+            && let Some(id) = convert::header_frame_id(cdr)
+            && convert::frame_contradicts(id, frame)
+        {
+            // REP 103: a `_ned` suffix marks a NED frame. Warned once per input: the
+            // velocities are taken in the configured frame all the same.
+            self.frame_warned[k] = true;
+            tracing::warn!(
+                "{topic}: header.frame_id {id:?} says NED (REP 103 '_ned' suffix) but {key} \
+                 is {}: check {key}",
+                frame.as_str()
+            );
+        }
         let decoded = match source {
             Source::Ins => {
                 convert::decode_velocity(self.ins_type, io.ins_frame, io.odom_twist_frame, cdr)
@@ -248,11 +269,9 @@ impl Pipeline {
                             self.reason_at_ns[k] = Some(time_ns);
                         }
                     }
-                    out.push(Output::State(Box::new(convert::health_msg(
-                        &u,
-                        &self.thresholds,
-                        &self.reasons,
-                    ))));
+                    let mut h = convert::health_msg(&u, &self.thresholds, &self.reasons);
+                    h.header.frame_id.clone_from(&self.params.io.frame_id);
+                    out.push(Output::State(Box::new(h)));
                     if let Some(k) = &mut self.kept {
                         k.push(*u);
                     }

@@ -604,6 +604,9 @@ where
     drop(outputs);
     drop(inputs);
     drop(clock_sub);
+    // The /rosout writer too, while the participant is alive (dropped after it, RustDDS
+    // logs an error: its writer removal channel is closed).
+    drop(rosout);
     // Dropping the node tells its spinner to stop; let the spinner drop its readers while
     // the participant is still alive (aborting it first made the node's drop log an
     // error: the spinner's stop channel was already closed).

@@ -8,8 +8,6 @@ with that header as the first two members, so the bytes on the wire are those of
 Cyclone-based ROS 2 client (`ros2 param` on a Cyclone install).
 """
 
-from __future__ import annotations
-
 import time
 from dataclasses import dataclass, field
 
@@ -199,12 +197,17 @@ def check_parameters(dp, check, config_path, expect: dict) -> None:
     description; set_parameters on a read-only one is refused with a reason."""
     c = ParamClient(dp)
     check(c.matched(), "parameter services matched (rq/rr topics, Cyclone types)")
-    keys = config_keys(config_path)
     rep = c.call("list_parameters", prefixes=[], depth=0)
     check(rep is not None, "list_parameters answered a request in rmw_cyclonedds's header mapping")
     if rep is None:
         return
     names = set(rep.result.names)
+    # The file writes a few keys in their unit-suffix form (accel_sigma_mg); the node
+    # declares the SI key (accel_sigma).
+    keys = []
+    for k in config_keys(config_path):
+        bases = [n for n in names if k == n or k.startswith(n + "_")]
+        keys.append(max(bases, key=len) if bases else k)
     missing = [k for k in keys if k not in names]
     check(not missing and len(keys) > 40, f"list_parameters: all {len(keys)} parameters of the config ({len(names)} listed; missing {missing[:5]})")
     got = c.call("get_parameters", names=keys)
