@@ -620,7 +620,7 @@ pub(crate) fn header(stamp_ns: i64, frame_id: &str) -> Header {
 /// (-1), as the simulator's aid noise is the estimator's `aid_velocity_sigma`. An
 /// `Odometry` is written as its definition says, with the body axes those of `frame`
 /// (orientation the identity), so its twist in `child_frame_id` is the sample's
-/// velocity; [`odometry_msg`] writes one for a body with any attitude.
+/// velocity; `odometry_msg` writes one for a body with any attitude.
 ///
 /// # Errors
 /// [`msgs::CdrError`] if encoding fails.
