@@ -16,13 +16,39 @@ use crate::io::msgs::{
     NavSatFix, Odometry, RosMsg, SimTruth, Time, Twist, TwistStamped, TwistWithCovariance,
     TwistWithCovarianceStamped, Vector3, Vector3Stamped,
 };
-use crate::params::{Frame, VelocityMsgType};
+use crate::params::{Frame, OdomTwistFrame, VelocityMsgType};
 use crate::sim::{SimConfig, Truth};
 
-/// `frame_id` of the `InsHealth` header: the navigation frame the channels are in.
+/// `frame_id` of the `InsHealth` header by default (parameter `frame_id`): the
+/// navigation frame the channels are in.
 pub(crate) const HEALTH_FRAME_ID: &str = "enu";
 
-/// Name prefix of every diagnostic status.
+/// The `header.frame_id` of a serialized message that starts with a `std_msgs/Header`
+/// (every velocity input type), without decoding the rest; `None` if the bytes are too
+/// short or not UTF-8.
+pub(crate) fn header_frame_id(cdr: &[u8]) -> Option<&str> {
+    let len: [u8; 4] = cdr.get(12..16)?.try_into().ok()?;
+    let len = match cdr.get(1)? {
+        1 | 3 => u32::from_le_bytes(len),
+        0 | 2 => u32::from_be_bytes(len),
+        _ => return None,
+    };
+    let len = usize::try_from(len).ok()?;
+    // The CDR string length counts its terminating NUL.
+    let bytes = cdr.get(16..16 + len.checked_sub(1)?)?;
+    std::str::from_utf8(bytes).ok()
+}
+
+/// Whether an input's `frame_id` contradicts the configured frame: REP 103 marks NED
+/// frames with a `_ned` suffix, so one on an input configured as ENU is a mistake in the
+/// configuration or the publisher (nothing can be said of a frame without the suffix).
+pub(crate) fn frame_contradicts(frame_id: &str, frame: Frame) -> bool {
+    frame == Frame::Enu && frame_id.ends_with("_ned")
+}
+
+/// Name prefix of every diagnostic status by default: the node's name. As
+/// diagnostic_updater does, a node renamed with `__node` names its statuses after its
+/// real name (`Pipeline::set_node_name`), so two instances do not collide.
 pub(crate) const DIAGNOSTIC_PREFIX: &str = "ins_health";
 
 /// An input message that could not be turned into a sample.
@@ -67,15 +93,67 @@ fn sample(
     }
 }
 
+/// How far a quaternion's norm may be from 1 before it is refused rather than
+/// normalised: a float32 round trip or a few digits printed lose about 1e-7; a
+/// zero quaternion (an orientation never filled in) is far outside.
+const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+
+/// The navigation-frame velocity and x,y variances of an `Odometry` whose twist is in
+/// `child_frame_id` (the body): `v_nav = R(q) v_body`, `Sigma_nav = R Sigma_body R^T` on
+/// the 3x3 linear block of the twist covariance (known when its diagonal is finite,
+/// the x and y variances > 0 and every element finite).
+fn odometry_in_nav_frame(m: &Odometry) -> Result<(Vector3, Option<[f64; 2]>), DecodeError> {
+    use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3 as V3};
+    let o = m.pose.pose.orientation;
+    let q = Quaternion::new(o.w, o.x, o.y, o.z);
+    let norm = q.norm();
+    if !(norm.is_finite() && (norm - 1.0).abs() <= QUATERNION_NORM_TOLERANCE) {
+        return Err(DecodeError::Incomplete {
+            type_name: Odometry::TYPE_NAME,
+            what: "with a pose.pose.orientation that is not a unit quaternion (the twist \
+                   is in child_frame_id and cannot be rotated; odom_twist_frame: header \
+                   takes it as a navigation-frame velocity)",
+        });
+    }
+    let r = UnitQuaternion::from_quaternion(q)
+        .to_rotation_matrix()
+        .into_inner();
+    let l = m.twist.twist.linear;
+    let v = r * V3::new(l.x, l.y, l.z);
+    let c = &m.twist.covariance;
+    let body = Matrix3::from_fn(|i, j| c[6 * i + j]);
+    let known = body.iter().all(|x| x.is_finite()) && c[0] > 0.0 && c[7] > 0.0 && c[14] >= 0.0;
+    let variance = known
+        .then(|| {
+            let nav = r * body * r.transpose();
+            [nav[(0, 0)], nav[(1, 1)]]
+        })
+        .filter(|v| v.iter().all(|x| x.is_finite() && *x > 0.0));
+    Ok((
+        Vector3 {
+            x: v.x,
+            y: v.y,
+            z: v.z,
+        },
+        variance,
+    ))
+}
+
 /// Decodes a CDR message of type `ty` into a velocity sample in `frame`: the linear
-/// twist of a `TwistStamped`, `TwistWithCovarianceStamped` or `Odometry` (with the x,y
-/// covariance when valid), the vector of a `Vector3Stamped`. The stamp is the header's.
+/// twist of a `TwistStamped` or `TwistWithCovarianceStamped` (with the x,y covariance
+/// when valid), the vector of a `Vector3Stamped`, and for an `Odometry` its twist
+/// rotated from `child_frame_id` into the navigation frame by `pose.pose.orientation`
+/// (`odom` [`OdomTwistFrame::Child`], the message's definition) or taken as it is
+/// ([`OdomTwistFrame::Header`]). The stamp is the header's.
 ///
 /// # Errors
-/// [`DecodeError`] when the bytes are not a CDR message of that type.
+/// [`DecodeError::Cdr`] when the bytes are not a CDR message of that type,
+/// [`DecodeError::Incomplete`] for an `Odometry` to rotate whose orientation is not a
+/// unit quaternion.
 pub(crate) fn decode_velocity(
     ty: VelocityMsgType,
     frame: Frame,
+    odom: OdomTwistFrame,
     cdr: &[u8],
 ) -> Result<VelocitySample, DecodeError> {
     let err = |source| DecodeError::Cdr {
@@ -102,12 +180,18 @@ pub(crate) fn decode_velocity(
         }
         VelocityMsgType::Odometry => {
             let m: Odometry = msgs::decode_cdr(cdr).map_err(err)?;
-            sample(
-                &m.header,
-                &m.twist.twist.linear,
-                frame,
-                xy_variance(&m.twist.covariance),
-            )
+            match odom {
+                OdomTwistFrame::Child => {
+                    let (v, variance) = odometry_in_nav_frame(&m)?;
+                    sample(&m.header, &v, frame, variance)
+                }
+                OdomTwistFrame::Header => sample(
+                    &m.header,
+                    &m.twist.twist.linear,
+                    frame,
+                    xy_variance(&m.twist.covariance),
+                ),
+            }
         }
     })
 }
@@ -299,72 +383,85 @@ pub(crate) struct ChannelStatus<'a> {
     pub thresholds: &'a Thresholds,
 }
 
-fn channel_status(axis: &str, s: &ChannelStatus<'_>, hardware_id: &str) -> DiagnosticStatus {
+/// A diagnostics key from words: lower case, spaces and dashes to underscores.
+fn key(words: &str) -> String {
+    words
+        .chars()
+        .map(|c| match c {
+            ' ' | '-' => '_',
+            c => c.to_ascii_lowercase(),
+        })
+        .collect()
+}
+
+fn channel_status(
+    prefix: &str,
+    axis: &str,
+    s: &ChannelStatus<'_>,
+    hardware_id: &str,
+) -> DiagnosticStatus {
     let mut values = Vec::new();
     if let Some(o) = s.output {
         let id = &o.identification;
         let dh = |x: f64| x / DEG_PER_HOUR;
+        // One plain number (or true/false) per key, the unit in the key's suffix, so
+        // that dashboards (Foxglove, PlotJuggler, rqt_plot) plot them as they are.
         values.extend([
-            kv("sigma_w [deg/h]", format!("{:.4}", dh(id.sigma))),
+            kv("sigma_w_deg_h", format!("{:.6}", dh(id.sigma))),
+            kv("sigma_w_lo_deg_h", format!("{:.6}", dh(id.sigma_lo))),
+            kv("sigma_w_hi_deg_h", format!("{:.6}", dh(id.sigma_hi))),
+            kv("tau_w_s", format!("{:.1}", id.tau)),
+            kv("tau_w_lo_s", format!("{:.1}", id.tau_lo)),
+            kv("tau_w_hi_s", format!("{:.1}", id.tau_hi)),
             kv(
-                "sigma_w 95% interval [deg/h]",
-                format!("[{:.4}, {:.4}]", dh(id.sigma_lo), dh(id.sigma_hi)),
+                "sigma_w_nominal_deg_h",
+                format!("{:.6}", dh(o.nominal_sigma)),
             ),
-            kv("tau_w [s]", format!("{:.0}", id.tau)),
+            kv("tau_w_nominal_s", format!("{:.1}", o.nominal_tau)),
+            kv("glr", format!("{:.3}", o.glr)),
+            kv("glr_threshold", format!("{:.3}", s.thresholds.glr)),
+            kv("glr_since_start", format!("{:.3}", o.glr_since_start)),
+            kv("block_nis", format!("{:.3}", o.nis_block)),
             kv(
-                "tau_w 95% interval [s]",
-                format!("[{:.0}, {:.0}]", id.tau_lo, id.tau_hi),
+                "block_nis_threshold",
+                format!("{:.3}", s.thresholds.nis_raise),
             ),
+            kv("edge_statistic", format!("{:.3}", o.edge_statistic)),
+            kv("edge_threshold", format!("{:.3}", s.thresholds.edge)),
+            kv("tilt_mrad", format!("{:.6}", o.state[1] * 1e3)),
             kv(
-                "nominal sigma_w [deg/h]",
-                format!("{:.4}", dh(o.nominal_sigma)),
+                "tilt_sigma_mrad",
+                format!("{:.6}", o.covariance[5].max(0.0).sqrt() * 1e3),
             ),
-            kv("nominal tau_w [s]", format!("{:.0}", o.nominal_tau)),
-            kv("GLR", format!("{:.2}", o.glr)),
-            kv("GLR threshold", format!("{:.2}", s.thresholds.glr)),
-            kv("GLR since start", format!("{:.2}", o.glr_since_start)),
-            kv("block NIS", format!("{:.2}", o.nis_block)),
-            kv(
-                "block NIS threshold",
-                format!("{:.2}", s.thresholds.nis_raise),
-            ),
-            kv("edge statistic", format!("{:.2}", o.edge_statistic)),
-            kv("edge threshold", format!("{:.2}", s.thresholds.edge)),
-            kv("tilt [mrad]", format!("{:.4}", o.state[1] * 1e3)),
-            kv(
-                "tilt sigma [mrad]",
-                format!("{:.4}", o.covariance[5].max(0.0).sqrt() * 1e3),
-            ),
-            kv("gyro drift [deg/h]", format!("{:.4}", dh(o.state[3]))),
-            kv("innovation [m/s]", format!("{:.4}", o.innovation)),
-            kv(
-                "innovation sigma [m/s]",
-                format!("{:.4}", o.innovation_sigma),
-            ),
-            kv("model mismatch", o.flags.model_mismatch),
-            kv("output inconsistent", o.flags.output_inconsistent),
-            kv("param at edge", o.flags.param_at_edge),
-            kv("drift below box", o.flags.drift_below_box),
+            kv("gyro_drift_deg_h", format!("{:.6}", dh(o.state[3]))),
+            kv("innovation_m_s", format!("{:.6}", o.innovation)),
+            kv("innovation_sigma_m_s", format!("{:.6}", o.innovation_sigma)),
+            kv("model_mismatch", o.flags.model_mismatch),
+            kv("output_inconsistent", o.flags.output_inconsistent),
+            kv("param_at_edge", o.flags.param_at_edge),
+            kv("drift_below_box", o.flags.drift_below_box),
             kv("stale", s.level == Level::Stale),
-            kv("alarms: model mismatch", o.alarms.mismatch),
-            kv("alarms: output inconsistent", o.alarms.inconsistent),
-            kv("alarms: param at edge", o.alarms.edge),
-            kv(
-                "false alarms per hour (budget)",
-                format!("{}", s.thresholds.budget),
-            ),
+            kv("alarms_model_mismatch", o.alarms.mismatch),
+            kv("alarms_output_inconsistent", o.alarms.inconsistent),
+            kv("alarms_param_at_edge", o.alarms.edge),
+            kv("false_alarms_per_hour", format!("{}", s.thresholds.budget)),
         ]);
     }
     DiagnosticStatus {
         level: s.level.as_u8(),
-        name: format!("{DIAGNOSTIC_PREFIX}: {axis} channel"),
+        name: format!("{prefix}: {axis} channel"),
         message: s.reason.to_string(),
         hardware_id: hardware_id.to_string(),
         values,
     }
 }
 
-fn inputs_status(c: &InputCounters, optional: [bool; 2], hardware_id: &str) -> DiagnosticStatus {
+fn inputs_status(
+    prefix: &str,
+    c: &InputCounters,
+    optional: [bool; 2],
+    hardware_id: &str,
+) -> DiagnosticStatus {
     let mut values = Vec::new();
     let inputs = [
         ("INS", &c.ins, true),
@@ -373,13 +470,13 @@ fn inputs_status(c: &InputCounters, optional: [bool; 2], hardware_id: &str) -> D
         ("position", &c.position, optional[1]),
     ];
     for (name, n, _) in inputs.into_iter().filter(|i| i.2) {
-        values.push(kv(&format!("{name} accepted"), n.accepted));
+        values.push(kv(&key(&format!("{name} accepted")), n.accepted));
         for (reason, v) in n.by_reason() {
-            values.push(kv(&format!("{name} rejected: {reason}"), v));
+            values.push(kv(&key(&format!("{name} rejected {reason}")), v));
         }
     }
     values.push(kv("resets", c.resets));
-    values.push(kv("aid gaps", c.gaps));
+    values.push(kv("aid_gaps", c.gaps));
     let rejected = c.ins.rejected() + c.aid.rejected();
     let level = if rejected > 0 && c.aid.accepted == 0 {
         Level::Error
@@ -388,7 +485,7 @@ fn inputs_status(c: &InputCounters, optional: [bool; 2], hardware_id: &str) -> D
     };
     DiagnosticStatus {
         level: level.as_u8(),
-        name: format!("{DIAGNOSTIC_PREFIX}: inputs"),
+        name: format!("{prefix}: inputs"),
         message: format!(
             "INS {} accepted, {} rejected; aid {} accepted, {} rejected",
             c.ins.accepted,
@@ -404,7 +501,7 @@ fn inputs_status(c: &InputCounters, optional: [bool; 2], hardware_id: &str) -> D
 /// The coupled model's own status: azimuth, aid latency, where the attitude and the
 /// position come from. Its level is OK: what it reports is information; the channels
 /// carry the verdict.
-fn coupled_status(c: &CoupledOutput, hardware_id: &str) -> DiagnosticStatus {
+fn coupled_status(prefix: &str, c: &CoupledOutput, hardware_id: &str) -> DiagnosticStatus {
     let pu = crate::estimation::coupled::model::PU;
     let (lo, hi) = (
         c.latency - Z95 * c.latency_sigma,
@@ -422,7 +519,7 @@ fn coupled_status(c: &CoupledOutput, hardware_id: &str) -> DiagnosticStatus {
     };
     DiagnosticStatus {
         level: Level::Ok.as_u8(),
-        name: format!("{DIAGNOSTIC_PREFIX}: coupled model"),
+        name: format!("{prefix}: coupled model"),
         message: format!(
             "azimuth error {:.3} mrad (sd {:.3}); aid latency {:.3} s [{lo:.3}, {hi:.3}]; attitude from {attitude}; latitude from {position}",
             c.state[pu] * 1e3,
@@ -431,32 +528,36 @@ fn coupled_status(c: &CoupledOutput, hardware_id: &str) -> DiagnosticStatus {
         ),
         hardware_id: hardware_id.to_string(),
         values: vec![
-            kv("azimuth error [mrad]", format!("{:.4}", c.state[pu] * 1e3)),
+            kv("azimuth_error_mrad", format!("{:.6}", c.state[pu] * 1e3)),
             kv(
-                "azimuth error sigma [mrad]",
-                format!("{:.4}", c.sigma[pu] * 1e3),
+                "azimuth_error_sigma_mrad",
+                format!("{:.6}", c.sigma[pu] * 1e3),
             ),
-            kv("aid latency [s]", format!("{:.4}", c.latency)),
-            kv("aid latency lo [s]", format!("{lo:.4}")),
-            kv("aid latency hi [s]", format!("{hi:.4}")),
+            kv("aid_latency_s", format!("{:.6}", c.latency)),
+            kv("aid_latency_lo_s", format!("{lo:.6}")),
+            kv("aid_latency_hi_s", format!("{hi:.6}")),
             kv(
-                "aid latency compensated [s]",
-                format!("{:.4}", c.latency_compensated),
+                "aid_latency_compensated_s",
+                format!("{:.6}", c.latency_compensated),
             ),
-            kv("attitude source", attitude),
-            kv("position source", position),
+            kv("attitude_source", attitude),
+            kv("position_source", position),
         ],
     }
 }
 
 /// The channels' levels combined as `diagnostic_aggregator` does ([`Level::combine`]),
 /// the same level as `InsHealth.level`; the message is the worst channel's reason.
-fn overall_status(channels: &[ChannelStatus<'_>; 2], hardware_id: &str) -> DiagnosticStatus {
+fn overall_status(
+    prefix: &str,
+    channels: &[ChannelStatus<'_>; 2],
+    hardware_id: &str,
+) -> DiagnosticStatus {
     let level = Level::combine(channels.iter().map(|c| c.level));
     let w = usize::from(channels[1].level > channels[0].level);
     DiagnosticStatus {
         level: level.as_u8(),
-        name: format!("{DIAGNOSTIC_PREFIX}: overall"),
+        name: format!("{prefix}: overall"),
         message: format!(
             "{}: {}",
             crate::estimation::estimator::AXES[w],
@@ -470,12 +571,15 @@ fn overall_status(channels: &[ChannelStatus<'_>; 2], hardware_id: &str) -> Diagn
     }
 }
 
-/// A `diagnostic_msgs/DiagnosticArray` at `stamp_ns`: one status per channel
-/// (`ins_health: east channel`, `ins_health: north channel`), `ins_health: inputs`
-/// (with the IMU and position inputs when they are configured), and with the coupled
-/// model `ins_health: coupled model`; last `ins_health: overall`, the channels combined.
+/// A `diagnostic_msgs/DiagnosticArray` at `stamp_ns`, statuses named
+/// `<prefix>: <task>` as diagnostic_updater names them (`prefix` the node's name): one
+/// per channel (`ins_health: east channel`, `ins_health: north channel`),
+/// `ins_health: inputs` (with the IMU and position inputs when they are configured),
+/// and with the coupled model `ins_health: coupled model`; last `ins_health: overall`,
+/// the channels combined. Values are one plain number, `true`/`false` or word per key,
+/// the unit in the key (`tau_w_s`, `sigma_w_lo_deg_h`).
 pub(crate) fn diagnostics_msg(
-    stamp_ns: i64,
+    (stamp_ns, prefix): (i64, &str),
     channels: &[ChannelStatus<'_>; 2],
     counters: &InputCounters,
     (optional, coupled): ([bool; 2], Option<&CoupledOutput>),
@@ -484,13 +588,13 @@ pub(crate) fn diagnostics_msg(
     let mut status: Vec<DiagnosticStatus> = channels
         .iter()
         .zip(crate::estimation::estimator::AXES)
-        .map(|(s, axis)| channel_status(axis, s, hardware_id))
+        .map(|(s, axis)| channel_status(prefix, axis, s, hardware_id))
         .collect();
-    status.push(inputs_status(counters, optional, hardware_id));
+    status.push(inputs_status(prefix, counters, optional, hardware_id));
     if let Some(c) = coupled {
-        status.push(coupled_status(c, hardware_id));
+        status.push(coupled_status(prefix, c, hardware_id));
     }
-    status.push(overall_status(channels, hardware_id));
+    status.push(overall_status(prefix, channels, hardware_id));
     DiagnosticArray {
         header: Header {
             stamp: Time::from_nanos(stamp_ns),
@@ -513,7 +617,10 @@ pub(crate) fn header(stamp_ns: i64, frame_id: &str) -> Header {
 
 /// A sample as a CDR message of type `ty`, the velocity expressed in `frame` (the
 /// simulator's samples are ENU). The covariance, where the type has one, is unknown
-/// (-1), as the simulator's aid noise is the estimator's `aid_velocity_sigma`.
+/// (-1), as the simulator's aid noise is the estimator's `aid_velocity_sigma`. An
+/// `Odometry` is written as its definition says, with the body axes those of `frame`
+/// (orientation the identity), so its twist in `child_frame_id` is the sample's
+/// velocity; `odometry_msg` writes one for a body with any attitude.
 ///
 /// # Errors
 /// [`msgs::CdrError`] if encoding fails.
@@ -558,12 +665,69 @@ pub fn encode_velocity(
             header: h,
             vector: linear,
         }),
-        VelocityMsgType::Odometry => msgs::encode_cdr(&Odometry {
-            header: h,
-            child_frame_id: "base_link".into(),
-            twist: twc,
-            ..Odometry::default()
-        }),
+        VelocityMsgType::Odometry => {
+            let v = nalgebra::Vector3::new(linear.x, linear.y, linear.z);
+            let mut m = odometry_msg(
+                s.stamp_ns,
+                (frame.as_str(), "base_link"),
+                &nalgebra::UnitQuaternion::identity(),
+                &v,
+                &nalgebra::Matrix3::zeros(),
+            );
+            m.twist.covariance = twc.covariance;
+            msgs::encode_cdr(&m)
+        }
+    }
+}
+
+/// A `nav_msgs/msg/Odometry` as a standard-conforming publisher writes it: the body's
+/// attitude `orientation` (body to the navigation frame `frame_id`) in
+/// `pose.pose.orientation`, and the navigation-frame velocity `v_nav` (m/s) and its 3x3
+/// covariance `cov_nav` (m^2/s^2) expressed in the body frame `child_frame_id`
+/// (`v_body = R^T v_nav`, `Sigma_body = R^T Sigma_nav R`); the angular part unknown.
+pub(crate) fn odometry_msg(
+    stamp_ns: i64,
+    (frame_id, child_frame_id): (&str, &str),
+    orientation: &nalgebra::UnitQuaternion<f64>,
+    v_nav: &nalgebra::Vector3<f64>,
+    cov_nav: &nalgebra::Matrix3<f64>,
+) -> Odometry {
+    let r = orientation.to_rotation_matrix().into_inner();
+    let v = r.transpose() * v_nav;
+    let c = r.transpose() * cov_nav * r;
+    let mut covariance = [0.0; 36];
+    for i in 0..3 {
+        for j in 0..3 {
+            covariance[6 * i + j] = c[(i, j)];
+        }
+        covariance[6 * (i + 3) + i + 3] = -1.0;
+    }
+    Odometry {
+        header: header(stamp_ns, frame_id),
+        child_frame_id: child_frame_id.to_string(),
+        pose: msgs::PoseWithCovariance {
+            pose: msgs::Pose {
+                orientation: msgs::Quaternion {
+                    x: orientation.i,
+                    y: orientation.j,
+                    z: orientation.k,
+                    w: orientation.w,
+                },
+                ..msgs::Pose::default()
+            },
+            ..msgs::PoseWithCovariance::default()
+        },
+        twist: TwistWithCovariance {
+            twist: Twist {
+                linear: Vector3 {
+                    x: v.x,
+                    y: v.y,
+                    z: v.z,
+                },
+                ..Twist::default()
+            },
+            covariance,
+        },
     }
 }
 
@@ -717,6 +881,7 @@ mod tests {
         let s = decode_velocity(
             VelocityMsgType::TwistStamped,
             Frame::Ned,
+            OdomTwistFrame::Child,
             &encode_cdr(&ts).unwrap(),
         )
         .unwrap();
@@ -740,6 +905,7 @@ mod tests {
         let s = decode_velocity(
             VelocityMsgType::TwistWithCovarianceStamped,
             Frame::Enu,
+            OdomTwistFrame::Child,
             &bytes,
         )
         .unwrap();
@@ -750,6 +916,7 @@ mod tests {
         let s = decode_velocity(
             VelocityMsgType::TwistWithCovarianceStamped,
             Frame::Enu,
+            OdomTwistFrame::Child,
             &bytes,
         )
         .unwrap();
@@ -761,12 +928,147 @@ mod tests {
         let s = decode_velocity(
             VelocityMsgType::Vector3Stamped,
             Frame::Enu,
+            OdomTwistFrame::Child,
             &encode_cdr(&v3).unwrap(),
         )
         .unwrap();
         assert_eq!(s.velocity, [1.0, 2.0, 3.0]);
-        let err =
-            decode_velocity(VelocityMsgType::Odometry, Frame::Enu, &[0, 1, 0, 0, 1]).unwrap_err();
+        let err = decode_velocity(
+            VelocityMsgType::Odometry,
+            Frame::Enu,
+            OdomTwistFrame::Child,
+            &[0, 1, 0, 0, 1],
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("nav_msgs/msg/Odometry"), "{err}");
+    }
+
+    /// A body turning at 0.3 rad/s and rocking in roll and pitch, its navigation-frame
+    /// velocity and covariance known (the truth), published as `Odometry` by a
+    /// standard-conforming encoder: the decoder returns the truth.
+    #[test]
+    fn odometry_twist_of_a_rotating_body_is_rotated_into_the_navigation_frame() {
+        use nalgebra::{Matrix3, UnitQuaternion, Vector3 as V3};
+        let truth_cov = Matrix3::new(0.04, 0.01, 0.0, 0.01, 0.09, 0.002, 0.0, 0.002, 0.25);
+        let mut max_err = 0.0_f64;
+        let mut max_body_gap = 0.0_f64;
+        for frame in [Frame::Enu, Frame::Ned] {
+            for k in 0..200 {
+                let t = f64::from(k) * 0.1;
+                let att = UnitQuaternion::from_euler_angles(
+                    0.2 * (0.5 * t).sin(),
+                    0.1 * (0.3 * t).cos(),
+                    0.3 * t,
+                );
+                let v = V3::new(10.0 * (0.05 * t).cos(), 5.0 * (0.07 * t).sin(), 0.5);
+                let m = odometry_msg(k.into(), ("odom", "base_link"), &att, &v, &truth_cov);
+                let bytes = encode_cdr(&m).unwrap();
+                let s = decode_velocity(
+                    VelocityMsgType::Odometry,
+                    frame,
+                    OdomTwistFrame::Child,
+                    &bytes,
+                )
+                .unwrap();
+                assert_eq!(s.frame, frame);
+                for i in 0..3 {
+                    max_err = max_err.max((s.velocity[i] - v[i]).abs());
+                }
+                let var = s.variance.unwrap();
+                max_err = max_err.max((var[0] - truth_cov[(0, 0)]).abs());
+                max_err = max_err.max((var[1] - truth_cov[(1, 1)]).abs());
+                // Read as a navigation-frame velocity, the body-frame twist is wrong.
+                let h = decode_velocity(
+                    VelocityMsgType::Odometry,
+                    frame,
+                    OdomTwistFrame::Header,
+                    &bytes,
+                )
+                .unwrap();
+                max_body_gap = max_body_gap.max((h.velocity[0] - v[0]).abs());
+            }
+        }
+        assert!(
+            max_err < 1e-12,
+            "rotated twist differs from the truth by {max_err}"
+        );
+        assert!(max_body_gap > 5.0, "{max_body_gap}");
+    }
+
+    /// `odom_twist_frame: header` takes the twist as it is, whatever the orientation; a
+    /// twist to rotate with no valid orientation is a decode error, not a guess.
+    #[test]
+    fn odometry_header_frame_and_invalid_orientation() {
+        use nalgebra::{Matrix3, UnitQuaternion, Vector3 as V3};
+        let v = V3::new(3.0, -4.0, 0.0);
+        let att = UnitQuaternion::from_euler_angles(0.0, 0.0, 1.0);
+        let mut m = odometry_msg(5, ("odom", "base_link"), &att, &v, &Matrix3::identity());
+        // A publisher that writes the navigation-frame velocity into the twist.
+        m.twist.twist.linear = Vector3 {
+            x: 3.0,
+            y: -4.0,
+            z: 0.0,
+        };
+        let bytes = encode_cdr(&m).unwrap();
+        let s = decode_velocity(
+            VelocityMsgType::Odometry,
+            Frame::Enu,
+            OdomTwistFrame::Header,
+            &bytes,
+        )
+        .unwrap();
+        assert_eq!(s.velocity, [3.0, -4.0, 0.0]);
+        m.pose.pose.orientation = msgs::Quaternion {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 0.0,
+        };
+        let bytes = encode_cdr(&m).unwrap();
+        let err = decode_velocity(
+            VelocityMsgType::Odometry,
+            Frame::Enu,
+            OdomTwistFrame::Child,
+            &bytes,
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("unit quaternion"), "{err}");
+        assert!(
+            decode_velocity(
+                VelocityMsgType::Odometry,
+                Frame::Enu,
+                OdomTwistFrame::Header,
+                &bytes
+            )
+            .is_ok()
+        );
+        // An unknown covariance (-1) stays unknown after the rotation.
+        let mut m = odometry_msg(5, ("odom", "base_link"), &att, &v, &Matrix3::identity());
+        m.twist.covariance[0] = -1.0;
+        let s = decode_velocity(
+            VelocityMsgType::Odometry,
+            Frame::Enu,
+            OdomTwistFrame::Child,
+            &encode_cdr(&m).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(s.variance, None);
+        assert!((s.velocity[0] - 3.0).abs() < 1e-12 && (s.velocity[1] + 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn header_frame_id_and_the_ned_suffix() {
+        let m = TwistStamped {
+            header: header(7, "odom_ned"),
+            twist: Twist::default(),
+        };
+        let bytes = encode_cdr(&m).unwrap();
+        assert_eq!(header_frame_id(&bytes), Some("odom_ned"));
+        assert!(frame_contradicts("odom_ned", Frame::Enu));
+        assert!(!frame_contradicts("odom_ned", Frame::Ned));
+        assert!(!frame_contradicts("odom", Frame::Enu));
+        assert_eq!(header_frame_id(&bytes[..14]), None);
+        let empty = encode_cdr(&TwistStamped::default()).unwrap();
+        assert_eq!(header_frame_id(&empty), Some(""));
     }
 }

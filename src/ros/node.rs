@@ -36,8 +36,8 @@ use crate::io::msgs::{
 };
 use crate::io::pipeline::{self, Pipeline};
 use crate::io::topics;
-use crate::params::{ParamError, Params, VelocityMsgType};
-use crate::ros::args::{RosArgs, RosArgsError};
+use crate::params::{ParamError, Params, RosValue, VelocityMsgType};
+use crate::ros::args::{ParamSource, RosArgs, RosArgsError};
 use crate::ros::discovery::{DiscoveryConfig, DiscoveryError};
 use crate::ros::{Clock, message_type_name};
 
@@ -136,18 +136,21 @@ impl NodeSetup {
     }
 }
 
-/// Parameters from the ROS arguments: defaults, each `--params-file`, each `-p`.
+/// Parameters from the ROS arguments: defaults, then each `--params-file` and `-p` that
+/// applies to the node, in command-line order.
 ///
 /// # Errors
 /// [`NodeError::Params`] naming the file or `-p` at fault.
 pub(crate) fn load_params(ros_args: &RosArgs) -> Result<Params, NodeError> {
     let fqn = ros_args.node_fqn(NODE_NAME);
     let mut params = Params::default();
-    for f in &ros_args.params_files {
-        params.apply_yaml_file(f, &fqn)?;
-    }
-    for (k, v) in &ros_args.params {
-        params.apply_override(k, v, "-p")?;
+    for source in ros_args.param_sources(&fqn) {
+        match source {
+            ParamSource::File(f) => params.apply_yaml_file(f, &fqn)?,
+            ParamSource::Override { name, value, .. } => {
+                params.apply_override(name, value, "-p")?;
+            }
+        }
     }
     params.validate()?;
     Ok(params)
@@ -156,7 +159,8 @@ pub(crate) fn load_params(ros_args: &RosArgs) -> Result<Params, NodeError> {
 /// Sets up `tracing` with RustDDS's `log` records bridged in. The filter is `RUST_LOG`
 /// when set, else the `--log-level` settings, else `info`; unless the filter names them,
 /// RustDDS is held at `error` (it warns about every same-host reader proxy it cannot
-/// route to yet) and ros2-client at `warn`.
+/// route to yet; its spurious `leave_multicast_group` error at shutdown is dropped) and
+/// ros2-client at `warn`.
 pub(crate) fn init_logging(ros_args: &RosArgs) {
     use tracing_subscriber::EnvFilter;
     let base = std::env::var("RUST_LOG")
@@ -165,12 +169,21 @@ pub(crate) fn init_logging(ros_args: &RosArgs) {
         .or_else(|| ros_args.log_filter())
         .unwrap_or_else(|| "info".into());
     let mut directives = Vec::new();
-    for (target, level) in [
-        ("rustdds", "error"),
-        ("ros2_client", "warn"),
-        ("ros2_client::distributions", "error"),
+    // RustDDS 0.15 leaves the multicast group when a UDP listener drops even if it never
+    // joined one (loopback only: no multicast), and logs the failure at error level at
+    // every clean shutdown; that `error!` is the only one in its module, whose warnings
+    // are held back anyway, so the module is silenced unless the filter names RustDDS.
+    for (target, level, unless) in [
+        ("rustdds", "error", "rustdds"),
+        ("rustdds::network::udp_listener", "off", "rustdds"),
+        ("ros2_client", "warn", "ros2_client"),
+        (
+            "ros2_client::distributions",
+            "error",
+            "ros2_client::distributions",
+        ),
     ] {
-        if !base.contains(target) {
+        if !base.contains(unless) {
             directives.push(format!("{target}={level}"));
         }
     }
@@ -179,11 +192,54 @@ pub(crate) fn init_logging(ros_args: &RosArgs) {
         .unwrap_or_else(|_| EnvFilter::new("info,rustdds=warn,ros2_client=warn"));
     // A second call (tests) keeps the first subscriber.
     // Colours only on a terminal: journald, log files and pipes get plain text.
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(filter)
+    use tracing_subscriber::{layer::SubscriberExt, util::SubscriberInitExt};
+    let fmt = tracing_subscriber::fmt::layer()
         .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()));
+    // The same filter for stderr and /rosout (which keeps INFO and above of it).
+    let _ = tracing_subscriber::registry()
+        .with(filter)
+        .with(fmt)
+        .with(crate::ros::rosout::RosoutLayer)
         .try_init();
+}
+
+/// Declares every parameter with its value and descriptor, read-only: `ros2 param
+/// list/get/describe/dump` show them all, `ros2 param set` is refused with the reason.
+fn declare_parameters(mut options: NodeOptions, params: &Params) -> NodeOptions {
+    use ros2_client::parameters::{NumericRange, ParameterDescriptor};
+    for p in crate::params::ros_parameters(params) {
+        let value = match p.value {
+            RosValue::Double(x) => ParameterValue::Double(x),
+            RosValue::Integer(n) => ParameterValue::Integer(n),
+            RosValue::Bool(b) => ParameterValue::Boolean(b),
+            RosValue::Str(s) => ParameterValue::String(s),
+        };
+        let range = match (p.float_range, p.integer_range) {
+            (Some((from_value, to_value)), _) => NumericRange::FloatingPointRange {
+                from_value,
+                to_value,
+                step: 0.0,
+            },
+            (None, Some((from_value, to_value))) => NumericRange::IntegerRange {
+                from_value,
+                to_value,
+                step: 1,
+            },
+            (None, None) => NumericRange::NotSpecified,
+        };
+        let descriptor = ParameterDescriptor {
+            name: p.key.to_owned(),
+            param_type: value.to_parameter_type(),
+            description: p.description,
+            additional_constraints: p.constraints,
+            read_only: true,
+            dynamic_typing: false,
+            range,
+        };
+        options = options.declare_parameter_with_descriptor(descriptor, value);
+    }
+    options
 }
 
 fn sensor_qos() -> QosProfile {
@@ -303,6 +359,36 @@ impl Outputs {
     }
 }
 
+/// The node's `/rosout` writer and logger name, publishing the queued records.
+struct Rosout {
+    writer: std::sync::Arc<Option<Publisher<ros2_client::log::Log>>>,
+    name: String,
+}
+
+impl Rosout {
+    /// Publishes what `tracing` queued since the last call (every [`TICK`]).
+    fn publish(&self) {
+        let Some(w) = self.writer.as_ref() else {
+            return;
+        };
+        for r in crate::ros::rosout::take() {
+            let log = ros2_client::log::Log {
+                stamp: ros2_client::builtin_interfaces::Time::from_nanos(r.stamp_ns),
+                level: r.level,
+                name: r.logger(&self.name),
+                msg: r.msg,
+                file: r.file,
+                function: String::new(),
+                line: r.line,
+            };
+            // Not logged through tracing: it would queue another record.
+            if let Err(e) = w.publish(log) {
+                eprintln!("rosout: publish failed: {e}");
+            }
+        }
+    }
+}
+
 /// Runs the node until SIGINT or SIGTERM. `make_pipeline` gets the final parameters.
 ///
 /// # Errors
@@ -355,10 +441,7 @@ where
                 reason: format!("{e:?}"),
             }
         })?;
-    let options = NodeOptions::new().enable_rosout(true).declare_parameter(
-        "use_sim_time",
-        ParameterValue::Boolean(params.io.use_sim_time),
-    );
+    let options = declare_parameters(NodeOptions::new().enable_rosout(true), &params);
     let mut node = context
         .new_node(node_name, options)
         .map_err(|e| NodeError::Dds(format!("node: {e:?}")))?;
@@ -446,6 +529,10 @@ where
     if let Some(c) = &clock_sub {
         streams.push(c.cdr_stream().map(|b| (usize::MAX, b)).boxed_local());
     }
+    let rosout = Rosout {
+        writer: ros2_client::RosoutRaw::rosout_writer(&node.logging_handle()),
+        name: ros_args.node_name(NODE_NAME).to_owned(),
+    };
     let mut tick = tokio::time::interval(TICK);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     tracing::info!(
@@ -487,6 +574,7 @@ where
             _ = tick.tick() => {
                 let out = pipeline.on_time(clock.now_ns());
                 outputs.publish(out).await;
+                rosout.publish();
             }
             _ = sigint.recv() => break "SIGINT",
             _ = sigterm.recv() => break "SIGTERM",
@@ -510,11 +598,15 @@ where
     }
     let out = pipeline.on_shutdown(clock.now_ns());
     outputs.publish(out).await;
+    rosout.publish();
     tokio::time::sleep(FLUSH).await;
     drop(streams);
     drop(outputs);
     drop(inputs);
     drop(clock_sub);
+    // The /rosout writer too, while the participant is alive (dropped after it, RustDDS
+    // logs an error: its writer removal channel is closed).
+    drop(rosout);
     // Dropping the node tells its spinner to stop; let the spinner drop its readers while
     // the participant is still alive (aborting it first made the node's drop log an
     // error: the spinner's stop channel was already closed).
@@ -562,13 +654,25 @@ pub struct LivePipeline {
 }
 
 impl LivePipeline {
-    /// The pipeline for `params`.
+    /// The pipeline for `params` of a node with the default name.
     ///
     /// # Errors
     /// [`ParamError`] when the parameters do not validate.
+    #[cfg(test)]
     pub(crate) fn new(params: &Params) -> Result<Self, ParamError> {
+        Self::named(params, NODE_NAME)
+    }
+
+    /// The pipeline for `params` of the node named `node_name` (after `__node`
+    /// remapping): the diagnostic statuses are named after it.
+    ///
+    /// # Errors
+    /// [`ParamError`] when the parameters do not validate.
+    pub(crate) fn named(params: &Params, node_name: &str) -> Result<Self, ParamError> {
+        let mut pipeline = Pipeline::new(params)?;
+        pipeline.set_node_name(node_name);
         Ok(LivePipeline {
-            pipeline: Pipeline::new(params)?,
+            pipeline,
             sim_time: params.io.use_sim_time,
             jump_ns: crate::estimation::units::s_to_ns(params.estimator.time_jump_reset).max(1),
             newest: None,

@@ -5,7 +5,8 @@ Cyclone publishes the first SECONDS of a bag's `/ins/velocity` and `/aid/velocit
 `/ins_health/state` (ins_health_msgs/msg/InsHealth) and `/diagnostics`
 (diagnostic_msgs/msg/DiagnosticArray) from the node, with every IDL type built at run
 time from `msg/msg/*.msg` and the bag's schemas (rosmsg_idl.py). What it sent is also
-written to an MCAP file and replayed with `ins-health replay`; the decoded live states
+written to an MCAP file and replayed with `ins-health replay`; the node's parameter
+services are called with rmw_cyclonedds's request header (param_services.py); the decoded live states
 must equal the replay's field by field (the replay output is decoded by
 mcap-ros2-support, an independent decoder). The diagnostics are checked against the
 states: names, hardware_id (set with `-p`), levels, counters, and the final status the
@@ -52,6 +53,7 @@ from cyclonedds.topic import Topic  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).parent))
 from rosmsg_idl import MsgTypes  # noqa: E402
+from param_services import check_parameters, check_rosout, rosout_reader  # noqa: E402
 
 failures: list[str] = []
 
@@ -158,11 +160,13 @@ def main() -> int:
         writers = {t: DataWriter(dp, Topic(dp, "rt" + t, types.idl(Twist)), qos=sensor) for t in VELOCITY_TOPICS}
         state_r = DataReader(dp, Topic(dp, "rt/ins_health/state", types.idl(State)), qos=reliable_in)
         diag_r = DataReader(dp, Topic(dp, "rt/diagnostics", types.idl(Diag)), qos=reliable_in)
-        live, diags = [], []
+        log_r = rosout_reader(dp)
+        live, diags, logs = [], [], []
 
         def drain():
             live.extend(s for s in state_r.take(N=1000) if isinstance(s, types.idl(State)))
             diags.extend(s for s in diag_r.take(N=1000) if isinstance(s, types.idl(Diag)))
+            logs.extend(r for r in log_r.take(N=1000) if hasattr(r, "msg"))
 
         # Discovery: wait until the node's readers have matched both writers.
         deadline = time.monotonic() + 20
@@ -175,6 +179,14 @@ def main() -> int:
             "the node's subscriptions matched Cyclone's writers",
         )
         time.sleep(1.0)  # and its writers our readers (SEDP both ways)
+        # Parameter services, called as rmw_cyclonedds does (16-byte request header).
+        check_parameters(dp, check, ROOT / "config" / "ins_health.yaml", {
+            "hardware_id": HARDWARE_ID,
+            "tau_w_nominal": 360.0,
+            "tau_w_cells": 13,
+            "use_sim_time": False,
+            "ins_frame": "enu",
+        })
 
         t_start, s_start = time.monotonic(), sent[0][2]
         for topic, _, stamp, _, m in sent:
@@ -264,14 +276,32 @@ def main() -> int:
             check(st.level == bytes([last.channels[k].level]) or st.level == last.channels[k].level,
                   f"final {axis} diagnostics level {st.level!r} = state level {last.channels[k].level}")
             values = {kv.key: kv.value for kv in st.values}
-            sigma = f"{last.channels[k].sigma_w / (3.141592653589793 / 180 / 3600):.4f}"
-            check(values.get("sigma_w [deg/h]") == sigma, f"final {axis} sigma_w {values.get('sigma_w [deg/h]')} deg/h = state {sigma}")
+            sigma = f"{last.channels[k].sigma_w / (3.141592653589793 / 180 / 3600):.6f}"
+            check(values.get("sigma_w_deg_h") == sigma, f"final {axis} sigma_w_deg_h {values.get('sigma_w_deg_h')} = state {sigma}")
+            for key in ("tau_w_s", "tau_w_lo_s", "tau_w_hi_s", "sigma_w_lo_deg_h", "sigma_w_hi_deg_h", "glr", "block_nis"):
+                try:
+                    float(values.get(key, "x"))
+                    ok = True
+                except ValueError:
+                    ok = False
+                check(ok, f"final {axis} {key} is a plain number ({values.get(key)!r})")
         inputs = {kv.key: kv.value for kv in fin["ins_health: inputs"].values}
-        check(inputs.get("INS accepted") == str(last.inputs.ins.accepted) or
-              abs(int(inputs.get("INS accepted", "-9")) - last.inputs.ins.accepted) <= 1,
-              f"final INS accepted {inputs.get('INS accepted')} = state {last.inputs.ins.accepted}")
-        check(inputs.get("aid accepted") == str(last.inputs.aid.accepted),
-              f"final aid accepted {inputs.get('aid accepted')} = state {last.inputs.aid.accepted}")
+        check(inputs.get("ins_accepted") == str(last.inputs.ins.accepted) or
+              abs(int(inputs.get("ins_accepted", "-9")) - last.inputs.ins.accepted) <= 1,
+              f"final ins_accepted {inputs.get('ins_accepted')} = state {last.inputs.ins.accepted}")
+        check(inputs.get("aid_accepted") == str(last.inputs.aid.accepted),
+              f"final aid_accepted {inputs.get('aid_accepted')} = state {last.inputs.aid.accepted}")
+
+    # /rosout: the start record and one record per channel level change of the states.
+    changes = []
+    for k, axis in enumerate(("east", "north")):
+        prev = 0
+        for s in live:
+            lv = s.channels[k].level
+            if lv != prev:
+                changes.append(f"{axis} channel: ")
+                prev = lv
+    check_rosout(logs, check, "ins_health", changes)
 
     if failures:
         print(f"{len(failures)} checks FAILED", flush=True)
