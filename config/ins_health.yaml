@@ -79,3 +79,8 @@
     imu_topic: ""                    # topic: The INS's sensor_msgs/msg/Imu with orientation (attitude and specific force); empty: none (the attitude and specific force then come from the INS velocity).
     imu_frame: enu                   # enu|ned: World frame of the IMU orientation: enu (REP 103) or ned.
     position_topic: ""               # topic: The INS's sensor_msgs/msg/NavSatFix (latitude, height); empty: none (site_latitude, site_height are used).
+
+    # --- unit ledger: evidence across flights per hardware_id (docs/ledger.md) ---
+    ledger_path: ""                  # path: SQLite file of the unit ledger (e.g. ~/.local/state/ins-health/ledger.sqlite); empty: off. The unit's earlier flights are the prior, this flight is written to it.
+    ledger_half_life: 0.0            # h: Half-life of the ledger's flights in flight hours (older flights count 0.5^(h / half-life)); 0: every flight counts fully.
+    ledger_period: 600.0             # s: Period of the node's ledger writes in message time (a power cut loses at most this); also written at shutdown.

@@ -5,9 +5,11 @@
 //! - [`replay`]: a bag through the pipeline into a results bag and a summary.
 //! - [`evaluate`]: the paper's experiment, Monte Carlo over simulated flights.
 //! - [`report`]: figures and an HTML page from a results bag.
+//! - [`ledger`]: the unit ledger's commands and `replay --ledger`.
 
 pub mod cli;
 pub mod evaluate;
+pub mod ledger;
 pub mod replay;
 pub mod report;
 pub mod simulate;

@@ -12,6 +12,8 @@
 //!   flags, the two-channel [`Estimator`] with its input alignment. No clock, no I/O,
 //!   no ROS: `push(sample) -> events`.
 //! - [`sim`]: truth simulators that feed the core (the paper's experiment).
+//! - [`ledger`]: the unit ledger across flights: the pure combination and trend test
+//!   ([`ledger::combine`](mod@ledger::combine)), and its SQLite storage.
 //! - [`params`]: the ROS 2 parameters-file layer: the parameter table, YAML reading,
 //!   validation with the file and key named, the topic and type parameters.
 //! - [`io`]: ROS messages (CDR), MCAP bags in rosbag2's conventions, the conversions
@@ -25,6 +27,7 @@
 pub mod app;
 pub mod estimation;
 pub mod io;
+pub mod ledger;
 pub mod params;
 pub mod ros;
 pub mod sim;

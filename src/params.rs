@@ -148,6 +148,17 @@ declare_params! {
         /// The INS's sensor_msgs/msg/NavSatFix (latitude, height); empty: none (site_latitude, site_height are used).
         position_topic: String = String::new();
         unit "topic", check Check::Name(names::check_optional_topic);
+
+        section "unit ledger: evidence across flights per hardware_id (docs/ledger.md)";
+        /// SQLite file of the unit ledger (e.g. ~/.local/state/ins-health/ledger.sqlite); empty: off. The unit's earlier flights are the prior, this flight is written to it.
+        ledger_path: String = String::new();
+        unit "path", check Any;
+        /// Half-life of the ledger's flights in flight hours (older flights count 0.5^(h / half-life)); 0: every flight counts fully.
+        ledger_half_life: f64 = 0.0;
+        unit "h", check Check::NonNegative;
+        /// Period of the node's ledger writes in message time (a power cut loses at most this); also written at shutdown.
+        ledger_period: f64 = 600.0;
+        unit "s", check Check::Positive;
     }
 }
 

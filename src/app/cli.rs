@@ -77,6 +77,71 @@ enum Command {
     /// Example: ins-health report out/replayed --output-dir out/report
     /// (then open out/report/index.html)
     Report(ReportArgs),
+    /// The unit ledger: a unit's flights, its combined identification and the trend
+    /// between flights (`show`), every flight as CSV or JSON (`export`), bags
+    /// replayed into it (`import`).
+    ///
+    /// Exit codes: 0 ok, 1 unreadable ledger or bag, or no such unit, 2 usage.
+    ///
+    /// Example: ins-health ledger show ins --ledger ledger.sqlite --json
+    Ledger(LedgerArgs),
+}
+
+#[derive(Debug, Args)]
+struct LedgerArgs {
+    #[command(subcommand)]
+    command: LedgerCommand,
+}
+
+#[derive(Debug, Subcommand)]
+enum LedgerCommand {
+    /// A unit's flights (per-flight and combined tau, sigma, q with their 95 %
+    /// intervals, the trend flag); --json: one object (SI units).
+    Show {
+        /// The unit (its hardware_id).
+        hardware_id: String,
+        /// Ledger file.
+        #[arg(long)]
+        ledger: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        /// Parameters file (ledger_half_life, false_alarms_per_hour).
+        #[arg(long)]
+        params_file: Option<PathBuf>,
+    },
+    /// Every flight of every unit: CSV (one line per flight and channel) or JSON
+    /// (with the surfaces, combinations and trends).
+    Export {
+        /// Ledger file.
+        #[arg(long)]
+        ledger: PathBuf,
+        /// Format.
+        #[arg(long, value_enum, default_value = "csv")]
+        format: ExportFormat,
+        /// Parameters file (ledger_half_life, false_alarms_per_hour).
+        #[arg(long)]
+        params_file: Option<PathBuf>,
+    },
+    /// Replays bags (each one flight of the unit named by hardware_id) into the
+    /// ledger, in the order given.
+    Import {
+        /// Bags (rosbag2 directories, `.mcap` files, or directories of them).
+        #[arg(required = true, num_args = 1..)]
+        bags: Vec<PathBuf>,
+        /// Ledger file (created if missing).
+        #[arg(long)]
+        ledger: PathBuf,
+        /// Parameters file (hardware_id, the estimator's).
+        #[arg(long)]
+        params_file: Option<PathBuf>,
+    },
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum ExportFormat {
+    Csv,
+    Json,
 }
 
 #[derive(Debug, Args)]
@@ -267,6 +332,10 @@ struct ReplayArgs {
     /// `ins-health report`.
     #[arg(long)]
     with_nominal: bool,
+    /// Unit ledger file (overrides ledger_path): the unit hardware_id's earlier
+    /// flights are the prior, the flight is written to it (one bag only).
+    #[arg(long)]
+    ledger: Option<PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -372,6 +441,81 @@ pub fn run(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
         Command::Play(a) => play_cmd(a),
         Command::Record(a) => record_cmd(a),
         Command::Report(a) => Ok(report_cmd(&a)),
+        Command::Ledger(a) => Ok(ledger_cmd(a)),
+    }
+}
+
+fn params_or_default(f: Option<&PathBuf>) -> Result<Params, ReplayError> {
+    match f {
+        Some(f) => Ok(Params::from_yaml_file(f, "ins_health")?),
+        None => Ok(Params::default()),
+    }
+}
+
+fn ledger_cmd(a: LedgerArgs) -> ExitCode {
+    use crate::app::ledger::{self as lg, LedgerCmdError};
+    let run = || -> Result<(), LedgerCmdError> {
+        match a.command {
+            LedgerCommand::Show {
+                hardware_id,
+                ledger,
+                json,
+                params_file,
+            } => {
+                let p = params_or_default(params_file.as_ref())?;
+                let h = lg::UnitHistory::load(
+                    &ledger,
+                    &hardware_id,
+                    p.io.ledger_half_life,
+                    p.estimator.false_alarms_per_hour,
+                )?;
+                if json {
+                    println!(
+                        "{}",
+                        serde_json::to_string_pretty(&h.to_json()).unwrap_or_default()
+                    );
+                } else {
+                    print!("{}", h.to_table());
+                }
+            }
+            LedgerCommand::Export {
+                ledger,
+                format,
+                params_file,
+            } => {
+                let p = params_or_default(params_file.as_ref())?;
+                match format {
+                    ExportFormat::Csv => print!("{}", lg::export_csv(&ledger)?),
+                    ExportFormat::Json => println!(
+                        "{}",
+                        serde_json::to_string_pretty(&lg::export_json(
+                            &ledger,
+                            p.io.ledger_half_life,
+                            p.estimator.false_alarms_per_hour
+                        )?)
+                        .unwrap_or_default()
+                    ),
+                }
+            }
+            LedgerCommand::Import {
+                bags,
+                ledger,
+                params_file,
+            } => {
+                let p = params_or_default(params_file.as_ref())?;
+                for line in lg::import(&bags, &p, &ledger)? {
+                    println!("{line}");
+                }
+            }
+        }
+        Ok(())
+    };
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
     }
 }
 
@@ -557,10 +701,22 @@ fn simulate_cmd(a: &SimulateArgs) -> Result<(), ReplayError> {
 fn replay_cmd(a: &ReplayArgs) -> Result<(), ReplayError> {
     let fleet =
         a.input.len() > 1 || a.jobs.is_some() || a.input.iter().any(|p| replay::is_fleet_dir(p));
+    let params = a.out.params()?;
+    let ledger = a.ledger.clone().or_else(|| {
+        (!params.io.ledger_path.is_empty()).then(|| PathBuf::from(&params.io.ledger_path))
+    });
+    if let Some(ledger) = ledger {
+        if fleet {
+            return Err(ReplayError::Usage(
+                "--ledger (ledger_path) takes one bag: use `ins-health ledger import BAGS...`"
+                    .into(),
+            ));
+        }
+        return replay_ledger_cmd(a, params, &ledger);
+    }
     if fleet {
         return fleet_cmd(a);
     }
-    let params = a.out.params()?;
     let summary = replay::replay(
         &a.input[0],
         &ReplayOptions {
@@ -581,6 +737,85 @@ fn replay_cmd(a: &ReplayArgs) -> Result<(), ReplayError> {
         println!("{text}");
     } else {
         print!("{summary}");
+    }
+    Ok(())
+}
+
+fn replay_ledger_cmd(
+    a: &ReplayArgs,
+    params: Params,
+    ledger: &std::path::Path,
+) -> Result<(), ReplayError> {
+    let opts = ReplayOptions {
+        params,
+        output: a.out.bag_output(),
+        progress: std::io::stderr().is_terminal(),
+        with_nominal: a.with_nominal,
+    };
+    let r = crate::app::ledger::replay_into_ledger(&a.input[0], &opts, ledger).map_err(
+        |e| match e {
+            crate::app::ledger::LedgerCmdError::Replay(e) => e,
+            e => ReplayError::NothingToProcess {
+                file: ledger.to_path_buf(),
+                reason: e.to_string(),
+            },
+        },
+    )?;
+    let unit = |c: &Option<crate::ledger::Combined>| {
+        c.as_ref().map(|c| {
+            serde_json::json!({
+                "tau_w": c.identification.tau, "tau_w_lo": c.identification.tau_lo,
+                "tau_w_hi": c.identification.tau_hi, "sigma_w": c.identification.sigma,
+                "sigma_w_lo": c.identification.sigma_lo, "sigma_w_hi": c.identification.sigma_hi,
+                "q_w": c.identification.q, "q_w_lo": c.identification.q_lo,
+                "q_w_hi": c.identification.q_hi, "hours": c.hours, "flights": c.flights,
+            })
+        })
+    };
+    let ledger_json = serde_json::json!({
+        "path": ledger,
+        "flight_id": r.written.as_ref().map(|f| f.flight_id.clone()),
+        "prior_flights": r.prior.iter().map(|p| p.as_ref().map_or(0, |p| p.flights)).max(),
+        "combined": {"east": unit(&r.combined[0]), "north": unit(&r.combined[1])},
+    });
+    if a.json {
+        for n in r.summary.bag_notes.iter().chain(&r.summary.decode_errors) {
+            eprintln!("warning: {n}");
+        }
+        let text = r
+            .summary
+            .to_json()
+            .map_err(|e| ReplayError::Usage(format!("cannot print the summary as JSON: {e}")))?;
+        let mut v: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| ReplayError::Usage(format!("cannot print the summary as JSON: {e}")))?;
+        v["ledger"] = ledger_json;
+        println!("{}", serde_json::to_string_pretty(&v).unwrap_or_default());
+    } else {
+        print!("{}", r.summary);
+        println!("ledger {}:", ledger.display());
+        match &r.written {
+            Some(f) => println!(
+                "  flight {} of {} written ({:.2} h)",
+                f.flight_id, f.hardware_id, f.aid_hours
+            ),
+            None => println!("  nothing written (no aid update)"),
+        }
+        for (k, name) in crate::ledger::CHANNELS.iter().enumerate() {
+            if let Some(c) = &r.combined[k] {
+                let id = &c.identification;
+                println!(
+                    "  unit {name}: {} flight(s), {:.2} h: tau_w {:.0} s [{:.0}, {:.0}], sigma_w {:.3} deg/h [{:.3}, {:.3}]",
+                    c.flights,
+                    c.hours,
+                    id.tau,
+                    id.tau_lo,
+                    id.tau_hi,
+                    id.sigma / DEG_PER_HOUR,
+                    id.sigma_lo / DEG_PER_HOUR,
+                    id.sigma_hi / DEG_PER_HOUR
+                );
+            }
+        }
     }
     Ok(())
 }

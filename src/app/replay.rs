@@ -126,7 +126,21 @@ pub struct ReplayOptions {
 /// missing, has another type or no messages (no output is written), or when no aid
 /// update could be made (the output is written); [`ReplayError::Write`].
 pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, ReplayError> {
-    replay_on(input, opts, true)
+    replay_on(input, opts, true, None)
+}
+
+/// [`replay`] of one flight of a unit with its ledger: the unit's earlier flights
+/// are the estimator's prior before the first message, and the flight's record is
+/// left in `session` at the end (the caller writes it).
+///
+/// # Errors
+/// As [`replay`].
+pub fn replay_with_ledger(
+    input: &Path,
+    opts: &ReplayOptions,
+    session: &mut crate::app::ledger::LedgerSession,
+) -> Result<ReplaySummary, ReplayError> {
+    replay_on(input, opts, true, Some(session))
 }
 
 /// [`replay`], with reading and writing on threads of their own or (`threaded`
@@ -135,8 +149,12 @@ pub(crate) fn replay_on(
     input: &Path,
     opts: &ReplayOptions,
     threaded: bool,
+    mut session: Option<&mut crate::app::ledger::LedgerSession>,
 ) -> Result<ReplaySummary, ReplayError> {
     let mut pipeline = Pipeline::new(&opts.params)?;
+    if let Some(s) = session.as_deref_mut() {
+        s.prior = pipeline.load_prior(&s.flights, s.flight_id.as_deref(), s.half_life_h);
+    }
     let stream = BagStream::open(input).map_err(ReplayError::Open)?;
     let bag_notes = reader_notes(&stream);
     check_input_topics(input, &stream, &pipeline, &opts.params, &bag_notes)?;
@@ -251,6 +269,9 @@ pub(crate) fn replay_on(
     summary.output = written.map_err(ReplayError::Write)?.mcap_path;
     summary.counters = *pipeline.estimator().counters();
     summary.channels = final_channels(&pipeline);
+    if let Some(s) = session {
+        s.record = pipeline.flight_record(&s.hardware_id, s.flight_id.as_deref());
+    }
     if summary.states == 0 {
         return Err(no_update(input, &summary));
     }

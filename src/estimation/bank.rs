@@ -517,6 +517,21 @@ impl Bank {
         self.grid().identify(|i, j| lc[i * ns + j])
     }
 
+    /// M6 on the cumulative log-likelihoods of column `c` plus a prior surface over
+    /// the grid cells (row-major over (tau, sigma); the length checked by the caller).
+    pub(crate) fn identify_with_prior(&self, c: usize, prior: &[f64]) -> Identification {
+        let ns = self.cfg.sigmas.len();
+        let lc = self.cells.lc(c);
+        self.grid()
+            .identify(|i, j| lc[i * ns + j] + prior.get(i * ns + j).copied().unwrap_or(0.0))
+    }
+
+    /// The cumulative log-likelihoods `L_c` of column `c` over the grid cells (the
+    /// nominal cell left out), row-major over (tau, sigma).
+    pub(crate) fn surface(&self, c: usize) -> Vec<f64> {
+        self.cells.lc(c)[..self.nominal_index()].to_vec()
+    }
+
     /// The edge test of column `c` on the windowed (forgetting) log-likelihoods, `id`
     /// its current identification.
     pub(crate) fn edge_test(&self, c: usize, id: &Identification) -> EdgeTest {

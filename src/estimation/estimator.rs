@@ -61,6 +61,8 @@ const NO_INNOVATION: Innovation = Innovation {
 struct Channel {
     monitor: Monitor,
     ident: Identification,
+    /// The unit's combined identification: this flight's surface plus the prior.
+    unit: Option<Identification>,
     level: Level,
     /// First message time seen, ns: STALE before any update counts from here.
     first_seen_ns: Option<i64>,
@@ -85,6 +87,21 @@ pub struct Estimator {
     aid_timeout_ns: i64,
     identify_ns: i64,
     default_r: f64,
+    /// Per channel, the unit's log-likelihood surface from earlier flights (the
+    /// ledger's combination), over the grid cells; kept across restarts.
+    priors: [Option<Vec<f64>>; 2],
+}
+
+/// A prior surface that does not fit the estimator's grid.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("prior surface for channel {channel} has {got} cells, the grid has {want}")]
+pub struct PriorMismatch {
+    /// Channel index (0 east, 1 north).
+    pub channel: usize,
+    /// Cells given.
+    pub got: usize,
+    /// Cells of the grid (`tau_w_cells x sigma_w_cells`).
+    pub want: usize,
 }
 
 impl BankConfig {
@@ -128,7 +145,58 @@ impl Estimator {
             identify_ns: s_to_ns(params.identify_period),
             default_r: params.aid_velocity_sigma * params.aid_velocity_sigma,
             params: params.clone(),
+            priors: [None, None],
         }
+    }
+
+    /// Loads channel `k`'s prior: the unit's cumulative log-likelihood surface from
+    /// earlier flights over the grid cells (row-major over (tau, sigma), the grid of
+    /// the parameters). From the next identification on, each channel's
+    /// [`ChannelOutput::unit`] is the identification on this flight's surface plus
+    /// the prior; the flight's own identification, GLR and flags are unchanged (they
+    /// mean "this flight's data"). Non-finite cells count as no evidence (0).
+    ///
+    /// # Errors
+    /// [`PriorMismatch`] when the length is not the grid's; nothing changes then.
+    pub fn set_prior(&mut self, k: usize, surface: &[f64]) -> Result<(), PriorMismatch> {
+        let want = self.params.tau_w_cells * self.params.sigma_w_cells;
+        if k >= 2 || surface.len() != want {
+            return Err(PriorMismatch {
+                channel: k,
+                got: surface.len(),
+                want,
+            });
+        }
+        let max = surface
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite())
+            .fold(f64::NEG_INFINITY, f64::max);
+        let max = if max.is_finite() { max } else { 0.0 };
+        self.priors[k] = Some(
+            surface
+                .iter()
+                .map(|v| if v.is_finite() { v - max } else { 0.0 })
+                .collect(),
+        );
+        self.channels[k].unit = Some(
+            self.filters
+                .identify_with_prior(k, self.priors[k].as_deref().unwrap_or(&[])),
+        );
+        Ok(())
+    }
+
+    /// Channel `k`'s cumulative log-likelihood surface of this flight's data over the
+    /// grid cells (row-major over (tau, sigma), `tau_w_cells x sigma_w_cells`; the
+    /// maximum subtracted from time to time: only differences mean anything). What the
+    /// unit ledger stores per flight.
+    pub fn surface(&self, k: usize) -> Vec<f64> {
+        self.filters.surface(k.min(1))
+    }
+
+    /// The parameters the estimator runs with.
+    pub fn params(&self) -> &EstimatorParams {
+        &self.params
     }
 
     /// Counters since start.
@@ -286,6 +354,11 @@ impl Estimator {
         self.filters = Filters::new(&self.filter_cfg, self.params.aid_latency);
         let channel = Channel::new(&self.filters, self.health_cfg);
         self.channels = [channel.clone(), channel];
+        for (k, prior) in self.priors.iter().enumerate() {
+            if let Some(prior) = prior {
+                self.channels[k].unit = Some(self.filters.identify_with_prior(k, prior));
+            }
+        }
         self.last_update_ns = None;
         self.next_identify_ns = i64::MIN;
     }
@@ -335,6 +408,9 @@ impl Estimator {
             );
             if identify {
                 ch.ident = self.filters.identify(k);
+                if let Some(prior) = &self.priors[k] {
+                    ch.unit = Some(self.filters.identify_with_prior(k, prior));
+                }
                 let edge = self.filters.edge_test(k, &ch.ident);
                 ch.monitor.on_identify(t, &edge);
             }
@@ -411,6 +487,7 @@ impl Channel {
         Self {
             monitor: Monitor::new(health_cfg),
             ident,
+            unit: None,
             level: Level::Ok,
             first_seen_ns: None,
         }
@@ -442,6 +519,7 @@ impl Channel {
             innovation_sigma: sel.s.sqrt(),
             updated,
             identification: self.ident,
+            unit: self.unit,
             nominal_tau: nominal.tau,
             nominal_sigma: nominal.sigma,
             glr: self.monitor.glr(),

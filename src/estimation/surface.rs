@@ -126,6 +126,12 @@ fn interpolated_max(f: impl Fn(usize) -> f64, n: usize) -> f64 {
     best + 0.5 * (c - a) * x + 0.5 * curvature * x * x
 }
 
+/// The largest value of the surface `l(i, j)` (`nt x ns` cells), refined between
+/// cells: the interpolated maximum over tau of the interpolated maxima over sigma.
+pub(crate) fn interpolated_peak(l: impl Fn(usize, usize) -> f64, nt: usize, ns: usize) -> f64 {
+    interpolated_max(|i| interpolated_max(|j| l(i, j), ns), nt)
+}
+
 /// The grid a surface is defined on.
 #[derive(Debug, Clone, Copy)]
 pub struct Grid<'a> {

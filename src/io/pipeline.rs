@@ -25,6 +25,7 @@ use crate::estimation::units::s_to_ns;
 use crate::io::convert::{self, ChannelStatus};
 use crate::io::msgs::{DiagnosticArray, InsHealth};
 use crate::io::topics::resolve_in_root;
+use crate::ledger::{self, Combined, FlightRecord, FlightTracker};
 use crate::params::{ParamError, Params, VelocityMsgType};
 
 /// Something the pipeline produced, in order.
@@ -70,6 +71,8 @@ pub struct Pipeline {
     reason_key: [Option<(Flags, Identification, Level)>; 2],
     reason_at_ns: [Option<i64>; 2],
     kept: Option<Vec<Update>>,
+    /// The flight's stamps, for the unit ledger.
+    flight: FlightTracker,
 }
 
 impl Pipeline {
@@ -100,6 +103,7 @@ impl Pipeline {
             reason_key: [None; 2],
             reason_at_ns: [None; 2],
             kept: None,
+            flight: FlightTracker::new(),
         })
     }
 
@@ -138,6 +142,30 @@ impl Pipeline {
     /// The estimator (read-only).
     pub fn estimator(&self) -> &Estimator {
         &self.estimator
+    }
+
+    /// Loads the unit's prior from its ledger flights (see [`ledger::load_prior`]):
+    /// the combination of `flights` on this estimator's grid, the flight `exclude`
+    /// left out, `half_life_h` flight hours of half-life (0: all count).
+    pub fn load_prior(
+        &mut self,
+        flights: &[FlightRecord],
+        exclude: Option<&str>,
+        half_life_h: f64,
+    ) -> [Option<Combined>; 2] {
+        ledger::load_prior(flights, &mut self.estimator, exclude, half_life_h)
+    }
+
+    /// This flight as the unit ledger stores it (`flight_id` `None`: the first
+    /// stamp); `None` before the first aid update.
+    pub fn flight_record(
+        &self,
+        hardware_id: &str,
+        flight_id: Option<&str>,
+    ) -> Option<FlightRecord> {
+        let last = self.last.as_deref()?;
+        self.flight
+            .record(&self.estimator, last, hardware_id, flight_id)
     }
 
     /// Thresholds quoted in reasons.
@@ -220,6 +248,7 @@ impl Pipeline {
     fn handle(&mut self, events: Vec<Event>, out: &mut Vec<Output>, time_ns: i64) {
         let mut changed = false;
         for e in events {
+            self.flight.observe(&e);
             match e {
                 Event::Update(u) => {
                     for k in 0..2 {

@@ -160,7 +160,7 @@ pub fn replay_fleet(
                 let t = Instant::now();
                 // Several workers are the parallelism: each replays on its own
                 // thread alone (no reader and writer threads).
-                let result = replay_on(input, &one, jobs == 1);
+                let result = replay_on(input, &one, jobs == 1, None);
                 FleetItem {
                     input: input.clone(),
                     output: output.clone(),

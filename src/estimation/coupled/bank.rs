@@ -349,6 +349,21 @@ impl CoupledBank {
         self.grid().identify(|i, j| self.lc[i * ns + j])
     }
 
+    /// M6 on the cumulative log-likelihoods plus a prior surface over the grid cells
+    /// (row-major over (tau, sigma)).
+    pub fn identify_with_prior(&self, prior: &[f64]) -> Identification {
+        let ns = self.cfg.sigmas.len();
+        self.grid()
+            .identify(|i, j| self.lc[i * ns + j] + prior.get(i * ns + j).copied().unwrap_or(0.0))
+    }
+
+    /// The cumulative log-likelihoods `L_c` over the grid cells (the nominal cell left
+    /// out), row-major over (tau, sigma).
+    pub fn surface(&self) -> Vec<f64> {
+        let n = self.cfg.taus.len() * self.cfg.sigmas.len();
+        self.lc[..n].to_vec()
+    }
+
     /// The edge test on the windowed (forgetting) log-likelihoods, `id` the current
     /// identification.
     pub fn edge_test(&self, id: &Identification) -> EdgeTest {

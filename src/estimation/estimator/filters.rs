@@ -188,6 +188,29 @@ impl Filters {
         }
     }
 
+    /// M6 for channel `k` on its cumulative log-likelihoods plus `prior` (grid cells,
+    /// row-major over (tau, sigma)).
+    pub(super) fn identify_with_prior(&self, k: usize, prior: &[f64]) -> Identification {
+        match self {
+            Filters::Paper(b) => {
+                let (bank, c) = b.get(k);
+                bank.identify_with_prior(c, prior)
+            }
+            Filters::Coupled(c) => c.bank.identify_with_prior(prior),
+        }
+    }
+
+    /// Channel `k`'s cumulative log-likelihood surface over the grid cells.
+    pub(super) fn surface(&self, k: usize) -> Vec<f64> {
+        match self {
+            Filters::Paper(b) => {
+                let (bank, c) = b.get(k);
+                bank.surface(c)
+            }
+            Filters::Coupled(c) => c.bank.surface(),
+        }
+    }
+
     /// Both channels' estimates, and the coupled model's extra outputs.
     pub(super) fn views(&self) -> ([ChannelView; 2], Option<CoupledOutput>) {
         match self {

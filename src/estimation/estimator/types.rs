@@ -296,6 +296,9 @@ pub struct ChannelOutput {
     pub updated: bool,
     /// Identified model and interval.
     pub identification: Identification,
+    /// The unit's combined identification (this flight's data plus the prior from the
+    /// unit ledger, [`crate::Estimator::set_prior`]); `None` without a prior.
+    pub unit: Option<Identification>,
     /// The nominal (a-priori) model.
     pub nominal_tau: f64,
     /// The nominal sigma, rad/s.

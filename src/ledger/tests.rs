@@ -1,0 +1,158 @@
+use super::*;
+use crate::estimation::params::EstimatorParams;
+
+fn grid() -> GridDef {
+    GridDef::from_params(&EstimatorParams::default())
+}
+
+/// A quadratic surface in (ln tau, ln sigma) peaking at `(tau, sigma)` with
+/// curvature `k` per ln-unit squared (a flight's worth of information).
+fn surface(g: &GridDef, tau: f64, sigma: f64, k: f64) -> Vec<f64> {
+    let (taus, sigmas) = (g.taus(), g.sigmas());
+    taus.iter()
+        .flat_map(|t| {
+            sigmas.iter().map(move |s| {
+                let (a, b) = ((t / tau).ln(), (s / sigma).ln());
+                -0.5 * k * (a * a + b * b)
+            })
+        })
+        .collect()
+}
+
+fn flight(id: &str, start_ns: i64, s: Vec<f64>) -> FlightRecord {
+    let g = grid();
+    let ident = g.identify(&s).unwrap_or_else(|| panic!("identify"));
+    FlightRecord {
+        hardware_id: "unit-1".into(),
+        flight_id: id.into(),
+        start_ns,
+        end_ns: start_ns + 1,
+        aid_hours: 6.0,
+        grid: g,
+        channels: CHANNELS
+            .iter()
+            .map(|c| ChannelRecord {
+                channel: (*c).into(),
+                surface: s.clone(),
+                identification: ident,
+                flags: serde_json::json!({"model_mismatch": false}),
+                alarms: serde_json::json!({}),
+            })
+            .collect(),
+        counters: serde_json::json!({"resets": 0}),
+        software_version: "test".into(),
+        params_digest: "d".into(),
+    }
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("ins-health-ledger-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+    dir.join("ledger.sqlite")
+}
+
+#[test]
+fn flights_round_trip_and_a_flight_written_twice_is_stored_once() {
+    let path = tmp("roundtrip");
+    let g = grid();
+    let mut l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
+    let a = flight("a", 10, surface(&g, 3600.0, 4.8e-6, 2.0));
+    let b = flight("b", 20, surface(&g, 1800.0, 4.8e-6, 2.0));
+    l.write_flight(&b).unwrap_or_else(|e| panic!("{e}"));
+    l.write_flight(&a).unwrap_or_else(|e| panic!("{e}"));
+    l.write_flight(&a).unwrap_or_else(|e| panic!("{e}"));
+    let got = l.flights("unit-1").unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(got.len(), 2);
+    assert_eq!(got[0], a, "in start order, field for field");
+    assert_eq!(got[1].flight_id, "b");
+    assert_eq!(l.units().unwrap_or_default(), vec!["unit-1".to_string()]);
+    assert!(l.flights("other").unwrap_or_default().is_empty());
+    assert_eq!(l.integrity_check().unwrap_or_default(), "ok");
+}
+
+#[test]
+fn an_older_file_is_migrated_and_a_newer_one_refused() {
+    let path = tmp("versions");
+    {
+        let l = Ledger::open_at_version(&path, 1).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(l.schema_version().unwrap_or(-1), 1);
+    }
+    let mut l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(l.schema_version().unwrap_or(-1), sqlite::SCHEMA_VERSION);
+    let g = grid();
+    l.write_flight(&flight("a", 1, surface(&g, 3600.0, 4.8e-6, 1.0)))
+        .unwrap_or_else(|e| panic!("{e}"));
+    drop(l);
+    let conn = rusqlite::Connection::open(&path).unwrap_or_else(|e| panic!("{e}"));
+    conn.execute("UPDATE schema_version SET version = 99", [])
+        .unwrap_or_else(|e| panic!("{e}"));
+    drop(conn);
+    let err = Ledger::open(&path).map(|_| ()).unwrap_err();
+    assert!(matches!(err, LedgerError::Newer { found: 99, .. }), "{err}");
+    assert!(err.to_string().contains("newer"), "{err}");
+}
+
+#[test]
+fn a_corrupt_file_is_a_clear_error() {
+    let path = tmp("corrupt");
+    std::fs::write(&path, vec![0x5a_u8; 8192]).unwrap_or_else(|e| panic!("{e}"));
+    let err = Ledger::open(&path).map(|_| ()).unwrap_err();
+    let text = err.to_string();
+    assert!(
+        text.contains("ledger.sqlite") && text.contains("not a database"),
+        "{text}"
+    );
+}
+
+#[test]
+fn the_combination_is_the_sum_and_another_grid_is_skipped() {
+    let g = grid();
+    // Two flights peaking apart: the sum peaks between them, and is sharper.
+    let a = flight("a", 1, surface(&g, 2000.0, 4.8e-6, 1.0));
+    let b = flight("b", 2, surface(&g, 6000.0, 4.8e-6, 1.0));
+    let mut c = flight("c", 3, surface(&g, 600.0, 4.8e-6, 1.0));
+    c.grid.tau_max *= 2.0;
+    let one = combine(std::slice::from_ref(&a), "east", &g, 0.0).unwrap_or_else(|| panic!());
+    let both = combine(&[a.clone(), b.clone(), c], "east", &g, 0.0).unwrap_or_else(|| panic!());
+    assert_eq!(both.flights, 2);
+    assert_eq!(both.hours, 12.0);
+    assert_eq!(both.skipped.len(), 1);
+    assert_eq!(both.skipped[0].flight_id, "c");
+    let mid = (2000.0_f64 * 6000.0).sqrt();
+    assert!(
+        (both.identification.tau / mid).ln().abs() < 0.2,
+        "{:?}",
+        both.identification
+    );
+    let width = |i: &Identification| (i.sigma_hi / i.sigma_lo).ln();
+    assert!(width(&both.identification) < width(&one.identification));
+    // With a short half-life the later flight dominates.
+    let recent = combine(&[a, b], "east", &g, 0.5).unwrap_or_else(|| panic!());
+    assert!(
+        recent.identification.tau > 4000.0,
+        "{:?}",
+        recent.identification
+    );
+    assert!(combine(&[], "east", &g, 0.0).is_none());
+}
+
+#[test]
+fn the_trend_test_flags_the_flight_that_changed() {
+    let g = grid();
+    // Information of a 6 h flight: sharp enough that a factor 2 in sigma is seen.
+    let k = 60.0;
+    let mut flights: Vec<FlightRecord> = (0..4)
+        .map(|i| flight(&format!("f{i}"), i, surface(&g, 3600.0, 4.8e-6, k)))
+        .collect();
+    let stable = trend(&flights, "east", 1e-3);
+    assert_eq!(stable.changed_at, None, "{stable:?}");
+    assert_eq!(stable.tests.len(), 3);
+    flights.push(flight("f4", 4, surface(&g, 3600.0, 9.6e-6, k)));
+    flights.push(flight("f5", 5, surface(&g, 3600.0, 9.6e-6, k)));
+    let changed = trend(&flights, "east", 1e-3);
+    assert_eq!(changed.changed_at.as_deref(), Some("f4"), "{changed:?}");
+    assert!(changed.tests[3].statistic > changed.tests[3].threshold);
+    // The threshold: chi-square(2) at 0.006.
+    assert!((trend_threshold(1e-3, 6.0) - 10.23).abs() < 0.01);
+}
