@@ -354,6 +354,19 @@ fn channel_status(axis: &str, s: &ChannelStatus<'_>, hardware_id: &str) -> Diagn
                 format!("{}", s.thresholds.budget),
             ),
         ]);
+        // The unit's combined identification (this flight plus the ledger's prior),
+        // plain numbers: present only with a unit ledger.
+        if let Some(u) = &o.unit {
+            values.extend([
+                kv("unit_tau_w_s", format!("{:.1}", u.tau)),
+                kv("unit_tau_w_lo_s", format!("{:.1}", u.tau_lo)),
+                kv("unit_tau_w_hi_s", format!("{:.1}", u.tau_hi)),
+                kv("unit_sigma_w_deg_h", format!("{:.5}", dh(u.sigma))),
+                kv("unit_sigma_w_lo_deg_h", format!("{:.5}", dh(u.sigma_lo))),
+                kv("unit_sigma_w_hi_deg_h", format!("{:.5}", dh(u.sigma_hi))),
+                kv("unit_q_w_rad2_s3", format!("{:e}", u.q)),
+            ]);
+        }
     }
     DiagnosticStatus {
         level: s.level.as_u8(),

@@ -559,6 +559,101 @@ pub struct LivePipeline {
     jump_ns: i64,
     /// Newest input stamp, and the node time (wall or sim) at which it arrived.
     newest: Option<(i64, i64)>,
+    /// The unit ledger (`ledger_path`), when one is configured.
+    ledger: Option<NodeLedger>,
+}
+
+/// The node's unit ledger: the prior loaded at start, the flight written every
+/// `ledger_period` of message time and at shutdown. A ledger that cannot be opened or
+/// written is reported (WARN status `ins_health: ledger` in every `/diagnostics`)
+/// and the node runs on without it: nothing else is lost.
+#[derive(Debug)]
+struct NodeLedger {
+    file: Option<crate::ledger::Ledger>,
+    hardware_id: String,
+    period_ns: i64,
+    next_write_ns: Option<i64>,
+    /// The last problem, for `/diagnostics`.
+    problem: Option<String>,
+    /// Flights of the unit in the prior.
+    prior_flights: usize,
+}
+
+impl NodeLedger {
+    fn open(params: &Params, pipeline: &mut Pipeline) -> Option<Self> {
+        let io = &params.io;
+        if io.ledger_path.is_empty() {
+            return None;
+        }
+        let mut l = NodeLedger {
+            file: None,
+            hardware_id: io.hardware_id.clone(),
+            period_ns: crate::estimation::units::s_to_ns(io.ledger_period).max(1),
+            next_write_ns: None,
+            problem: None,
+            prior_flights: 0,
+        };
+        let opened = crate::ledger::Ledger::open(std::path::Path::new(&io.ledger_path))
+            .and_then(|f| f.flights(&io.hardware_id).map(|fl| (f, fl)));
+        match opened {
+            Ok((file, flights)) => {
+                let prior = pipeline.load_prior(&flights, None, io.ledger_half_life);
+                l.prior_flights = prior.iter().flatten().map(|c| c.flights).max().unwrap_or(0);
+                tracing::info!(
+                    "ledger {}: unit {} has {} earlier flight(s) in the prior",
+                    io.ledger_path,
+                    io.hardware_id,
+                    l.prior_flights
+                );
+                l.file = Some(file);
+            }
+            Err(e) => {
+                tracing::warn!("{e}; running without the unit's prior and ledger");
+                l.problem = Some(format!("{e}; running without the unit's prior and ledger"));
+            }
+        }
+        Some(l)
+    }
+
+    /// Writes the flight when due (`force`: now).
+    fn write(&mut self, pipeline: &Pipeline, now_ns: i64, force: bool) {
+        let due = force || self.next_write_ns.is_none_or(|t| now_ns >= t);
+        if !due {
+            return;
+        }
+        let Some(file) = &mut self.file else { return };
+        let Some(record) = pipeline.flight_record(&self.hardware_id, None) else {
+            return;
+        };
+        self.next_write_ns = Some(now_ns.saturating_add(self.period_ns));
+        match file.write_flight(&record) {
+            Ok(()) => self.problem = None,
+            Err(e) => {
+                tracing::warn!("{e}");
+                self.problem = Some(format!("cannot write the flight: {e}"));
+            }
+        }
+    }
+
+    fn status(&self) -> msgs::DiagnosticStatus {
+        let (level, message) = match &self.problem {
+            Some(p) => (msgs::DiagnosticStatus::WARN, p.clone()),
+            None => (
+                msgs::DiagnosticStatus::OK,
+                format!("{} earlier flight(s) in the prior", self.prior_flights),
+            ),
+        };
+        msgs::DiagnosticStatus {
+            level,
+            name: "ins_health: ledger".into(),
+            message,
+            hardware_id: self.hardware_id.clone(),
+            values: vec![msgs::KeyValue {
+                key: "prior_flights".into(),
+                value: self.prior_flights.to_string(),
+            }],
+        }
+    }
 }
 
 impl LivePipeline {
@@ -567,11 +662,14 @@ impl LivePipeline {
     /// # Errors
     /// [`ParamError`] when the parameters do not validate.
     pub(crate) fn new(params: &Params) -> Result<Self, ParamError> {
+        let mut pipeline = Pipeline::new(params)?;
+        let ledger = NodeLedger::open(params, &mut pipeline);
         Ok(LivePipeline {
-            pipeline: Pipeline::new(params)?,
+            pipeline,
             sim_time: params.io.use_sim_time,
             jump_ns: crate::estimation::units::s_to_ns(params.estimator.time_jump_reset).max(1),
             newest: None,
+            ledger,
         })
     }
 
@@ -590,7 +688,12 @@ impl LivePipeline {
         for o in outputs {
             match o {
                 pipeline::Output::State(h) => out.push(Output::State(h)),
-                pipeline::Output::Diagnostics(d) => out.push(Output::Diagnostics(d)),
+                pipeline::Output::Diagnostics(mut d) => {
+                    if let Some(l) = &self.ledger {
+                        d.status.push(l.status());
+                    }
+                    out.push(Output::Diagnostics(d));
+                }
                 pipeline::Output::Event(Event::LevelChanged {
                     channel,
                     from,
@@ -649,6 +752,9 @@ impl NodePipeline for LivePipeline {
         // An undecodable message still counts, at the newest stamp (or the node's time).
         let t = self.newest.map_or(time_ns, |(n, _)| n);
         let out = self.pipeline.on_message(topic, t, cdr);
+        if let Some(l) = &mut self.ledger {
+            l.write(&self.pipeline, t, false);
+        }
         self.convert(out)
     }
 
@@ -667,7 +773,13 @@ impl NodePipeline for LivePipeline {
             .stamp_time(now_ns)
             .or(self.newest.map(|(n, _)| n))
             .unwrap_or(now_ns);
+        if let Some(l) = &mut self.ledger {
+            l.write(&self.pipeline, t, true);
+        }
         let mut d = self.pipeline.diagnostics(t);
+        if let Some(l) = &self.ledger {
+            d.status.push(l.status());
+        }
         for s in &mut d.status {
             s.message.push_str(" (node shutting down)");
         }

@@ -1,0 +1,577 @@
+//! The unit ledger across flights (issue 15): identification from many flights of
+//! one unit, the prior of a known unit, the trend between flights, the cost, and the
+//! fault cases of the SQLite file.
+//!
+//! The long scenarios drive the sans-I/O estimator directly (no bags) and are
+//! `#[ignore]`d: `cargo test --release --test ledger -- --ignored --nocapture`
+//! (`.ci/run` does, with fewer units). `INS_HEALTH_FULL=1` runs the README's figures:
+//! 20 units x 8 flights x 6 h for the identification, 25 units (200 flights) for the
+//! false trend flags, 10 units for the trend.
+
+mod common;
+
+use std::path::Path;
+
+use ins_health::estimation::model::GyroModel;
+use ins_health::estimation::units::DEG_PER_HOUR;
+use ins_health::ledger::{
+    CHANNELS, FlightRecord, FlightTracker, GridDef, Ledger, combine, trend, trend_threshold,
+};
+use ins_health::sim::{SimConfig, Simulator};
+use ins_health::{Estimator, EstimatorParams, Event, Update};
+use rayon::prelude::*;
+
+const TRUTH: GyroModel = GyroModel {
+    tau: 3600.0,
+    sigma: DEG_PER_HOUR,
+};
+const FLIGHT_HOURS: f64 = 6.0;
+/// Stamps of flight `f` of a unit start this far apart (a day).
+const FLIGHT_SPACING_NS: i64 = 86_400_000_000_000;
+
+fn full() -> bool {
+    std::env::var_os("INS_HEALTH_FULL").is_some()
+}
+
+/// One simulated flight of a unit, `hours` long, its truth `gyro`, INS at the aid's
+/// 10 Hz (the estimator interpolates nothing then; the physics is the paper's). With
+/// `prior` the unit's earlier flights are loaded first; `check` sees every update.
+fn fly(
+    unit: u64,
+    flight: u64,
+    hours: f64,
+    gyro: GyroModel,
+    prior: &[FlightRecord],
+    mut check: impl FnMut(&Update),
+) -> FlightRecord {
+    let params = EstimatorParams::default();
+    let mut est = Estimator::new(&params);
+    if !prior.is_empty() {
+        let loaded = ins_health::ledger::load_prior(prior, &mut est, None, 0.0);
+        assert!(loaded.iter().all(Option::is_some), "prior not loaded");
+    }
+    let mut sim = SimConfig::paper(hours * 3600.0, 1_000_003 * unit + 7919 * flight + 11);
+    sim.ins_rate = 10.0;
+    sim.gyro = gyro;
+    sim.start_ns += flight as i64 * FLIGHT_SPACING_NS;
+    let mut tracker = FlightTracker::new();
+    let mut last = None;
+    for ev in Simulator::new(sim) {
+        for e in est.push(ev.input()) {
+            tracker.observe(&e);
+            if let Event::Update(u) = e {
+                check(&u);
+                last = Some(u);
+            }
+        }
+    }
+    let last = last.unwrap_or_else(|| panic!("no update in flight {flight} of unit {unit}"));
+    tracker
+        .record(&est, &last, &format!("unit-{unit}"), None)
+        .unwrap_or_else(|| panic!("no record"))
+}
+
+fn ln_ratio(a: f64, b: f64) -> f64 {
+    (a / b).ln()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+fn grid() -> GridDef {
+    GridDef::from_params(&EstimatorParams::default())
+}
+
+/// The units' flights, in parallel over the units.
+fn fly_units(
+    units: u64,
+    flights: u64,
+    gyro_of: impl Fn(u64) -> GyroModel + Sync,
+) -> Vec<Vec<FlightRecord>> {
+    (0..units)
+        .into_par_iter()
+        .map(|u| {
+            (0..flights)
+                .map(|f| fly(u, f, FLIGHT_HOURS, gyro_of(f), &[], |_| {}))
+                .collect()
+        })
+        .collect()
+}
+
+#[test]
+#[ignore = "long: 48-1200 flight hours; run in release"]
+fn identification_across_flights_and_no_false_trend_over_stable_flights() {
+    let t0 = std::time::Instant::now();
+    // Identification: 20 units (CI 6); false trends: 25 units, 200 flights (CI 6).
+    let (units, trend_units) = if full() { (20, 25) } else { (6, 6) };
+    let all = fly_units(units.max(trend_units), 8, |_| TRUTH);
+    let flown = t0.elapsed().as_secs_f64();
+    // Through the SQLite ledger and back: what is combined is what was stored.
+    let dir = common::scratch("identification");
+    let path = dir.join("ledger.sqlite");
+    let mut ledger = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
+    for f in all.iter().flatten() {
+        ledger.write_flight(f).unwrap_or_else(|e| panic!("{e}"));
+    }
+    let g = grid();
+    println!(
+        "{} units x 8 flights x {FLIGHT_HOURS} h flown in {flown:.1} s; truth tau {} s, sigma 1 deg/h",
+        all.len(),
+        TRUTH.tau
+    );
+    println!(
+        "| flights | hours | median abs ln(tau/tau0) | median abs ln(sigma/sigma0) | median 95 % width ln(tau_hi/tau_lo) | ln(sigma_hi/sigma_lo) | holds the truth | tau within +-25 % |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    let mut last_row = (0.0, 0.0, 0usize, 0usize);
+    for n in [1usize, 2, 4, 8] {
+        let (mut et, mut es, mut wt, mut ws) = (vec![], vec![], vec![], vec![]);
+        let (mut holds, mut within, mut total) = (0, 0, 0);
+        for u in 0..units as usize {
+            let flights = ledger
+                .flights(&format!("unit-{u}"))
+                .unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(flights.len(), 8);
+            assert_eq!(
+                flights[..n],
+                all[u][..n],
+                "the ledger gives back what was written"
+            );
+            for ch in CHANNELS {
+                let c = combine(&flights[..n], ch, &g, 0.0).unwrap_or_else(|| panic!("combine"));
+                let id = c.identification;
+                et.push(ln_ratio(id.tau, TRUTH.tau).abs());
+                es.push(ln_ratio(id.sigma, TRUTH.sigma).abs());
+                wt.push(ln_ratio(id.tau_hi, id.tau_lo));
+                ws.push(ln_ratio(id.sigma_hi, id.sigma_lo));
+                let inside = id.tau_lo <= TRUTH.tau
+                    && TRUTH.tau <= id.tau_hi
+                    && id.sigma_lo <= TRUTH.sigma
+                    && TRUTH.sigma <= id.sigma_hi;
+                holds += usize::from(inside);
+                within += usize::from((id.tau / TRUTH.tau - 1.0).abs() <= 0.25);
+                total += 1;
+            }
+        }
+        let row = (median(et.clone()), median(es.clone()), holds, within);
+        println!(
+            "| {n} | {} | {:.3} | {:.3} | {:.2} | {:.2} | {holds}/{total} | {within}/{total} |",
+            n as f64 * FLIGHT_HOURS,
+            row.0,
+            row.1,
+            median(wt),
+            median(ws),
+        );
+        last_row = row;
+    }
+    // The bars, over channel-units (each channel of a unit is its own unit of the
+    // physics: its own drift and noise). 20 units = 40 channel-units; 18 of 20 is 90 %.
+    let channel_units = 2 * units as usize;
+    let (tau_err, sigma_err, holds, within) = last_row;
+    println!(
+        "after 8 flights: median |ln tau ratio| {tau_err:.3} (bar 0.20), median |ln sigma ratio| {sigma_err:.3} (bar 0.12), 95 % interval holds the truth in {holds}/{channel_units} (bar 90 %), tau within +-25 % in {within}/{channel_units}"
+    );
+    assert!(
+        tau_err <= 0.20,
+        "median |ln(tau_hat/tau)| {tau_err:.3} > 0.20"
+    );
+    assert!(
+        sigma_err <= 0.12,
+        "median |ln(sigma_hat/sigma)| {sigma_err:.3} > 0.12"
+    );
+    assert!(
+        holds * 10 >= channel_units * 9,
+        "the interval holds the truth in {holds}/{channel_units} < 90 %"
+    );
+
+    // No false trend over stable flights: every flight tested against the ones
+    // before it, each channel; the count against the budget's 99 % Poisson quantile.
+    let budget = EstimatorParams::default().false_alarms_per_hour;
+    let (mut flags, mut expected, mut tests, mut largest) = (0u64, 0.0, 0, 0.0_f64);
+    for u in 0..trend_units as usize {
+        for ch in CHANNELS {
+            let t = trend(&all[u], ch, budget);
+            for test in &t.tests {
+                tests += 1;
+                expected += budget * FLIGHT_HOURS;
+                largest = largest.max(test.statistic - test.threshold);
+                flags += u64::from(test.statistic > test.threshold);
+            }
+        }
+    }
+    let allowed = common::poisson_quantile_99(expected);
+    println!(
+        "false trend flags over {} stable flights: {flags} in {tests} tests (expected {expected:.2} at {budget}/h x {FLIGHT_HOURS} h, 99 % quantile {allowed}); threshold {:.2}; largest statistic - threshold {largest:.2}",
+        trend_units * 8,
+        trend_threshold(budget, FLIGHT_HOURS)
+    );
+    assert!(flags <= allowed, "{flags} false trend flags > {allowed}");
+    println!("total {:.1} s", t0.elapsed().as_secs_f64());
+}
+
+#[test]
+#[ignore = "long: 360 flight hours (CI 108); run in release"]
+fn a_drift_that_doubles_is_flagged_by_the_flight_that_changed() {
+    let t0 = std::time::Instant::now();
+    let units = if full() { 10 } else { 3 };
+    // sigma doubles from flight 5 (index 4) on.
+    let doubled = GyroModel {
+        tau: TRUTH.tau,
+        sigma: 2.0 * TRUTH.sigma,
+    };
+    let all = fly_units(units, 6, |f| if f >= 4 { doubled } else { TRUTH });
+    let budget = EstimatorParams::default().false_alarms_per_hour;
+    let mut caught = 0;
+    for (u, flights) in all.iter().enumerate() {
+        let at: Vec<Option<String>> = CHANNELS
+            .iter()
+            .map(|ch| trend(flights, ch, budget).changed_at)
+            .collect();
+        let expected = [&flights[4].flight_id, &flights[5].flight_id];
+        // Either channel by the end of flight 5 or 6, and none before.
+        let ok = at.iter().flatten().any(|id| expected.contains(&id));
+        let early = at.iter().flatten().any(|id| !expected.contains(&id));
+        let stats: Vec<String> = CHANNELS
+            .iter()
+            .map(|ch| {
+                trend(flights, ch, budget)
+                    .tests
+                    .iter()
+                    .map(|t| format!("{:.1}", t.statistic))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            })
+            .collect();
+        println!(
+            "unit {u}: changed at {at:?}; statistics east [{}] north [{}]",
+            stats[0], stats[1]
+        );
+        caught += usize::from(ok && !early);
+    }
+    println!(
+        "drift_model_changed at flight 5 or 6 in {caught}/{units} units ({:.1} s)",
+        t0.elapsed().as_secs_f64()
+    );
+    // 9 of 10 (CI: all 3 but at most one miss would be 2 of 3; the bar scales as 90 %).
+    assert!(caught * 10 >= units as usize * 9, "{caught}/{units}");
+}
+
+#[test]
+#[ignore = "long: 24 flight hours per unit; run in release"]
+fn a_known_unit_is_identified_from_the_first_minutes() {
+    let t0 = std::time::Instant::now();
+    let units = if full() { 10 } else { 3 };
+    let results: Vec<(f64, f64, f64)> = (0..units)
+        .into_par_iter()
+        .map(|u| {
+            let history: Vec<FlightRecord> = (0..4)
+                .map(|f| fly(100 + u, f, FLIGHT_HOURS, TRUTH, &[], |_| {}))
+                .collect();
+            let (mut with, mut own, mut own_1h) = (f64::NAN, f64::NAN, f64::NAN);
+            let start = std::cell::Cell::new(None);
+            // A fresh flight with the prior: the unit's q at 5 min, and the flight's
+            // own q at 5 min and 1 h.
+            fly(100 + u, 4, 1.0, TRUTH, &history, |up| {
+                let t0 = *start.get().get_or_insert(up.stamp_ns);
+                start.set(Some(t0));
+                let t = (up.stamp_ns - t0) as f64 * 1e-9;
+                let c = &up.channels[0];
+                if t <= 300.0 {
+                    with = c.unit.map_or(f64::NAN, |i| i.q);
+                    own = c.identification.q;
+                }
+                if t <= 3600.0 {
+                    own_1h = c.identification.q;
+                }
+            });
+            (with, own, own_1h)
+        })
+        .collect();
+    let q = TRUTH.q();
+    let mut good = 0;
+    for (u, (with, own, own_1h)) in results.iter().enumerate() {
+        println!(
+            "unit {u}: q / q_true after 5 min: {:.2} with the prior (4 x 6 h), {:.2} without; {:.2} without after 1 h",
+            with / q,
+            own / q,
+            own_1h / q
+        );
+        good += usize::from(with / q <= 2.0 && with / q >= 0.5);
+    }
+    println!(
+        "q within x2 after 5 min with the prior: {good}/{units} ({:.1} s)",
+        t0.elapsed().as_secs_f64()
+    );
+    assert_eq!(good, units as usize);
+}
+
+/// A flight record of realistic size (221 cells per channel), for the cost figures.
+fn synthetic(unit: &str, k: i64) -> FlightRecord {
+    let g = grid();
+    let surface: Vec<f64> = (0..g.cells())
+        .map(|i| -((i as f64 - 110.0) / 30.0).powi(2) - k as f64 * 1e-3)
+        .collect();
+    let id = g.identify(&surface).unwrap_or_else(|| panic!("identify"));
+    FlightRecord {
+        hardware_id: unit.into(),
+        flight_id: format!("stamp:{k}"),
+        start_ns: k * FLIGHT_SPACING_NS,
+        end_ns: k * FLIGHT_SPACING_NS + 21_600_000_000_000,
+        aid_hours: 6.0,
+        grid: g,
+        channels: CHANNELS
+            .iter()
+            .map(|c| ins_health::ledger::ChannelRecord {
+                channel: (*c).into(),
+                surface: surface.clone(),
+                identification: id,
+                flags: serde_json::json!({"model_mismatch": false, "output_inconsistent": false}),
+                alarms: serde_json::json!({"model_mismatch": 0}),
+            })
+            .collect(),
+        counters: serde_json::json!({"resets": 0}),
+        software_version: env!("CARGO_PKG_VERSION").into(),
+        params_digest: "0".repeat(64),
+    }
+}
+
+#[test]
+#[ignore = "cost figures; run in release"]
+fn cost_of_writing_and_loading() {
+    let dir = common::scratch("cost");
+    let path = dir.join("ledger.sqlite");
+    let mut l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
+    let mut writes = Vec::new();
+    for k in 0..1000 {
+        let f = synthetic("unit-cost", k);
+        let t = std::time::Instant::now();
+        l.write_flight(&f).unwrap_or_else(|e| panic!("{e}"));
+        writes.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    drop(l);
+    let t = std::time::Instant::now();
+    let l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
+    let flights = l.flights("unit-cost").unwrap_or_else(|e| panic!("{e}"));
+    let load_ms = t.elapsed().as_secs_f64() * 1e3;
+    let t = std::time::Instant::now();
+    let c = combine(&flights, "east", &grid(), 0.0);
+    let combine_ms = t.elapsed().as_secs_f64() * 1e3;
+    assert!(c.is_some());
+    drop(l);
+    let size: u64 = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .flatten()
+        .filter_map(|e| e.metadata().ok())
+        .map(|m| m.len())
+        .sum();
+    let mb = size as f64 / 1e6;
+    let write_ms = median(writes.clone());
+    let worst = writes.iter().copied().fold(0.0, f64::max);
+    println!(
+        "write one flight (2 channels): median {write_ms:.2} ms, worst {worst:.2} ms; open + load 1000 flights {load_ms:.1} ms, combine them {combine_ms:.1} ms; file {mb:.2} MB"
+    );
+    assert_eq!(flights.len(), 1000);
+    assert!(write_ms < 20.0, "{write_ms} ms");
+    assert!(load_ms < 100.0, "{load_ms} ms");
+    assert!(mb < 10.0, "{mb} MB");
+}
+
+// ---- faults -------------------------------------------------------------------
+
+/// The child of the SIGKILL test: writes flights until killed.
+#[test]
+#[ignore = "child process of a_killed_writer_leaves_the_ledger_consistent"]
+fn writer_child() {
+    let Some(path) = std::env::var_os("INS_HEALTH_LEDGER_CHILD") else {
+        return;
+    };
+    let mut l = Ledger::open(Path::new(&path)).unwrap_or_else(|e| panic!("{e}"));
+    for k in 0.. {
+        l.write_flight(&synthetic("unit-kill", k))
+            .unwrap_or_else(|e| panic!("{e}"));
+    }
+}
+
+#[test]
+fn a_killed_writer_leaves_the_ledger_consistent() {
+    let dir = common::scratch("kill");
+    let path = dir.join("ledger.sqlite");
+    for round in 0..3 {
+        let mut child =
+            std::process::Command::new(std::env::current_exe().unwrap_or_else(|e| panic!("{e}")))
+                .args(["--exact", "writer_child", "--ignored", "--nocapture"])
+                .env("INS_HEALTH_LEDGER_CHILD", &path)
+                .stdout(std::process::Stdio::null())
+                .stderr(std::process::Stdio::null())
+                .spawn()
+                .unwrap_or_else(|e| panic!("{e}"));
+        std::thread::sleep(std::time::Duration::from_millis(400 + 150 * round));
+        // SIGKILL: no chance to finish the transaction.
+        child.kill().unwrap_or_else(|e| panic!("{e}"));
+        let _ = child.wait();
+        let l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(l.integrity_check().unwrap_or_default(), "ok");
+        let flights = l.flights("unit-kill").unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            !flights.is_empty(),
+            "round {round}: the child wrote nothing in the time"
+        );
+        for f in &flights {
+            // Every flight there is whole: both channels, full surfaces.
+            assert_eq!(f.channels.len(), 2, "{}", f.flight_id);
+            assert!(f.channels.iter().all(|c| c.surface.len() == grid().cells()));
+        }
+        println!("round {round}: {} flights, all whole", flights.len());
+    }
+}
+
+#[test]
+fn two_writers_on_one_file_do_not_corrupt_it() {
+    let dir = common::scratch("writers");
+    let path = dir.join("ledger.sqlite");
+    // Created first, so that the two do not race to create the schema.
+    drop(Ledger::open(&path).unwrap_or_else(|e| panic!("{e}")));
+    std::thread::scope(|s| {
+        for w in 0..2 {
+            let path = &path;
+            s.spawn(move || {
+                let mut l = Ledger::open(path).unwrap_or_else(|e| panic!("{e}"));
+                for k in 0..40 {
+                    l.write_flight(&synthetic(&format!("unit-w{w}"), k))
+                        .unwrap_or_else(|e| panic!("writer {w}: {e}"));
+                }
+            });
+        }
+    });
+    let l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(l.integrity_check().unwrap_or_default(), "ok");
+    for w in 0..2 {
+        let f = l
+            .flights(&format!("unit-w{w}"))
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(f.len(), 40);
+    }
+}
+
+fn bin() -> std::process::Command {
+    std::process::Command::new(env!("CARGO_BIN_EXE_ins-health"))
+}
+
+#[test]
+fn replay_into_a_ledger_twice_stores_the_flight_once_and_a_corrupt_ledger_is_a_clear_error() {
+    let dir = common::scratch("replay");
+    let bag = dir.join("flight.mcap");
+    let out = bin()
+        .args([
+            "simulate", "--hours", "0.05", "--seed", "3", "--bare", "--output",
+        ])
+        .arg(&bag)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ledger = dir.join("ledger.sqlite");
+    for i in 0..2 {
+        let out = bin()
+            .args(["replay", "--json", "--bare", "--ledger"])
+            .arg(&ledger)
+            .arg("--output")
+            .arg(dir.join(format!("out{i}.mcap")))
+            .arg(&bag)
+            .output()
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let v: serde_json::Value =
+            serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            v["ledger"]["flight_id"]
+                .as_str()
+                .is_some_and(|s| s.starts_with("sha256:")),
+            "{v}"
+        );
+        // The bag is not its own prior when replayed again.
+        assert_eq!(v["ledger"]["prior_flights"], 0, "{v}");
+        assert_eq!(v["ledger"]["combined"]["east"]["flights"], 1, "{v}");
+    }
+    let out = bin()
+        .args(["ledger", "show", "ins", "--json", "--ledger"])
+        .arg(&ledger)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(v["hardware_id"], "ins");
+    assert_eq!(
+        v["flights"].as_array().map(Vec::len),
+        Some(1),
+        "stored once: {v}"
+    );
+    for ch in CHANNELS {
+        let c = &v["combined"][ch];
+        for key in [
+            "tau_w",
+            "tau_w_lo",
+            "tau_w_hi",
+            "sigma_w",
+            "sigma_w_lo",
+            "sigma_w_hi",
+            "q_w",
+            "hours",
+        ] {
+            assert!(
+                c[key].as_f64().is_some_and(f64::is_finite),
+                "{ch}.{key}: {v}"
+            );
+        }
+        assert!(v["flights"][0]["channels"][ch]["tau_w"].is_number());
+        assert!(v["drift_model_changed"][ch].is_null());
+    }
+    let csv = bin()
+        .args(["ledger", "export", "--format", "csv", "--ledger"])
+        .arg(&ledger)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(csv.status.success());
+    assert_eq!(
+        String::from_utf8_lossy(&csv.stdout).lines().count(),
+        3,
+        "header + 2 channels"
+    );
+    // A corrupt ledger: a clear error naming the file, exit code 1.
+    let bad = dir.join("bad.sqlite");
+    std::fs::write(
+        &bad,
+        b"this is not a database, just some bytes ".repeat(200),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let out = bin()
+        .args(["ledger", "show", "ins", "--ledger"])
+        .arg(&bad)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("bad.sqlite") && err.contains("not a database"),
+        "{err}"
+    );
+}
