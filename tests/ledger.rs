@@ -134,14 +134,14 @@ fn identification_across_flights_and_no_false_trend_over_stable_flights() {
     for n in [1usize, 2, 4, 8] {
         let (mut et, mut es, mut wt, mut ws) = (vec![], vec![], vec![], vec![]);
         let (mut holds, mut within, mut total) = (0, 0, 0);
-        for u in 0..units as usize {
+        for (u, flown) in all.iter().enumerate().take(units as usize) {
             let flights = ledger
                 .flights(&format!("unit-{u}"))
                 .unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(flights.len(), 8);
             assert_eq!(
                 flights[..n],
-                all[u][..n],
+                flown[..n],
                 "the ledger gives back what was written"
             );
             for ch in CHANNELS {
@@ -195,9 +195,9 @@ fn identification_across_flights_and_no_false_trend_over_stable_flights() {
     // before it, each channel; the count against the budget's 99 % Poisson quantile.
     let budget = EstimatorParams::default().false_alarms_per_hour;
     let (mut flags, mut expected, mut tests, mut largest) = (0u64, 0.0, 0, 0.0_f64);
-    for u in 0..trend_units as usize {
+    for flown in all.iter().take(trend_units as usize) {
         for ch in CHANNELS {
-            let t = trend(&all[u], ch, budget);
+            let t = trend(flown, ch, budget);
             for test in &t.tests {
                 tests += 1;
                 expected += budget * FLIGHT_HOURS;

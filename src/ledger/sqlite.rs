@@ -420,7 +420,7 @@ impl Row {
         };
         let g = self.grid;
         let cells = |v: f64| {
-            (v >= 0.0 && v <= 1e6)
+            (0.0..=1e6).contains(&v)
                 .then_some(v as usize)
                 .ok_or_else(|| bad(format!("cell count {v}")))
         };
