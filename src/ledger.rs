@@ -7,16 +7,16 @@
 //! the sum of the flights' cumulative log-likelihood surfaces (one number per cell of
 //! the bank). The ledger keeps each flight's surface, not only its peak, and from them:
 //!
-//! - [`combine`]: the unit's combined identification, `tau`, `sigma`, `q` with their
+//! - [`combine()`]: the unit's combined identification, `tau`, `sigma`, `q` with their
 //!   95 % intervals from the sum of its compatible surfaces (same grid box and cells; a
 //!   flight on another grid is skipped with a note, not resampled: a surface is only
 //!   known at its cells, and resampling a sharp ridge between cells would invent
 //!   evidence), optionally with a half-life in flight hours (older flights count
 //!   `0.5^(h / half_life)`, `h` the flight hours flown since);
-//! - [`trend`]: whether the drift model changed between flights, a likelihood-ratio
+//! - [`trend()`]: whether the drift model changed between flights, a likelihood-ratio
 //!   test of each flight against the flights before it.
 //!
-//! Two parts: this file and [`combine`](self::combine) are the pure core (no I/O: plain
+//! Two parts: this file and [`combine`](mod@self::combine) are the pure core (no I/O: plain
 //! records in, identifications and statistics out); [`sqlite`] is the storage adapter
 //! (an embedded SQLite file; `docs/ledger.md` has its schema and migrations).
 

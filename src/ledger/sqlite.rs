@@ -420,7 +420,8 @@ impl Row {
         };
         let g = self.grid;
         let cells = |v: f64| {
-            (0.0..=1e6).contains(&v)
+            (0.0..=1e6)
+                .contains(&v)
                 .then_some(v as usize)
                 .ok_or_else(|| bad(format!("cell count {v}")))
         };
