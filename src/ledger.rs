@@ -28,9 +28,8 @@ pub use sqlite::{Ledger, LedgerError};
 
 use crate::estimation::bank::log_grid;
 use crate::estimation::estimator::{Estimator, Event, Update};
-use crate::estimation::model::GyroModel;
 use crate::estimation::params::EstimatorParams;
-use crate::estimation::surface::{Grid, Identification};
+use crate::estimation::surface::Identification;
 
 /// The two channels, as the ledger names them.
 pub const CHANNELS: [&str; 2] = ["east", "north"];
@@ -107,28 +106,70 @@ impl GridDef {
 
     /// M6 on a surface over this grid (row-major over (tau, sigma)); `None` when the
     /// surface does not have the grid's length or a grid axis has fewer than 3 cells.
+    ///
+    /// A sum of many flights is sharp across the ridge of equal `q` (tens of
+    /// log-likelihood units per cell) and flat along it, so the best *cell* is the one
+    /// nearest the ridge line, not the peak: the peak and the interval are taken from
+    /// the profiles instead. Each tau row's maximum over sigma and where it lies are
+    /// interpolated (parabola through the row's best cell and its neighbours), the tau
+    /// profile's peak likewise; sigma is the ridge's sigma at that tau (interpolated
+    /// between rows). The interval is the cells' (see the comment in the body).
     pub fn identify(&self, surface: &[f64]) -> Option<Identification> {
         if surface.len() != self.cells() || self.tau_cells < 3 || self.sigma_cells < 3 {
             return None;
         }
         let (taus, sigmas) = (self.taus(), self.sigmas());
-        let grid = Grid {
+        let (lt, ls): (Vec<f64>, Vec<f64>) = (
+            taus.iter().map(|t| t.ln()).collect(),
+            sigmas.iter().map(|s| s.ln()).collect(),
+        );
+        let (nt, ns) = (self.tau_cells, self.sigma_cells);
+        let l = |i: usize, j: usize| surface[i * ns + j];
+        // Per tau row: the interpolated maximum over sigma and its ln sigma.
+        let rows: Vec<(f64, f64)> = (0..nt).map(|i| peak_1d(&ls, |j| l(i, j))).collect();
+        let (peak, ln_tau) = peak_1d(&lt, |i| rows[i].0);
+        if !peak.is_finite() {
+            return None;
+        }
+        let ln_sigma = interp(&lt, &rows.iter().map(|r| r.1).collect::<Vec<_>>(), ln_tau);
+        let tau = ln_tau.exp();
+        let sigma = ln_sigma.exp();
+        // The interval: the cells' (the bounding box of the cells within the
+        // threshold, padded by one cell), which keeps its coverage; the profile
+        // crossings between cells are too narrow on a sharp sum (the interpolated
+        // row maxima carry the cross-ridge discretisation error).
+        let grid = crate::estimation::surface::Grid {
             taus: &taus,
             sigmas: &sigmas,
-            nominal: GyroModel {
+            nominal: crate::estimation::model::GyroModel {
                 tau: self.nominal_tau,
                 sigma: self.nominal_sigma,
             },
             interval_chi2: self.interval_chi2,
         };
-        let ns = self.sigma_cells;
-        Some(grid.identify(|i, j| surface[i * ns + j]))
+        let cells = grid.identify(l);
+        let q = 2.0 * sigma * sigma / tau;
+        Some(Identification {
+            tau,
+            tau_lo: cells.tau_lo.min(tau),
+            tau_hi: cells.tau_hi.max(tau),
+            sigma,
+            sigma_lo: cells.sigma_lo.min(sigma),
+            sigma_hi: cells.sigma_hi.max(sigma),
+            q,
+            q_lo: cells.q_lo.min(q),
+            q_hi: cells.q_hi.max(q),
+            d_tau: tau - self.nominal_tau,
+            d_sigma: sigma - self.nominal_sigma,
+            at_edge: cells.at_edge,
+            region_at_edge: cells.region_at_edge,
+        })
     }
 
     /// The largest value of a surface on this grid, refined between cells (the
-    /// profile maxima interpolated as the edge test does: the ridge of equal `q` runs
-    /// across the cells, and the maximum over cells alone would lose up to a cell's
-    /// worth of likelihood on a sharp surface).
+    /// profile maxima interpolated: the ridge of equal `q` runs across the cells, and
+    /// the maximum over cells alone would lose up to a cell's worth of likelihood on a
+    /// sharp surface).
     pub fn peak_value(&self, surface: &[f64]) -> f64 {
         if surface.len() != self.cells() || surface.is_empty() {
             return f64::NAN;
@@ -140,6 +181,48 @@ impl GridDef {
             ns,
         )
     }
+}
+
+/// The interpolated maximum of `f` over the points `x` (parabola through the best
+/// point and its neighbours, the peak kept within half a step) and where it lies.
+fn peak_1d(x: &[f64], f: impl Fn(usize) -> f64) -> (f64, f64) {
+    let n = x.len();
+    let (mut k, mut best) = (0, f64::NEG_INFINITY);
+    for i in 0..n {
+        let v = f(i);
+        if v > best {
+            (k, best) = (i, v);
+        }
+    }
+    if k == 0 || k + 1 >= n || !best.is_finite() {
+        return (best, x[k]);
+    }
+    let (a, c) = (f(k - 1), f(k + 1));
+    let curv = a - 2.0 * best + c;
+    if !(curv < 0.0) {
+        return (best, x[k]);
+    }
+    let u = (0.5 * (a - c) / curv).clamp(-0.5, 0.5);
+    let h = if u < 0.0 {
+        x[k] - x[k - 1]
+    } else {
+        x[k + 1] - x[k]
+    };
+    (best + 0.5 * (c - a) * u + 0.5 * curv * u * u, x[k] + u * h)
+}
+
+/// `y(x0)` by linear interpolation over the increasing `x` (held at the ends).
+fn interp(x: &[f64], y: &[f64], x0: f64) -> f64 {
+    let n = x.len();
+    if x0 <= x[0] {
+        return y[0];
+    }
+    if x0 >= x[n - 1] {
+        return y[n - 1];
+    }
+    let k = x.partition_point(|&v| v <= x0).clamp(1, n - 1);
+    let w = (x0 - x[k - 1]) / (x[k] - x[k - 1]);
+    y[k - 1] + w * (y[k] - y[k - 1])
 }
 
 /// One channel of one flight.
