@@ -199,7 +199,7 @@ fn peak_1d(x: &[f64], f: impl Fn(usize) -> f64) -> (f64, f64) {
     }
     let (a, c) = (f(k - 1), f(k + 1));
     let curv = a - 2.0 * best + c;
-    if !(curv < 0.0) {
+    if curv.is_nan() || curv >= 0.0 {
         return (best, x[k]);
     }
     let u = (0.5 * (a - c) / curv).clamp(-0.5, 0.5);
