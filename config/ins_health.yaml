@@ -83,3 +83,8 @@
     # --- ROS conventions ---
     odom_twist_frame: child          # child|header: Frame of nav_msgs/msg/Odometry's twist: child (the message's definition: child_frame_id, the body; rotated into the navigation frame by pose.pose.orientation) or header (a navigation-frame velocity, for publishers that put one there).
     frame_id: "enu"                  # string: frame_id of the ins_health/state header: the navigation frame the channels are in (east, north).
+
+    # --- unit ledger: evidence across flights per hardware_id (docs/ledger.md) ---
+    ledger_path: ""                  # path: SQLite file of the unit ledger (e.g. ~/.local/state/ins-health/ledger.sqlite); empty: off. The unit's earlier flights are the prior, this flight is written to it.
+    ledger_half_life: 0.0            # h: Half-life of the ledger's flights in flight hours (older flights count 0.5^(h / half-life)); 0: every flight counts fully.
+    ledger_period: 600.0             # s: Period of the node's ledger writes in message time (a power cut loses at most this); also written at shutdown.
