@@ -79,3 +79,7 @@
     imu_topic: ""                    # topic: The INS's sensor_msgs/msg/Imu with orientation (attitude and specific force); empty: none (the attitude and specific force then come from the INS velocity).
     imu_frame: enu                   # enu|ned: World frame of the IMU orientation: enu (REP 103) or ned.
     position_topic: ""               # topic: The INS's sensor_msgs/msg/NavSatFix (latitude, height); empty: none (site_latitude, site_height are used).
+
+    # --- dashboards: Foxglove live view and Prometheus metrics (issue 16) ---
+    foxglove_port: 0                 # port: TCP port of the Foxglove WebSocket live view (the node's inputs, ins_health/state and /diagnostics as ros2msg/CDR); 0: off.
+    foxglove_address: "127.0.0.1"    # IP address: Address the Foxglove live view listens on (127.0.0.1: this machine only; 0.0.0.0: every interface).

@@ -10,4 +10,5 @@ pub mod cli;
 pub mod evaluate;
 pub mod replay;
 pub mod report;
+pub(crate) mod serve;
 pub mod simulate;

@@ -148,6 +148,14 @@ declare_params! {
         /// The INS's sensor_msgs/msg/NavSatFix (latitude, height); empty: none (site_latitude, site_height are used).
         position_topic: String = String::new();
         unit "topic", check Check::Name(names::check_optional_topic);
+
+        section "dashboards: Foxglove live view and Prometheus metrics (issue 16)";
+        /// TCP port of the Foxglove WebSocket live view (the node's inputs, ins_health/state and /diagnostics as ros2msg/CDR); 0: off.
+        foxglove_port: usize = 0;
+        unit "port", check Check::Count { min: 0, max: 65535 };
+        /// Address the Foxglove live view listens on (127.0.0.1: this machine only; 0.0.0.0: every interface).
+        foxglove_address: String = "127.0.0.1".into();
+        unit "IP address", check Check::Name(names::check_ip_address);
     }
 }
 

@@ -5,11 +5,13 @@
 //! - [`node`]: the live node around the message pipeline.
 //! - [`live`]: `play` (a bag onto DDS with its timing) and `record` (DDS into a bag).
 //! - [`args`]: rcl's `--ros-args` grammar and name resolution.
+//! - `foxglove`: the live view (Foxglove WebSocket server, parameter `foxglove_port`).
 //! - [`discovery`]: `ROS_AUTOMATIC_DISCOVERY_RANGE` / `ROS_LOCALHOST_ONLY` and the
 //!   loopback-only default.
 
 pub mod args;
 pub mod discovery;
+pub(crate) mod foxglove;
 pub mod live;
 pub mod node;
 

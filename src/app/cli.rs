@@ -77,6 +77,32 @@ enum Command {
     /// Example: ins-health report out/replayed --output-dir out/report
     /// (then open out/report/index.html)
     Report(ReportArgs),
+    /// Serve a bag (a results bag of `replay`, or any ROS 2 MCAP bag) to Foxglove over
+    /// its WebSocket protocol, with playback control (play, pause, seek, speed).
+    ///
+    /// Open Foxglove, "Open connection", ws://127.0.0.1:8765, and load the layout
+    /// config/foxglove/ins_health.json. Stops at SIGINT/SIGTERM.
+    ///
+    /// Example: ins-health serve out/replayed
+    Serve(ServeArgs),
+}
+
+#[derive(Debug, Args)]
+struct ServeArgs {
+    /// The bag: a rosbag2 directory or a `.mcap` file.
+    bag: PathBuf,
+    /// TCP port (0: any free port, printed).
+    #[arg(long, default_value_t = 8765)]
+    port: u16,
+    /// Address to listen on (127.0.0.1: this machine only).
+    #[arg(long, default_value = "127.0.0.1")]
+    address: String,
+    /// Initial playback speed, factor of real time.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f32,
+    /// Start playing at once (else paused at the start until the viewer plays).
+    #[arg(long)]
+    play: bool,
 }
 
 #[derive(Debug, Args)]
@@ -372,6 +398,45 @@ pub fn run(cli: Cli) -> Result<ExitCode, Box<dyn std::error::Error>> {
         Command::Play(a) => play_cmd(a),
         Command::Record(a) => record_cmd(a),
         Command::Report(a) => Ok(report_cmd(&a)),
+        Command::Serve(a) => Ok(serve_cmd(&a)),
+    }
+}
+
+fn serve_cmd(a: &ServeArgs) -> ExitCode {
+    live_logging();
+    let opts = crate::app::serve::ServeOptions {
+        address: a.address.clone(),
+        port: a.port,
+        speed: a.speed,
+        play: a.play,
+    };
+    let r = crate::app::serve::serve(&a.bag, &opts, |s| {
+        let secs = s.range.1.saturating_sub(s.range.0) as f64 * 1e-9;
+        println!(
+            "serving {} ({} messages, {secs:.1} s, {} topics) on ws://{}:{}",
+            a.bag.display(),
+            s.messages,
+            s.topics.len(),
+            a.address,
+            s.port
+        );
+        for (t, ty) in &s.topics {
+            println!("  {t} [{ty}]");
+        }
+        // The line above is what scripts wait for.
+        use std::io::Write as _;
+        let _ = std::io::stdout().flush();
+    });
+    match r {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e @ crate::app::serve::ServeError::Usage(_)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::FAILURE
+        }
     }
 }
 

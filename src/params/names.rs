@@ -77,3 +77,13 @@ pub fn check_optional_topic(name: &str) -> Result<(), String> {
         check_topic(name)
     }
 }
+
+/// Checks an IP address a server binds to (IPv4 `127.0.0.1` or IPv6 `::1`).
+///
+/// # Errors
+/// Why the text is not an IP address.
+pub fn check_ip_address(text: &str) -> Result<(), String> {
+    text.parse::<std::net::IpAddr>()
+        .map(|_| ())
+        .map_err(|_| format!("'{text}' is not an IP address (e.g. 127.0.0.1 or ::1)"))
+}

@@ -98,6 +98,9 @@ pub(crate) enum NodeError {
     /// Creating a DDS entity failed.
     #[error("DDS: {0}")]
     Dds(String),
+    /// The Foxglove live view could not start.
+    #[error("{0}")]
+    Foxglove(String),
     /// The async runtime or the signal handlers could not be set up.
     #[error("runtime: {0}")]
     Runtime(#[from] std::io::Error),
@@ -303,6 +306,39 @@ impl Outputs {
     }
 }
 
+/// The Foxglove live view of `params` (`None` when `foxglove_port` is 0).
+fn start_view(
+    params: &Params,
+    inputs: &[(String, &'static str)],
+    state: &str,
+    diagnostics: &str,
+) -> Result<Option<crate::ros::foxglove::LiveView>, NodeError> {
+    let io = &params.io;
+    if io.foxglove_port == 0 {
+        return Ok(None);
+    }
+    let port = u16::try_from(io.foxglove_port).map_err(|_| {
+        NodeError::Foxglove(format!(
+            "foxglove_port {} is not a TCP port",
+            io.foxglove_port
+        ))
+    })?;
+    let view = crate::ros::foxglove::LiveView::start(
+        &io.foxglove_address,
+        port,
+        inputs,
+        state,
+        diagnostics,
+    )
+    .map_err(|e| NodeError::Foxglove(e.to_string()))?;
+    tracing::info!(
+        "Foxglove live view on ws://{}:{}",
+        io.foxglove_address,
+        view.port()
+    );
+    Ok(Some(view))
+}
+
 /// Runs the node until SIGINT or SIGTERM. `make_pipeline` gets the final parameters.
 ///
 /// # Errors
@@ -426,6 +462,17 @@ where
             .map_err(dds("create publisher"))?,
     };
 
+    // Dashboards (issue 16): the Foxglove live view, when foxglove_port is set.
+    let view = start_view(
+        &params,
+        &[
+            (ins_name.to_string(), params.io.ins_type.ros_name()),
+            (aid_name.to_string(), params.io.aid_type.ros_name()),
+        ],
+        &state_name.to_string(),
+        &diag_name.to_string(),
+    )?;
+
     let spinner = node.spinner().map_err(dds("spinner"))?;
     let mut spin = tokio::task::spawn_local(async move {
         if let Err(e) = spinner.spin().await {
@@ -475,7 +522,14 @@ where
                 }
                 let now = clock.now_ns();
                 if let Some((topic, _)) = inputs.get(i) {
-                    let out = pipeline.on_message(topic, now, &bytes);
+                    if let Some(v) = &view {
+                        v.input(i, &bytes);
+                    }
+                    let mut out = pipeline.on_message(topic, now, &bytes);
+                    if let Some(v) = &view {
+                        v.annotate(&mut out);
+                        v.outputs(&out);
+                    }
                     let state = out.iter().any(|o| matches!(o, Output::State(_)));
                     outputs.publish(out).await;
                     if let (true, Some(h)) = (state, processing.as_mut()) {
@@ -485,7 +539,11 @@ where
                 }
             }
             _ = tick.tick() => {
-                let out = pipeline.on_time(clock.now_ns());
+                let mut out = pipeline.on_time(clock.now_ns());
+                if let Some(v) = &view {
+                    v.annotate(&mut out);
+                    v.outputs(&out);
+                }
                 outputs.publish(out).await;
             }
             _ = sigint.recv() => break "SIGINT",
@@ -508,8 +566,12 @@ where
             h.max()
         );
     }
-    let out = pipeline.on_shutdown(clock.now_ns());
+    let mut out = pipeline.on_shutdown(clock.now_ns());
+    if let Some(v) = &view {
+        v.annotate(&mut out);
+    }
     outputs.publish(out).await;
+    drop(view);
     tokio::time::sleep(FLUSH).await;
     drop(streams);
     drop(outputs);
