@@ -106,8 +106,9 @@ enum Item {
     Diagnostics(DiagnosticArray),
 }
 
-/// The channels the node serves.
+/// The channels the node serves (and their context: dropping it closes them).
 struct Channels {
+    _ctx: Arc<Context>,
     inputs: Vec<Arc<RawChannel>>,
     state: Arc<RawChannel>,
     diagnostics: Arc<RawChannel>,
@@ -166,6 +167,7 @@ impl LiveView {
     ) -> Result<LiveView, ViewError> {
         let ctx = Context::new();
         let channels = Arc::new(Channels {
+            _ctx: Arc::clone(&ctx),
             inputs: inputs
                 .iter()
                 .map(|(t, ty)| ros2_channel(&ctx, t, ty, None))

@@ -1,0 +1,237 @@
+//! The node's Foxglove live view, seen by Foxglove's own client library, inside a
+//! network namespace of its own (loopback only): `ins-health node --params-file
+//! config/paper_mismatch.yaml -p foxglove_port:=8765`, `ins-health play
+//! bags/paper_mismatch_1h` (60 s of it, fast), and two viewers made of
+//! `@foxglove/ws-protocol` + `@foxglove/rosmsg2-serialization` (`tests/js/`):
+//! - one reads `/ins_health/state`, decodes each message with the schema the server
+//!   advertises, and every state must equal replay's for the same samples (none lost);
+//! - one subscribes and then reads nothing (a stuck viewer): the first must not notice.
+//!
+//! Needs root (`ip netns add`) and `npm ci` run in `tests/js` (the `.ci/run` step does
+//! both). Ignored by default:
+//!
+//! ```text
+//! (cd tests/js && npm ci) && cargo test --release --test node_foxglove -- --ignored --nocapture
+//! ```
+
+mod common;
+
+use common::root;
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use ins_health::bag::BagReader;
+use ins_health::msgs::InsHealth;
+use ins_health::params::Params;
+use ins_health::pipeline::{Output, Pipeline};
+
+const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
+const PORT: u16 = 8765;
+const SECONDS: f64 = 60.0;
+
+struct Netns(String);
+
+impl Netns {
+    fn new(name: &str) -> Result<Netns, String> {
+        let ok = |c: &mut Command| c.status().map(|s| s.success()).unwrap_or(false);
+        let _ = Command::new("ip")
+            .args(["netns", "del", name])
+            .stderr(Stdio::null())
+            .status();
+        if !ok(Command::new("ip").args(["netns", "add", name])) {
+            return Err(format!("ip netns add {name} failed"));
+        }
+        let ns = Netns(name.to_string());
+        if !ok(Command::new("ip").args(["netns", "exec", name, "ip", "link", "set", "lo", "up"])) {
+            return Err("ip link set lo up failed".into());
+        }
+        Ok(ns)
+    }
+
+    fn cmd(&self, program: &str) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", &self.0, program])
+            .env("ROS_DOMAIN_ID", "42")
+            .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+            .env_remove("ROS_LOCALHOST_ONLY")
+            .current_dir(root())
+            .stdin(Stdio::null());
+        c
+    }
+
+    fn viewer(&self, extra: &[&str]) -> std::io::Result<Reap> {
+        let mut c = self.cmd("node");
+        c.arg("tests/js/foxglove_client.mjs")
+            .args(["--url", &format!("ws://127.0.0.1:{PORT}")])
+            .args(["--topic", "/ins_health/state"])
+            .args(extra);
+        c.spawn().map(Reap)
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        let _ = Command::new("ip").args(["netns", "del", &self.0]).status();
+    }
+}
+
+struct Reap(Child);
+
+impl Drop for Reap {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn is_root() -> bool {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("Uid:"))
+                .map(|l| l.split_whitespace().nth(2) == Some("0"))
+        })
+        .unwrap_or(false)
+}
+
+fn wait(child: &mut Reap, within: Duration) -> Result<(), String> {
+    let t = Instant::now();
+    loop {
+        match child.0.try_wait() {
+            Ok(Some(s)) if s.success() => return Ok(()),
+            Ok(Some(s)) => return Err(format!("exited with {s}")),
+            Ok(None) if t.elapsed() > within => return Err("timed out".into()),
+            Ok(None) => std::thread::sleep(Duration::from_millis(50)),
+            Err(e) => return Err(e.to_string()),
+        }
+    }
+}
+
+fn replay_states(params: &Params) -> Vec<InsHealth> {
+    let reader = BagReader::open(root().join("bags/paper_mismatch_1h")).expect("input bag");
+    let mut p = Pipeline::new(params).expect("params");
+    let first = reader.messages().first().map_or(0, |m| m.log_time);
+    let limit = first.saturating_add((SECONDS * 1e9) as u64);
+    let mut out = Vec::new();
+    for m in reader.messages() {
+        if m.log_time > limit {
+            break;
+        }
+        for o in p.on_message(&m.topic, m.log_time as i64, &m.data) {
+            if let Output::State(h) = o {
+                out.push(*h);
+            }
+        }
+    }
+    out
+}
+
+/// Equal as f64 up to the last bit or two of a decimal round trip through JSON.
+fn same(a: f64, b: f64) -> bool {
+    a == b || (a - b).abs() <= 4.0 * f64::EPSILON * a.abs().max(b.abs())
+}
+
+#[test]
+#[ignore = "needs root: creates a network namespace and runs DDS inside it"]
+fn dds_foxglove_viewer_sees_replays_states() -> Result<(), Box<dyn std::error::Error>> {
+    if !is_root() {
+        eprintln!("SKIPPED foxglove_viewer: not root (it needs `ip netns add`)");
+        return Ok(());
+    }
+    assert!(
+        root()
+            .join("tests/js/node_modules/@foxglove/ws-protocol")
+            .is_dir(),
+        "run `npm ci` in tests/js first (Foxglove's client libraries)"
+    );
+    let params_file = root().join("config/paper_mismatch.yaml");
+    let params = Params::from_yaml_file(&params_file, "ins_health")?;
+    let expected = replay_states(&params);
+    let ns = Netns::new(&format!("insh-fox-{}", std::process::id()))?;
+
+    let mut node = ns.cmd(BIN);
+    node.arg("node")
+        .args(["--ros-args", "--params-file"])
+        .arg(&params_file)
+        .args(["-p", &format!("foxglove_port:={PORT}")]);
+    let _node = Reap(node.spawn()?);
+    std::thread::sleep(Duration::from_secs(3));
+    let count = expected.len().to_string();
+    let tmp = common::scratch("viewer");
+    let seen_file = tmp.join("states.jsonl");
+    let seen_arg = seen_file.to_string_lossy().into_owned();
+    let mut reader = ns.viewer(&["--count", &count, "--timeout", "120", "--out", &seen_arg])?;
+    // The stuck viewer: subscribed, never reads while the bag plays.
+    let _stuck = ns.viewer(&["--count", "1000000", "--timeout", "300", "--stall", "300"])?;
+    std::thread::sleep(Duration::from_secs(2));
+    let mut play = ns.cmd(BIN);
+    play.arg("play")
+        .arg(root().join("bags/paper_mismatch_1h"))
+        .args(["--fast", "--max-rate", "1000", "--delay", "3"])
+        .args(["--until", &SECONDS.to_string()]);
+    let mut play = Reap(play.spawn()?);
+    wait(&mut play, Duration::from_secs(120)).map_err(|e| format!("play: {e}"))?;
+    wait(&mut reader, Duration::from_secs(30)).map_err(|e| format!("viewer: {e}"))?;
+    let out = std::fs::read_to_string(&seen_file)?;
+    let seen: Vec<serde_json::Value> = out
+        .lines()
+        .map(serde_json::from_str)
+        .collect::<Result<_, _>>()?;
+    eprintln!(
+        "viewer decoded {} states; replay has {}",
+        seen.len(),
+        expected.len()
+    );
+    assert_eq!(seen.len(), expected.len(), "states lost on the way");
+    for (i, (v, e)) in seen.iter().zip(&expected).enumerate() {
+        let m = &v["msg"];
+        let stamp = m["header"]["stamp"]["sec"].as_i64().unwrap_or(-1) * 1_000_000_000
+            + m["header"]["stamp"]["nanosec"].as_i64().unwrap_or(-1);
+        assert_eq!(stamp, e.header.stamp.as_nanos(), "state {i}: stamp");
+        // Log time = message time.
+        assert_eq!(
+            v["logTime"].as_str().and_then(|s| s.parse::<i64>().ok()),
+            Some(stamp),
+            "state {i}: log time"
+        );
+        assert_eq!(m["level"].as_u64(), Some(u64::from(e.level)), "state {i}");
+        for (k, c) in e.channels.iter().enumerate() {
+            let j = &m["channels"][k];
+            assert_eq!(j["axis"].as_str(), Some(c.axis.as_str()));
+            assert_eq!(j["level"].as_u64(), Some(u64::from(c.level)), "state {i}");
+            assert_eq!(j["model_mismatch"].as_bool(), Some(c.model_mismatch));
+            for (name, want) in [
+                ("glr", c.glr),
+                ("glr_threshold", c.glr_threshold),
+                ("nis_block", c.nis_block),
+                ("tau_w", c.tau_w),
+                ("tau_w_lo", c.tau_w_lo),
+                ("tau_w_hi", c.tau_w_hi),
+                ("sigma_w", c.sigma_w),
+                ("sigma_w_lo", c.sigma_w_lo),
+                ("sigma_w_hi", c.sigma_w_hi),
+                ("q_w", c.q_w),
+            ] {
+                let got = j[name].as_f64().unwrap_or(f64::NAN);
+                assert!(
+                    same(got, want),
+                    "state {i} {}: {name} {got} vs {want}",
+                    c.axis
+                );
+            }
+            for (n, want) in c.state.iter().enumerate() {
+                let got = j["state"][n].as_f64().unwrap_or(f64::NAN);
+                assert!(same(got, *want), "state {i} {}: state[{n}]", c.axis);
+            }
+        }
+        let aid = &m["inputs"]["aid"]["accepted"];
+        assert_eq!(
+            aid.as_str().and_then(|s| s.parse::<u64>().ok()),
+            Some(e.inputs.aid.accepted),
+            "state {i}: aid accepted"
+        );
+    }
+    Ok(())
+}
