@@ -5,7 +5,9 @@
 //! `@foxglove/ws-protocol` + `@foxglove/rosmsg2-serialization` (`tests/js/`):
 //! - one reads `/ins_health/state`, decodes each message with the schema the server
 //!   advertises, and every state must equal replay's for the same samples (none lost);
-//! - one subscribes and then reads nothing (a stuck viewer): the first must not notice.
+//! - one subscribes and then reads nothing (a stuck viewer): the first must not notice
+//!   (`INS_HEALTH_FOXGLOVE_STUCK=0` leaves it out, to compare the node's latency line,
+//!   printed at the end, with and without it).
 //!
 //! Needs root (`ip netns add`) and `npm ci` run in `tests/js` (the `.ci/run` step does
 //! both). Ignored by default:
@@ -28,7 +30,9 @@ use ins_health::pipeline::{Output, Pipeline};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
 const PORT: u16 = 8765;
-const SECONDS: f64 = 60.0;
+/// Seconds of the bag played: 3000 states, more than a stuck viewer's backlog in the
+/// SDK (1024 messages) and the socket buffers hold.
+const SECONDS: f64 = 300.0;
 
 struct Netns(String);
 
@@ -156,15 +160,22 @@ fn dds_foxglove_viewer_sees_replays_states() -> Result<(), Box<dyn std::error::E
         .args(["--ros-args", "--params-file"])
         .arg(&params_file)
         .args(["-p", &format!("foxglove_port:={PORT}")]);
-    let _node = Reap(node.spawn()?);
+    let node_log = common::scratch("node").join("stderr.txt");
+    node.stderr(std::fs::File::create(&node_log)?);
+    let mut node = Reap(node.spawn()?);
     std::thread::sleep(Duration::from_secs(3));
     let count = expected.len().to_string();
     let tmp = common::scratch("viewer");
     let seen_file = tmp.join("states.jsonl");
     let seen_arg = seen_file.to_string_lossy().into_owned();
-    let mut reader = ns.viewer(&["--count", &count, "--timeout", "120", "--out", &seen_arg])?;
+    let mut reader = ns.viewer(&["--count", &count, "--timeout", "200", "--out", &seen_arg])?;
     // The stuck viewer: subscribed, never reads while the bag plays.
-    let _stuck = ns.viewer(&["--count", "1000000", "--timeout", "300", "--stall", "300"])?;
+    let stuck = std::env::var("INS_HEALTH_FOXGLOVE_STUCK").map_or(true, |v| v != "0");
+    let _stuck = if stuck {
+        Some(ns.viewer(&["--count", "1000000", "--timeout", "300", "--stall", "300"])?)
+    } else {
+        None
+    };
     std::thread::sleep(Duration::from_secs(2));
     let mut play = ns.cmd(BIN);
     play.arg("play")
@@ -172,9 +183,24 @@ fn dds_foxglove_viewer_sees_replays_states() -> Result<(), Box<dyn std::error::E
         .args(["--fast", "--max-rate", "1000", "--delay", "3"])
         .args(["--until", &SECONDS.to_string()]);
     let mut play = Reap(play.spawn()?);
-    wait(&mut play, Duration::from_secs(120)).map_err(|e| format!("play: {e}"))?;
+    wait(&mut play, Duration::from_secs(180)).map_err(|e| format!("play: {e}"))?;
     wait(&mut reader, Duration::from_secs(30)).map_err(|e| format!("viewer: {e}"))?;
     let out = std::fs::read_to_string(&seen_file)?;
+    // The node's own latency figures, logged at SIGTERM.
+    let _ = Command::new("kill")
+        .args(["-TERM", &node.0.id().to_string()])
+        .status();
+    wait(&mut node, Duration::from_secs(5)).map_err(|e| format!("node: {e}"))?;
+    let log = std::fs::read_to_string(&node_log)?;
+    let latency = log
+        .lines()
+        .find(|l| l.contains("sample received -> state published"))
+        .ok_or("the node logged no latency line")?;
+    eprintln!(
+        "node (stuck viewer {}): {}",
+        if stuck { "connected" } else { "absent" },
+        latency.split("INFO").last().unwrap_or(latency).trim()
+    );
     let seen: Vec<serde_json::Value> = out
         .lines()
         .map(serde_json::from_str)
