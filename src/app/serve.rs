@@ -311,6 +311,27 @@ mod tests {
     }
 
     #[test]
+    fn bad_speed_and_unreadable_bags_are_errors() {
+        let bag = Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/bags/live_paper_10min"
+        ));
+        let opts = ServeOptions {
+            speed: 0.0,
+            port: 0,
+            ..ServeOptions::default()
+        };
+        let r = serve(bag, &opts, |_| {});
+        assert!(matches!(r, Err(ServeError::Usage(_))), "{r:?}");
+        let opts = ServeOptions {
+            port: 0,
+            ..ServeOptions::default()
+        };
+        let r = serve(Path::new("/nonexistent/bag.mcap"), &opts, |_| {});
+        assert!(matches!(r, Err(ServeError::Bag(_))), "{r:?}");
+    }
+
+    #[test]
     fn seek_play_pause_and_speed() {
         let m = msgs(&[10, 20, 30, 40]);
         let mut p = player(10, 40);
