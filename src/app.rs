@@ -12,4 +12,5 @@ pub mod evaluate;
 pub mod ledger;
 pub mod replay;
 pub mod report;
+pub(crate) mod serve;
 pub mod simulate;

@@ -205,6 +205,14 @@ declare_params! {
         /// Period of the node's ledger writes in message time (a power cut loses at most this); also written at shutdown.
         ledger_period: f64 = 600.0;
         unit "s", check Check::Positive;
+
+        section "dashboards: Foxglove live view and Prometheus metrics (issue 16)";
+        /// TCP port of the Foxglove WebSocket live view (the node's inputs, ins_health/state and /diagnostics as ros2msg/CDR); 0: off.
+        foxglove_port: usize = 0;
+        unit "port", check Check::Count { min: 0, max: 65535 };
+        /// Address the Foxglove live view listens on (127.0.0.1: this machine only; 0.0.0.0: every interface).
+        foxglove_address: String = "127.0.0.1".into();
+        unit "IP address", check Check::Name(names::check_ip_address);
     }
 }
 
