@@ -542,7 +542,6 @@ fn ledger_cmd(a: LedgerArgs) -> ExitCode {
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::from(e.exit_code())
-
         }
     }
 }
