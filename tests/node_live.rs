@@ -19,10 +19,11 @@
 
 mod common;
 
+use common::netns::{Netns, Reap, is_root};
 use common::root;
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use ins_health::bag::BagReader;
@@ -32,32 +33,10 @@ use ins_health::pipeline::{Output, Pipeline};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
 
-/// A network namespace with only `lo` up, deleted on drop.
-pub struct Netns(String);
-
 impl Netns {
-    fn new(name: &str) -> Result<Netns, String> {
-        let ok = |c: &mut Command| c.status().map(|s| s.success()).unwrap_or(false);
-        let _ = Command::new("ip")
-            .args(["netns", "del", name])
-            .stderr(Stdio::null())
-            .status();
-        if !ok(Command::new("ip").args(["netns", "add", name])) {
-            return Err(format!("ip netns add {name} failed"));
-        }
-        let ns = Netns(name.to_string());
-        if !ok(Command::new("ip").args(["netns", "exec", name, "ip", "link", "set", "lo", "up"])) {
-            return Err("ip link set lo up failed".into());
-        }
-        Ok(ns)
-    }
-
     fn cmd(&self, domain: u16) -> Command {
-        let mut c = Command::new("ip");
-        c.args(["netns", "exec", &self.0, BIN])
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-            .env_remove("ROS_LOCALHOST_ONLY")
+        let mut c = self.exec(BIN);
+        c.env("ROS_DOMAIN_ID", domain.to_string())
             .current_dir(root())
             .stdin(Stdio::null());
         c
@@ -91,32 +70,6 @@ impl Netns {
             .args(extra);
         c.spawn().map(Reap)
     }
-}
-
-impl Drop for Netns {
-    fn drop(&mut self) {
-        let _ = Command::new("ip").args(["netns", "del", &self.0]).status();
-    }
-}
-
-struct Reap(Child);
-
-impl Drop for Reap {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn is_root() -> bool {
-    std::fs::read_to_string("/proc/self/status")
-        .ok()
-        .and_then(|s| {
-            s.lines()
-                .find(|l| l.starts_with("Uid:"))
-                .map(|l| l.split_whitespace().nth(2) == Some("0"))
-        })
-        .unwrap_or(false)
 }
 
 fn term(child: &mut Reap, within: Duration) -> Result<(), String> {

@@ -4,6 +4,8 @@
 
 use std::path::PathBuf;
 
+pub mod netns;
+
 /// The repository root.
 pub fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))

@@ -1,0 +1,66 @@
+//! The harness of the DDS tests that run every participant inside a network namespace
+//! of their own (nothing but `lo`: no traffic can leave the machine).
+
+use std::process::{Child, Command, Stdio};
+
+/// A network namespace with only `lo` up, deleted on drop.
+pub struct Netns(String);
+
+impl Netns {
+    /// Creates the namespace `name` (a stale one of that name is deleted first).
+    ///
+    /// # Errors
+    /// When `ip netns add` or `ip link set lo up` fails (not root, no iproute2).
+    pub fn new(name: &str) -> Result<Netns, String> {
+        let ok = |c: &mut Command| c.status().map(|s| s.success()).unwrap_or(false);
+        let _ = Command::new("ip")
+            .args(["netns", "del", name])
+            .stderr(Stdio::null())
+            .status();
+        if !ok(Command::new("ip").args(["netns", "add", name])) {
+            return Err(format!("ip netns add {name} failed"));
+        }
+        let ns = Netns(name.to_string());
+        if !ok(Command::new("ip").args(["netns", "exec", name, "ip", "link", "set", "lo", "up"])) {
+            return Err("ip link set lo up failed".into());
+        }
+        Ok(ns)
+    }
+
+    /// `ip netns exec NAME program`, with DDS discovery restricted to this host.
+    pub fn exec(&self, program: &str) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", &self.0, program])
+            .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+            .env_remove("ROS_LOCALHOST_ONLY");
+        c
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        let _ = Command::new("ip").args(["netns", "del", &self.0]).status();
+    }
+}
+
+/// A child process killed and reaped on drop (a failing test leaves no process behind).
+pub struct Reap(pub Child);
+
+impl Drop for Reap {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Whether the test runs as root (needed for `ip netns add`).
+pub fn is_root() -> bool {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("Uid:"))
+                .map(|l| l.split_whitespace().nth(2) == Some("0"))
+        })
+        .unwrap_or(false)
+}
