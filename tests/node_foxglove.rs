@@ -18,16 +18,13 @@
 
 mod common;
 
-use common::netns::{Netns, Reap, is_root};
+use common::netns::{Netns, Reap, is_root, replay_states};
 use common::root;
 
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use ins_health::bag::BagReader;
-use ins_health::msgs::InsHealth;
 use ins_health::params::Params;
-use ins_health::pipeline::{Output, Pipeline};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
 const PORT: u16 = 8765;
@@ -67,25 +64,6 @@ fn wait(child: &mut Reap, within: Duration) -> Result<(), String> {
     }
 }
 
-fn replay_states(params: &Params) -> Vec<InsHealth> {
-    let reader = BagReader::open(root().join("bags/paper_mismatch_1h")).expect("input bag");
-    let mut p = Pipeline::new(params).expect("params");
-    let first = reader.messages().first().map_or(0, |m| m.log_time);
-    let limit = first.saturating_add((SECONDS * 1e9) as u64);
-    let mut out = Vec::new();
-    for m in reader.messages() {
-        if m.log_time > limit {
-            break;
-        }
-        for o in p.on_message(&m.topic, m.log_time as i64, &m.data) {
-            if let Output::State(h) = o {
-                out.push(*h);
-            }
-        }
-    }
-    out
-}
-
 /// Equal as f64 up to the last bit or two of a decimal round trip through JSON.
 fn same(a: f64, b: f64) -> bool {
     a == b || (a - b).abs() <= 4.0 * f64::EPSILON * a.abs().max(b.abs())
@@ -106,7 +84,7 @@ fn dds_foxglove_viewer_sees_replays_states() -> Result<(), Box<dyn std::error::E
     );
     let params_file = root().join("config/paper_mismatch.yaml");
     let params = Params::from_yaml_file(&params_file, "ins_health")?;
-    let expected = replay_states(&params);
+    let expected = replay_states(&root().join("bags/paper_mismatch_1h"), &params, SECONDS);
     let ns = Netns::new(&format!("insh-fox-{}", std::process::id()))?;
 
     let mut node = ns.cmd(BIN);

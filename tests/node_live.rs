@@ -19,7 +19,7 @@
 
 mod common;
 
-use common::netns::{Netns, Reap, is_root};
+use common::netns::{Netns, Reap, is_root, replay_states};
 use common::root;
 
 use std::path::{Path, PathBuf};
@@ -29,7 +29,6 @@ use std::time::{Duration, Instant};
 use ins_health::bag::BagReader;
 use ins_health::msgs::{InsHealth, decode_cdr};
 use ins_health::params::Params;
-use ins_health::pipeline::{Output, Pipeline};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
 
@@ -98,27 +97,6 @@ fn wait(child: &mut Reap, within: Duration) -> Result<(), String> {
             Err(e) => return Err(e.to_string()),
         }
     }
-}
-
-/// The replay's states for the messages of `bag` with log time within `seconds` of
-/// the first, as `ins-health replay` computes them (log time given with each message).
-pub fn replay_states(bag: &Path, params: &Params, seconds: f64) -> Vec<InsHealth> {
-    let reader = BagReader::open(bag).expect("input bag");
-    let mut p = Pipeline::new(params).expect("params");
-    let first = reader.messages().first().map_or(0, |m| m.log_time);
-    let limit = first.saturating_add((seconds * 1e9) as u64);
-    let mut out = Vec::new();
-    for m in reader.messages() {
-        if m.log_time > limit {
-            break;
-        }
-        for o in p.on_message(&m.topic, m.log_time as i64, &m.data) {
-            if let Output::State(h) = o {
-                out.push(*h);
-            }
-        }
-    }
-    out
 }
 
 #[test]

@@ -64,3 +64,28 @@ pub fn is_root() -> bool {
         })
         .unwrap_or(false)
 }
+
+/// The replay's states for the messages of `bag` with log time within `seconds` of
+/// the first, as `ins-health replay` computes them (log time given with each message).
+pub fn replay_states(
+    bag: &std::path::Path,
+    params: &ins_health::params::Params,
+    seconds: f64,
+) -> Vec<ins_health::msgs::InsHealth> {
+    let reader = ins_health::bag::BagReader::open(bag).expect("input bag");
+    let mut p = ins_health::pipeline::Pipeline::new(params).expect("params");
+    let first = reader.messages().first().map_or(0, |m| m.log_time);
+    let limit = first.saturating_add((seconds * 1e9) as u64);
+    let mut out = Vec::new();
+    for m in reader.messages() {
+        if m.log_time > limit {
+            break;
+        }
+        for o in p.on_message(&m.topic, m.log_time as i64, &m.data) {
+            if let ins_health::pipeline::Output::State(h) = o {
+                out.push(*h);
+            }
+        }
+    }
+    out
+}
