@@ -1,8 +1,10 @@
 //! Tests of the node's pipeline without DDS: stamps from CDR, live equals replay,
 //! STALE when the aid stalls.
 
+use super::pipeline::header_stamp_ns;
 use super::*;
-use crate::io::msgs::{Header, Time, Twist, Vector3, encode_cdr};
+use crate::io::msgs::{Header, Time, Twist, TwistStamped, Vector3, encode_cdr};
+use crate::io::pipeline::{self, Pipeline};
 use crate::sim::{SimConfig, Simulator};
 
 fn twist(stamp_ns: i64, v: [f64; 3]) -> Vec<u8> {

@@ -1,0 +1,83 @@
+//! `ledger`: a unit's flights (`show`), every flight (`export`), bags replayed into it
+//! (`import`).
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use super::args::{ExportFormat, LedgerArgs, LedgerCommand};
+use crate::app::replay::ReplayError;
+use crate::params::Params;
+
+fn params_or_default(f: Option<&PathBuf>) -> Result<Params, ReplayError> {
+    match f {
+        Some(f) => Ok(Params::from_yaml_file(f, "ins_health")?),
+        None => Ok(Params::default()),
+    }
+}
+
+pub(super) fn ledger_cmd(a: LedgerArgs) -> ExitCode {
+    use crate::app::ledger::{self as lg, LedgerCmdError};
+    let run = || -> Result<(), LedgerCmdError> {
+        match a.command {
+            LedgerCommand::Show {
+                hardware_id,
+                ledger,
+                json,
+                params_file,
+            } => {
+                let p = params_or_default(params_file.as_ref())?;
+                let h = lg::UnitHistory::load(
+                    &ledger,
+                    &hardware_id,
+                    p.io.ledger_half_life,
+                    p.estimator.false_alarms_per_hour,
+                )?;
+                if json {
+                    println!(
+                        "{}",
+                        serde_json::to_string_pretty(&h.to_json()).unwrap_or_default()
+                    );
+                } else {
+                    print!("{}", h.to_table());
+                }
+            }
+            LedgerCommand::Export {
+                ledger,
+                format,
+                params_file,
+            } => {
+                let p = params_or_default(params_file.as_ref())?;
+                match format {
+                    ExportFormat::Csv => print!("{}", lg::export_csv(&ledger)?),
+                    ExportFormat::Json => println!(
+                        "{}",
+                        serde_json::to_string_pretty(&lg::export_json(
+                            &ledger,
+                            p.io.ledger_half_life,
+                            p.estimator.false_alarms_per_hour
+                        )?)
+                        .unwrap_or_default()
+                    ),
+                }
+            }
+            LedgerCommand::Import {
+                bags,
+                ledger,
+                params_file,
+            } => {
+                let p = params_or_default(params_file.as_ref())?;
+                for line in lg::import(&bags, &p, &ledger)? {
+                    println!("{line}");
+                }
+            }
+        }
+        Ok(())
+    };
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(e.exit_code())
+        }
+    }
+}

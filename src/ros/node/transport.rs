@@ -1,0 +1,216 @@
+//! The node's DDS side: parameters declared for `ros2 param`, QoS profiles,
+//! subscriptions read as CDR, the publishers of the outputs and of `/rosout`, and the
+//! Foxglove live view.
+
+use futures::stream::{LocalBoxStream, StreamExt};
+use ros2_client::{
+    Name, Node, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription,
+    qos::{History, Reliability, WhenFull},
+};
+
+use super::{NodeError, Output, dds};
+use crate::io::msgs::{
+    self, DiagnosticArray, InsHealth, Odometry, RosMsg, TwistStamped, TwistWithCovarianceStamped,
+    Vector3Stamped,
+};
+use crate::params::{Params, RosValue, VelocityMsgType};
+use crate::ros::message_type_name;
+
+/// Declares every parameter with its value and descriptor, read-only: `ros2 param
+/// list/get/describe/dump` show them all, `ros2 param set` is refused with the reason.
+pub(super) fn declare_parameters(mut options: NodeOptions, params: &Params) -> NodeOptions {
+    use ros2_client::parameters::{NumericRange, ParameterDescriptor};
+    for p in crate::params::ros_parameters(params) {
+        let value = match p.value {
+            RosValue::Double(x) => ParameterValue::Double(x),
+            RosValue::Integer(n) => ParameterValue::Integer(n),
+            RosValue::Bool(b) => ParameterValue::Boolean(b),
+            RosValue::Str(s) => ParameterValue::String(s),
+        };
+        let range = match (p.float_range, p.integer_range) {
+            (Some((from_value, to_value)), _) => NumericRange::FloatingPointRange {
+                from_value,
+                to_value,
+                step: 0.0,
+            },
+            (None, Some((from_value, to_value))) => NumericRange::IntegerRange {
+                from_value,
+                to_value,
+                step: 1,
+            },
+            (None, None) => NumericRange::NotSpecified,
+        };
+        let descriptor = ParameterDescriptor {
+            name: p.key.to_owned(),
+            param_type: value.to_parameter_type(),
+            description: p.description,
+            additional_constraints: p.constraints,
+            read_only: true,
+            dynamic_typing: false,
+            range,
+        };
+        options = options.declare_parameter_with_descriptor(descriptor, value);
+    }
+    options
+}
+
+pub(super) fn sensor_qos() -> QosProfile {
+    QosProfile::subscription_default().history(History::KeepLast { depth: 5 })
+}
+
+pub(super) fn state_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::DEFAULT,
+        })
+        .history(History::KeepLast { depth: 10 })
+}
+
+pub(super) fn ros_name(absolute: &str) -> Result<Name, NodeError> {
+    Name::parse(absolute).map_err(|e| NodeError::Name {
+        name: absolute.to_owned(),
+        reason: format!("{e:?}"),
+    })
+}
+
+/// A subscription of any message type, read as re-encoded CDR.
+pub(super) trait CdrSource {
+    fn cdr_stream(&self) -> LocalBoxStream<'_, Vec<u8>>;
+}
+
+impl<M: RosMsg + 'static> CdrSource for Subscription<M> {
+    fn cdr_stream(&self) -> LocalBoxStream<'_, Vec<u8>> {
+        self.async_stream()
+            .map(|r| match r {
+                Ok((m, _info)) => msgs::encode_cdr(&m).unwrap_or_else(|e| {
+                    tracing::warn!("re-encoding a received message failed: {e}");
+                    Vec::new()
+                }),
+                Err(e) => {
+                    tracing::debug!("received a message that does not decode: {e:?}");
+                    Vec::new()
+                }
+            })
+            .boxed_local()
+    }
+}
+
+pub(super) fn subscribe<M: RosMsg + 'static>(
+    node: &mut Node,
+    name: &Name,
+    qos: &QosProfile,
+) -> Result<Box<dyn CdrSource>, NodeError> {
+    let topic = node
+        .create_topic(name, message_type_name(M::TYPE_NAME), qos)
+        .map_err(dds("create topic"))?;
+    let sub = node
+        .create_subscription::<M>(&topic, Some(qos.clone()))
+        .map_err(dds("create subscription"))?;
+    Ok(Box::new(sub))
+}
+
+pub(super) fn subscribe_velocity(
+    node: &mut Node,
+    name: &Name,
+    ty: VelocityMsgType,
+) -> Result<Box<dyn CdrSource>, NodeError> {
+    let qos = sensor_qos();
+    match ty {
+        VelocityMsgType::TwistStamped => subscribe::<TwistStamped>(node, name, &qos),
+        VelocityMsgType::TwistWithCovarianceStamped => {
+            subscribe::<TwistWithCovarianceStamped>(node, name, &qos)
+        }
+        VelocityMsgType::Vector3Stamped => subscribe::<Vector3Stamped>(node, name, &qos),
+        VelocityMsgType::Odometry => subscribe::<Odometry>(node, name, &qos),
+    }
+}
+
+pub(super) struct Outputs {
+    pub(super) state: Publisher<InsHealth>,
+    pub(super) diagnostics: Publisher<DiagnosticArray>,
+}
+
+impl Outputs {
+    pub(super) async fn publish(&self, outputs: Vec<Output>) {
+        for o in outputs {
+            let r = match o {
+                Output::State(m) => self
+                    .state
+                    .async_publish(*m)
+                    .await
+                    .map_err(|e| e.to_string()),
+                Output::Diagnostics(m) => self
+                    .diagnostics
+                    .async_publish(m)
+                    .await
+                    .map_err(|e| e.to_string()),
+            };
+            if let Err(e) = r {
+                tracing::warn!("publish failed: {e}");
+            }
+        }
+    }
+}
+
+/// The node's `/rosout` writer and logger name, publishing the queued records.
+pub(super) struct Rosout {
+    pub(super) writer: std::sync::Arc<Option<Publisher<ros2_client::log::Log>>>,
+    pub(super) name: String,
+}
+
+impl Rosout {
+    /// Publishes what `tracing` queued since the last call (every [`TICK`](super::TICK)).
+    pub(super) fn publish(&self) {
+        let Some(w) = self.writer.as_ref() else {
+            return;
+        };
+        for r in crate::ros::rosout::take() {
+            let log = ros2_client::log::Log {
+                stamp: ros2_client::builtin_interfaces::Time::from_nanos(r.stamp_ns),
+                level: r.level,
+                name: r.logger(&self.name),
+                msg: r.msg,
+                file: r.file,
+                function: String::new(),
+                line: r.line,
+            };
+            // Not logged through tracing: it would queue another record.
+            if let Err(e) = w.publish(log) {
+                eprintln!("rosout: publish failed: {e}");
+            }
+        }
+    }
+}
+
+/// The Foxglove live view of `params` (`None` when `foxglove_port` is 0).
+pub(super) fn start_view(
+    params: &Params,
+    inputs: &[(String, &'static str)],
+    state: &str,
+    diagnostics: &str,
+) -> Result<Option<crate::ros::foxglove::LiveView>, NodeError> {
+    let io = &params.io;
+    if io.foxglove_port == 0 {
+        return Ok(None);
+    }
+    let port = u16::try_from(io.foxglove_port).map_err(|_| {
+        NodeError::Foxglove(format!(
+            "foxglove_port {} is not a TCP port",
+            io.foxglove_port
+        ))
+    })?;
+    let view = crate::ros::foxglove::LiveView::start(
+        &io.foxglove_address,
+        port,
+        inputs,
+        state,
+        diagnostics,
+    )
+    .map_err(|e| NodeError::Foxglove(e.to_string()))?;
+    tracing::info!(
+        "Foxglove live view on ws://{}:{}",
+        io.foxglove_address,
+        view.port()
+    );
+    Ok(Some(view))
+}
