@@ -15,7 +15,7 @@
 //! (`super::lanes`) and by discretising once per `tau_w` row per step, only what
 //! depends on `tau_w` ([`model::StepBase::drift_part`]).
 
-use nalgebra::{Matrix4, SVector, Vector4};
+use nalgebra::{Matrix4, SVector, Vector3, Vector4};
 
 use super::filter::{Row, Shared};
 use super::kinematics::FlightStep;
@@ -136,6 +136,7 @@ impl CoupledBank {
             coef: StepCoef {
                 shared: Shared::of(&zero.phi, &zero.qd_fixed),
                 rows: vec![DriftPart::of(&zero); row_tau.len()],
+                drive: [0.0; 2],
             },
             cfg,
             cells: AnyCells::new(layout, &cells),
@@ -220,11 +221,9 @@ impl CoupledBank {
             h *= 0.5;
             n += 1;
         }
-        let base = model::step_base(
-            &model::a_matrix(&self.cfg.model, &fs.flight),
-            &self.q_fixed,
-            h,
-        );
+        let (a, drive) = model::linearised_a(&self.cfg.model, fs);
+        self.coef.drive = drive;
+        let base = model::step_base(&a, &self.q_fixed, h);
         if n == 0 {
             // The shared part is the base's: for_tau changes only the drift columns.
             self.coef.shared = Shared::of(base.phi(), base.qd_fixed());
@@ -254,6 +253,13 @@ impl CoupledBank {
             self.coef.rows[r] = DriftPart::of(&d);
         }
         true
+    }
+
+    /// The selected cell's attitude error `phi` (ENU, rad): the point at which the
+    /// next step linearises the large-angle terms
+    /// ([`model::add_large_angle_terms`]).
+    pub fn attitude_error(&self) -> Vector3<f64> {
+        Vector3::from_fn(|k, _| self.cells.x(self.best_f, PE + k) / SCALE[PE + k])
     }
 
     /// Mixture weights: `w_c ~ exp(L_f,c - max L_f)`, small ones dropped; pairs

@@ -52,6 +52,10 @@ pub struct FlightStep {
     pub acceleration: [f64; 2],
     /// Whether the attitude came from the IMU.
     pub from_imu: bool,
+    /// The attitude error `phi` (ENU, rad) at which the specific-force coupling is
+    /// linearised ([`super::model::add_large_angle_terms`]): the bank's estimate when
+    /// the estimator drives it, zero (the small-angle model) from [`Kinematics::step`].
+    pub attitude_error_ref: Vector3<f64>,
 }
 
 /// Turns consecutive paired INS samples into flight steps.
@@ -125,6 +129,7 @@ impl Kinematics {
             },
             acceleration,
             from_imu,
+            attitude_error_ref: Vector3::zeros(),
         }
     }
 

@@ -18,7 +18,7 @@
 //! step slower than with 8, the mixture much slower).
 
 use super::filter::{Block, LaneCoef, Row, Scalar, Shared};
-use super::model::{DriftPart, Mat, N, State};
+use super::model::{DriftPart, Mat, N, State, VE, VN};
 use crate::estimation::kalman::{Innovation, KalmanError};
 
 /// Instruction set the kernels run with.
@@ -181,6 +181,9 @@ pub struct StepCoef {
     pub shared: Shared,
     /// Per tau row.
     pub rows: Vec<DriftPart>,
+    /// Known drive of `dV_E`, `dV_N` over the step (m/s), added to every cell after
+    /// its prediction ([`super::model::add_large_angle_terms`]).
+    pub drive: [f64; 2],
 }
 
 /// What one step of the cells gives the bank.
@@ -299,6 +302,12 @@ impl<const W: usize> Cells<W> {
         self.ll[self.cell_slot[k]]
     }
 
+    /// Component `i` of cell `k`'s state (internal units).
+    pub fn x(&self, k: usize, i: usize) -> f64 {
+        let s = self.cell_slot[k];
+        self.blocks[s / W].x[i][s % W]
+    }
+
     fn build_coef(&mut self, c: &StepCoef) {
         for (lc, pat) in self.coef.iter_mut().zip(&self.pattern) {
             if pat.iter().all(|&r| r == pat[0]) {
@@ -368,7 +377,13 @@ impl<const W: usize> Cells<W> {
         let predict_block = |cells: &mut Self, b: usize| {
             if let Some(c) = c {
                 let lc = &cells.coef[cells.block_coef[b]];
-                predict(isa, &mut cells.blocks[b], &c.shared, lc);
+                let block = &mut cells.blocks[b];
+                predict(isa, block, &c.shared, lc);
+                if c.drive != [0.0; 2] {
+                    for (i, d) in [(VE, c.drive[0]), (VN, c.drive[1])] {
+                        block.x[i].iter_mut().for_each(|x| *x += d);
+                    }
+                }
             }
         };
         // The selected cell's block first: the gate needs its prediction.
@@ -530,6 +545,11 @@ impl AnyCells {
     /// [`Cells::ll`].
     pub fn ll(&self, k: usize) -> f64 {
         each!(self, c => c.ll(k))
+    }
+
+    /// [`Cells::x`].
+    pub fn x(&self, k: usize, i: usize) -> f64 {
+        each!(self, c => c.x(k, i))
     }
 
     /// [`Cells::step`].

@@ -40,7 +40,15 @@
 //! `t - d0` by `a (d - d0)` to first order.
 //!
 //! Neglected (stated, not forgotten): the height error (aided), the gravity error of the
-//! latitude error, the variation of the radii with latitude, products of errors.
+//! latitude error, the variation of the radii with latitude, products of errors except
+//! one. That one is the second order of the specific-force coupling: `f x phi` is the
+//! first order of `(I - R(phi)) f`, `R(phi) = C_true C_INS^T = exp([phi x])`, and without
+//! heading aiding the azimuth error of a 1 deg/h unit reaches 3 degrees in 2 h, where
+//! `1/2 phi x (phi x f)` is `|phi_U| |phi_h| g / 2` (0.1 mg at 50 mrad and 5 mrad) and
+//! more in turns: the accelerometer's whole error budget. It is linearised at the
+//! bank's estimate `phi_ref` (one extended-Kalman step shared by every cell,
+//! [`add_large_angle_terms`]); without it the filter's tilt was outside its 3 sigma up to
+//! 6 % of a 2 h flight on such a unit.
 //!
 //! # Discretisation
 //! `A` changes at every step with `f`, `V`, `C` and `L`; over one aid interval
@@ -333,6 +341,42 @@ pub fn a_matrix(m: &CoupledModel, fl: &Flight) -> Mat {
         a[(ACC + k, ACC + k)] = -1.0 / m.accel_tau;
     }
     scale(&a)
+}
+
+/// The second-order specific-force terms at a large attitude error, linearised at
+/// `phi_ref` (ENU, rad): with `M = 1/2 (phi_ref f^T + (phi_ref . f) I - 2 f phi_ref^T)`,
+///
+/// ```text
+/// (I - R(phi)) f = f x phi - 1/2 phi x (phi x f) + O(phi^3)
+///                ~ (f x - M) phi + 1/2 phi_ref x (phi_ref x f)
+/// ```
+///
+/// (exact at `phi = phi_ref` to second order, its slope there too). Adds `-M` to the
+/// horizontal velocity rows of `a` (internal units, as [`a_matrix`] returns it) and
+/// returns the known drive `1/2 phi_ref x (phi_ref x f)` of `dV_E`, `dV_N` (m/s^2).
+/// `phi_ref = 0` leaves `a` as it is and drives nothing.
+pub fn add_large_angle_terms(a: &mut Mat, f: &Vector3<f64>, phi_ref: &Vector3<f64>) -> [f64; 2] {
+    if *phi_ref == Vector3::zeros() {
+        return [0.0; 2];
+    }
+    let p = phi_ref;
+    let m = (p * f.transpose() + Matrix3::identity() * p.dot(f) - 2.0 * f * p.transpose()) * 0.5;
+    for (row, i) in [VE, VN].into_iter().enumerate() {
+        for k in 0..3 {
+            a[(i, PE + k)] -= m[(row, k)] * SCALE[i] / SCALE[PE + k];
+        }
+    }
+    let u = p.cross(&p.cross(f)) * 0.5;
+    [u.x, u.y]
+}
+
+/// `A` of a flight step (internal units) with the large-angle terms at the step's
+/// `attitude_error_ref`, and their drive of `dV_E`, `dV_N` over the whole step (m/s,
+/// the drive held over it).
+pub fn linearised_a(m: &CoupledModel, fs: &super::kinematics::FlightStep) -> (Mat, [f64; 2]) {
+    let mut a = a_matrix(m, &fs.flight);
+    let u = add_large_angle_terms(&mut a, &fs.flight.specific_force, &fs.attitude_error_ref);
+    (a, [u[0] * fs.dt * SCALE[VE], u[1] * fs.dt * SCALE[VN]])
 }
 
 /// SI matrix to internal units: `D A D^-1`.

@@ -8,7 +8,7 @@ use nalgebra::SVector;
 use super::bank::{ChannelSteps, CoupledConfig, Mixture, initial_covariance};
 use super::filter::{Row, Scalar};
 use super::kinematics::FlightStep;
-use super::model::{self, ACC, DT, Discrete, GYR, MAX_SUBSTEP_S, Mat, N, SCALE, State};
+use super::model::{self, ACC, DT, Discrete, GYR, MAX_SUBSTEP_S, Mat, N, SCALE, State, VE, VN};
 use crate::estimation::kalman::{Innovation, KalmanError};
 
 /// The rows of `Phi` that are dense (navigation errors); the rest are diagonal.
@@ -40,6 +40,14 @@ impl CoupledCell {
         self.x = propagate_state(&d.phi, &self.x);
         let s2 = self.sigma_scaled * self.sigma_scaled;
         self.p = propagate_covariance(&d.phi, &self.p, &d.qd_fixed, &d.qd_drift, s2);
+    }
+
+    /// The known drive of `dV_E`, `dV_N` over the step (internal units).
+    pub fn drive(&mut self, d: [f64; 2]) {
+        if d != [0.0; 2] {
+            self.x[VE] += d[0];
+            self.x[VN] += d[1];
+        }
     }
 
     /// The innovation of `z` (m/s) with noise variance `r` ((m/s)^2) on `row`, without
@@ -209,9 +217,11 @@ impl ReferenceBank {
         let discs = self.discretize(fs);
         let rows =
             model::observation_rows(fs.acceleration).map(|(i, hi, hj)| Row { i, hi, j: DT, hj });
+        let drive = model::linearised_a(&self.cfg.model, fs).1;
         let mut sel = self.cells[self.best_f].clone();
         if let Some(d) = &discs[self.row[self.best_f] as usize] {
             sel.predict(d);
+            sel.drive(drive);
         }
         let selected: [Innovation; 2] = std::array::from_fn(|c| {
             let s = sel.innovation(&rows[c], z[c], r[c]);
@@ -224,6 +234,7 @@ impl ReferenceBank {
         for (k, cell) in self.cells.iter_mut().enumerate() {
             if let Some(d) = &discs[self.row[k] as usize] {
                 cell.predict(d);
+                cell.drive(drive);
             }
             let mut l = 0.0;
             for c in 0..2 {
@@ -259,7 +270,7 @@ impl ReferenceBank {
             n += 1;
         }
         let base = model::step_base(
-            &model::a_matrix(&self.cfg.model, &fs.flight),
+            &model::linearised_a(&self.cfg.model, fs).0,
             &self.q_fixed,
             h,
         );

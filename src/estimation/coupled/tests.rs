@@ -315,6 +315,7 @@ fn a_long_gap_is_composed_of_short_steps() {
         flight: turning(),
         acceleration: [0.0; 2],
         from_imu: false,
+        attitude_error_ref: nalgebra::Vector3::zeros(),
     };
     let mut long = CoupledBank::new(cfg.clone());
     let mut short = CoupledBank::new(cfg);
@@ -470,6 +471,8 @@ fn blocked_bank_equals_the_scalar_cells() {
         flight: turning(),
         acceleration: [0.8, -1.9],
         from_imu: false,
+        // A unit 3 degrees off in azimuth: the large-angle terms and their drive on.
+        attitude_error_ref: nalgebra::Vector3::new(0.004, -0.003, 0.05),
     };
     for (k, dt) in [0.1, 3.7, 0.1, 0.0, 60.0, 0.1, 0.25, 3600.0, 0.1, 0.1]
         .into_iter()
@@ -597,4 +600,55 @@ fn a_failed_lane_is_left_unchanged() {
         assert_eq!(r.is_ok(), ok[l]);
         assert_eq!(block.lane(l), (cell.x, cell.p), "lane {l}");
     }
+}
+
+/// The large-angle terms against the exact `(I - R(phi)) f` of a rotation: at 50 mrad
+/// of azimuth error and 5 mrad of tilt in a 25 degree bank the first-order model is
+/// off by ~0.5 mg (five times the accelerometer's error), the model linearised at a
+/// nearby `phi_ref` by less than 0.015 mg.
+#[test]
+fn large_angle_terms_follow_the_exact_rotation() {
+    use nalgebra::Rotation3;
+    let f = Vector3::new(4.1, -1.3, 9.81);
+    let phi_ref = Vector3::new(0.004, -0.003, 0.05);
+    let exact = |phi: &Vector3<f64>| {
+        let r = Rotation3::new(*phi);
+        (f - r * f).xy()
+    };
+    let m = model();
+    let fl = Flight {
+        specific_force: f,
+        ..turning()
+    };
+    let a0 = super::model::a_matrix(&m, &fl);
+    let mut a1 = a0;
+    let u = super::model::add_large_angle_terms(&mut a1, &f, &phi_ref);
+    let rate = |a: &Mat, phi: &Vector3<f64>, drive: [f64; 2]| {
+        let x = State::from_fn(|i, _| match i {
+            PE..=PU => phi[i - PE] * SCALE[i],
+            _ => 0.0,
+        });
+        let dx = a * x;
+        nalgebra::Vector2::new(dx[VE] + drive[0], dx[VN] + drive[1])
+    };
+    let (mut first, mut linear) = (0.0_f64, 0.0_f64);
+    for d in [
+        Vector3::zeros(),
+        Vector3::new(1e-3, 0.0, 0.0),
+        Vector3::new(0.0, -1e-3, 2e-3),
+        Vector3::new(-5e-4, 5e-4, -2e-3),
+    ] {
+        let phi = phi_ref + d;
+        first = first.max((rate(&a0, &phi, [0.0; 2]) - exact(&phi)).norm());
+        linear = linear.max((rate(&a1, &phi, u) - exact(&phi)).norm());
+    }
+    assert!(first > 4e-3, "first order off by {first:e} m/s^2");
+    assert!(linear < 1.5e-4, "linearised off by {linear:e} m/s^2");
+    // No attitude error: the model is the first-order one, bit for bit.
+    let mut a2 = a0;
+    assert_eq!(
+        super::model::add_large_angle_terms(&mut a2, &f, &Vector3::zeros()),
+        [0.0; 2]
+    );
+    assert_eq!(a2, a0);
 }

@@ -126,13 +126,14 @@ impl Filters {
         match self {
             Filters::Paper(b) => b.step(dt_ns, z, r, gate),
             Filters::Coupled(c) => {
-                let fs = c.kinematics.step(&NavSample {
+                let mut fs = c.kinematics.step(&NavSample {
                     t_ns: pair.t_ns,
                     velocity: Vector3::from(pair.ins),
                     attitude: pair.attitude,
                     specific_force: pair.specific_force,
                     position: pair.position,
                 });
+                fs.attitude_error_ref = c.bank.attitude_error();
                 c.attitude = fs.flight.attitude;
                 c.attitude_from_imu = fs.from_imu;
                 c.position_from_ins = pair.position.is_some();
