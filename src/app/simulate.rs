@@ -4,7 +4,7 @@
 //!
 //! Deterministic: the same options give the same bytes.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use crate::app::replay::{BagOutput, ReplayError};
 use crate::estimation::estimator::VelocitySample;
@@ -43,6 +43,30 @@ pub struct SimulateSummary {
     pub aid_messages: u64,
     /// Truth messages.
     pub truth_messages: u64,
+}
+
+impl SimulateSummary {
+    /// Closes the bag `w` whose INS, aid and truth messages number `n`.
+    fn finish(w: BagWriter, n: [u64; 3]) -> Result<Self, ReplayError> {
+        let summary = w.finish().map_err(ReplayError::Write)?;
+        Ok(Self {
+            mcap_path: summary.mcap_path,
+            ins_messages: n[0],
+            aid_messages: n[1],
+            truth_messages: n[2],
+        })
+    }
+}
+
+/// The error of a sample that does not encode, for `map_err` on the bag at `path`.
+fn encode_error(path: &Path) -> impl Fn(msgs::CdrError, &str) -> ReplayError + '_ {
+    move |source, topic| {
+        ReplayError::Write(BagError::Encode {
+            path: path.to_path_buf(),
+            topic: topic.to_string(),
+            source,
+        })
+    }
 }
 
 fn add_velocity_topic(
@@ -89,13 +113,7 @@ pub fn simulate(opts: &SimulateOptions) -> Result<SimulateSummary, ReplayError> 
         .add_topic_for::<SimTruth>(topics::TRUTH, &[Qos::default()])
         .map_err(ReplayError::Write)?;
     let mut n = [0u64; 3];
-    let enc = |e: msgs::CdrError, topic: &str| {
-        ReplayError::Write(BagError::Encode {
-            path: opts.output.path.clone(),
-            topic: topic.to_string(),
-            source: e,
-        })
-    };
+    let enc = encode_error(&opts.output.path);
     for ev in Simulator::new(cfg.clone()) {
         match ev {
             SimEvent::Ins(s) => {
@@ -117,13 +135,7 @@ pub fn simulate(opts: &SimulateOptions) -> Result<SimulateSummary, ReplayError> 
             }
         }
     }
-    let summary = w.finish().map_err(ReplayError::Write)?;
-    Ok(SimulateSummary {
-        mcap_path: summary.mcap_path,
-        ins_messages: n[0],
-        aid_messages: n[1],
-        truth_messages: n[2],
-    })
+    SimulateSummary::finish(w, n)
 }
 
 /// What to simulate with the strapdown INS.
@@ -166,13 +178,7 @@ pub fn simulate_strapdown(opts: &StrapdownOptions) -> Result<SimulateSummary, Re
     let truth = w
         .add_topic_for::<SimTruth>(topics::TRUTH, &[Qos::default()])
         .map_err(ReplayError::Write)?;
-    let enc = |e: msgs::CdrError, topic: &str| {
-        ReplayError::Write(BagError::Encode {
-            path: opts.output.path.clone(),
-            topic: topic.to_string(),
-            source: e,
-        })
-    };
+    let enc = encode_error(&opts.output.path);
     // The simulator's velocities are NED; `encode_velocity` takes ENU samples.
     let enu = |stamp_ns: i64, v: &nalgebra::Vector3<f64>| VelocitySample {
         stamp_ns,
@@ -212,11 +218,5 @@ pub fn simulate_strapdown(opts: &StrapdownOptions) -> Result<SimulateSummary, Re
             }
         }
     }
-    let summary = w.finish().map_err(ReplayError::Write)?;
-    Ok(SimulateSummary {
-        mcap_path: summary.mcap_path,
-        ins_messages: n[0],
-        aid_messages: n[1],
-        truth_messages: n[2],
-    })
+    SimulateSummary::finish(w, n)
 }

@@ -203,6 +203,20 @@ pub fn decode_cdr<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, CdrError> {
         })
 }
 
+/// The header stamp of a serialized message that starts with a `std_msgs/Header` (every
+/// velocity input type does), ns: the `Time` right after the 4-byte encapsulation header;
+/// `None` for a cut message or an unknown encapsulation.
+pub fn header_stamp_ns(cdr: &[u8]) -> Option<i64> {
+    let sec: [u8; 4] = cdr.get(4..8)?.try_into().ok()?;
+    let nsec: [u8; 4] = cdr.get(8..12)?.try_into().ok()?;
+    let (sec, nsec) = match cdr.get(1)? {
+        1 | 3 => (i32::from_le_bytes(sec), u32::from_le_bytes(nsec)),
+        0 | 2 => (i32::from_be_bytes(sec), u32::from_be_bytes(nsec)),
+        _ => return None,
+    };
+    Some(i64::from(sec) * 1_000_000_000 + i64::from(nsec))
+}
+
 /// Serde helper for fixed-size arrays (`float64[N]`): encoded as a tuple, i.e. without a
 /// length prefix in CDR, for any `N` (serde's own impls stop at 32).
 pub mod fixed_array {

@@ -26,7 +26,7 @@ use std::time::Duration;
 use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
 use tokio::sync::mpsc;
 
-use crate::io::msgs::{self, DiagnosticArray, InsHealth, RosMsg};
+use crate::io::msgs::{self, DiagnosticArray, InsHealth, RosMsg, header_stamp_ns};
 use crate::ros::node::Output;
 
 /// Messages waiting between the node and the server thread.
@@ -130,19 +130,6 @@ impl std::fmt::Debug for LiveView {
             .field("dropped", &self.dropped())
             .finish_non_exhaustive()
     }
-}
-
-/// The header stamp of a serialized message that starts with a `std_msgs/Header`
-/// (every input type does), ns; `None` for a cut or unknown encapsulation.
-fn header_stamp_ns(cdr: &[u8]) -> Option<u64> {
-    let sec: [u8; 4] = cdr.get(4..8)?.try_into().ok()?;
-    let nsec: [u8; 4] = cdr.get(8..12)?.try_into().ok()?;
-    let (sec, nsec) = match cdr.get(1)? {
-        1 | 3 => (i32::from_le_bytes(sec), u32::from_le_bytes(nsec)),
-        0 | 2 => (i32::from_be_bytes(sec), u32::from_be_bytes(nsec)),
-        _ => return None,
-    };
-    u64::try_from(i64::from(sec) * 1_000_000_000 + i64::from(nsec)).ok()
 }
 
 fn meta(stamp_ns: i64) -> PartialMetadata {
@@ -318,7 +305,10 @@ fn serve_thread(
 fn forward(channels: &Channels, item: Item) {
     match item {
         Item::Input(i, cdr) => {
-            if let (Some(c), Some(t)) = (channels.inputs.get(i), header_stamp_ns(&cdr)) {
+            if let (Some(c), Some(t)) = (
+                channels.inputs.get(i),
+                header_stamp_ns(&cdr).and_then(|t| u64::try_from(t).ok()),
+            ) {
                 c.log_with_meta(&cdr, PartialMetadata { log_time: Some(t) });
             }
         }

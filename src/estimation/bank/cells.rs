@@ -234,20 +234,26 @@ impl Cells {
         }
     }
 
-    /// M1 and the state part of M4 of every cell, column `c`: `x- = Phi x`,
-    /// `nu = z - x-[DV]`, `x = x- + K nu`, `l = -(1/2 ln 2 pi S + nu^2 / 2S)`,
-    /// `L_c += l`, `L_f = lambda L_f + l`.
-    pub(super) fn update(&mut self, simd: Simd, c: usize, step: &[StepBlock], z: f64, lambda: f64) {
+    /// What the per-column loops take: the shared gains and column `c`'s states and
+    /// likelihoods, with the step's blocks.
+    fn column_args<'a>(&'a mut self, c: usize, step: &'a [StepBlock]) -> ColumnArgs<'a> {
         let Cells {
             gains, x, lc, lf, ..
         } = self;
-        let args = (
+        (
             &gains[..],
             &mut x[c][..],
             &mut lc[c][..],
             &mut lf[c][..],
             step,
-        );
+        )
+    }
+
+    /// M1 and the state part of M4 of every cell, column `c`: `x- = Phi x`,
+    /// `nu = z - x-[DV]`, `x = x- + K nu`, `l = -(1/2 ln 2 pi S + nu^2 / 2S)`,
+    /// `L_c += l`, `L_f = lambda L_f + l`.
+    pub(super) fn update(&mut self, simd: Simd, c: usize, step: &[StepBlock], z: f64, lambda: f64) {
+        let args = self.column_args(c, step);
         match simd {
             Simd::Baseline => update_all(args, z, lambda),
             // SAFETY: `Simd::detect` found the CPU feature the function is compiled for.
@@ -261,16 +267,7 @@ impl Cells {
 
     /// M1 alone, for a gated (missing) sample: `x = Phi x`, `L_f = lambda L_f`.
     pub(super) fn predict(&mut self, simd: Simd, c: usize, step: &[StepBlock], lambda: f64) {
-        let Cells {
-            gains, x, lc, lf, ..
-        } = self;
-        let args = (
-            &gains[..],
-            &mut x[c][..],
-            &mut lc[c][..],
-            &mut lf[c][..],
-            step,
-        );
+        let args = self.column_args(c, step);
         match simd {
             Simd::Baseline => predict_all(args, lambda),
             // SAFETY: `Simd::detect` found the CPU feature the function is compiled for.

@@ -19,7 +19,7 @@ use nalgebra::{Matrix4, SVector, Vector4};
 
 use super::filter::{Row, Shared};
 use super::kinematics::FlightStep;
-use super::lanes::{AnyCells, Layout, StepCoef, failure_error};
+use super::lanes::{Aid, AnyCells, Layout, StepCoef, failure_error};
 use super::model::{
     self, ACC, CoupledModel, DT, Discrete, DriftPart, GYR, LAT, MAX_SUBSTEP_S, Mat, N, PE, PN, PU,
     SCALE, State, VE, VN,
@@ -181,10 +181,19 @@ impl CoupledBank {
             return Err(KalmanError::BadVariance { r: bad });
         }
         let moved = self.discretize(fs);
-        let rows =
-            model::observation_rows(fs.acceleration).map(|(i, hi, hj)| Row { i, hi, j: DT, hj });
+        let aid = Aid {
+            rows: model::observation_rows(fs.acceleration).map(|(i, hi, hj)| Row {
+                i,
+                hi,
+                j: DT,
+                hj,
+            }),
+            z,
+            r,
+            gate,
+        };
         let coef = moved.then_some(&self.coef);
-        let out = self.cells.step(coef, &rows, z, r, gate, self.best_f);
+        let out = self.cells.step(coef, &aid, self.best_f);
         let lambda = (-fs.dt / self.cfg.forgetting_time).exp();
         let mut best = (0, f64::NEG_INFINITY);
         for k in 0..self.n {

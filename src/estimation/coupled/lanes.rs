@@ -174,6 +174,21 @@ fn update<const W: usize>(isa: Isa, b: &mut Block<W>, row: &Row, z: f64, r: f64)
     }
 }
 
+/// One aid sample as the cells take it: per channel (E, N) the observation row, the
+/// measurement and its variance, and the gate on the selected cell's normalised
+/// innovation.
+#[derive(Debug, Clone, Copy)]
+pub struct Aid {
+    /// Observation rows.
+    pub rows: [Row; 2],
+    /// Measurements.
+    pub z: [f64; 2],
+    /// Measurement variances.
+    pub r: [f64; 2],
+    /// Gate.
+    pub gate: f64,
+}
+
 /// A step's coefficients: shared, and the drift part of each tau row.
 #[derive(Debug, Clone)]
 pub struct StepCoef {
@@ -313,23 +328,20 @@ impl<const W: usize> Cells<W> {
 
     /// Block `b`: predicted (with `c`, if any), then updated on the channels that pass;
     /// the log-likelihoods into `ll`, a failure into `failure`.
-    #[allow(clippy::too_many_arguments)]
     fn update_block(
         &mut self,
         b: usize,
-        rows: &[Row; 2],
-        z: [f64; 2],
-        r: [f64; 2],
+        aid: &Aid,
         pass: [bool; 2],
         failure: &mut Option<(usize, usize, f64)>,
     ) {
         let block = &mut self.blocks[b];
         let mut l_sum = [0.0; W];
-        for c in 0..2 {
-            if !pass[c] {
+        for (c, &pass) in pass.iter().enumerate() {
+            if !pass {
                 continue;
             }
-            let (nu, s, ok) = update(self.isa, block, &rows[c], z[c], r[c]);
+            let (nu, s, ok) = update(self.isa, block, &aid.rows[c], aid.z[c], aid.r[c]);
             for l in 0..W {
                 let slot = b * W + l;
                 if !self.real[slot] {
@@ -349,16 +361,8 @@ impl<const W: usize> Cells<W> {
     }
 
     /// One aid sample: every cell predicted with `c` (none for a step of zero length),
-    /// each channel gated on cell `selected` and updated with `z`, `r` on `rows`.
-    pub fn step(
-        &mut self,
-        c: Option<&StepCoef>,
-        rows: &[Row; 2],
-        z: [f64; 2],
-        r: [f64; 2],
-        gate: f64,
-        selected: usize,
-    ) -> StepOut {
+    /// each channel gated on cell `selected` and updated with `aid`.
+    pub fn step(&mut self, c: Option<&StepCoef>, aid: &Aid, selected: usize) -> StepOut {
         if let Some(c) = c {
             self.build_coef(c);
         }
@@ -374,18 +378,18 @@ impl<const W: usize> Cells<W> {
         // The selected cell's block first: the gate needs its prediction.
         predict_block(self, sb);
         let selected: [Innovation; 2] = std::array::from_fn(|ch| {
-            let (nu, s) = self.blocks[sb].innovation(&rows[ch], z[ch], r[ch]);
+            let (nu, s) = self.blocks[sb].innovation(&aid.rows[ch], aid.z[ch], aid.r[ch]);
             Innovation {
                 nu: nu[sl],
                 s: s[sl],
             }
         });
-        let pass: [bool; 2] = std::array::from_fn(|ch| selected[ch].normalised().abs() <= gate);
+        let pass: [bool; 2] = std::array::from_fn(|ch| selected[ch].normalised().abs() <= aid.gate);
         let mut failure = None;
-        self.update_block(sb, rows, z, r, pass, &mut failure);
+        self.update_block(sb, aid, pass, &mut failure);
         for b in (0..self.blocks.len()).filter(|&b| b != sb) {
             predict_block(self, b);
-            self.update_block(b, rows, z, r, pass, &mut failure);
+            self.update_block(b, aid, pass, &mut failure);
         }
         StepOut {
             selected,
@@ -533,16 +537,8 @@ impl AnyCells {
     }
 
     /// [`Cells::step`].
-    pub fn step(
-        &mut self,
-        coef: Option<&StepCoef>,
-        rows: &[Row; 2],
-        z: [f64; 2],
-        r: [f64; 2],
-        gate: f64,
-        selected: usize,
-    ) -> StepOut {
-        each!(self, c => c.step(coef, rows, z, r, gate, selected))
+    pub fn step(&mut self, coef: Option<&StepCoef>, aid: &Aid, selected: usize) -> StepOut {
+        each!(self, c => c.step(coef, aid, selected))
     }
 
     /// [`Cells::mixture`].

@@ -1,6 +1,6 @@
 //! Errors of bag writing and reading.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// Errors of [`super::BagWriter`] and [`super::BagReader`]. Each names the file and, where
 /// it applies, the byte offset in the file and the record index.
@@ -105,6 +105,17 @@ pub enum BagError {
         /// Cause.
         source: crate::io::msgs::CdrError,
     },
+}
+
+impl BagError {
+    /// The [`BagError::Io`] of a failed read of the MCAP file `path`, for `map_err`.
+    pub(super) fn reading(path: &Path) -> impl Fn(std::io::Error) -> BagError + Copy + '_ {
+        move |source| BagError::Io {
+            path: path.to_path_buf(),
+            what: "reading MCAP file",
+            source,
+        }
+    }
 }
 
 /// A record's length as a reader wants to see it: the mcap writer streams a chunk and

@@ -26,17 +26,21 @@ pub(super) trait Source {
     }
 }
 
+/// `len` bytes of `bytes` from `offset`, borrowed; `UnexpectedEof` past the end.
+fn slice_at(bytes: &[u8], offset: u64, len: usize) -> std::io::Result<&[u8]> {
+    let start = usize::try_from(offset).map_err(std::io::Error::other)?;
+    bytes
+        .get(start..start.saturating_add(len))
+        .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::UnexpectedEof))
+}
+
 impl Source for &[u8] {
     fn len(&self) -> u64 {
         <[u8]>::len(self) as u64
     }
 
     fn read_at(&mut self, offset: u64, buf: &mut [u8]) -> std::io::Result<()> {
-        let start = usize::try_from(offset).map_err(std::io::Error::other)?;
-        let bytes = self
-            .get(start..start.saturating_add(buf.len()))
-            .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::UnexpectedEof))?;
-        buf.copy_from_slice(bytes);
+        buf.copy_from_slice(slice_at(self, offset, buf.len())?);
         Ok(())
     }
 
@@ -46,9 +50,7 @@ impl Source for &[u8] {
         len: usize,
         _buf: &'a mut Vec<u8>,
     ) -> std::io::Result<&'a [u8]> {
-        let start = usize::try_from(offset).map_err(std::io::Error::other)?;
-        self.get(start..start.saturating_add(len))
-            .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::UnexpectedEof))
+        slice_at(self, offset, len)
     }
 }
 
@@ -64,11 +66,7 @@ impl FileSource {
     /// # Errors
     /// [`BagError::Io`].
     pub(super) fn open(path: &Path) -> Result<Self, BagError> {
-        let io = |source| BagError::Io {
-            path: path.to_path_buf(),
-            what: "reading MCAP file",
-            source,
-        };
+        let io = BagError::reading(path);
         let file = File::open(path).map_err(io)?;
         let len = file.metadata().map_err(io)?.len();
         Ok(Self { file, len })
@@ -117,11 +115,7 @@ impl Source for Owned {
     ) -> std::io::Result<&'a [u8]> {
         match self {
             Owned::File(f) => f.body(offset, len, buf),
-            Owned::Bytes(b) => {
-                let start = usize::try_from(offset).map_err(std::io::Error::other)?;
-                b.get(start..start.saturating_add(len))
-                    .ok_or_else(|| std::io::Error::from(std::io::ErrorKind::UnexpectedEof))
-            }
+            Owned::Bytes(b) => slice_at(b, offset, len),
         }
     }
 }

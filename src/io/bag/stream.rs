@@ -273,11 +273,7 @@ impl BagStream {
         let mut buf = std::mem::take(&mut self.buf);
         let body = src
             .body(r.offset + 9, len, &mut buf)
-            .map_err(|source| BagError::Io {
-                path: path.clone(),
-                what: "reading MCAP file",
-                source,
-            })?;
+            .map_err(BagError::reading(&path))?;
         let slot_i = self.free.pop().unwrap_or_else(|| {
             self.slots.push(Slot::default());
             self.slots.len() - 1

@@ -4,6 +4,7 @@
 use super::ledger::NodeLedger;
 use super::{NodePipeline, Output};
 use crate::estimation::estimator::{AXES, Event};
+use crate::io::msgs::header_stamp_ns;
 use crate::io::pipeline::{self, Pipeline};
 use crate::params::{ParamError, Params};
 
@@ -116,19 +117,6 @@ impl LivePipeline {
         }
         out
     }
-}
-
-/// The header stamp of a serialized input (every velocity type starts with a
-/// `std_msgs/Header`): the `Time` right after the 4-byte encapsulation header.
-pub(super) fn header_stamp_ns(cdr: &[u8]) -> Option<i64> {
-    let sec: [u8; 4] = cdr.get(4..8)?.try_into().ok()?;
-    let nsec: [u8; 4] = cdr.get(8..12)?.try_into().ok()?;
-    let (sec, nsec) = match cdr.get(1)? {
-        1 | 3 => (i32::from_le_bytes(sec), u32::from_le_bytes(nsec)),
-        0 | 2 => (i32::from_be_bytes(sec), u32::from_be_bytes(nsec)),
-        _ => return None,
-    };
-    Some(i64::from(sec) * 1_000_000_000 + i64::from(nsec))
 }
 
 impl NodePipeline for LivePipeline {

@@ -1,8 +1,8 @@
 //! Tests of the node's pipeline without DDS: stamps from CDR, live equals replay,
 //! STALE when the aid stalls.
 
-use super::pipeline::header_stamp_ns;
 use super::*;
+use crate::io::msgs::header_stamp_ns;
 use crate::io::msgs::{Header, Time, Twist, TwistStamped, Vector3, encode_cdr};
 use crate::io::pipeline::{self, Pipeline};
 use crate::sim::{SimConfig, Simulator};

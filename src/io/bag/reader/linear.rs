@@ -27,11 +27,7 @@ impl BagReader {
         src: &mut dyn Source,
         topics: &mut BTreeMap<String, TopicSummary>,
     ) -> Result<(), BagError> {
-        let io = |source| BagError::Io {
-            path: path.to_path_buf(),
-            what: "reading MCAP file",
-            source,
-        };
+        let io = BagError::reading(path);
         let magic = mcap::MAGIC;
         let file_len = src.len();
         let mut head = [0u8; 9];
@@ -79,11 +75,7 @@ impl BagReader {
         topics: &mut BTreeMap<String, TopicSummary>,
     ) -> Result<(), BagError> {
         let path = state.path;
-        let io = |source| BagError::Io {
-            path: path.to_path_buf(),
-            what: "reading MCAP file",
-            source,
-        };
+        let io = BagError::reading(path);
         let magic = mcap::MAGIC;
         let file_len = src.len();
         let mut head = [0u8; 9];

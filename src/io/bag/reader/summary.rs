@@ -76,11 +76,7 @@ impl BagReader {
         src: &mut dyn Source,
         topics: &mut BTreeMap<String, TopicSummary>,
     ) -> Result<bool, BagError> {
-        let io = |source| BagError::Io {
-            path: path.to_path_buf(),
-            what: "reading MCAP file",
-            source,
-        };
+        let io = BagError::reading(path);
         let magic = mcap::MAGIC;
         let len = src.len();
         let m = magic.len() as u64;
