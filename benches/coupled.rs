@@ -26,6 +26,7 @@ use ins_health::estimation::coupled::kinematics::{
 };
 use ins_health::estimation::coupled::model::{CoupledModel, Terms};
 use ins_health::estimation::model::GyroModel;
+use ins_health::estimation::surface::GridConfig;
 use ins_health::evaluate::strapdown::StrapdownScenario;
 use ins_health::sim::strapdown::{Event, SimConfig, Simulator};
 use ins_health::units::{DEG_PER_HOUR, MILLI_G};
@@ -42,12 +43,17 @@ fn config() -> CoupledConfig {
             latency_random_walk: 0.0,
             terms: Terms::default(),
         },
-        nominal: GyroModel {
-            tau: 3600.0,
-            sigma: DEG_PER_HOUR,
+        grid: GridConfig {
+            nominal: GyroModel {
+                tau: 3600.0,
+                sigma: DEG_PER_HOUR,
+            },
+            taus: log_grid(60.0, 36000.0, 13),
+            sigmas: log_grid(0.001 * DEG_PER_HOUR, 10.0 * DEG_PER_HOUR, 17),
+            forgetting_time: 3600.0,
+            interval_chi2: 5.99,
+            weight_floor: 1e-12,
         },
-        taus: log_grid(60.0, 36000.0, 13),
-        sigmas: log_grid(0.001 * DEG_PER_HOUR, 10.0 * DEG_PER_HOUR, 17),
         initial: InitialSigmas {
             velocity: 0.3,
             tilt: 0.3e-3,
@@ -55,9 +61,6 @@ fn config() -> CoupledConfig {
             latitude: 1e-6,
             latency: 0.1,
         },
-        forgetting_time: 3600.0,
-        interval_chi2: 5.99,
-        weight_floor: 1e-12,
     }
 }
 

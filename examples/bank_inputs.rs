@@ -59,15 +59,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
         }
     }
-    let cells: Vec<(usize, f64)> = (0..cfg.taus.len())
-        .flat_map(|i| cfg.sigmas.iter().map(move |&s| (i, s)))
-        .chain(std::iter::once((cfg.taus.len(), cfg.nominal.sigma)))
+    let cells: Vec<(usize, f64)> = (0..cfg.grid.taus.len())
+        .flat_map(|i| cfg.grid.sigmas.iter().map(move |&s| (i, s)))
+        .chain(std::iter::once((
+            cfg.grid.taus.len(),
+            cfg.grid.nominal.sigma,
+        )))
         .collect();
     let row_taus: Vec<f64> = cfg
+        .grid
         .taus
         .iter()
         .copied()
-        .chain(std::iter::once(cfg.nominal.tau))
+        .chain(std::iter::once(cfg.grid.nominal.tau))
         .collect();
     let mut by_index: Vec<(i64, usize)> = steps.into_iter().collect();
     by_index.sort_by_key(|s| s.1);
@@ -88,7 +92,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .collect();
             serde_json::json!({
                 "dt_ns": dt_ns,
-                "lambda": (-dt / cfg.forgetting_time).exp(),
+                "lambda": (-dt / cfg.grid.forgetting_time).exp(),
                 "rows": rows,
             })
         })
@@ -96,12 +100,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let json = serde_json::json!({
         "hours": hours,
         "updates": rows.len() / 5,
-        "taus": cfg.taus,
-        "sigmas": cfg.sigmas,
-        "nominal": {"tau": cfg.nominal.tau, "sigma": cfg.nominal.sigma},
+        "taus": cfg.grid.taus,
+        "sigmas": cfg.grid.sigmas,
+        "nominal": {"tau": cfg.grid.nominal.tau, "sigma": cfg.grid.nominal.sigma},
         "scaling": Scaling::D,
         "gate": p.estimator.innovation_gate,
-        "weight_floor": cfg.weight_floor,
+        "weight_floor": cfg.grid.weight_floor,
         "cells": cells.iter().map(|&(row, sigma)| serde_json::json!({
             "row": row,
             "sigma_scaled": sigma * Scaling::D[DW],

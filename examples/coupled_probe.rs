@@ -10,6 +10,7 @@ use ins_health::estimation::coupled::bank::{CoupledBank, CoupledConfig, InitialS
 use ins_health::estimation::coupled::kinematics::{Kinematics, NavSample, enu_from_ned};
 use ins_health::estimation::coupled::model::{CoupledModel, PE, PN, PU, Terms, VE, VN};
 use ins_health::estimation::model::GyroModel;
+use ins_health::estimation::surface::GridConfig;
 use ins_health::sim::strapdown::{Event, SimConfig, Simulator};
 use ins_health::units::{DEG_PER_HOUR, MILLI_G};
 
@@ -42,9 +43,14 @@ fn main() {
     };
     let bank_cfg = CoupledConfig {
         model,
-        nominal: GyroModel { tau, sigma },
-        taus: log_grid(60.0, 36000.0, nt),
-        sigmas: log_grid(0.001 * DEG_PER_HOUR, 10.0 * DEG_PER_HOUR, ns),
+        grid: GridConfig {
+            nominal: GyroModel { tau, sigma },
+            taus: log_grid(60.0, 36000.0, nt),
+            sigmas: log_grid(0.001 * DEG_PER_HOUR, 10.0 * DEG_PER_HOUR, ns),
+            forgetting_time: 3600.0,
+            interval_chi2: 5.99,
+            weight_floor: 1e-12,
+        },
         initial: InitialSigmas {
             velocity: 0.3,
             tilt: 0.3e-3,
@@ -52,9 +58,6 @@ fn main() {
             latitude: 1e-6,
             latency: 0.1,
         },
-        forgetting_time: 3600.0,
-        interval_chi2: 5.99,
-        weight_floor: 1e-12,
     };
     let mut bank = CoupledBank::new(bank_cfg);
     let mut kin = Kinematics::new(
@@ -147,7 +150,7 @@ fn main() {
     println!("aid samples gated: {gated} of {steps}");
     println!(
         "bank: {} cells, {:.1} us per step, {:.2} s for {hours} h",
-        bank.config().taus.len() * bank.config().sigmas.len() + 1,
+        bank.config().grid.taus.len() * bank.config().grid.sigmas.len() + 1,
         bank_time / steps as f64 * 1e6,
         bank_time
     );

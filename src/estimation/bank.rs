@@ -33,9 +33,9 @@ use self::tracks::Tracks;
 use crate::estimation::kalman::{
     Innovation, KalmanError, StepKey, initial_covariance, propagate_state,
 };
-use crate::estimation::model::{DV, DW, Discrete, GyroModel, LoopModel, Scaling};
+use crate::estimation::model::{DV, DW, Discrete, LoopModel, Scaling};
 pub use crate::estimation::surface::Identification;
-use crate::estimation::surface::{EdgeTest, Grid};
+use crate::estimation::surface::{EdgeTest, GridConfig};
 
 /// Number of discretisations kept (one per distinct dt seen recently).
 const CACHE_SLOTS: usize = 8;
@@ -48,24 +48,14 @@ pub(crate) const MAX_OBSERVATION: f64 = 1e4;
 pub struct BankConfig {
     /// Shared loop model (g, R, accelerometer).
     pub model: LoopModel,
-    /// The a-priori gyro model (the nominal cell).
-    pub nominal: GyroModel,
-    /// Grid of correlation times, s, increasing.
-    pub taus: Vec<f64>,
-    /// Grid of drift standard deviations, rad/s, increasing.
-    pub sigmas: Vec<f64>,
+    /// The grid, the nominal model and the identification settings.
+    pub grid: GridConfig,
     /// Initial velocity error SD, m/s.
     pub initial_velocity_sigma: f64,
     /// Initial tilt SD, rad.
     pub initial_tilt_sigma: f64,
-    /// Forgetting time constant T_f, s.
-    pub forgetting_time: f64,
-    /// Interval threshold on `2 (max L_c - L_c)`.
-    pub interval_chi2: f64,
     /// Relative per-step change under which a cell freezes its gain.
     pub gain_freeze_tolerance: f64,
-    /// Mixture weights below this are dropped.
-    pub weight_floor: f64,
 }
 
 /// `n` log-spaced values from `lo` to `hi` inclusive.
@@ -162,7 +152,7 @@ impl Bank {
     /// covariance tracks.
     pub(crate) fn with_columns(cfg: BankConfig, columns: usize) -> Self {
         let columns = columns.clamp(1, MAX_COLUMNS);
-        let (nt, ns) = (cfg.taus.len(), cfg.sigmas.len());
+        let (nt, ns) = (cfg.grid.taus.len(), cfg.grid.sigmas.len());
         let n = nt * ns + 1;
         let mut p0s = Vec::with_capacity(n);
         let mut sigmas = Vec::with_capacity(n);
@@ -176,11 +166,12 @@ impl Bank {
             )
         };
         let cells = cfg
+            .grid
             .taus
             .iter()
             .enumerate()
-            .flat_map(|(i, _)| cfg.sigmas.iter().map(move |&s| (i, s)))
-            .chain(std::iter::once((nt, cfg.nominal.sigma)));
+            .flat_map(|(i, _)| cfg.grid.sigmas.iter().map(move |&s| (i, s)))
+            .chain(std::iter::once((nt, cfg.grid.nominal.sigma)));
         for (i, sigma) in cells {
             p0s.push(p0(sigma));
             sigmas.push(sigma * Scaling::D[DW]);
@@ -263,9 +254,10 @@ impl Bank {
         let model = self.cfg.model;
         let rows: Vec<Discrete> = self
             .cfg
+            .grid
             .taus
             .iter()
-            .chain(std::iter::once(&self.cfg.nominal.tau))
+            .chain(std::iter::once(&self.cfg.grid.nominal.tau))
             .map(|&tau| model.discretize(tau, dt))
             .collect();
         let mut step =
@@ -275,7 +267,7 @@ impl Bank {
             dt_ns,
             step,
             rows,
-            lambda: (-dt / self.cfg.forgetting_time).exp(),
+            lambda: (-dt / self.cfg.grid.forgetting_time).exp(),
         };
         if self.cache.len() < CACHE_SLOTS {
             self.cache.push(slot);
@@ -425,7 +417,7 @@ impl Bank {
     fn weights_into(&self, c: usize, w: &mut Vec<(usize, f64)>) {
         let lf = self.cells.lf(c);
         let max = lf[self.best_f[c]];
-        let floor = self.cfg.weight_floor.ln();
+        let floor = self.cfg.grid.weight_floor.ln();
         w.clear();
         w.extend(lf.iter().enumerate().filter_map(|(i, l)| {
             let d = l - max;
@@ -499,30 +491,22 @@ impl Bank {
         }
     }
 
-    /// The box's grid ([`crate::estimation::surface`]).
-    fn grid(&self) -> Grid<'_> {
-        Grid {
-            taus: &self.cfg.taus,
-            sigmas: &self.cfg.sigmas,
-            nominal: self.cfg.nominal,
-            interval_chi2: self.cfg.interval_chi2,
-        }
-    }
-
     /// M6: the identified model of column `c` and its interval, from the cumulative
     /// log-likelihoods.
     pub(crate) fn identify(&self, c: usize) -> Identification {
-        let ns = self.cfg.sigmas.len();
+        let ns = self.cfg.grid.sigmas.len();
         let lc = self.cells.lc(c);
-        self.grid().identify(|i, j| lc[i * ns + j])
+        self.cfg.grid.as_grid().identify(|i, j| lc[i * ns + j])
     }
 
     /// M6 on the cumulative log-likelihoods of column `c` plus a prior surface over
     /// the grid cells (row-major over (tau, sigma); the length checked by the caller).
     pub(crate) fn identify_with_prior(&self, c: usize, prior: &[f64]) -> Identification {
-        let ns = self.cfg.sigmas.len();
+        let ns = self.cfg.grid.sigmas.len();
         let lc = self.cells.lc(c);
-        self.grid()
+        self.cfg
+            .grid
+            .as_grid()
             .identify(|i, j| lc[i * ns + j] + prior.get(i * ns + j).copied().unwrap_or(0.0))
     }
 
@@ -535,9 +519,9 @@ impl Bank {
     /// The edge test of column `c` on the windowed (forgetting) log-likelihoods, `id`
     /// its current identification.
     pub(crate) fn edge_test(&self, c: usize, id: &Identification) -> EdgeTest {
-        let ns = self.cfg.sigmas.len();
+        let ns = self.cfg.grid.sigmas.len();
         let lf = self.cells.lf(c);
-        self.grid().edge_test(|i, j| lf[i * ns + j], id)
+        self.cfg.grid.as_grid().edge_test(|i, j| lf[i * ns + j], id)
     }
 }
 

@@ -37,6 +37,7 @@ use crate::estimation::bank::{BankConfig, Identification, log_grid};
 use crate::estimation::health::{HealthConfig, Level, Monitor};
 use crate::estimation::kalman::Innovation;
 use crate::estimation::params::EstimatorParams;
+use crate::estimation::surface::GridConfig;
 use crate::estimation::units::{ns_to_s, s_to_ns};
 
 use align::{Aligner, Paired, Step};
@@ -104,21 +105,31 @@ pub struct PriorMismatch {
     pub want: usize,
 }
 
-impl BankConfig {
-    /// The bank of `p`: the loop and nominal models, the log grid over the box, the
-    /// initial uncertainty and the identification settings.
+impl GridConfig {
+    /// The nominal model, the log grid over the box and the identification settings
+    /// of `p`, for either error model's bank.
     pub fn from_params(p: &EstimatorParams) -> Self {
         Self {
-            model: p.loop_model(),
             nominal: p.nominal_gyro(),
             taus: log_grid(p.tau_w_min, p.tau_w_max, p.tau_w_cells),
             sigmas: log_grid(p.sigma_w_min, p.sigma_w_max, p.sigma_w_cells),
-            initial_velocity_sigma: p.initial_velocity_sigma,
-            initial_tilt_sigma: p.initial_tilt_sigma,
             forgetting_time: p.forgetting_time,
             interval_chi2: p.interval_chi2,
-            gain_freeze_tolerance: p.gain_freeze_tolerance,
             weight_floor: p.weight_floor,
+        }
+    }
+}
+
+impl BankConfig {
+    /// The bank of `p`: the loop model, the grid ([`GridConfig::from_params`]) and the
+    /// initial uncertainty.
+    pub fn from_params(p: &EstimatorParams) -> Self {
+        Self {
+            model: p.loop_model(),
+            grid: GridConfig::from_params(p),
+            initial_velocity_sigma: p.initial_velocity_sigma,
+            initial_tilt_sigma: p.initial_tilt_sigma,
+            gain_freeze_tolerance: p.gain_freeze_tolerance,
         }
     }
 }

@@ -132,6 +132,36 @@ pub(crate) fn interpolated_peak(l: impl Fn(usize, usize) -> f64, nt: usize, ns: 
     interpolated_max(|i| interpolated_max(|j| l(i, j), ns), nt)
 }
 
+/// What a bank identifies on, the same for both error models: the grid over the box, the
+/// nominal model, and the settings of the likelihoods and the mixture (SI).
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridConfig {
+    /// The a-priori gyro model (the nominal cell).
+    pub nominal: GyroModel,
+    /// Grid of correlation times, s, increasing.
+    pub taus: Vec<f64>,
+    /// Grid of drift standard deviations, rad/s, increasing.
+    pub sigmas: Vec<f64>,
+    /// Forgetting time constant T_f, s.
+    pub forgetting_time: f64,
+    /// Interval threshold on `2 (max L_c - L_c)`.
+    pub interval_chi2: f64,
+    /// Mixture weights below this are dropped.
+    pub weight_floor: f64,
+}
+
+impl GridConfig {
+    /// The grid the banks' surfaces are defined on.
+    pub fn as_grid(&self) -> Grid<'_> {
+        Grid {
+            taus: &self.taus,
+            sigmas: &self.sigmas,
+            nominal: self.nominal,
+            interval_chi2: self.interval_chi2,
+        }
+    }
+}
+
 /// The grid a surface is defined on.
 #[derive(Debug, Clone, Copy)]
 pub struct Grid<'a> {

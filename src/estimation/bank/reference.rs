@@ -255,7 +255,7 @@ impl RefBank {
     /// covariance tracks.
     pub(super) fn with_columns(cfg: BankConfig, columns: usize) -> Self {
         let columns = columns.clamp(1, MAX_COLUMNS);
-        let n = cfg.taus.len() * cfg.sigmas.len() + 1;
+        let n = cfg.grid.taus.len() * cfg.grid.sigmas.len() + 1;
         let mut tracks = Vec::with_capacity(n);
         let mut row = Vec::with_capacity(n);
         let p0 = |sigma: f64| {
@@ -267,11 +267,15 @@ impl RefBank {
             )
         };
         let cells = cfg
+            .grid
             .taus
             .iter()
             .enumerate()
-            .flat_map(|(i, _)| cfg.sigmas.iter().map(move |&s| (i, s)))
-            .chain(std::iter::once((cfg.taus.len(), cfg.nominal.sigma)));
+            .flat_map(|(i, _)| cfg.grid.sigmas.iter().map(move |&s| (i, s)))
+            .chain(std::iter::once((
+                cfg.grid.taus.len(),
+                cfg.grid.nominal.sigma,
+            )));
         for (i, sigma) in cells {
             tracks.push(RefTrack::new(
                 p0(sigma),
@@ -351,15 +355,16 @@ impl RefBank {
         let model = self.cfg.model;
         let rows = self
             .cfg
+            .grid
             .taus
             .iter()
-            .chain(std::iter::once(&self.cfg.nominal.tau))
+            .chain(std::iter::once(&self.cfg.grid.nominal.tau))
             .map(|&tau| model.discretize(tau, dt))
             .collect();
         let slot = RefCacheSlot {
             dt_ns,
             rows,
-            lambda: (-dt / self.cfg.forgetting_time).exp(),
+            lambda: (-dt / self.cfg.grid.forgetting_time).exp(),
         };
         if self.cache.len() < CACHE_SLOTS {
             self.cache.push(slot);
@@ -491,7 +496,7 @@ impl RefBank {
     /// dropped. Returns `(index, weight)` pairs summing to 1.
     pub(super) fn weights(&self, c: usize) -> Vec<(usize, f64)> {
         let max = self.lf[self.best_f[c]][c];
-        let floor = self.cfg.weight_floor.ln();
+        let floor = self.cfg.grid.weight_floor.ln();
         let mut w: Vec<(usize, f64)> = self
             .lf
             .iter()
@@ -564,24 +569,24 @@ impl RefBank {
     /// The box's grid ([`crate::estimation::surface`]).
     fn grid(&self) -> Grid<'_> {
         Grid {
-            taus: &self.cfg.taus,
-            sigmas: &self.cfg.sigmas,
-            nominal: self.cfg.nominal,
-            interval_chi2: self.cfg.interval_chi2,
+            taus: &self.cfg.grid.taus,
+            sigmas: &self.cfg.grid.sigmas,
+            nominal: self.cfg.grid.nominal,
+            interval_chi2: self.cfg.grid.interval_chi2,
         }
     }
 
     /// M6: the identified model of column `c` and its interval, from the cumulative
     /// log-likelihoods.
     pub(super) fn identify(&self, c: usize) -> Identification {
-        let ns = self.cfg.sigmas.len();
+        let ns = self.cfg.grid.sigmas.len();
         self.grid().identify(|i, j| self.lc[i * ns + j][c])
     }
 
     /// The edge test of column `c` on the windowed (forgetting) log-likelihoods, `id`
     /// its current identification.
     pub(super) fn edge_test(&self, c: usize, id: &Identification) -> EdgeTest {
-        let ns = self.cfg.sigmas.len();
+        let ns = self.cfg.grid.sigmas.len();
         self.grid().edge_test(|i, j| self.lf[i * ns + j][c], id)
     }
 }

@@ -3,20 +3,23 @@
 
 mod grid {
     use super::super::*;
+    use crate::estimation::model::GyroModel;
     use crate::estimation::units::DEG_PER_HOUR;
 
     pub(crate) fn paper_config(nominal: GyroModel) -> BankConfig {
         BankConfig {
             model: LoopModel::paper(),
-            nominal,
-            taus: log_grid(60.0, 36000.0, 13),
-            sigmas: log_grid(0.001 * DEG_PER_HOUR, 10.0 * DEG_PER_HOUR, 17),
+            grid: GridConfig {
+                nominal,
+                taus: log_grid(60.0, 36000.0, 13),
+                sigmas: log_grid(0.001 * DEG_PER_HOUR, 10.0 * DEG_PER_HOUR, 17),
+                forgetting_time: 3600.0,
+                interval_chi2: 5.99,
+                weight_floor: 1e-12,
+            },
             initial_velocity_sigma: 0.3,
             initial_tilt_sigma: 3e-4,
-            forgetting_time: 3600.0,
-            interval_chi2: 5.99,
             gain_freeze_tolerance: 1e-9,
-            weight_floor: 1e-12,
         }
     }
 
@@ -123,6 +126,7 @@ mod grid {
 mod shared_tests {
     use super::super::*;
     use super::grid::paper_config;
+    use crate::estimation::model::GyroModel;
     use crate::estimation::units::DEG_PER_HOUR;
 
     /// Two channels on shared tracks give bit-identical results to two banks of one
@@ -198,6 +202,7 @@ mod shared_tests {
 mod properties {
     use super::super::*;
     use super::grid::paper_config;
+    use crate::estimation::model::GyroModel;
     use crate::estimation::units::DEG_PER_HOUR;
     use proptest::prelude::*;
 
@@ -246,6 +251,7 @@ mod soa {
     use super::super::reference::RefBank;
     use super::super::*;
     use super::grid::paper_config;
+    use crate::estimation::model::GyroModel;
     use crate::estimation::units::DEG_PER_HOUR;
 
     /// Debug text of a value: `{:?}` of an f64 is its shortest round-trip form, so

@@ -25,8 +25,7 @@ use super::model::{
     SCALE, State, VE, VN,
 };
 use crate::estimation::kalman::{Innovation, KalmanError};
-use crate::estimation::model::GyroModel;
-use crate::estimation::surface::{EdgeTest, Grid, Identification};
+use crate::estimation::surface::{EdgeTest, GridConfig, Identification};
 
 /// Initial standard deviations of the navigation errors (SI).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -48,20 +47,10 @@ pub struct InitialSigmas {
 pub struct CoupledConfig {
     /// The error model.
     pub model: CoupledModel,
-    /// The a-priori gyro model (the nominal cell).
-    pub nominal: GyroModel,
-    /// Grid of correlation times, s, increasing.
-    pub taus: Vec<f64>,
-    /// Grid of drift SDs, rad/s, increasing.
-    pub sigmas: Vec<f64>,
+    /// The grid, the nominal model and the identification settings.
+    pub grid: GridConfig,
     /// Initial uncertainty.
     pub initial: InitialSigmas,
-    /// Forgetting time constant, s.
-    pub forgetting_time: f64,
-    /// Interval threshold on `2 (max L_c - L_c)`.
-    pub interval_chi2: f64,
-    /// Mixture weights below this are dropped.
-    pub weight_floor: f64,
 }
 
 /// The outcome of one aid sample, per channel (E, N): the selected cell's innovation
@@ -113,18 +102,19 @@ impl CoupledBank {
             (State::zeros(), initial_covariance(&cfg, sigma), s * s, row)
         };
         let mut cells = Vec::new();
-        for (i, _) in cfg.taus.iter().enumerate() {
-            for &s in &cfg.sigmas {
+        for (i, _) in cfg.grid.taus.iter().enumerate() {
+            for &s in &cfg.grid.sigmas {
                 cells.push(cell(s, i));
             }
         }
-        cells.push(cell(cfg.nominal.sigma, cfg.taus.len()));
+        cells.push(cell(cfg.grid.nominal.sigma, cfg.grid.taus.len()));
         let n = cells.len();
         let row_tau: Vec<f64> = cfg
+            .grid
             .taus
             .iter()
             .copied()
-            .chain(std::iter::once(cfg.nominal.tau))
+            .chain(std::iter::once(cfg.grid.nominal.tau))
             .collect();
         let zero = Discrete {
             phi: Mat::zeros(),
@@ -194,7 +184,7 @@ impl CoupledBank {
         };
         let coef = moved.then_some(&self.coef);
         let out = self.cells.step(coef, &aid, self.best_f);
-        let lambda = (-fs.dt / self.cfg.forgetting_time).exp();
+        let lambda = (-fs.dt / self.cfg.grid.forgetting_time).exp();
         let mut best = (0, f64::NEG_INFINITY);
         for k in 0..self.n {
             let l = self.cells.ll(k);
@@ -269,7 +259,7 @@ impl CoupledBank {
     /// `(cell, weight)` summing to 1.
     pub fn weights(&self) -> Vec<(usize, f64)> {
         let max = self.lf[self.best_f];
-        let floor = self.cfg.weight_floor.ln();
+        let floor = self.cfg.grid.weight_floor.ln();
         let mut w: Vec<(usize, f64)> = self
             .lf
             .iter()
@@ -288,7 +278,7 @@ impl CoupledBank {
     /// `P = sum w (P_c + (x_c - x)(x_c - x)^T)`, with the weights of [`Self::weights`].
     pub fn mixture(&self) -> Mixture {
         let max = self.lf[self.best_f];
-        let floor = self.cfg.weight_floor.ln();
+        let floor = self.cfg.grid.weight_floor.ln();
         let mut w: Vec<f64> = self
             .lf
             .iter()
@@ -342,42 +332,37 @@ impl CoupledBank {
         }
     }
 
-    /// The box's grid ([`crate::estimation::surface`]).
-    fn grid(&self) -> Grid<'_> {
-        Grid {
-            taus: &self.cfg.taus,
-            sigmas: &self.cfg.sigmas,
-            nominal: self.cfg.nominal,
-            interval_chi2: self.cfg.interval_chi2,
-        }
-    }
-
     /// M6: the identified model and its interval, from the cumulative log-likelihoods.
     pub fn identify(&self) -> Identification {
-        let ns = self.cfg.sigmas.len();
-        self.grid().identify(|i, j| self.lc[i * ns + j])
+        let ns = self.cfg.grid.sigmas.len();
+        self.cfg.grid.as_grid().identify(|i, j| self.lc[i * ns + j])
     }
 
     /// M6 on the cumulative log-likelihoods plus a prior surface over the grid cells
     /// (row-major over (tau, sigma)).
     pub fn identify_with_prior(&self, prior: &[f64]) -> Identification {
-        let ns = self.cfg.sigmas.len();
-        self.grid()
+        let ns = self.cfg.grid.sigmas.len();
+        self.cfg
+            .grid
+            .as_grid()
             .identify(|i, j| self.lc[i * ns + j] + prior.get(i * ns + j).copied().unwrap_or(0.0))
     }
 
     /// The cumulative log-likelihoods `L_c` over the grid cells (the nominal cell left
     /// out), row-major over (tau, sigma).
     pub fn surface(&self) -> Vec<f64> {
-        let n = self.cfg.taus.len() * self.cfg.sigmas.len();
+        let n = self.cfg.grid.taus.len() * self.cfg.grid.sigmas.len();
         self.lc[..n].to_vec()
     }
 
     /// The edge test on the windowed (forgetting) log-likelihoods, `id` the current
     /// identification.
     pub fn edge_test(&self, id: &Identification) -> EdgeTest {
-        let ns = self.cfg.sigmas.len();
-        self.grid().edge_test(|i, j| self.lf[i * ns + j], id)
+        let ns = self.cfg.grid.sigmas.len();
+        self.cfg
+            .grid
+            .as_grid()
+            .edge_test(|i, j| self.lf[i * ns + j], id)
     }
 }
 

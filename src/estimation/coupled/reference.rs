@@ -155,24 +155,25 @@ impl ReferenceBank {
         let p0 = |sigma: f64| initial_covariance(&cfg, sigma);
         let mut cells = Vec::new();
         let mut row = Vec::new();
-        for (i, _) in cfg.taus.iter().enumerate() {
-            for &s in &cfg.sigmas {
+        for (i, _) in cfg.grid.taus.iter().enumerate() {
+            for &s in &cfg.grid.sigmas {
                 cells.push(CoupledCell::new(State::zeros(), p0(s), s * SCALE[GYR]));
                 row.push(i as u16);
             }
         }
         cells.push(CoupledCell::new(
             State::zeros(),
-            p0(cfg.nominal.sigma),
-            cfg.nominal.sigma * SCALE[GYR],
+            p0(cfg.grid.nominal.sigma),
+            cfg.grid.nominal.sigma * SCALE[GYR],
         ));
-        row.push(cfg.taus.len() as u16);
+        row.push(cfg.grid.taus.len() as u16);
         let n = cells.len();
         let row_tau = cfg
+            .grid
             .taus
             .iter()
             .copied()
-            .chain(std::iter::once(cfg.nominal.tau))
+            .chain(std::iter::once(cfg.grid.nominal.tau))
             .collect();
         Self {
             q_fixed: model::q_fixed(&cfg.model),
@@ -218,7 +219,7 @@ impl ReferenceBank {
             Innovation { nu: s.nu, s: s.s }
         });
         let pass: [bool; 2] = std::array::from_fn(|c| selected[c].normalised().abs() <= gate);
-        let lambda = (-fs.dt / self.cfg.forgetting_time).exp();
+        let lambda = (-fs.dt / self.cfg.grid.forgetting_time).exp();
         let mut failure = None;
         let mut best = (0, f64::NEG_INFINITY);
         for (k, cell) in self.cells.iter_mut().enumerate() {
@@ -286,7 +287,7 @@ impl ReferenceBank {
     /// Mixture weights (the old `weights`).
     pub fn weights(&self) -> Vec<(usize, f64)> {
         let max = self.lf[self.best_f];
-        let floor = self.cfg.weight_floor.ln();
+        let floor = self.cfg.grid.weight_floor.ln();
         let mut w: Vec<(usize, f64)> = self
             .lf
             .iter()

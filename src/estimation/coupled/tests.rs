@@ -8,6 +8,7 @@ use super::bank::{CoupledBank, CoupledConfig, InitialSigmas, channel_map};
 use super::kinematics::{Kinematics, NavSample, enu_from_ned};
 use super::model::*;
 use crate::estimation::model::{GyroModel, LoopModel};
+use crate::estimation::surface::GridConfig;
 use crate::estimation::units::{DEG_PER_HOUR, MILLI_G};
 use crate::sim::strapdown::{self, Event};
 
@@ -205,9 +206,14 @@ fn truth_enu(t: &strapdown::TruthSample) -> Truth {
 fn bank_config(nominal: GyroModel, taus: Vec<f64>, sigmas: Vec<f64>) -> CoupledConfig {
     CoupledConfig {
         model: model(),
-        nominal,
-        taus,
-        sigmas,
+        grid: GridConfig {
+            nominal,
+            taus,
+            sigmas,
+            forgetting_time: 3600.0,
+            interval_chi2: 5.99,
+            weight_floor: 1e-12,
+        },
         initial: InitialSigmas {
             velocity: 0.3,
             tilt: 0.3e-3,
@@ -215,9 +221,6 @@ fn bank_config(nominal: GyroModel, taus: Vec<f64>, sigmas: Vec<f64>) -> CoupledC
             latitude: 1e-6,
             latency: 0.1,
         },
-        forgetting_time: 3600.0,
-        interval_chi2: 5.99,
-        weight_floor: 1e-12,
     }
 }
 
@@ -373,7 +376,7 @@ fn grid_config() -> CoupledConfig {
         log_grid(60.0, 36000.0, 13),
         log_grid(0.001 * DEG_PER_HOUR, 10.0 * DEG_PER_HOUR, 17),
     );
-    cfg.weight_floor = 1e-12;
+    cfg.grid.weight_floor = 1e-12;
     cfg
 }
 
@@ -529,12 +532,12 @@ fn blocked_bank_equals_the_scalar_cells() {
                 // What the health monitors read of the likelihoods: the GLRs, M6 and
                 // the edge test, from the old cells' `L_c`, `L_f`.
                 let grid = crate::estimation::surface::Grid {
-                    taus: &cfg.taus,
-                    sigmas: &cfg.sigmas,
-                    nominal: cfg.nominal,
-                    interval_chi2: cfg.interval_chi2,
+                    taus: &cfg.grid.taus,
+                    sigmas: &cfg.grid.sigmas,
+                    nominal: cfg.grid.nominal,
+                    interval_chi2: cfg.grid.interval_chi2,
                 };
-                let ns = cfg.sigmas.len();
+                let ns = cfg.grid.sigmas.len();
                 let id = grid.identify(|i, j| old.lc[i * ns + j]);
                 let lc_max = old.lc.iter().copied().fold(f64::NEG_INFINITY, f64::max);
                 assert_eq!(bank.glr(), 2.0 * (lc_max - old.lc[n - 1]));

@@ -7,7 +7,7 @@ use nalgebra::{Matrix3, Matrix4, Vector3, Vector4};
 use super::align::Paired;
 use super::banks::Banks;
 use super::types::CoupledOutput;
-use crate::estimation::bank::{BankConfig, log_grid};
+use crate::estimation::bank::BankConfig;
 use crate::estimation::coupled::bank::channel_view;
 use crate::estimation::coupled::model::{DT, N, Terms};
 use crate::estimation::coupled::{
@@ -16,7 +16,7 @@ use crate::estimation::coupled::{
 use crate::estimation::kalman::Innovation;
 use crate::estimation::model::GyroModel;
 use crate::estimation::params::{ErrorModel, EstimatorParams};
-use crate::estimation::surface::{EdgeTest, Identification};
+use crate::estimation::surface::{EdgeTest, GridConfig, Identification};
 
 /// A latitude error of the INS position at the start, rad (about 60 m).
 const INITIAL_LATITUDE_SIGMA: f64 = 1e-5;
@@ -42,9 +42,7 @@ impl FilterConfig {
                         latency_random_walk: 0.0,
                         terms: Terms::default(),
                     },
-                    nominal: p.nominal_gyro(),
-                    taus: log_grid(p.tau_w_min, p.tau_w_max, p.tau_w_cells),
-                    sigmas: log_grid(p.sigma_w_min, p.sigma_w_max, p.sigma_w_cells),
+                    grid: GridConfig::from_params(p),
                     initial: InitialSigmas {
                         velocity: p.initial_velocity_sigma,
                         tilt: p.initial_tilt_sigma,
@@ -52,9 +50,6 @@ impl FilterConfig {
                         latitude: INITIAL_LATITUDE_SIGMA,
                         latency: p.aid_latency_sigma,
                     },
-                    forgetting_time: p.forgetting_time,
-                    interval_chi2: p.interval_chi2,
-                    weight_floor: p.weight_floor,
                 }),
                 (p.site_latitude, p.site_height),
             ),
@@ -221,14 +216,14 @@ impl Filters {
                     ChannelView {
                         x,
                         p,
-                        nominal: bank.config().nominal,
+                        nominal: bank.config().grid.nominal,
                     }
                 }),
                 None,
             ),
             Filters::Coupled(c) => {
                 let m = c.bank.mixture();
-                let nominal = c.bank.config().nominal;
+                let nominal = c.bank.config().grid.nominal;
                 let views = std::array::from_fn(|k| {
                     let (x, p) = channel_view(&m, k, &c.attitude);
                     ChannelView { x, p, nominal }
