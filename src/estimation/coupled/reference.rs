@@ -215,10 +215,9 @@ impl ReferenceBank {
         if let Some(&bad) = r.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
             return Err(KalmanError::BadVariance { r: bad });
         }
-        let discs = self.discretize(fs);
+        let (discs, drive) = self.discretize(fs);
         let rows =
             model::observation_rows(fs.acceleration).map(|(i, hi, hj)| Row { i, hi, j: DT, hj });
-        let drive = model::linearised_a(&self.cfg.model, fs).1;
         let mut sel = self.cells[self.best_f].clone();
         if let Some(d) = &discs[self.row[self.best_f] as usize] {
             sel.predict(d);
@@ -261,21 +260,20 @@ impl ReferenceBank {
         }
     }
 
-    fn discretize(&self, fs: &FlightStep) -> Vec<Option<Discrete>> {
+    /// Each tau row's step, and the large-angle drive of the step (internal units).
+    fn discretize(&self, fs: &FlightStep) -> (Vec<Option<Discrete>>, [f64; 2]) {
         if fs.dt <= 0.0 {
-            return vec![None; self.row_tau.len()];
+            return (vec![None; self.row_tau.len()], [0.0; 2]);
         }
         let (mut h, mut n) = (fs.dt, 0);
         while h > MAX_SUBSTEP_S && n < 40 {
             h *= 0.5;
             n += 1;
         }
-        let base = model::step_base(
-            &model::linearised_a(&self.cfg.model, fs).0,
-            &self.q_fixed,
-            h,
-        );
-        self.row_tau
+        let (a, drive) = model::linearised_a(&self.cfg.model, fs);
+        let base = model::step_base(&a, &self.q_fixed, h);
+        let discs = self
+            .row_tau
             .iter()
             .map(|&tau| {
                 let mut d = base.for_tau(tau);
@@ -292,7 +290,8 @@ impl ReferenceBank {
                 }
                 Some(d)
             })
-            .collect()
+            .collect();
+        (discs, drive)
     }
 
     /// Mixture weights (the old `weights`).
