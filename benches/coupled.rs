@@ -60,6 +60,7 @@ fn config() -> CoupledConfig {
             azimuth: 2e-3,
             latitude: 1e-6,
             latency: 0.1,
+            gyro_bias: 0.0,
         },
     }
 }
@@ -70,7 +71,7 @@ fn flight(seconds: f64) -> Vec<(FlightStep, [f64; 2])> {
     cfg.duration_s = seconds;
     let mut kin = Kinematics::new(
         Terms::default(),
-        (cfg.profile.lat_rad, cfg.profile.altitude_m),
+        (Some(cfg.profile.lat_rad), cfg.profile.altitude_m),
     );
     let ned = enu_from_ned();
     let mut ins = None;
@@ -83,13 +84,15 @@ fn flight(seconds: f64) -> Vec<(FlightStep, [f64; 2])> {
                     continue;
                 };
                 let (v, va) = (ned * s.velocity_ned, ned * g.velocity_ned);
-                let fs = kin.step(&NavSample {
-                    t_ns: g.stamp_ns,
-                    velocity: v,
-                    attitude: None,
-                    specific_force: None,
-                    position: Some((s.lat_rad, s.height_m)),
-                });
+                let fs = kin
+                    .step(&NavSample {
+                        t_ns: g.stamp_ns,
+                        velocity: v,
+                        attitude: None,
+                        specific_force: None,
+                        position: Some((s.lat_rad, s.height_m)),
+                    })
+                    .expect("the position is given");
                 out.push((fs, [v.x - va.x, v.y - va.y]));
             }
             Event::Truth(_) => {}

@@ -33,7 +33,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         return Err("usage: bank_inputs HOURS PREFIX".into());
     };
     let hours: f64 = hours.parse()?;
-    let mut p = Params::default();
+    let mut p = Params::paper();
     p.estimator.tau_w_nominal = 360.0;
     p.estimator.sigma_w_nominal = 0.01 * ins_health::units::DEG_PER_HOUR;
     let cfg = BankConfig::from_params(&p.estimator);

@@ -57,12 +57,13 @@ fn main() {
             azimuth: 2e-3,
             latitude: 1e-6,
             latency: 0.1,
+            gyro_bias: 0.0,
         },
     };
     let mut bank = CoupledBank::new(bank_cfg);
     let mut kin = Kinematics::new(
         Terms::default(),
-        (cfg.profile.lat_rad, cfg.profile.altitude_m),
+        (Some(cfg.profile.lat_rad), cfg.profile.altitude_m),
     );
     let ned = enu_from_ned();
     let start = cfg.start_ns;
@@ -82,13 +83,15 @@ fn main() {
                 };
                 let v = ned * s.velocity_ned;
                 let va = ned * g.velocity_ned;
-                let fs = kin.step(&NavSample {
-                    t_ns: g.stamp_ns,
-                    velocity: v,
-                    attitude: None,
-                    specific_force: None,
-                    position: Some((s.lat_rad, s.height_m)),
-                });
+                let fs = kin
+                    .step(&NavSample {
+                        t_ns: g.stamp_ns,
+                        velocity: v,
+                        attitude: None,
+                        specific_force: None,
+                        position: Some((s.lat_rad, s.height_m)),
+                    })
+                    .expect("the position is given");
                 let z = [v.x - va.x, v.y - va.y];
                 let t0 = Instant::now();
                 let r = bank.step(&fs, z, [0.01; 2], 6.0).expect("finite input");

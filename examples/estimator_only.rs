@@ -28,7 +28,7 @@ fn main() {
                 std::process::exit(2);
             }
         },
-        None => Params::default(),
+        None => Params::paper(),
     };
     p.estimator.tau_w_nominal = 360.0;
     p.estimator.sigma_w_nominal = 0.01 * ins_health::units::DEG_PER_HOUR;

@@ -82,7 +82,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let path = tmp.join(name);
         let s = simulate::simulate(&SimulateOptions {
             sim: SimConfig::paper(5.0, 1),
-            params: Params::default(),
+            params: Params::paper(),
             output: BagOutput {
                 path: path.clone(),
                 compression,
@@ -96,7 +96,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             replay::replay(
                 &s.mcap_path,
                 &replay::ReplayOptions {
-                    params: Params::default(),
+                    params: Params::paper(),
                     output: BagOutput {
                         path: replayed.clone(),
                         compression,
@@ -131,7 +131,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     write(
         &out.join("params_yaml"),
         "defaults.yaml",
-        Params::default().to_ros_yaml().as_bytes(),
+        Params::paper().to_ros_yaml().as_bytes(),
     )?;
     println!("{} seed files in {}", n + 1, out.display());
     Ok(())

@@ -186,7 +186,7 @@ declare_params! {
         position_topic: String = String::new();
         unit "topic", check Check::Name(names::check_optional_topic);
 
-        // ROS conventions (issue 14): the Odometry twist frame, the output frame_id.
+        // ROS conventions: the Odometry twist frame, the output frame_id.
         section "ROS conventions";
         /// Frame of nav_msgs/msg/Odometry's twist: child (the message's definition: child_frame_id, the body; rotated into the navigation frame by pose.pose.orientation) or header (a navigation-frame velocity, for publishers that put one there).
         odom_twist_frame: OdomTwistFrame = OdomTwistFrame::Child;
@@ -206,7 +206,7 @@ declare_params! {
         ledger_period: f64 = 600.0;
         unit "s", check Check::Positive;
 
-        section "dashboards: Foxglove live view and Prometheus metrics (issue 16)";
+        section "dashboards: Foxglove live view";
         /// TCP port of the Foxglove WebSocket live view (the node's inputs, ins_health/state and /diagnostics as ros2msg/CDR); 0: off.
         foxglove_port: usize = 0;
         unit "port", check Check::Count { min: 0, max: 65535 };

@@ -1,6 +1,5 @@
-//! Fault injection (issue 6, item 3): a clean simulated flight (`ins_health::sim`, 10 Hz
-//! INS and aid, fixed seed, default [`EstimatorParams`], which `config/ins_health.yaml`
-//! repeats) is run through the estimator with one fault injected into its inputs, and
+//! Fault injection: a clean simulated flight of the paper's scenario
+//! (`ins_health::sim`, 10 Hz INS and aid, fixed seed, [`EstimatorParams::paper`]) is run through the estimator with one fault injected into its inputs, and
 //! compared with the clean run: during the fault the level, the flags and the rejection
 //! counters (exactly); outside it the output, bit for bit before the fault and
 //! converged back to the clean run after it. Two faults also go through a bag and
@@ -119,7 +118,7 @@ impl Run {
 }
 
 fn run(inputs: &[Input]) -> Run {
-    let mut est = Estimator::new(&EstimatorParams::default());
+    let mut est = Estimator::new(&EstimatorParams::paper());
     let mut updates = Vec::new();
     let mut events = Vec::new();
     for i in inputs {
@@ -888,7 +887,7 @@ fn clean_bag(dir: &Path, seconds: f64) -> PathBuf {
     let path = dir.join("clean.mcap");
     simulate::simulate(&SimulateOptions {
         sim: sim_config(seconds),
-        params: Params::default(),
+        params: Params::paper(),
         output: bare(path.clone()),
     })
     .unwrap();
@@ -930,7 +929,7 @@ fn replay_states(bag: &Path, out: &Path) -> (ReplaySummary, Vec<InsHealth>) {
     let summary = replay::replay(
         bag,
         &ReplayOptions {
-            params: Params::default(),
+            params: Params::paper(),
             output: bare(out.to_path_buf()),
             progress: false,
             with_nominal: false,

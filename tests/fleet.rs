@@ -22,7 +22,7 @@ fn bag(path: &Path, minutes: f64, seed: u64, layout: Layout) {
     sim.ins_rate = 10.0;
     simulate::simulate(&SimulateOptions {
         sim,
-        params: Params::default(),
+        params: Params::paper(),
         output: BagOutput {
             path: path.to_path_buf(),
             compression: Compression::Zstd,

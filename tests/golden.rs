@@ -1,9 +1,14 @@
 //! Golden outputs: `replay` of every bag in `bags/` and `simulate` of short flights,
-//! hashed (SHA-256 of the `.mcap` bytes) against the digests in `tests/golden/digests.txt`.
+//! hashed against the digests in `tests/golden/digests.txt`.
 //!
-//! Replay and simulation are deterministic, so any change of their bytes is a change of
-//! behaviour: a refactoring must leave every digest as it is, and a deliberate change of
-//! the outputs regenerates the file (and says why in its commit):
+//! Replay and simulation are deterministic, so any change of what they write is a change
+//! of behaviour: a refactoring must leave every digest as it is, and a deliberate change
+//! of the outputs regenerates the file (and says why in its commit). The digest
+//! ([`content_digest`]) is of what a reader gets: every channel (topic, type, encodings,
+//! metadata, the schema's definitions without their comments) and every message (channel,
+//! log and publish time, sequence, bytes), in file order; not of the file's bytes, so
+//! that a comment in a `.msg` file, which rosbag2 copies into every bag's schema, is not
+//! a change of behaviour:
 //!
 //! ```sh
 //! INS_HEALTH_BLESS=1 cargo test --test golden
@@ -32,12 +37,47 @@ fn bare(path: PathBuf) -> BagOutput {
     }
 }
 
-fn sha256(path: &Path) -> String {
+/// SHA-256 of what a reader of the MCAP file at `path` gets (see the module doc).
+fn content_digest(path: &Path) -> String {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    Sha256::digest(&bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect()
+    let mut h = Sha256::new();
+    let mut field = |b: &[u8]| {
+        h.update((b.len() as u64).to_le_bytes());
+        h.update(b);
+    };
+    let mut seen = std::collections::BTreeSet::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    {
+        let m = m.unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let c = &m.channel;
+        if seen.insert(c.id) {
+            field(&c.id.to_le_bytes());
+            field(c.topic.as_bytes());
+            field(c.message_encoding.as_bytes());
+            for (k, v) in &c.metadata {
+                field(k.as_bytes());
+                field(v.as_bytes());
+            }
+            if let Some(s) = &c.schema {
+                field(s.name.as_bytes());
+                field(s.encoding.as_bytes());
+                // The definitions, not their comments.
+                let text = String::from_utf8_lossy(&s.data);
+                for line in text.lines() {
+                    let code = line.split('#').next().unwrap_or("").trim();
+                    if !code.is_empty() {
+                        field(code.as_bytes());
+                    }
+                }
+            }
+        }
+        field(&c.id.to_le_bytes());
+        field(&m.sequence.to_le_bytes());
+        field(&m.log_time.to_le_bytes());
+        field(&m.publish_time.to_le_bytes());
+        field(&m.data);
+    }
+    h.finalize().iter().map(|b| format!("{b:02x}")).collect()
 }
 
 fn config(name: &str) -> Params {
@@ -54,7 +94,7 @@ fn outputs() -> BTreeMap<String, String> {
     let bags = [
         ("paper_mismatch_1h", "paper_mismatch.yaml", false),
         ("paper_mismatch_1h", "paper_mismatch.yaml", true),
-        ("matched_1h", "ins_health.yaml", false),
+        ("matched_1h", "paper_matched.yaml", false),
         ("live_paper_10min", "paper_mismatch.yaml", false),
     ];
     for (bag, cfg, with_nominal) in bags {
@@ -73,7 +113,7 @@ fn outputs() -> BTreeMap<String, String> {
             },
         )
         .unwrap_or_else(|e| panic!("{name}: {e}"));
-        out.insert(name, sha256(&file));
+        out.insert(name, content_digest(&file));
     }
     // Simulated flights of both scenarios, at the paper's rates.
     for (scenario, seed) in [("paper", 11_u64), ("matched", 12)] {
@@ -85,11 +125,11 @@ fn outputs() -> BTreeMap<String, String> {
         let file = dir.join(format!("sim_{scenario}.mcap"));
         simulate::simulate(&SimulateOptions {
             sim,
-            params: Params::default(),
+            params: Params::paper(),
             output: bare(file.clone()),
         })
         .unwrap_or_else(|e| panic!("{name}: {e}"));
-        out.insert(name, sha256(&file));
+        out.insert(name, content_digest(&file));
     }
     out
 }
@@ -108,7 +148,8 @@ fn replay_and_simulate_outputs_are_unchanged() {
     let path = root().join(DIGESTS);
     if std::env::var_os("INS_HEALTH_BLESS").is_some() {
         let mut text = String::from(
-            "# SHA-256 of the outputs pinned by tests/golden.rs (name, two spaces, digest).\n\
+            "# SHA-256 of what a reader gets of the outputs pinned by tests/golden.rs (name, two\n\
+             # spaces, digest).\n\
              # Regenerate with: INS_HEALTH_BLESS=1 cargo test --test golden\n",
         );
         for (name, digest) in &got {

@@ -1,4 +1,4 @@
-//! Health levels an operator can trust (issue 12): level occupancy and flicker on
+//! Health levels an operator can trust: level occupancy and flicker on
 //! healthy units across the box, detection of the paper's mismatch, of a unit that
 //! degrades in flight and of a drift outside the box, and the false-alarm rates that
 //! the budget promises; on the paper's model and on the strapdown simulator.
@@ -257,7 +257,7 @@ fn healthy_grid(
 #[test]
 #[ignore = "long: Monte Carlo over the box, run in release"]
 fn healthy_units_across_the_box_read_ok() {
-    let budget = ins_health::EstimatorParams::default().false_alarms_per_hour;
+    let budget = ins_health::EstimatorParams::paper().false_alarms_per_hour;
     let truths: Vec<(f64, f64)> = [0.001, 0.01, 0.1, 1.0, 10.0]
         .into_iter()
         .flat_map(|sigma| [60.0, 600.0, 3600.0, 36000.0].map(|tau| (sigma, tau)))
@@ -396,7 +396,7 @@ fn the_budget_is_a_real_rate() {
 #[test]
 #[ignore = "long: Monte Carlo, run in release"]
 fn the_default_budget_holds_over_many_hours() {
-    let budget = ins_health::EstimatorParams::default().false_alarms_per_hour;
+    let budget = ins_health::EstimatorParams::paper().false_alarms_per_hour;
     let n = seeds(20, 12);
     // Each truth its own seeds: flights sharing a seed share the aid noise, and a rare
     // stretch of it would be counted once per truth.
@@ -438,7 +438,7 @@ fn the_default_budget_holds_over_many_hours() {
 #[test]
 #[ignore = "long: strapdown Monte Carlo, run in release"]
 fn on_the_strapdown_simulator() {
-    let budget = ins_health::EstimatorParams::default().false_alarms_per_hour;
+    let budget = ins_health::EstimatorParams::paper().false_alarms_per_hour;
     let truths = [(0.01, 360.0), (0.1, 600.0), (1.0, 3600.0), (0.3, 36000.0)];
     let healthy = healthy_grid(&truths, seeds(10, 1), |g, aid, seed| {
         HealthScenario::strapdown(g, aid, 2.0, seed)

@@ -1,4 +1,4 @@
-//! The unit ledger across flights (issue 15): identification from many flights of
+//! The unit ledger across flights: identification from many flights of
 //! one unit, the prior of a known unit, the trend between flights, the cost, and the
 //! fault cases of the SQLite file.
 //!
@@ -44,7 +44,7 @@ fn fly(
     prior: &[FlightRecord],
     mut check: impl FnMut(&Update),
 ) -> FlightRecord {
-    let params = EstimatorParams::default();
+    let params = EstimatorParams::paper();
     let mut est = Estimator::new(&params);
     if !prior.is_empty() {
         let loaded = ins_health::ledger::load_prior(prior, &mut est, None, 0.0);
@@ -86,7 +86,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn grid() -> GridDef {
-    GridDef::from_params(&EstimatorParams::default())
+    GridDef::from_params(&EstimatorParams::paper())
 }
 
 /// The units' flights, in parallel over the units.
@@ -193,7 +193,7 @@ fn identification_across_flights_and_no_false_trend_over_stable_flights() {
 
     // No false trend over stable flights: every flight tested against the ones
     // before it, each channel; the count against the budget's 99 % Poisson quantile.
-    let budget = EstimatorParams::default().false_alarms_per_hour;
+    let budget = EstimatorParams::paper().false_alarms_per_hour;
     let (mut flags, mut expected, mut tests, mut largest) = (0u64, 0.0, 0, 0.0_f64);
     for flown in all.iter().take(trend_units as usize) {
         for ch in CHANNELS {
@@ -234,7 +234,7 @@ fn a_drift_that_doubles_is_flagged_by_the_flight_that_changed() {
         sigma: 2.0 * TRUTH.sigma,
     };
     let all = fly_units(units, 6, |f| if f >= 4 { doubled } else { TRUTH });
-    let budget = EstimatorParams::default().false_alarms_per_hour;
+    let budget = EstimatorParams::paper().false_alarms_per_hour;
     let (mut caught, mut early_flags) = (0, 0);
     for (u, flights) in all.iter().enumerate() {
         let at: Vec<Option<String>> = CHANNELS
@@ -495,6 +495,8 @@ fn replay_into_a_ledger_twice_stores_the_flight_once_and_a_corrupt_ledger_is_a_c
         let out = bin()
             .args(["replay", "--json", "--bare", "--ledger"])
             .arg(&ledger)
+            .arg("--params-file")
+            .arg(common::root().join("config/paper_matched.yaml"))
             .arg("--output")
             .arg(dir.join(format!("out{i}.mcap")))
             .arg(&bag)

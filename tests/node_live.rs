@@ -521,7 +521,7 @@ fn dds_soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
         .stdout(Stdio::null())
         .status()?;
     assert!(ok.success(), "simulate: {ok}");
-    let params = Params::default();
+    let params = Params::paper();
     let expected = replay_states(&bag, &params, f64::INFINITY);
     let played = BagReader::open(&bag)?.messages().len();
 

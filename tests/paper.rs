@@ -112,7 +112,7 @@ fn matched_nominal_model_flags_only_as_the_budget_allows() {
     let s = summarise(&runs);
     println!("{s}");
     assert!(s.runs as f64 * s.hours >= 170.0);
-    let budget = ins_health::EstimatorParams::default().false_alarms_per_hour;
+    let budget = ins_health::EstimatorParams::paper().false_alarms_per_hour;
     let allowed = common::poisson_quantile_99(budget * 2.0 * s.runs as f64 * s.hours);
     assert!(
         s.mismatch_flagged as u64 <= allowed,

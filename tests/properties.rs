@@ -12,7 +12,7 @@ fn params() -> EstimatorParams {
         tau_w_cells: 3,
         sigma_w_cells: 3,
         max_pending_aid: 8,
-        ..EstimatorParams::default()
+        ..EstimatorParams::paper()
     }
 }
 

@@ -20,6 +20,9 @@ use ins_health::sim::SimConfig;
 use ins_health::simulate::{self, SimulateOptions};
 
 const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
+/// The paper's model with a nominal model equal to the simulator's truth: the bags here are
+/// flights of the paper's scenario.
+const PAPER_PARAMS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/config/paper_matched.yaml");
 
 fn bare(path: PathBuf) -> BagOutput {
     BagOutput {
@@ -61,7 +64,7 @@ fn paper() -> &'static Replayed {
 
 fn matched() -> &'static Replayed {
     static R: OnceLock<Replayed> = OnceLock::new();
-    R.get_or_init(|| replay_bag("matched_1h", "ins_health.yaml"))
+    R.get_or_init(|| replay_bag("matched_1h", "paper_matched.yaml"))
 }
 
 /// A short simulated bag (bare) with `params`' topics and types.
@@ -163,7 +166,7 @@ fn estimates_consistent_with_truth() {
 #[test]
 fn summary_and_json_from_the_binary() {
     let dir = scratch("binary");
-    let bag = short_bag(&dir, "in.mcap", 3.0, &Params::default());
+    let bag = short_bag(&dir, "in.mcap", 3.0, &Params::paper());
     let out = dir.join("out");
     let o = run(&[
         "replay",
@@ -205,6 +208,8 @@ fn summary_and_json_from_the_binary() {
     }
     let text_out = run(&[
         "replay",
+        "--params-file",
+        PAPER_PARAMS,
         bag.to_str().unwrap(),
         "--output",
         dir.join("t.mcap").to_str().unwrap(),
@@ -222,7 +227,7 @@ fn summary_and_json_from_the_binary() {
 #[test]
 fn replay_is_deterministic() {
     let dir = scratch("determinism");
-    let bag = short_bag(&dir, "in.mcap", 5.0, &Params::default());
+    let bag = short_bag(&dir, "in.mcap", 5.0, &Params::paper());
     let mut outs = Vec::new();
     for i in 0..2 {
         let sub = dir.join(format!("run{i}"));
@@ -230,6 +235,8 @@ fn replay_is_deterministic() {
         let out = sub.join("out");
         let o = run(&[
             "replay",
+            "--params-file",
+            PAPER_PARAMS,
             bag.to_str().unwrap(),
             "--output",
             out.to_str().unwrap(),
@@ -246,8 +253,8 @@ fn replay_is_deterministic() {
 #[test]
 fn other_message_types_and_ned_frames() {
     let dir = scratch("types");
-    let enu = short_bag(&dir, "enu.mcap", 3.0, &Params::default());
-    let mut p = Params::default();
+    let enu = short_bag(&dir, "enu.mcap", 3.0, &Params::paper());
+    let mut p = Params::paper();
     p.io.ins_type = VelocityMsgType::Odometry;
     p.io.aid_type = VelocityMsgType::TwistWithCovarianceStamped;
     p.io.ins_frame = ins_health::params::Frame::Ned;
@@ -259,7 +266,7 @@ fn other_message_types_and_ned_frames() {
         progress: false,
         with_nominal: false,
     };
-    let a = replay::replay(&enu, &opts(Params::default(), "a.mcap")).unwrap();
+    let a = replay::replay(&enu, &opts(Params::paper(), "a.mcap")).unwrap();
     let b = replay::replay(&ned, &opts(p.clone(), "b.mcap")).unwrap();
     assert_eq!(a.states, b.states);
     assert_eq!(a.channels, b.channels);
@@ -274,12 +281,14 @@ fn other_message_types_and_ned_frames() {
 #[test]
 fn truncated_bag_keeps_what_is_valid() {
     let dir = scratch("truncated");
-    let bag = short_bag(&dir, "in.mcap", 10.0, &Params::default());
+    let bag = short_bag(&dir, "in.mcap", 10.0, &Params::paper());
     let bytes = std::fs::read(&bag).unwrap();
     let cut = dir.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
     let o = run(&[
         "replay",
+        "--params-file",
+        PAPER_PARAMS,
         cut.to_str().unwrap(),
         "--output",
         dir.join("out.mcap").to_str().unwrap(),
@@ -299,13 +308,15 @@ fn truncated_bag_keeps_what_is_valid() {
 #[test]
 fn bag_without_the_topics_exits_1() {
     let dir = scratch("missing");
-    let mut p = Params::default();
+    let mut p = Params::paper();
     p.io.ins_topic = "/other/ins".into();
     p.io.aid_topic = "other/aid".into();
     let bag = short_bag(&dir, "in.mcap", 1.0, &p);
     let out = dir.join("out");
     let o = run(&[
         "replay",
+        "--params-file",
+        PAPER_PARAMS,
         bag.to_str().unwrap(),
         "--output",
         out.to_str().unwrap(),
@@ -323,11 +334,13 @@ fn bag_without_the_topics_exits_1() {
 #[test]
 fn wrong_schema_type_exits_1() {
     let dir = scratch("wrong-type");
-    let mut p = Params::default();
+    let mut p = Params::paper();
     p.io.aid_type = VelocityMsgType::Vector3Stamped;
     let bag = short_bag(&dir, "in.mcap", 1.0, &p);
     let o = run(&[
         "replay",
+        "--params-file",
+        PAPER_PARAMS,
         bag.to_str().unwrap(),
         "--output",
         dir.join("out").to_str().unwrap(),
@@ -374,13 +387,15 @@ fn damage_messages(bag: &Path, out: &Path, damage: impl Fn(&str, usize) -> bool)
 #[test]
 fn undecodable_messages_are_reported_and_skipped() {
     let dir = scratch("undecodable");
-    let bag = short_bag(&dir, "in.mcap", 2.0, &Params::default());
+    let bag = short_bag(&dir, "in.mcap", 2.0, &Params::paper());
     let bad = dir.join("bad.mcap");
     damage_messages(&bag, &bad, |t, i| {
         t == "/aid/velocity" && (i == 7 || i == 300)
     });
     let o = run(&[
         "replay",
+        "--params-file",
+        PAPER_PARAMS,
         bad.to_str().unwrap(),
         "--output",
         dir.join("out.mcap").to_str().unwrap(),
@@ -399,6 +414,8 @@ fn undecodable_messages_are_reported_and_skipped() {
     damage_messages(&bag, &all, |t, _| t == "/aid/velocity");
     let o = run(&[
         "replay",
+        "--params-file",
+        PAPER_PARAMS,
         all.to_str().unwrap(),
         "--output",
         dir.join("out2.mcap").to_str().unwrap(),
@@ -415,7 +432,7 @@ fn undecodable_messages_are_reported_and_skipped() {
 #[test]
 fn usage_and_unreadable_input() {
     let dir = scratch("usage");
-    let bag = short_bag(&dir, "in.mcap", 0.5, &Params::default());
+    let bag = short_bag(&dir, "in.mcap", 0.5, &Params::paper());
     let bad_params = dir.join("bad.yaml");
     std::fs::write(
         &bad_params,
@@ -436,6 +453,8 @@ fn usage_and_unreadable_input() {
     assert_eq!(o.status.code(), Some(2), "missing --output: {}", text(&o));
     let o = run(&[
         "replay",
+        "--params-file",
+        PAPER_PARAMS,
         dir.join("nope.mcap").to_str().unwrap(),
         "--output",
         dir.join("o2").to_str().unwrap(),
@@ -446,6 +465,8 @@ fn usage_and_unreadable_input() {
     std::fs::write(&junk, b"not a bag at all").unwrap();
     let o = run(&[
         "replay",
+        "--params-file",
+        PAPER_PARAMS,
         junk.to_str().unwrap(),
         "--output",
         dir.join("o3").to_str().unwrap(),
@@ -459,6 +480,8 @@ fn usage_and_unreadable_input() {
     // An existing output directory is a usage error.
     let o = run(&[
         "replay",
+        "--params-file",
+        PAPER_PARAMS,
         bag.to_str().unwrap(),
         "--output",
         dir.to_str().unwrap(),
@@ -476,7 +499,7 @@ fn python_written_bag_replays() {
     let s = replay::replay(
         &bag,
         &ReplayOptions {
-            params: Params::default(),
+            params: Params::paper(),
             output: bare(dir.join("out.mcap")),
             progress: false,
             with_nominal: false,

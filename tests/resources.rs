@@ -42,7 +42,7 @@ fn children_peak_rss() -> u64 {
 fn simulate_bag(path: &Path, hours: f64, seed: u64) {
     simulate::simulate(&SimulateOptions {
         sim: SimConfig::paper(hours * 3600.0, seed),
-        params: Params::default(),
+        params: Params::paper(),
         output: BagOutput {
             path: path.to_path_buf(),
             compression: Compression::Zstd,

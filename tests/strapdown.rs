@@ -1,4 +1,4 @@
-//! The coupled error model on the strapdown simulator (issue 11): a full NED
+//! The coupled error model on the strapdown simulator: a full NED
 //! mechanization on WGS-84 with Earth rate, transport rate and Coriolis, coordinated
 //! turns, speed changes and climbs, written apart from the estimator's error models.
 //! 2 h flights at 55 deg N unless said.
@@ -199,4 +199,25 @@ fn latitudes_and_headings() {
     let s = summarise(&all);
     println!("== latitudes and headings, all\n{s}");
     assert_flags_within_budget("latitudes and headings", &s);
+}
+
+/// A unit with a turn-on gyro bias (0.5 deg/h per axis, drawn per flight) on top of its
+/// 1 deg/h drift, the datasheet's bias repeatability in `gyro_bias_sigma`: consistent
+/// and OK as the unit without one; the bias estimated.
+#[test]
+#[ignore = "long: strapdown Monte Carlo, run in release"]
+fn a_turn_on_gyro_bias_is_estimated_and_the_filter_stays_consistent() {
+    let n = seeds(10, 2);
+    let bias = 0.5 * DEG_PER_HOUR;
+    let label = "turn-on bias 0.5 deg/h per axis";
+    let (r, s) = flights(label, n, |seed| {
+        let mut s = StrapdownScenario::reference(HOURS, seed);
+        s.sim.imu.gyro_bias =
+            ins_health::sim::strapdown::imu::ConstantBias::Random { sd: [bias; 3] };
+        s.params.gyro_bias_sigma = bias;
+        s
+    });
+    assert_healthy(label, &r, &s);
+    assert!(s.rms_ratio_max <= 1.1, "{label}: RMS tilt {s}");
+    assert_flags_within_budget(label, &s);
 }

@@ -59,7 +59,7 @@ fuzz_target!(|ops: Vec<Op>| {
         tau_w_cells: 3,
         sigma_w_cells: 3,
         max_pending_aid: 8,
-        ..EstimatorParams::default()
+        ..EstimatorParams::paper()
     };
     let mut est = Estimator::new(&params);
     let (mut pushed_ins, mut pushed_aid) = (0u64, 0u64);

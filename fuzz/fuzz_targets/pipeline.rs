@@ -36,7 +36,7 @@ const TYPES: [VelocityMsgType; 4] = [
 ];
 
 fuzz_target!(|case: Case| {
-    let mut params = Params::default();
+    let mut params = Params::paper();
     params.estimator.tau_w_cells = 3;
     params.estimator.sigma_w_cells = 3;
     params.io.ins_type = TYPES[usize::from(case.ins_type) % TYPES.len()];

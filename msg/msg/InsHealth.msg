@@ -40,9 +40,11 @@ float64 aid_latency_hi
 bool attitude_from_imu
 bool position_from_ins
 # The coupled model's state and standard deviations, in this order:
-# dV_E, dV_N (m/s); phi_E, phi_N, phi_U (rad); latitude error (rad);
-# accelerometer errors x, y, z (m/s^2, body); gyro drifts x, y, z (rad/s, body);
-# aid latency error (s).
+# [0-1] dV_E, dV_N (m/s); [2-4] phi_E, phi_N, phi_U (rad); [5] latitude error (rad);
+# [6-8] accelerometer errors x, y, z (m/s^2, body); [9-11] gyro drifts x, y, z
+# (rad/s, body; the Gauss-Markov part); [12] aid latency error (s); [13-15] gyro
+# turn-on biases x, y, z (rad/s, body; absent in bags of versions before them).
+# Later versions append, so an index keeps its meaning.
 float64[] coupled_state
 float64[] coupled_sigma
 

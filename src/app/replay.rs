@@ -151,6 +151,7 @@ pub(crate) fn replay_on(
     threaded: bool,
     mut session: Option<&mut crate::app::ledger::LedgerSession>,
 ) -> Result<ReplaySummary, ReplayError> {
+    opts.params.require_latitude()?;
     let mut pipeline = Pipeline::new(&opts.params)?;
     if let Some(s) = session.as_deref_mut() {
         s.prior = pipeline.load_prior(&s.flights, s.flight_id.as_deref(), s.half_life_h);
@@ -324,9 +325,22 @@ fn check_input_topics(
     bag_notes: &[String],
 ) -> Result<(), ReplayError> {
     let io = &params.io;
+    // The coupled model's latitude, when only the INS position can give it.
+    let no_latitude = (params.estimator.error_model == crate::params::ErrorModel::Coupled
+        && params.estimator.site_latitude.is_none())
+    .then(|| pipeline.position_topic())
+    .flatten()
+    .filter(|n| reader.topic(n).is_none())
+    .map(|n| {
+        format!(
+            "position_topic {n} is not in the bag and site_latitude is not set: the coupled \
+             error model needs the latitude"
+        )
+    });
     let problems: Vec<String> = [
         topic_problem(reader, "ins_topic", pipeline.ins_topic(), io.ins_type),
         topic_problem(reader, "aid_topic", pipeline.aid_topic(), io.aid_type),
+        no_latitude,
     ]
     .into_iter()
     .flatten()

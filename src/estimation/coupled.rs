@@ -25,7 +25,9 @@ pub mod model;
 mod reference;
 #[cfg(test)]
 mod tests;
+pub mod updates;
 
 pub use bank::{CoupledBank, CoupledConfig, InitialSigmas, Mixture};
 pub use kinematics::{FlightStep, Kinematics, NavSample};
 pub use model::{CoupledModel, Terms};
+pub use updates::{AidSample, CoupledFilter, Fate, Pushed};

@@ -40,9 +40,10 @@ use crate::estimation::params::EstimatorParams;
 use crate::estimation::surface::GridConfig;
 use crate::estimation::units::{ns_to_s, s_to_ns};
 
+use crate::estimation::coupled::Fate;
 use align::{Aligner, Paired, Step};
 pub use align::{MAX_INS_SAMPLES, MAX_JUMP_HOLD};
-use filters::{ChannelView, FilterConfig, Filters};
+use filters::{ChannelView, FilterConfig, FilterUpdate, Filters};
 pub use types::{
     AXES, ChannelOutput, CoupledOutput, Event, ImuSample, Input, InputCount, InputCounters,
     PositionSample, RejectReason, Source, Thresholds, Update, VelocitySample,
@@ -223,6 +224,7 @@ impl Estimator {
             nis_raise: self.health_cfg.nis_raise,
             edge: self.health_cfg.edge_threshold,
             budget: self.health_cfg.budget,
+            waiting_for_position: self.filters.waits_for_position(),
         }
     }
 
@@ -374,8 +376,9 @@ impl Estimator {
         self.next_identify_ns = i64::MIN;
     }
 
-    /// One aid sample paired with the INS velocity at its stamp: the banks' step, the
-    /// monitors, the identification when due, the events.
+    /// One aid sample paired with the INS velocity at its stamp: the filters' step,
+    /// then for each update it gave the monitors, the identification when due, the
+    /// events.
     fn update(&mut self, pair: &Paired, out: &mut Vec<Event>) {
         let aid = pair.aid;
         let v_ins = pair.ins;
@@ -398,17 +401,36 @@ impl Estimator {
         }
         let v_aid = aid.east_north();
         let r = aid.east_north_variance().unwrap_or([self.default_r; 2]);
-        let identify = t >= self.next_identify_ns;
         let z = [v_ins[0] - v_aid[0], v_ins[1] - v_aid[1]];
-        let results = self
+        let stepped = self
             .filters
             .step(pair, dt_ns, z, r, self.params.innovation_gate);
+        self.last_update_ns = Some(t);
+        if let Some(u) = stepped.before {
+            self.filter_update(u, out);
+        }
+        match stepped.fate {
+            Fate::Held => {}
+            Fate::Gated => self.reject(out, Source::Aid, t, RejectReason::Outlier),
+            // The pair lacks the INS data the model needs: like an INS gap.
+            Fate::NoLatitude => self.reject(out, Source::Aid, t, RejectReason::InsGap),
+        }
+        if let Some(u) = stepped.after {
+            self.filter_update(u, out);
+        }
+    }
+
+    /// One update of the filters: the monitors, the identification when due, the
+    /// counts of its aid samples, the events.
+    fn filter_update(&mut self, u: FilterUpdate, out: &mut Vec<Event>) {
+        let t = u.stamp_ns;
+        let identify = t >= self.next_identify_ns;
         if identify {
             self.filters.renormalise();
         }
         let mut gated = false;
         for (k, ch) in self.channels.iter_mut().enumerate() {
-            let (selected, updated) = results[k];
+            let (selected, updated) = u.steps[k];
             gated |= !updated;
             let (glr_windowed, glr_since_start) = self.filters.glr(k);
             ch.monitor.on_update(
@@ -429,16 +451,17 @@ impl Estimator {
         if identify {
             self.next_identify_ns = t.saturating_add(self.identify_ns);
         }
-        self.last_update_ns = Some(t);
         if gated {
-            self.reject(out, Source::Aid, t, RejectReason::Outlier);
+            for &s in &u.samples {
+                self.reject(out, Source::Aid, s, RejectReason::Outlier);
+            }
         } else {
-            self.counters.aid.accepted += 1;
+            self.counters.aid.accepted += u.samples.len() as u64;
         }
         let (views, coupled) = self.filters.views();
         let channels = std::array::from_fn(|k| {
-            let (sel, updated) = results[k];
-            self.channels[k].output(&views[k], z[k], r[k], sel, updated)
+            let (sel, updated) = u.steps[k];
+            self.channels[k].output(&views[k], u.z[k], u.r[k], sel, updated)
         });
         self.emit_level_changes(t, &channels, out);
         out.push(Event::Update(Box::new(Update {

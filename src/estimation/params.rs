@@ -114,6 +114,8 @@ pub trait Choice {
 pub enum FieldRef<'a> {
     /// A real number.
     F64(&'a f64),
+    /// A real number that may be left unset (no default: the user must say).
+    OptF64(&'a Option<f64>),
     /// A count.
     Usize(&'a usize),
     /// A flag.
@@ -128,6 +130,8 @@ pub enum FieldRef<'a> {
 pub enum FieldMut<'a> {
     /// A real number.
     F64(&'a mut f64),
+    /// A real number that may be left unset.
+    OptF64(&'a mut Option<f64>),
     /// A count.
     Usize(&'a mut usize),
     /// A flag.
@@ -158,7 +162,7 @@ macro_rules! plain_param_type {
         }
     )+};
 }
-plain_param_type!(f64 => F64, usize => Usize, bool => Bool, String => Str);
+plain_param_type!(f64 => F64, Option<f64> => OptF64, usize => Usize, bool => Bool, String => Str);
 
 /// Makes a [`Choice`] type usable as a parameter.
 macro_rules! choice_param_type {
@@ -301,6 +305,13 @@ pub fn check_value(check: Check, value: &FieldRef<'_>, unit: &str) -> Result<(),
         }
         (Check::OpenUnit, FieldRef::F64(x)) if !(**x > 0.0 && **x < 1.0) => {
             Err(format!("must be > 0 and < 1, got {x}"))
+        }
+        (Check::Range { min, max }, FieldRef::OptF64(Some(x)))
+            if !(x.is_finite() && *x >= min && *x <= max) =>
+        {
+            Err(format!(
+                "must be a finite number in [{min}, {max}]{unit_sp}, got {x}"
+            ))
         }
         (Check::Range { min, max }, FieldRef::F64(x))
             if !(x.is_finite() && **x >= min && **x <= max) =>
@@ -448,8 +459,8 @@ declare_params! {
     #[derive(Debug, Clone, PartialEq, serde::Serialize)]
     pub struct EstimatorParams {
         section "error model";
-        /// Error model: paper (one Schuler loop per channel, eqs. 4-10) or coupled (a strapdown INS: azimuth, specific force, Earth rate, latitude, aid latency).
-        error_model: ErrorModel = ErrorModel::Paper;
+        /// Error model: coupled (a strapdown INS: azimuth, specific force, Earth rate, latitude, turn-on biases, aid latency) or paper (the seed paper's one Schuler loop per channel, eqs. 4-10).
+        error_model: ErrorModel = ErrorModel::Coupled;
         unit "paper|coupled", check Check::Any;
         /// Gravity g in the Schuler loop (paper model).
         gravity: f64 = 9.80665;
@@ -495,12 +506,32 @@ declare_params! {
         /// Initial standard deviation of the error of aid_latency (the latency is identified around it).
         aid_latency_sigma: f64 = 0.1;
         unit "s", check Positive;
-        /// Latitude of the site, used while the INS publishes no position (position_topic).
-        site_latitude: f64 = 0.0;
+        /// Latitude of the site, used while the INS publishes no position (position_topic); unset by default: the coupled model needs position_topic or this.
+        ///
+        /// Unset, the node, `replay` and `ledger import` refuse to run the coupled model
+        /// without a `position_topic`: a wrong latitude (0 at 55 deg N) mistakes the
+        /// Earth rate's couplings for a gyro drift and raises a false mismatch.
+        site_latitude: Option<f64> = None;
         unit "rad", check Check::Range { min: -std::f64::consts::FRAC_PI_2, max: std::f64::consts::FRAC_PI_2 }, alt DEG => in_file;
         /// Ellipsoidal height of the site, used while the INS publishes no position.
         site_height: f64 = 0.0;
         unit "m", check Check::Range { min: -1e4, max: 1e5 };
+        /// Turn-on gyro bias standard deviation per axis (the datasheet's bias repeatability), estimated as a constant of the flight.
+        ///
+        /// Every power-up of a gyro starts with a new constant bias on top of its
+        /// in-run drift; without these states the bank absorbs it as a drift of very
+        /// long correlation time and the tilt estimate turns overconfident. 0 leaves
+        /// the biases out (a unit calibrated at every start).
+        gyro_bias_sigma: f64 = DEG_PER_HOUR;
+        unit "rad/s", check NonNegative, alt DEG_H => in_file;
+        /// Period of the coupled filter's updates: the aid samples of each period are averaged into one observation (0: every aid sample).
+        ///
+        /// The error states change over minutes (the Schuler period is 84 min), so the
+        /// mean of the aid samples of one second, taken at their mean time, carries
+        /// their information; the bank then predicts and updates once a period instead
+        /// of once a sample. Each sample is still gated on its own.
+        coupled_update_period: f64 = 1.0;
+        unit "s", check Check::Range { min: 0.0, max: 10.0 };
 
         section "identification box (log-spaced grid of drift models)";
         /// Lower edge of the identification box for tau_w.
@@ -604,6 +635,15 @@ declare_params! {
 }
 
 impl EstimatorParams {
+    /// The seed paper's experiment: the one-channel Schuler-loop model
+    /// (`error_model: paper`) and every other parameter at its default.
+    pub fn paper() -> Self {
+        Self {
+            error_model: ErrorModel::Paper,
+            ..Self::default()
+        }
+    }
+
     /// The part of the paper's model every cell shares: g, R and the accelerometer
     /// error (eqs. 6, 9, 10).
     pub(crate) fn loop_model(&self) -> LoopModel {
@@ -667,6 +707,12 @@ impl EstimatorParams {
             ),
             true,
             plain,
+        )?;
+        ordered(
+            ("coupled_update_period", self.coupled_update_period),
+            ("aid_timeout", self.aid_timeout),
+            true,
+            seconds,
         )?;
         ordered(
             ("ins_max_gap", self.ins_max_gap),

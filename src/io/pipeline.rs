@@ -434,9 +434,9 @@ mod tests {
             .collect();
         assert_eq!(analyzers.len(), 1);
         let mut coupled = Params::default();
-        coupled.estimator.error_model = crate::params::ErrorModel::Coupled;
+        coupled.estimator.site_latitude = Some(0.0);
         let mut published = std::collections::BTreeSet::new();
-        for p in [Params::default(), coupled] {
+        for p in [Params::paper(), coupled] {
             let pipe = Pipeline::new(&p).unwrap();
             let mut d = pipe.diagnostics(0);
             if p.estimator.error_model == crate::params::ErrorModel::Coupled {
@@ -469,7 +469,7 @@ mod tests {
             );
         }
         // A renamed node's statuses carry its name (and need their own analyzer).
-        let mut renamed = Pipeline::new(&Params::default()).unwrap();
+        let mut renamed = Pipeline::new(&Params::paper()).unwrap();
         renamed.set_node_name("ins_health_2");
         let d = renamed.diagnostics(0);
         assert!(
@@ -483,7 +483,7 @@ mod tests {
     fn resolves_relative_names() {
         assert_eq!(resolve_in_root("ins/velocity"), "/ins/velocity");
         assert_eq!(resolve_in_root("/a/b"), "/a/b");
-        let p = Pipeline::new(&Params::default()).unwrap();
+        let p = Pipeline::new(&Params::paper()).unwrap();
         assert_eq!(p.source_of("/ins/velocity"), Some(Source::Ins));
         assert_eq!(p.source_of("aid/velocity"), Some(Source::Aid));
         assert_eq!(p.source_of("/other"), None);
@@ -491,7 +491,7 @@ mod tests {
 
     #[test]
     fn states_diagnostics_and_decode_errors() {
-        let mut p = Pipeline::new(&Params::default()).unwrap();
+        let mut p = Pipeline::new(&Params::paper()).unwrap();
         let (mut states, mut diags, mut errors) = (0, 0, 0);
         for ev in Simulator::new(SimConfig::paper(20.0, 1)) {
             let (topic, s) = ev.on_default_topic();

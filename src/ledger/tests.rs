@@ -2,7 +2,7 @@ use super::*;
 use crate::estimation::params::EstimatorParams;
 
 fn grid() -> GridDef {
-    GridDef::from_params(&EstimatorParams::default())
+    GridDef::from_params(&EstimatorParams::paper())
 }
 
 /// A quadratic surface in (ln tau, ln sigma) peaking at `(tau, sigma)` with

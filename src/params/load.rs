@@ -15,7 +15,9 @@ use std::collections::HashMap;
 use std::path::Path;
 
 use super::value::{self, Entry, Value};
-use super::{AnySpec, ParamError, Params, lookup, one_of, suggest};
+use super::{
+    AnySpec, ErrorModel, EstimatorParams, IoParams, ParamError, Params, lookup, one_of, suggest,
+};
 use crate::estimation::params::{Alt, Check, FieldMut, FieldRef, check_value};
 
 /// The key under a node name that holds its parameters.
@@ -233,6 +235,21 @@ fn set_value(
             };
             check_value(check, &FieldRef::F64(&raw), unit).map_err(bad)?;
             *slot = alt.map_or(raw, |a| raw * a.factor);
+        }
+        FieldMut::OptF64(slot) => {
+            let raw = match value {
+                Value::Float(f) => *f,
+                #[allow(clippy::cast_precision_loss)]
+                Value::Int(i) => *i as f64,
+                // An empty value leaves the parameter unset, as a file may say.
+                Value::Null => {
+                    *slot = None;
+                    return Ok(());
+                }
+                _ => return Err(wrong(format!("a number ({unit}) or nothing (unset)"))),
+            };
+            check_value(check, &FieldRef::OptF64(&Some(raw)), unit).map_err(bad)?;
+            *slot = Some(alt.map_or(raw, |a| raw * a.factor));
         }
         FieldMut::Usize(slot) => {
             let Value::Int(i) = value else {
@@ -479,5 +496,37 @@ impl Params {
     pub fn validate(&self) -> Result<(), ParamError> {
         self.estimator.validate()?;
         Ok(self.io.validate()?)
+    }
+
+    /// The seed paper's experiment ([`EstimatorParams::paper`]) with the default
+    /// topics.
+    pub fn paper() -> Self {
+        Self {
+            estimator: EstimatorParams::paper(),
+            io: IoParams::default(),
+        }
+    }
+
+    /// Checks that the coupled model can know the unit's latitude: from the INS's
+    /// position (`position_topic`) or from `site_latitude`. The node, `replay` and
+    /// `ledger import` call it before they start: a latitude left at a default would
+    /// put the Earth rate's couplings wrong by the whole rate, which the bank then
+    /// explains as a gyro drift (a false mismatch after an hour at 55 deg N).
+    ///
+    /// # Errors
+    /// [`ParamError::InvalidValue`] on `site_latitude`, naming both parameters.
+    pub fn require_latitude(&self) -> Result<(), ParamError> {
+        let coupled = self.estimator.error_model == ErrorModel::Coupled;
+        if coupled && self.io.position_topic.is_empty() && self.estimator.site_latitude.is_none() {
+            return Err(ParamError::InvalidValue {
+                origin: String::new(),
+                key: "site_latitude".into(),
+                reason: "the coupled error model needs the unit's latitude and none is given: \
+                         set position_topic to the INS's sensor_msgs/msg/NavSatFix topic, or \
+                         site_latitude_deg (site_latitude, rad) for a unit at a fixed site"
+                    .into(),
+            });
+        }
+        Ok(())
     }
 }

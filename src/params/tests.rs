@@ -89,10 +89,13 @@ fn ranged_suffix_forms_are_checked_in_their_own_unit() {
     let p = load(&block("site_latitude_deg: 55.0")).unwrap();
     assert_eq!(
         p.estimator.site_latitude,
-        55.0 * std::f64::consts::PI / 180.0
+        Some(55.0 * std::f64::consts::PI / 180.0)
     );
     let p = load(&block("site_latitude_deg: -90")).unwrap();
-    assert_eq!(p.estimator.site_latitude, -std::f64::consts::FRAC_PI_2);
+    assert_eq!(
+        p.estimator.site_latitude,
+        Some(-std::f64::consts::FRAC_PI_2)
+    );
     let (e, msg) = err(&block("site_latitude_deg: 91.0"));
     assert!(matches!(e, ParamError::InvalidValue { .. }), "{msg}");
     assert!(
@@ -417,10 +420,12 @@ fn round_trip() {
             .unwrap_or_else(|e| panic!("{e}\n{text}"));
         assert_eq!(back, params, "{text}");
         for info in parameter_table() {
-            let alt = info.alt_key.as_ref().map(|k| format!("    {k}: "));
+            // Set, or (unset) commented out.
+            let named = |k: &str| {
+                text.contains(&format!("    {k}: ")) || text.contains(&format!("    # {k}: "))
+            };
             assert!(
-                text.contains(&format!("    {}: ", info.key))
-                    || alt.is_some_and(|a| text.contains(&a)),
+                named(info.key) || info.alt_key.as_ref().is_some_and(|a| named(a)),
                 "{}",
                 info.key
             );
@@ -460,11 +465,12 @@ fn shipped_default_file_is_complete_and_loads_to_defaults() {
     let path = shipped("ins_health.yaml");
     let text = std::fs::read_to_string(&path).unwrap();
     for info in parameter_table() {
-        let mentioned = text.contains(&format!("    {}: ", info.key))
-            || info
-                .alt_key
-                .as_ref()
-                .is_some_and(|alt| text.contains(&format!("    {alt}: ")));
+        // Set, or (unset) commented out.
+        let mentioned = |key: &str| {
+            text.contains(&format!("    {key}: ")) || text.contains(&format!("    # {key}: "))
+        };
+        let mentioned =
+            mentioned(info.key) || info.alt_key.as_ref().is_some_and(|alt| mentioned(alt));
         assert!(
             mentioned,
             "config/ins_health.yaml does not set '{}'",
@@ -502,8 +508,36 @@ fn shipped_default_file_is_the_generated_one() {
 #[test]
 fn shipped_paper_mismatch_file() {
     let p = Params::from_yaml_file(&shipped("paper_mismatch.yaml"), "ins_health").unwrap();
-    let mut expected = Params::default();
+    let mut expected = Params::paper();
     expected.estimator.sigma_w_nominal = 0.01 * DEG_PER_HOUR;
     expected.estimator.tau_w_nominal = 360.0;
     assert_eq!(p, expected);
+    let p = Params::from_yaml_file(&shipped("paper_matched.yaml"), "ins_health").unwrap();
+    assert_eq!(p, Params::paper());
+}
+
+/// The coupled model (the default) without a latitude: refused, naming both ways to
+/// give one; with either, or with the paper's model, accepted.
+#[test]
+fn the_coupled_model_needs_a_latitude() {
+    let e = Params::default()
+        .require_latitude()
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("site_latitude") && e.contains("position_topic"),
+        "{e}"
+    );
+    let mut p = Params::default();
+    p.io.position_topic = "ins/fix".into();
+    p.require_latitude().unwrap();
+    let mut p = Params::default();
+    p.estimator.site_latitude = Some(0.9);
+    p.require_latitude().unwrap();
+    Params::paper().require_latitude().unwrap();
+    // An empty value in a file leaves it unset; a number sets it.
+    let p = load(&block("site_latitude_deg:")).unwrap();
+    assert_eq!(p.estimator.site_latitude, None);
+    let p = load(&block("site_latitude: 0.5")).unwrap();
+    assert_eq!(p.estimator.site_latitude, Some(0.5));
 }

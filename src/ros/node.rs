@@ -260,7 +260,7 @@ where
             .map_err(dds("create publisher"))?,
     };
 
-    // Dashboards (issue 16): the Foxglove live view, when foxglove_port is set.
+    // Dashboards: the Foxglove live view, when foxglove_port is set.
     let view = start_view(
         &params,
         &[

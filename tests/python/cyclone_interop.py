@@ -182,6 +182,7 @@ def main() -> int:
         # Parameter services, called as rmw_cyclonedds does (16-byte request header).
         check_parameters(dp, check, ROOT / "config" / "ins_health.yaml", {
             "hardware_id": HARDWARE_ID,
+            "error_model": "paper",
             "tau_w_nominal": 360.0,
             "tau_w_cells": 13,
             "use_sim_time": False,

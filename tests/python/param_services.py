@@ -182,14 +182,21 @@ class ParamClient:
         return None
 
 
-def config_keys(path) -> list[str]:
-    """Parameter keys of a generated parameters file (`    key: value  # ...`)."""
-    keys = []
+def config_entries(path) -> list[tuple[str, bool]]:
+    """Parameter keys of a generated parameters file (`    key: value  # ...`), each
+    with whether it has a value (a key with none is an unset parameter)."""
+    out = []
     for line in open(path, encoding="utf-8"):
         s = line.split("#", 1)[0]
         if s.startswith("    ") and ":" in s and s.strip():
-            keys.append(s.strip().split(":", 1)[0])
-    return keys
+            key, value = s.strip().split(":", 1)
+            out.append((key, bool(value.strip())))
+    return out
+
+
+def config_keys(path) -> list[str]:
+    """Parameter keys of a generated parameters file."""
+    return [k for k, _ in config_entries(path)]
 
 
 def check_parameters(dp, check, config_path, expect: dict) -> None:
@@ -204,17 +211,20 @@ def check_parameters(dp, check, config_path, expect: dict) -> None:
     names = set(rep.result.names)
     # The file writes a few keys in their unit-suffix form (accel_sigma_mg); the node
     # declares the SI key (accel_sigma).
-    keys = []
-    for k in config_keys(config_path):
+    keys, unset = [], set()
+    for k, has_value in config_entries(config_path):
         bases = [n for n in names if k == n or k.startswith(n + "_")]
         keys.append(max(bases, key=len) if bases else k)
+        if not has_value:
+            unset.add(keys[-1])
     missing = [k for k in keys if k not in names]
     check(not missing and len(keys) > 40, f"list_parameters: all {len(keys)} parameters of the config ({len(names)} listed; missing {missing[:5]})")
     got = c.call("get_parameters", names=keys)
     check(got is not None and len(got.values) == len(keys), "get_parameters answered with one value per name")
     if got is not None:
         values = dict(zip(keys, got.values))
-        check(all(v.type != 0 for v in got.values), "get_parameters: every value set (type != NOT_SET)")
+        check(all((v.type == 0) == (k in unset) for k, v in values.items()),
+              f"get_parameters: every value set (type != NOT_SET) but the unset {sorted(unset)}")
         for k, want in expect.items():
             v = values.get(k)
             have = None if v is None else {1: v.bool_value, 2: v.integer_value, 3: v.double_value, 4: v.string_value}.get(v.type)
@@ -227,6 +237,7 @@ def check_parameters(dp, check, config_path, expect: dict) -> None:
         check(not bad, f"describe_parameters: every parameter has its description (without: {bad[:5]})")
         check(all(x.read_only for x in d.descriptors), "describe_parameters: every parameter read-only")
         by = {x.name: x for x in d.descriptors}
+        check(all(by[k].type == 3 for k in unset if k in by), f"describe_parameters: the unset {sorted(unset)} declared as doubles")
         if "tau_w_cells" in by:
             r = list(by["tau_w_cells"].integer_range)
             check(len(r) == 1 and r[0].from_value == 3 and r[0].to_value == 200, f"tau_w_cells integer range {r}")

@@ -21,8 +21,8 @@ use super::filter::{Row, Shared};
 use super::kinematics::FlightStep;
 use super::lanes::{Aid, AnyCells, Layout, StepCoef, failure_error};
 use super::model::{
-    self, ACC, CoupledModel, DT, Discrete, DriftPart, GYR, LAT, MAX_SUBSTEP_S, Mat, N, PE, PN, PU,
-    SCALE, State, VE, VN,
+    self, ACC, BIAS, CoupledModel, DT, Discrete, DriftPart, GYR, LAT, MAX_SUBSTEP_S, Mat, N, PE,
+    PN, PU, SCALE, State, VE, VN,
 };
 use crate::estimation::kalman::{Innovation, KalmanError};
 use crate::estimation::surface::{EdgeTest, GridConfig, Identification};
@@ -40,6 +40,8 @@ pub struct InitialSigmas {
     pub latitude: f64,
     /// Aid latency error, s.
     pub latency: f64,
+    /// Gyro turn-on bias per axis, rad/s.
+    pub gyro_bias: f64,
 }
 
 /// Configuration of a coupled bank (SI).
@@ -141,6 +143,26 @@ impl CoupledBank {
     /// The configuration.
     pub fn config(&self) -> &CoupledConfig {
         &self.cfg
+    }
+
+    /// The error model.
+    pub fn model(&self) -> &CoupledModel {
+        &self.cfg.model
+    }
+
+    /// The selected cell (largest forgetting likelihood): its state and covariance
+    /// (internal units), its `tau_w` (s) and its squared drift SD ((deg/h)^2).
+    pub fn selected_cell(&self) -> (State, Mat, f64, f64) {
+        let k = self.best_f;
+        let ns = self.cfg.grid.sigmas.len();
+        let (tau, sigma) = if k == self.nominal_index() {
+            (self.cfg.grid.nominal.tau, self.cfg.grid.nominal.sigma)
+        } else {
+            (self.cfg.grid.taus[k / ns], self.cfg.grid.sigmas[k % ns])
+        };
+        let (x, p) = self.cells.cell(k);
+        let s = sigma * SCALE[GYR];
+        (x, p, tau, s * s)
     }
 
     fn nominal_index(&self) -> usize {
@@ -385,6 +407,7 @@ pub(super) fn initial_covariance(cfg: &CoupledConfig, sigma: f64) -> Mat {
     sd[LAT] = i.latitude;
     for k in 0..3 {
         sd[ACC + k] = cfg.model.accel_sigma;
+        sd[BIAS + k] = i.gyro_bias;
         sd[GYR + k] = sigma;
     }
     sd[DT] = i.latency;
@@ -395,10 +418,11 @@ pub(super) fn initial_covariance(cfg: &CoupledConfig, sigma: f64) -> Mat {
 
 /// The paper's one-channel state `[dV, delta, da, dw]` of channel `c` (0 east, 1 north)
 /// seen in the coupled state, as a linear map of it (SI), for a body-to-ENU attitude
-/// `att`: east `[dV_E, phi_N, (C nabla)_E, -(C eps)_N]`, north
-/// `[dV_N, -phi_E, (C nabla)_N, (C eps)_E]`. With the Earth rate and the transport rate
-/// off, `f = [0, 0, g]` and `C = I`, each channel of the coupled model is the paper's
-/// eqs. 4-10 in these coordinates (a test checks it).
+/// `att`: east `[dV_E, phi_N, (C nabla)_E, -(C (b + eps))_N]`, north
+/// `[dV_N, -phi_E, (C nabla)_N, (C (b + eps))_E]`: `dw` is the whole gyro error, turn-on
+/// bias and drift. With the Earth rate and the transport rate off, `f = [0, 0, g]` and
+/// `C = I`, each channel of the coupled model is the paper's eqs. 4-10 in these
+/// coordinates (a test checks it).
 pub fn channel_map(c: usize, att: &nalgebra::Matrix3<f64>) -> nalgebra::SMatrix<f64, 4, N> {
     let mut t = nalgebra::SMatrix::<f64, 4, N>::zeros();
     let (v, tilt, tilt_sign, acc_row, gyro_row, gyro_sign) = match c {
@@ -409,6 +433,7 @@ pub fn channel_map(c: usize, att: &nalgebra::Matrix3<f64>) -> nalgebra::SMatrix<
     t[(1, tilt)] = tilt_sign;
     for j in 0..3 {
         t[(2, ACC + j)] = att[(acc_row, j)];
+        t[(3, BIAS + j)] = gyro_sign * att[(gyro_row, j)];
         t[(3, GYR + j)] = gyro_sign * att[(gyro_row, j)];
     }
     t

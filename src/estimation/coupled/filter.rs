@@ -8,9 +8,9 @@
 //! same order; only products that are zero by the structure of `Phi` and `Qd` are left
 //! out (adding an exact zero changes nothing), so a lane equals the scalar filter to
 //! the bit, on any instruction set. The structure: the sensor rows of `Phi` are diagonal
-//! (Gauss-Markov states and the latency do not depend on the navigation errors), the
-//! latency column of the navigation rows is zero, `qd_fixed` is zero on the drift rows
-//! and off the latency diagonal, `qd_drift` is zero outside [`DRIFT_BLOCK`]. The two
+//! (Gauss-Markov states, turn-on biases and the latency do not depend on the navigation
+//! errors), the latency column of the navigation rows is zero, `qd_fixed` is zero on the
+//! drift and bias rows and off the latency diagonal, `qd_drift` is zero outside [`DRIFT_BLOCK`]. The two
 //! observations are processed one after the other (their noise is uncorrelated), each
 //! row `H` having two nonzeros.
 //!
@@ -22,7 +22,7 @@
 //! `P+ = P - K p^T - p K^T + S K K^T` with `p = P h`, on the upper triangle and
 //! mirrored, so `P` stays exactly symmetric (Brown & Hwang, 4th ed., eq. 4.2.18).
 
-use super::model::{ACC, DRIFT_BLOCK, DT, DriftPart, GYR, Mat, N, State};
+use super::model::{ACC, BIAS, DRIFT_BLOCK, DT, DriftPart, GYR, Mat, N, State};
 
 /// ln(2 pi).
 const LN_2PI: f64 = 1.837_877_066_409_345_5;
@@ -224,12 +224,13 @@ const fn drift_index(i: usize) -> Option<usize> {
     }
 }
 
-/// Whether `qd_fixed[(i, j)]` may be nonzero: not on a drift row or column (the fixed
-/// noise never reaches the drifts), and on the latency row only its diagonal.
+/// Whether `qd_fixed[(i, j)]` may be nonzero: not on a drift or turn-on bias row or
+/// column (no noise reaches them but their own, and the biases have none), and on the
+/// latency row only its diagonal.
 const fn has_fixed_noise(i: usize, j: usize) -> bool {
-    let drift = (i >= GYR && i < DT) || (j >= GYR && j < DT);
+    let sensor = (i >= BIAS && i < DT) || (j >= BIAS && j < DT);
     let latency_off = (i == DT) != (j == DT);
-    !drift && !latency_off
+    !sensor && !latency_off
 }
 
 impl<const W: usize> Block<W> {
@@ -322,7 +323,7 @@ impl<const W: usize> Block<W> {
         let x0 = self.x;
         each_index!(i in [0, 1, 2, 3, 4, 5] {
             let mut acc = [0.0; W];
-            each_index!(k in [0, 1, 2, 3, 4, 5, 6, 7, 8] {
+            each_index!(k in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11] {
                 acc = add(acc, scale(sh.phi[i][k], x0[k]));
             });
             each_index!(g in [0, 1, 2] {
@@ -330,7 +331,7 @@ impl<const W: usize> Block<W> {
             });
             self.x[i] = acc;
         });
-        each_index!(k in [6, 7, 8, 9, 10, 11, 12] {
+        each_index!(k in [6, 7, 8, 9, 10, 11, 12, 13, 14, 15] {
             self.x[k] = mul(Self::diag(sh, lc, k), x0[k]);
         });
     }
@@ -339,15 +340,15 @@ impl<const W: usize> Block<W> {
     #[inline(always)]
     pub fn phi_p_row(&self, sh: &Shared, lc: &LaneCoef<W>, i: usize) -> [Lanes<W>; N] {
         let mut acc = [[0.0; W]; N];
-        each_index!(k in [0, 1, 2, 3, 4, 5, 6, 7, 8] {
+        each_index!(k in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11] {
             let c = sh.phi[i][k];
-            each_index!(j in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
+            each_index!(j in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15] {
                 acc[j] = add(acc[j], scale(c, self.p[k][j]));
             });
         });
         each_index!(g in [0, 1, 2] {
             let c = lc.phi[i][g];
-            each_index!(j in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
+            each_index!(j in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15] {
                 acc[j] = add(acc[j], mul(c, self.p[GYR + g][j]));
             });
         });
@@ -362,7 +363,7 @@ impl<const W: usize> Block<W> {
             each_index!(i in [0, 1, 2, 3, 4, 5] {
                 if i <= j {
                     let mut mp = [0.0; W];
-                    each_index!(k in [0, 1, 2, 3, 4, 5, 6, 7, 8] {
+                    each_index!(k in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11] {
                         mp = add(mp, scale(sh.phi[j][k], m[i][k]));
                     });
                     each_index!(g in [0, 1, 2] {
@@ -379,13 +380,13 @@ impl<const W: usize> Block<W> {
     /// `m` as in [`Self::predict_nav`]. Reads only the entries it writes.
     #[inline(always)]
     pub fn predict_sensor(&mut self, sh: &Shared, lc: &LaneCoef<W>, m: &[[Lanes<W>; N]; KIN]) {
-        each_index!(j in [6, 7, 8, 9, 10, 11, 12] {
+        each_index!(j in [6, 7, 8, 9, 10, 11, 12, 13, 14, 15] {
             let dj = Self::diag(sh, lc, j);
             each_index!(i in [0, 1, 2, 3, 4, 5] {
                 let v = self.add_noise(sh, lc, i, j, mul(m[i][j], dj));
                 self.set_p(i, j, v);
             });
-            each_index!(i in [6, 7, 8, 9, 10, 11, 12] {
+            each_index!(i in [6, 7, 8, 9, 10, 11, 12, 13, 14, 15] {
                 if i <= j {
                     let mp = mul(mul(Self::diag(sh, lc, i), self.p[i][j]), dj);
                     let v = self.add_noise(sh, lc, i, j, mp);
@@ -399,7 +400,7 @@ impl<const W: usize> Block<W> {
     /// order, to `sum` (the old mixture's sum over the cells in cell order).
     #[inline(always)]
     pub fn add_weighted_state(&self, w: &Lanes<W>, lanes: &[usize], sum: &mut [f64; N]) {
-        each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
+        each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15] {
             let xi = self.x[i];
             let t = mul(xi, *w);
             sum[i] = add_lanes(sum[i], &t, lanes);
@@ -417,12 +418,12 @@ impl<const W: usize> Block<W> {
         sum: &mut [[f64; N]; N],
     ) {
         let mut dx = [[0.0; W]; N];
-        each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
+        each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15] {
             let (xi, mi) = (self.x[i], mean[i]);
             dx[i] = lanes!(|l| xi[l] - mi);
         });
-        each_index!(j in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
-            each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
+        each_index!(j in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15] {
+            each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15] {
                 if i <= j {
                     let (pij, di, dj) = (self.p[i][j], dx[i], dx[j]);
                     let t = lanes!(|l| (pij[l] + di[l] * dj[l]) * w[l]);
@@ -482,7 +483,7 @@ impl<const W: usize> Block<W> {
         let mut k = [[0.0; W]; N];
         // s k_i too: the scalar filter's `s * k_i * k_j` is `(s * k_i) * k_j`.
         let mut sk = [[0.0; W]; N];
-        each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
+        each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15] {
             let pi = &self.p[i];
             let phi = add(scale(row.hi, pi[row.i]), scale(row.hj, pi[row.j]));
             let ki = lanes!(|l| phi[l] / s[l]);
@@ -491,9 +492,9 @@ impl<const W: usize> Block<W> {
             sk[i] = mul(s, ki);
             self.x[i] = keep(add(self.x[i], mul(ki, nu)), self.x[i]);
         });
-        each_index!(j in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
+        each_index!(j in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15] {
             let (kj, phj) = (k[j], ph[j]);
-            each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12] {
+            each_index!(i in [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15] {
                 if i <= j {
                     let pij = self.p[i][j];
                     let (ki, phi, ski) = (k[i], ph[i], sk[i]);

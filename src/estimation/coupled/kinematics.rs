@@ -62,32 +62,39 @@ pub struct FlightStep {
 #[derive(Debug, Clone)]
 pub struct Kinematics {
     terms: Terms,
-    /// Site latitude (rad) and height (m) when the INS gives none.
-    site: (f64, f64),
+    /// Site latitude (rad), when given, and height (m), used when the INS gives none.
+    site: (Option<f64>, f64),
     last: Option<NavSample>,
-    position: (f64, f64),
+    /// Latitude (rad) and height (m): the INS's latest, else the site's.
+    position: Option<(f64, f64)>,
     attitude: Matrix3<f64>,
 }
 
 impl Kinematics {
-    /// A tracker for `terms`, with the fixed-site position `site` (latitude rad, height
-    /// m) used until the INS gives one.
-    pub fn new(terms: Terms, site: (f64, f64)) -> Self {
+    /// A tracker for `terms`, with the fixed-site position `site` (latitude rad, if
+    /// known, and height m) used until the INS gives one.
+    pub fn new(terms: Terms, site: (Option<f64>, f64)) -> Self {
         Self {
             terms,
             site,
             last: None,
-            position: site,
+            position: site.0.map(|lat| (lat, site.1)),
             attitude: Matrix3::identity(),
         }
     }
 
-    /// The flight step from the previous sample to `s`.
-    pub fn step(&mut self, s: &NavSample) -> FlightStep {
+    /// Whether a latitude is known: from the INS or from the site.
+    pub fn has_position(&self) -> bool {
+        self.position.is_some()
+    }
+
+    /// The flight step from the previous sample to `s`; None while no latitude is
+    /// known (no INS position yet and no site latitude): the model cannot be built.
+    pub fn step(&mut self, s: &NavSample) -> Option<FlightStep> {
         if let Some(p) = s.position {
-            self.position = p;
+            self.position = Some(p);
         }
-        let (lat, h) = self.position;
+        let (lat, h) = self.position?;
         let prev = self.last.replace(*s);
         let dt = prev.map_or(0.0, |p| crate::estimation::units::ns_to_s(s.t_ns - p.t_ns));
         let (v_mean, dv) = match prev {
@@ -118,7 +125,7 @@ impl Kinematics {
         } else {
             [0.0; 2]
         };
-        FlightStep {
+        Some(FlightStep {
             dt,
             flight: Flight {
                 velocity: v_mean,
@@ -130,13 +137,17 @@ impl Kinematics {
             acceleration,
             from_imu,
             attitude_error_ref: Vector3::zeros(),
-        }
+        })
     }
 
-    /// Forgets the previous sample (after a reset); the position stays.
+    /// Forgets the previous sample (after a reset). The position goes back to the
+    /// site's, or stays the INS's last when there is no site latitude (a reset is a
+    /// jump in time, not a move).
     pub fn restart(&mut self) {
         self.last = None;
-        self.position = self.site;
+        if let Some(lat) = self.site.0 {
+            self.position = Some((lat, self.site.1));
+        }
         self.attitude = Matrix3::identity();
     }
 }

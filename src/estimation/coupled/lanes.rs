@@ -306,7 +306,6 @@ impl<const W: usize> Cells<W> {
     }
 
     /// Cell `k`'s state and covariance.
-    #[cfg(test)]
     pub fn cell(&self, k: usize) -> (State, Mat) {
         let s = self.cell_slot[k];
         self.blocks[s / W].lane(s % W)
@@ -541,7 +540,6 @@ impl AnyCells {
     }
 
     /// [`Cells::cell`].
-    #[cfg(test)]
     pub fn cell(&self, k: usize) -> (State, Mat) {
         each!(self, c => c.cell(k))
     }

@@ -1,26 +1,30 @@
 //! The coupled error model of a strapdown INS in the local-level navigation frame
 //! (ENU), the phi-angle (true-frame) perturbation form, and its discretisation.
 //!
-//! State `x` (SI), [`N`] = 13:
+//! State `x` (SI), [`N`] = 16:
 //!
 //! ```text
-//! x = [dV_E, dV_N, phi_E, phi_N, phi_U, dL, nabla_x, nabla_y, nabla_z, eps_x, eps_y, eps_z, dt_aid]
+//! x = [dV_E, dV_N, phi_E, phi_N, phi_U, dL, nabla_x, nabla_y, nabla_z,
+//!      b_x, b_y, b_z, eps_x, eps_y, eps_z, dt_aid]
 //! ```
 //!
 //! `dV` the horizontal velocity error (m/s; the vertical channel is aided: `dV_U = 0`,
 //! `dh = 0`); `phi` the attitude error (rad) defined by
 //! `C_b^n(INS) = (I - [phi x]) C_b^n(true)`, `phi_U` the azimuth error; `dL` the
-//! latitude error (rad); `nabla` the accelerometer errors and `eps` the gyro drifts in
-//! body axes (first-order Gauss-Markov each, the paper's eqs. 6-7 per axis); `dt_aid`
-//! the error of the compensated aid latency (s, a random constant).
+//! latitude error (rad); `nabla` the accelerometer errors (first-order Gauss-Markov);
+//! `b` the gyros' turn-on biases (rad/s, random constants of the flight) and `eps` their
+//! in-run drifts (first-order Gauss-Markov each, the paper's eqs. 6-7 per axis), in body
+//! axes; `dt_aid` the error of the compensated aid latency (s, a random constant). The
+//! gyro error is `b + eps`; the interval identification (M5-M6) is over the drift model
+//! `(tau_w, sigma_w)`, the biases are estimated as states.
 //!
 //! Continuous model (Titterton & Weston, ch. 12; Groves, ch. 14):
 //!
 //! ```text
 //! dV'   = f x phi + C nabla - (2 w_ie + w_en) x dV - (2 dw_ie + dw_en) x V     (E, N rows)
-//! phi'  = -w_in x phi + dw_in - C eps
+//! phi'  = -w_in x phi + dw_in - C (b + eps)
 //! dL'   = dV_N / (R_M + h)
-//! nabla' = -nabla / tau_a + w_a,   eps' = -eps / tau_w + w_w,   dt_aid' = 0
+//! nabla' = -nabla / tau_a + w_a,   b' = 0,   eps' = -eps / tau_w + w_w,   dt_aid' = 0
 //! dw_ie = [0, -Omega sin L, Omega cos L] dL
 //! dw_en = [-dV_N / (R_M + h), dV_E / (R_N + h), dV_E tan L / (R_N + h) + V_E sec^2 L / (R_N + h) dL]
 //! ```
@@ -69,7 +73,7 @@
 //! at most [`MAX_SUBSTEP_S`].
 //!
 //! # Scaled units
-//! Inside the filters the state is in `[m/s, m/s, mrad x 3, mrad, mg x 3, deg/h x 3, s]`
+//! Inside the filters the state is in `[m/s, m/s, mrad x 3, mrad, mg x 3, deg/h x 6, s]`
 //! ([`SCALE`]), which keeps the covariance between about 1e-8 and 1e4.
 //!
 //! References: D. H. Titterton, J. L. Weston, *Strapdown Inertial Navigation
@@ -82,7 +86,7 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use crate::estimation::units::{DEG_PER_HOUR, MILLI_G, MILLIRAD};
 
 /// State dimension.
-pub const N: usize = 13;
+pub const N: usize = 16;
 /// State vector.
 pub type State = SVector<f64, N>;
 /// Square matrix of the state dimension.
@@ -102,10 +106,41 @@ pub const PU: usize = 4;
 pub const LAT: usize = 5;
 /// First accelerometer error (body x), m/s^2; then y, z.
 pub const ACC: usize = 6;
+/// First gyro turn-on bias (body x), rad/s; then y, z.
+pub const BIAS: usize = 9;
 /// First gyro drift (body x), rad/s; then y, z.
-pub const GYR: usize = 9;
+pub const GYR: usize = 12;
 /// Aid latency error, s.
-pub const DT: usize = 12;
+pub const DT: usize = 15;
+
+/// The published order of the state (`InsHealth.coupled_state`, `SimTruth.coupled_state`):
+/// the 13 states of the first layout (`dV_E, dV_N, phi_E, phi_N, phi_U, dL, nabla x3,
+/// eps x3, dt_aid`), then what later versions added at the end (the turn-on biases), so
+/// that readers of the first layout keep their indices. `PUBLISHED[k]` is the state
+/// index of published entry `k`.
+pub const PUBLISHED: [usize; N] = [
+    VE,
+    VN,
+    PE,
+    PN,
+    PU,
+    LAT,
+    ACC,
+    ACC + 1,
+    ACC + 2,
+    GYR,
+    GYR + 1,
+    GYR + 2,
+    DT,
+    BIAS,
+    BIAS + 1,
+    BIAS + 2,
+];
+
+/// `x` in the published order ([`PUBLISHED`]).
+pub fn published(x: &[f64; N]) -> [f64; N] {
+    std::array::from_fn(|k| x[PUBLISHED[k]])
+}
 
 /// Internal units per SI unit.
 pub const SCALE: [f64; N] = [
@@ -118,6 +153,9 @@ pub const SCALE: [f64; N] = [
     1.0 / MILLI_G,
     1.0 / MILLI_G,
     1.0 / MILLI_G,
+    1.0 / DEG_PER_HOUR,
+    1.0 / DEG_PER_HOUR,
+    1.0 / DEG_PER_HOUR,
     1.0 / DEG_PER_HOUR,
     1.0 / DEG_PER_HOUR,
     1.0 / DEG_PER_HOUR,
@@ -318,7 +356,7 @@ pub fn a_matrix(m: &CoupledModel, fl: &Flight) -> Mat {
     a[(VN, VE)] += -v.x * dwu_dve;
     a[(VN, LAT)] += -v.x * dwu_dl;
     a[(VN, VN)] += v.z * dwe_dvn;
-    // Attitude rows: -w_in x phi, dw_in, -C eps.
+    // Attitude rows: -w_in x phi, dw_in, -C (b + eps).
     let w = r.w_ie + r.w_en;
     a[(PE, PN)] = w.z;
     a[(PE, PU)] = -w.y;
@@ -333,6 +371,7 @@ pub fn a_matrix(m: &CoupledModel, fl: &Flight) -> Mat {
     a[(PU, LAT)] = omega * co + tr * v.x * sec2 / r.rn;
     for i in 0..3 {
         for j in 0..3 {
+            a[(PE + i, BIAS + j)] = -c[(i, j)];
             a[(PE + i, GYR + j)] = -c[(i, j)];
         }
     }

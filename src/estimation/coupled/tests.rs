@@ -106,7 +106,9 @@ fn discretisation_matches_fine_integration() {
 /// With the Earth rate and the transport rate off, level unaccelerated flight
 /// (`f = [0, 0, g]`), body axes along ENU and a spherical Earth, each horizontal
 /// channel of the coupled model is the paper's model (eqs. 4-10) in the coordinates of
-/// [`channel_map`]: `T Phi = Phi_paper T` and `T Qd T^T = Qd_paper`.
+/// [`channel_map`]: `T Phi = Phi_paper T` on the states but the turn-on biases (the
+/// paper's model has none: it is the coupled one with `b = 0`) and `T Qd T^T =
+/// Qd_paper`.
 #[test]
 fn reduces_to_the_paper_model() {
     let paper = LoopModel::paper();
@@ -139,10 +141,17 @@ fn reduces_to_the_paper_model() {
         let s = gyro.sigma * SCALE[GYR];
         let qd = si_q(&(d.qd_fixed + d.qd_drift * (s * s)));
         let (phi_p, qd_p) = paper.discretize_si(gyro, dt);
+        let no_bias = Mat::from_diagonal(&nalgebra::SVector::<f64, N>::from_fn(|i, _| {
+            if (BIAS..BIAS + 3).contains(&i) {
+                0.0
+            } else {
+                1.0
+            }
+        }));
         for c in 0..2 {
             let t = channel_map(c, &Matrix3::identity());
-            let lhs = t * phi;
-            let rhs = phi_p * t;
+            let lhs = t * phi * no_bias;
+            let rhs = phi_p * t * no_bias;
             let e = (lhs - rhs).abs().max() / rhs.abs().max();
             assert!(
                 e < 1e-9,
@@ -220,6 +229,7 @@ fn bank_config(nominal: GyroModel, taus: Vec<f64>, sigmas: Vec<f64>) -> CoupledC
             azimuth: 2e-3,
             latitude: 1e-6,
             latency: 0.1,
+            gyro_bias: 0.5 * DEG_PER_HOUR,
         },
     }
 }
@@ -231,7 +241,7 @@ fn consistency(cfg: strapdown::SimConfig, bank: CoupledConfig, settle_s: f64) ->
     let mut bank = CoupledBank::new(bank);
     let mut kin = Kinematics::new(
         Terms::default(),
-        (cfg.profile.lat_rad, cfg.profile.altitude_m),
+        (Some(cfg.profile.lat_rad), cfg.profile.altitude_m),
     );
     let ned = enu_from_ned();
     let mut ins = None;
@@ -246,13 +256,15 @@ fn consistency(cfg: strapdown::SimConfig, bank: CoupledConfig, settle_s: f64) ->
                 };
                 let v = ned * s.velocity_ned;
                 let va = ned * g.velocity_ned;
-                let fs = kin.step(&NavSample {
-                    t_ns: g.stamp_ns,
-                    velocity: v,
-                    attitude: None,
-                    specific_force: None,
-                    position: Some((s.lat_rad, s.height_m)),
-                });
+                let fs = kin
+                    .step(&NavSample {
+                        t_ns: g.stamp_ns,
+                        velocity: v,
+                        attitude: None,
+                        specific_force: None,
+                        position: Some((s.lat_rad, s.height_m)),
+                    })
+                    .expect("the position is given");
                 let z = [v.x - va.x, v.y - va.y];
                 bank.step(&fs, z, [0.01; 2], 1e9).unwrap();
                 pending = Some(g.stamp_ns);
@@ -394,7 +406,7 @@ fn strapdown_steps(seconds: f64) -> Vec<(super::kinematics::FlightStep, [f64; 2]
     cfg.duration_s = seconds;
     let mut kin = Kinematics::new(
         Terms::default(),
-        (cfg.profile.lat_rad, cfg.profile.altitude_m),
+        (Some(cfg.profile.lat_rad), cfg.profile.altitude_m),
     );
     let ned = enu_from_ned();
     let mut ins = None;
@@ -408,13 +420,15 @@ fn strapdown_steps(seconds: f64) -> Vec<(super::kinematics::FlightStep, [f64; 2]
                 };
                 let v = ned * s.velocity_ned;
                 let va = ned * g.velocity_ned;
-                let fs = kin.step(&NavSample {
-                    t_ns: g.stamp_ns,
-                    velocity: v,
-                    attitude: None,
-                    specific_force: None,
-                    position: Some((s.lat_rad, s.height_m)),
-                });
+                let fs = kin
+                    .step(&NavSample {
+                        t_ns: g.stamp_ns,
+                        velocity: v,
+                        attitude: None,
+                        specific_force: None,
+                        position: Some((s.lat_rad, s.height_m)),
+                    })
+                    .expect("the position is given");
                 out.push((fs, [v.x - va.x, v.y - va.y]));
             }
             Event::Truth(_) => {}

@@ -491,7 +491,7 @@ mod tests {
     /// interpolated there; the steps come in the order the estimator must apply them.
     #[test]
     fn an_aid_waits_for_the_ins_and_pairs_interpolated() {
-        let mut a = Aligner::new(&EstimatorParams::default());
+        let mut a = Aligner::new(&EstimatorParams::paper());
         assert_eq!(
             push(&mut a, Input::Ins(sample(T0, 10.0))),
             [Step::Accepted(Source::Ins), Step::Time(T0)]
@@ -509,7 +509,7 @@ mod tests {
     /// Late INS samples are inserted where they belong until an aid has used the time.
     #[test]
     fn out_of_order_ins_is_inserted_until_an_aid_used_the_time() {
-        let mut a = Aligner::new(&EstimatorParams::default());
+        let mut a = Aligner::new(&EstimatorParams::paper());
         push(&mut a, Input::Ins(sample(T0, 0.0)));
         push(&mut a, Input::Ins(sample(T0 + 40 * MS, 4.0)));
         // Between the two, before any aid: inserted.
@@ -528,7 +528,7 @@ mod tests {
     /// (samples behind spanning `time_jump_reset`) resets and is then aligned afresh.
     #[test]
     fn a_late_message_is_rejected_and_a_real_jump_resets() {
-        let mut a = Aligner::new(&EstimatorParams::default());
+        let mut a = Aligner::new(&EstimatorParams::paper());
         for k in 0..100 {
             push(&mut a, Input::Ins(sample(T0 + k * 20 * MS, 1.0)));
         }
@@ -570,7 +570,7 @@ mod tests {
     fn gaps_buffer_and_queue_limits() {
         let p = EstimatorParams {
             max_pending_aid: 2,
-            ..EstimatorParams::default()
+            ..EstimatorParams::paper()
         };
         let mut a = Aligner::new(&p);
         push(&mut a, Input::Ins(sample(T0, 0.0)));

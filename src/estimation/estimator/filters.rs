@@ -10,9 +10,8 @@ use super::types::CoupledOutput;
 use crate::estimation::bank::BankConfig;
 use crate::estimation::coupled::bank::channel_view;
 use crate::estimation::coupled::model::{DT, N, Terms};
-use crate::estimation::coupled::{
-    CoupledBank, CoupledConfig, CoupledModel, InitialSigmas, Kinematics, NavSample,
-};
+use crate::estimation::coupled::updates::{self, AidSample, CoupledFilter, Fate};
+use crate::estimation::coupled::{CoupledConfig, CoupledModel, InitialSigmas, NavSample};
 use crate::estimation::kalman::Innovation;
 use crate::estimation::model::GyroModel;
 use crate::estimation::params::{ErrorModel, EstimatorParams};
@@ -25,15 +24,26 @@ const INITIAL_LATITUDE_SIGMA: f64 = 1e-5;
 #[derive(Debug, Clone)]
 pub(super) enum FilterConfig {
     Paper(BankConfig),
-    Coupled(Box<CoupledConfig>, (f64, f64)),
+    Coupled(Box<CoupledSetup>),
+}
+
+/// The coupled filter's configuration and what it needs beside the bank.
+#[derive(Debug, Clone)]
+pub(super) struct CoupledSetup {
+    bank: CoupledConfig,
+    /// Site latitude (rad), if given, and height (m).
+    site: (Option<f64>, f64),
+    /// Update period, s.
+    period: f64,
+    gate: f64,
 }
 
 impl FilterConfig {
     pub(super) fn from_params(p: &EstimatorParams) -> Self {
         match p.error_model {
             ErrorModel::Paper => FilterConfig::Paper(BankConfig::from_params(p)),
-            ErrorModel::Coupled => FilterConfig::Coupled(
-                Box::new(CoupledConfig {
+            ErrorModel::Coupled => FilterConfig::Coupled(Box::new(CoupledSetup {
+                bank: CoupledConfig {
                     model: CoupledModel {
                         accel_sigma: p.accel_sigma,
                         accel_tau: p.accel_tau,
@@ -49,12 +59,37 @@ impl FilterConfig {
                         azimuth: p.initial_azimuth_sigma,
                         latitude: INITIAL_LATITUDE_SIGMA,
                         latency: p.aid_latency_sigma,
+                        gyro_bias: p.gyro_bias_sigma,
                     },
-                }),
-                (p.site_latitude, p.site_height),
-            ),
+                },
+                site: (p.site_latitude, p.site_height),
+                period: p.coupled_update_period,
+                gate: p.innovation_gate,
+            })),
         }
     }
+}
+
+/// One update of the filters: the observation it took, per channel the selected
+/// cell's innovation and whether the channel updated, and the aid samples in it.
+#[derive(Debug, Clone)]
+pub(super) struct FilterUpdate {
+    /// Stamp of the update (its last aid sample), ns.
+    pub(super) stamp_ns: i64,
+    pub(super) z: [f64; 2],
+    pub(super) r: [f64; 2],
+    pub(super) steps: [(Innovation, bool); 2],
+    /// Stamps of the aid samples the observation is made of.
+    pub(super) samples: Vec<i64>,
+}
+
+/// What one aid sample did in the filters: an update it ended before it was taken
+/// (older samples), its own fate, and the update it completed.
+#[derive(Debug, Clone)]
+pub(super) struct Stepped {
+    pub(super) before: Option<FilterUpdate>,
+    pub(super) fate: Fate,
+    pub(super) after: Option<FilterUpdate>,
 }
 
 /// One channel's estimate in the paper's coordinates `[dV, delta, da, dw]` (SI), and
@@ -66,14 +101,10 @@ pub(super) struct ChannelView {
     pub(super) nominal: GyroModel,
 }
 
-/// The coupled bank with what turns paired INS samples into its flight steps.
+/// The coupled filter and what the outputs say of its inputs.
 #[derive(Debug, Clone)]
 pub(super) struct Coupled {
-    bank: CoupledBank,
-    kinematics: Kinematics,
-    /// Attitude of the last step (maps the coupled state to the channels).
-    attitude: Matrix3<f64>,
-    attitude_from_imu: bool,
+    filter: CoupledFilter,
     position_from_ins: bool,
     latency_compensated: f64,
 }
@@ -88,11 +119,8 @@ impl Filters {
     pub(super) fn new(cfg: &FilterConfig, latency_compensated: f64) -> Self {
         match cfg {
             FilterConfig::Paper(b) => Filters::Paper(Banks::new(b)),
-            FilterConfig::Coupled(c, site) => Filters::Coupled(Box::new(Coupled {
-                bank: CoupledBank::new((**c).clone()),
-                kinematics: Kinematics::new(c.model.terms, *site),
-                attitude: Matrix3::identity(),
-                attitude_from_imu: false,
+            FilterConfig::Coupled(c) => Filters::Coupled(Box::new(Coupled {
+                filter: CoupledFilter::new(c.bank.clone(), c.site, c.period, c.gate),
                 position_from_ins: false,
                 latency_compensated,
             })),
@@ -108,8 +136,8 @@ impl Filters {
         }
     }
 
-    /// One aid sample: per channel the selected cell's innovation and whether the
-    /// channel updated.
+    /// One aid sample `z` (m/s) of variance `r` ((m/s)^2), `dt_ns` after the previous
+    /// one (the paper's banks step at every sample; the coupled filter once a period).
     pub(super) fn step(
         &mut self,
         pair: &Paired,
@@ -117,36 +145,60 @@ impl Filters {
         z: [f64; 2],
         r: [f64; 2],
         gate: f64,
-    ) -> [(Innovation, bool); 2] {
+    ) -> Stepped {
+        let stamp_ns = pair.aid.stamp_ns;
         match self {
-            Filters::Paper(b) => b.step(dt_ns, z, r, gate),
+            Filters::Paper(b) => Stepped {
+                before: None,
+                fate: Fate::Held,
+                after: Some(FilterUpdate {
+                    stamp_ns,
+                    z,
+                    r,
+                    steps: b.step(dt_ns, z, r, gate),
+                    samples: vec![stamp_ns],
+                }),
+            },
             Filters::Coupled(c) => {
-                let mut fs = c.kinematics.step(&NavSample {
-                    t_ns: pair.t_ns,
-                    velocity: Vector3::from(pair.ins),
-                    attitude: pair.attitude,
-                    specific_force: pair.specific_force,
-                    position: pair.position,
-                });
-                fs.attitude_error_ref = c.bank.attitude_error();
-                c.attitude = fs.flight.attitude;
-                c.attitude_from_imu = fs.from_imu;
                 c.position_from_ins = pair.position.is_some();
-                let missing = Innovation {
-                    nu: f64::NAN,
-                    s: f64::NAN,
+                let pushed = c.filter.push(&AidSample {
+                    stamp_ns,
+                    nav: NavSample {
+                        t_ns: pair.t_ns,
+                        velocity: Vector3::from(pair.ins),
+                        attitude: pair.attitude,
+                        specific_force: pair.specific_force,
+                        position: pair.position,
+                    },
+                    z,
+                    r,
+                });
+                let update = |u: updates::Update| FilterUpdate {
+                    stamp_ns: u.stamp_ns,
+                    z: u.z,
+                    r: u.r,
+                    steps: u.steps,
+                    samples: u.samples,
                 };
-                c.bank
-                    .step(&fs, z, r, gate)
-                    .unwrap_or([(missing, false); 2])
+                Stepped {
+                    before: pushed.before.map(update),
+                    fate: pushed.fate,
+                    after: pushed.after.map(update),
+                }
             }
         }
+    }
+
+    /// Whether the coupled filter waits for a latitude (no INS position yet, no site
+    /// latitude).
+    pub(super) fn waits_for_position(&self) -> bool {
+        matches!(self, Filters::Coupled(c) if !c.filter.has_latitude())
     }
 
     pub(super) fn renormalise(&mut self) {
         match self {
             Filters::Paper(b) => b.renormalise(),
-            Filters::Coupled(c) => c.bank.renormalise(),
+            Filters::Coupled(c) => c.filter.bank_mut().renormalise(),
         }
     }
 
@@ -158,7 +210,7 @@ impl Filters {
                 let (bank, c) = b.get(k);
                 (bank.glr_windowed(c), bank.glr(c))
             }
-            Filters::Coupled(c) => (c.bank.glr_windowed(), c.bank.glr()),
+            Filters::Coupled(c) => (c.filter.bank().glr_windowed(), c.filter.bank().glr()),
         }
     }
 
@@ -169,7 +221,7 @@ impl Filters {
                 let (bank, c) = b.get(k);
                 bank.edge_test(c, id)
             }
-            Filters::Coupled(c) => c.bank.edge_test(id),
+            Filters::Coupled(c) => c.filter.bank().edge_test(id),
         }
     }
 
@@ -180,7 +232,7 @@ impl Filters {
                 let (bank, c) = b.get(k);
                 bank.identify(c)
             }
-            Filters::Coupled(c) => c.bank.identify(),
+            Filters::Coupled(c) => c.filter.bank().identify(),
         }
     }
 
@@ -192,7 +244,7 @@ impl Filters {
                 let (bank, c) = b.get(k);
                 bank.identify_with_prior(c, prior)
             }
-            Filters::Coupled(c) => c.bank.identify_with_prior(prior),
+            Filters::Coupled(c) => c.filter.bank().identify_with_prior(prior),
         }
     }
 
@@ -203,7 +255,7 @@ impl Filters {
                 let (bank, c) = b.get(k);
                 bank.surface(c)
             }
-            Filters::Coupled(c) => c.bank.surface(),
+            Filters::Coupled(c) => c.filter.bank().surface(),
         }
     }
 
@@ -223,10 +275,12 @@ impl Filters {
                 None,
             ),
             Filters::Coupled(c) => {
-                let m = c.bank.mixture();
-                let nominal = c.bank.config().grid.nominal;
+                let m = c.filter.output();
+                let nominal = c.filter.bank().config().grid.nominal;
+                let flight = c.filter.last_flight();
+                let attitude = flight.map_or_else(Matrix3::identity, |f| f.flight.attitude);
                 let views = std::array::from_fn(|k| {
-                    let (x, p) = channel_view(&m, k, &c.attitude);
+                    let (x, p) = channel_view(&m, k, &attitude);
                     ChannelView { x, p, nominal }
                 });
                 let sigma: [f64; N] = std::array::from_fn(|i| m.p[(i, i)].max(0.0).sqrt());
@@ -236,7 +290,7 @@ impl Filters {
                     latency_compensated: c.latency_compensated,
                     latency: c.latency_compensated + m.x[DT],
                     latency_sigma: sigma[DT],
-                    attitude_from_imu: c.attitude_from_imu,
+                    attitude_from_imu: flight.is_some_and(|f| f.from_imu),
                     position_from_ins: c.position_from_ins,
                 };
                 (views, Some(out))

@@ -59,7 +59,7 @@ fn feed(est: &mut Estimator, start: i64, seconds: i64) -> Vec<Event> {
 
 #[test]
 fn aligned_inputs_update_at_every_aid_sample() {
-    let mut est = Estimator::new(&EstimatorParams::default());
+    let mut est = Estimator::new(&EstimatorParams::paper());
     let ev = feed(&mut est, T0, 10);
     let u = updates(&ev);
     assert_eq!(u.len(), 100);
@@ -72,7 +72,7 @@ fn aligned_inputs_update_at_every_aid_sample() {
 
 #[test]
 fn ins_is_interpolated_at_the_aid_stamp() {
-    let mut est = Estimator::new(&EstimatorParams::default());
+    let mut est = Estimator::new(&EstimatorParams::paper());
     est.push(ins(T0, [10.0, 20.0, 0.0]));
     // The aid waits until the INS covers its stamp.
     assert!(updates(&est.push(aid(T0 + 5 * MS, [10.0, 20.0, 0.0]))).is_empty());
@@ -103,7 +103,7 @@ fn ned_input_is_converted_to_enu() {
 
 #[test]
 fn a_valid_input_covariance_is_the_aid_noise() {
-    let mut est = Estimator::new(&EstimatorParams::default());
+    let mut est = Estimator::new(&EstimatorParams::paper());
     est.push(ins(T0, [0.0; 3]));
     let ev = est.push(Input::Aid(VelocitySample {
         variance: Some([0.25, 0.04]),
@@ -122,7 +122,7 @@ fn a_valid_input_covariance_is_the_aid_noise() {
 fn every_rejection_reason_is_counted_and_reported() {
     let p = EstimatorParams {
         max_pending_aid: 4,
-        ..EstimatorParams::default()
+        ..EstimatorParams::paper()
     };
     let mut est = Estimator::new(&p);
     feed(&mut est, T0, 2);
@@ -216,13 +216,13 @@ fn every_rejection_reason_is_counted_and_reported() {
 
 #[test]
 fn a_large_backward_jump_resets_to_a_fresh_estimator() {
-    let mut est = Estimator::new(&EstimatorParams::default());
+    let mut est = Estimator::new(&EstimatorParams::paper());
     feed(&mut est, T0, 60);
     let ev = feed(&mut est, T0 - 3_600_000 * MS, 60);
     assert!(matches!(ev[0], Event::Reset { jump_s, .. } if (jump_s - 3660.0).abs() < 1.0));
     assert_eq!(est.counters().resets, 1);
     // After the reset it behaves exactly as a fresh estimator on the same input.
-    let mut fresh = Estimator::new(&EstimatorParams::default());
+    let mut fresh = Estimator::new(&EstimatorParams::paper());
     let a = updates(&ev).last().map(|u| u.channels);
     let b = updates(&feed(&mut fresh, T0 - 3_600_000 * MS, 60))
         .last()
@@ -232,7 +232,7 @@ fn a_large_backward_jump_resets_to_a_fresh_estimator() {
 
 #[test]
 fn gaps_are_predicted_across_and_go_stale_after_the_timeout() {
-    let mut est = Estimator::new(&EstimatorParams::default());
+    let mut est = Estimator::new(&EstimatorParams::paper());
     feed(&mut est, T0, 10);
     // INS continues without aid: STALE once 2 s have passed.
     let mut changes = Vec::new();
@@ -269,7 +269,7 @@ fn gaps_are_predicted_across_and_go_stale_after_the_timeout() {
 /// fresh channels used to start at OK silently, leaving STALE as the last change.
 #[test]
 fn a_restart_reports_the_way_back_from_stale() {
-    let mut est = Estimator::new(&EstimatorParams::default());
+    let mut est = Estimator::new(&EstimatorParams::paper());
     feed(&mut est, T0, 10);
     let ev = feed(&mut est, T0 + 2 * MAX_PREDICTION_NS, 1);
     let changes: Vec<(Level, Level)> = ev
@@ -316,7 +316,7 @@ fn a_restart_reports_the_way_back_from_stale() {
 
 #[test]
 fn memory_is_bounded_whatever_the_input() {
-    let mut est = Estimator::new(&EstimatorParams::default());
+    let mut est = Estimator::new(&EstimatorParams::paper());
     // 100 kHz INS for 3 s: the buffer keeps 2 s by time but never more than the cap.
     for k in 0..300_000 {
         est.push(ins(T0 + k * 10_000, [0.0; 3]));
@@ -326,7 +326,7 @@ fn memory_is_bounded_whatever_the_input() {
     for k in 0..10_000 {
         est.push(aid(T0 + 10_000 * MS + k * MS, [0.0; 3]));
     }
-    let max_pending = EstimatorParams::default().max_pending_aid;
+    let max_pending = EstimatorParams::paper().max_pending_aid;
     assert_eq!(est.buffered().1, max_pending);
     assert_eq!(est.counters().aid.overflow, 10_000 - max_pending as u64);
 }

@@ -339,6 +339,13 @@ impl ChannelOutput {
                 "no aid update for more than {:.1} s",
                 thresholds.aid_timeout
             ));
+            if thresholds.waiting_for_position {
+                parts.push(
+                    "waiting for the INS position (position_topic): the coupled error model \
+                     needs the latitude, and site_latitude is not set"
+                        .into(),
+                );
+            }
         }
         if self.flags.output_inconsistent {
             parts.push(format!(
@@ -396,6 +403,9 @@ pub struct Thresholds {
     pub edge: f64,
     /// The false-alarm budget the derived thresholds come from, per channel-hour.
     pub budget: f64,
+    /// The coupled model waits for the INS position (no site latitude): said with a
+    /// STALE level.
+    pub waiting_for_position: bool,
 }
 
 /// What the coupled error model reports besides the channels (SI).
@@ -403,10 +413,11 @@ pub struct Thresholds {
 pub struct CoupledOutput {
     /// The mixture state in the order of [`crate::estimation::coupled::model`]:
     /// `dV_E, dV_N (m/s), phi_E, phi_N, phi_U (rad), dL (rad), nabla_xyz (m/s^2),
-    /// eps_xyz (rad/s), dt_aid (s)`.
-    pub state: [f64; 13],
+    /// b_xyz (rad/s), eps_xyz (rad/s), dt_aid (s)` (the messages publish it in
+    /// [`crate::estimation::coupled::model::PUBLISHED`] order).
+    pub state: [f64; crate::estimation::coupled::model::N],
     /// Their standard deviations.
-    pub sigma: [f64; 13],
+    pub sigma: [f64; crate::estimation::coupled::model::N],
     /// The aid latency compensated (the parameter `aid_latency`), s.
     pub latency_compensated: f64,
     /// The identified aid latency: compensated plus the estimated error, s.

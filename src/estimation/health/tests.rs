@@ -4,7 +4,7 @@
 use super::*;
 
 fn cfg() -> HealthConfig {
-    HealthConfig::from(&EstimatorParams::default())
+    HealthConfig::from(&EstimatorParams::paper())
 }
 
 const S: i64 = 1_000_000_000;
@@ -50,7 +50,7 @@ fn levels_combine_as_diagnostic_aggregator() {
 
 #[test]
 fn derived_thresholds_follow_the_budget_and_given_ones_win() {
-    let mut p = EstimatorParams::default();
+    let mut p = EstimatorParams::paper();
     let base = HealthConfig::from(&p);
     p.false_alarms_per_hour = 0.5;
     let loose = HealthConfig::from(&p);
@@ -121,7 +121,7 @@ fn windowed_glr_is_normalised_by_the_weights() {
 fn block_nis_raises_with_hysteresis_and_clears() {
     let p = EstimatorParams {
         nis_raise_threshold: 27.86,
-        ..EstimatorParams::default()
+        ..EstimatorParams::paper()
     };
     let mut m = Monitor::new(HealthConfig::from(&p));
     let mut t = 0;

@@ -221,7 +221,7 @@ pub(crate) fn fix_msg(s: &crate::sim::strapdown::InsSample) -> NavSatFix {
 pub(crate) fn strapdown_truth_msg(t: &crate::sim::strapdown::TruthSample) -> SimTruth {
     use crate::estimation::coupled::bank::channel_map;
     use crate::estimation::coupled::kinematics::enu_from_ned;
-    use crate::estimation::coupled::model::{ACC, DT, GYR, LAT, N, PE, VE, VN};
+    use crate::estimation::coupled::model::{ACC, BIAS, DT, GYR, LAT, N, PE, VE, VN, published};
     let ned = enu_from_ned();
     let phi = ned * t.attitude_error_ned;
     let mut x = nalgebra::SVector::<f64, N>::zeros();
@@ -230,7 +230,10 @@ pub(crate) fn strapdown_truth_msg(t: &crate::sim::strapdown::TruthSample) -> Sim
     for k in 0..3 {
         x[PE + k] = phi[k];
         x[ACC + k] = t.accel_error_body[k];
-        x[GYR + k] = t.gyro_error_body[k];
+        // The drift is the Gauss-Markov part; the rest of the gyro error (the turn-on
+        // bias, and a scale-factor error's share) is the bias state's.
+        x[BIAS + k] = t.gyro_error_body[k] - t.gyro_gm_body[k];
+        x[GYR + k] = t.gyro_gm_body[k];
     }
     let rm = crate::estimation::coupled::model::earth::meridian_radius(t.lat_rad) + t.height_m;
     x[LAT] = t.position_error_ned_m.x / rm;
@@ -252,7 +255,7 @@ pub(crate) fn strapdown_truth_msg(t: &crate::sim::strapdown::TruthSample) -> Sim
     SimTruth {
         header: header(t.stamp_ns, "enu"),
         channels,
-        coupled_state: x.iter().copied().collect(),
+        coupled_state: published(&x.into()).to_vec(),
         aid_latency: t.gnss_latency_s,
     }
 }

@@ -2,6 +2,7 @@
 //! the coupled model's fields.
 
 use super::Z95;
+use crate::estimation::coupled::model::published;
 use crate::estimation::estimator::{ChannelOutput, CoupledOutput, Thresholds, Update};
 use crate::io::msgs::{self, ChannelHealth, Header, Time};
 
@@ -113,8 +114,8 @@ fn coupled_fields(c: Option<&CoupledOutput>) -> msgs::InsHealth {
         aid_latency_hi: c.latency + Z95 * c.latency_sigma,
         attitude_from_imu: c.attitude_from_imu,
         position_from_ins: c.position_from_ins,
-        coupled_state: c.state.to_vec(),
-        coupled_sigma: c.sigma.to_vec(),
+        coupled_state: published(&c.state).to_vec(),
+        coupled_sigma: published(&c.sigma).to_vec(),
         ..msgs::InsHealth::default()
     }
 }

@@ -26,6 +26,7 @@ impl NodeSetup {
     /// [`NodeError::Params`] or [`NodeError::Discovery`].
     pub(crate) fn from_ros_args(ros_args: RosArgs) -> Result<NodeSetup, NodeError> {
         let params = load_params(&ros_args)?;
+        params.require_latitude()?;
         let discovery = DiscoveryConfig::from_env()?;
         Ok(NodeSetup {
             params,

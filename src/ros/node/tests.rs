@@ -39,7 +39,7 @@ fn stamp_from_cdr() {
 /// (= stamps) like replay does.
 #[test]
 fn live_equals_replay_states() {
-    let params = Params::default();
+    let params = Params::paper();
     let mut replay = Pipeline::new(&params).unwrap();
     let mut live = LivePipeline::new(&params).unwrap();
     let (mut a, mut b) = (Vec::new(), Vec::new());
@@ -68,7 +68,7 @@ fn live_equals_replay_states() {
 /// wall time carries the mapping on.
 #[test]
 fn stale_when_aid_stalls() {
-    let params = Params::default();
+    let params = Params::paper();
     let timeout = crate::estimation::units::s_to_ns(params.estimator.aid_timeout);
     let stale = |out: &[Output]| {
         out.iter().any(|o| {
@@ -144,7 +144,7 @@ fn the_node_writes_its_flight_and_a_corrupt_ledger_is_a_warning() {
     let dir = std::env::temp_dir().join(format!("ins-health-node-ledger-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
-    let mut params = Params::default();
+    let mut params = Params::paper();
     params.io.ledger_path = dir.join("ledger.sqlite").to_string_lossy().into_owned();
     params.io.ledger_period = 30.0;
     let (mut live, out) = fly_live(&params, 120.0, 5);

@@ -21,8 +21,12 @@ use crate::ros::message_type_name;
 pub(super) fn declare_parameters(mut options: NodeOptions, params: &Params) -> NodeOptions {
     use ros2_client::parameters::{NumericRange, ParameterDescriptor};
     for p in crate::params::ros_parameters(params) {
+        // An unset double is declared as a double with no value (rclcpp's statically
+        // typed, uninitialised parameter).
+        let unset = p.value == RosValue::UnsetDouble;
         let value = match p.value {
             RosValue::Double(x) => ParameterValue::Double(x),
+            RosValue::UnsetDouble => ParameterValue::NotSet,
             RosValue::Integer(n) => ParameterValue::Integer(n),
             RosValue::Bool(b) => ParameterValue::Boolean(b),
             RosValue::Str(s) => ParameterValue::String(s),
@@ -42,7 +46,11 @@ pub(super) fn declare_parameters(mut options: NodeOptions, params: &Params) -> N
         };
         let descriptor = ParameterDescriptor {
             name: p.key.to_owned(),
-            param_type: value.to_parameter_type(),
+            param_type: if unset {
+                ParameterValue::Double(0.0).to_parameter_type()
+            } else {
+                value.to_parameter_type()
+            },
             description: p.description,
             additional_constraints: p.constraints,
             read_only: true,
