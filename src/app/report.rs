@@ -1,20 +1,31 @@
 //! `report`: figures (PNG and SVG) and an `index.html` summary from a results bag
-//! written by `replay` (ideally with `--with-nominal`).
+//! written by `replay` (ideally with `--with-nominal`). The states' `error_model`
+//! decides what is drawn.
 //!
-//! Per channel: the tilt `delta` and its estimates (estimator and plain nominal filter,
+//! The paper's model, per channel: the tilt `delta` and its estimates (estimator and plain nominal filter,
 //! the paper's Figs. 3 and 5); the estimation error with its +-3 sigma band (Figs. 4
 //! and 6) when `/sim/truth` is present, else the normalised innovations; the
 //! identified `tau_w` and `sigma_w` with their 95 % intervals; the GLR and block-NIS
 //! statistics with their thresholds and the health level over time.
 //!
+//! The coupled model (`coupled.rs`): what it estimates, with +-3 sigma bands: tilt
+//! east and north and azimuth, velocity and latitude errors, the aid latency, the gyro
+//! drifts and accelerometer errors (and turn-on biases when the states carry them), the
+//! identified drift model, the health statistics and levels; the true values where the
+//! strapdown simulator's `/sim/truth` carries them; one line per thing the bag lacks.
+//!
 //! Statistics use every message; only drawing is decimated (min and max per pixel
 //! column), so a many-hour bag draws in about a second. Text is drawn with DejaVu Sans
 //! shipped in the `dejavu` crate: no system fonts are needed.
 
+mod coupled;
 mod data;
 mod figures;
 mod html;
+mod html_coupled;
 mod plot;
+#[cfg(test)]
+mod tests;
 
 use std::path::{Path, PathBuf};
 
@@ -23,7 +34,7 @@ use plotters::prelude::*;
 use rayon::prelude::*;
 
 use crate::io::bag::BagError;
-use data::Data;
+use data::{Data, Model};
 use figures::Fig;
 use plot::{DrawResult, draw_levels, draw_panel, scaled};
 
@@ -91,6 +102,11 @@ pub struct ReportSummary {
     pub truth: usize,
     /// Undecodable messages skipped.
     pub skipped: usize,
+    /// The states' error model: `"paper"` or `"coupled"`.
+    pub error_model: &'static str,
+    /// What the bag lacks and the report therefore does not draw, one line each
+    /// (coupled model; the paper's report says it on its page as before).
+    pub lacks: Vec<String>,
     /// Wall time, s.
     pub elapsed_s: f64,
 }
@@ -149,8 +165,28 @@ fn render(d: &Data, fig: Fig, k: usize, dir: &Path) -> Result<[PathBuf; 2], Repo
     Ok([png, svg])
 }
 
+fn render_coupled(d: &Data, f: &coupled::Figure, dir: &Path) -> Result<[PathBuf; 2], ReportError> {
+    let png = dir.join(format!("{}.png", f.stem));
+    let svg = dir.join(format!("{}.svg", f.stem));
+    let err = |p: &Path, e: String| ReportError::Write {
+        path: p.to_path_buf(),
+        message: e,
+    };
+    let size = f.size();
+    {
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        coupled::draw_figure(&root, d, f).map_err(|e| err(&png, e.to_string()))?;
+    }
+    {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        coupled::draw_figure(&root, d, f).map_err(|e| err(&svg, e.to_string()))?;
+    }
+    Ok([png, svg])
+}
+
 /// Writes the report of the results bag `results` into `dir` (created if missing):
-/// `index.html` and, per channel, the figures as PNG and SVG.
+/// `index.html` and the figures as PNG and SVG: per channel for the paper's model, per
+/// group of states for the coupled model.
 ///
 /// # Errors
 /// [`ReportError::Open`] when the bag cannot be read, [`ReportError::NoStates`] when it
@@ -164,13 +200,28 @@ pub fn report(results: &Path, dir: &Path) -> Result<ReportSummary, ReportError> 
         message: e.to_string(),
     })?;
     register_font();
-    let jobs: Vec<(Fig, usize)> = (0..2).flat_map(|k| Fig::ALL.map(|f| (f, k))).collect();
-    let files: Vec<[PathBuf; 2]> = jobs
-        .par_iter()
-        .map(|&(f, k)| render(&d, f, k, dir))
-        .collect::<Result<_, _>>()?;
+    let title = results.display().to_string();
+    let (files, html, lacks) = match d.model {
+        Model::Paper => {
+            let jobs: Vec<(Fig, usize)> = (0..2).flat_map(|k| Fig::ALL.map(|f| (f, k))).collect();
+            let files: Vec<[PathBuf; 2]> = jobs
+                .par_iter()
+                .map(|&(f, k)| render(&d, f, k, dir))
+                .collect::<Result<_, _>>()?;
+            (files, html::index_html(&d, &title), Vec::new())
+        }
+        Model::Coupled => {
+            let r = coupled::build(&d);
+            let files: Vec<[PathBuf; 2]> = r
+                .figures
+                .par_iter()
+                .map(|f| render_coupled(&d, f, dir))
+                .collect::<Result<_, _>>()?;
+            let html = html_coupled::index_html(&d, &r, &title);
+            (files, html, r.lacks.into_iter().map(|(_, l)| l).collect())
+        }
+    };
     let index = dir.join("index.html");
-    let html = html::index_html(&d, &results.display().to_string());
     // The page script has no '<' or '&', so the page is well-formed XML too.
     std::fs::write(&index, html).map_err(|e| ReportError::Write {
         path: index.clone(),
@@ -183,6 +234,11 @@ pub fn report(results: &Path, dir: &Path) -> Result<ReportSummary, ReportError> 
         nominal: d.nominal_count,
         truth: d.truth_count,
         skipped: d.skipped,
+        error_model: match d.model {
+            Model::Paper => "paper",
+            Model::Coupled => "coupled",
+        },
+        lacks,
         elapsed_s: started.elapsed().as_secs_f64(),
     })
 }

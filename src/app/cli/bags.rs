@@ -250,7 +250,13 @@ pub(super) fn report_cmd(a: &ReportArgs) -> ExitCode {
             if s.skipped > 0 {
                 eprintln!("warning: {} undecodable message(s) skipped", s.skipped);
             }
-            if s.nominal == 0 {
+            if s.error_model == "coupled" {
+                // The coupled report says what the bag lacks, the nominal filter included.
+                println!("error model: coupled");
+                for l in &s.lacks {
+                    eprintln!("note: {l}");
+                }
+            } else if s.nominal == 0 {
                 eprintln!(
                     "note: no /ins_health/nominal in the bag; replay with --with-nominal to \
                      draw the plain nominal filter"

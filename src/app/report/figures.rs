@@ -82,7 +82,7 @@ fn arcsec(v: &[f64]) -> Vec<f64> {
     v.iter().map(|x| x * ARCSEC_PER_RAD).collect()
 }
 
-fn line(label: &str, color: RGBColor, t: &[f64], y: &[f64], width: u32) -> Line {
+pub(super) fn line(label: &str, color: RGBColor, t: &[f64], y: &[f64], width: u32) -> Line {
     Line {
         label: label.to_string(),
         color,
@@ -112,6 +112,7 @@ impl<'a> Ctx<'a> {
             lines: Vec::new(),
             bands: Vec::new(),
             note: None,
+            snap_zero: false,
         }
     }
 

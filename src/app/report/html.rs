@@ -8,8 +8,9 @@ use super::figures::Fig;
 use super::{AXES, SIZE};
 use crate::estimation::health::Level;
 use crate::estimation::units::DEG_PER_HOUR;
+use crate::io::msgs::{InputCount, InputCounters};
 
-fn esc(s: &str) -> String {
+pub(super) fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
@@ -17,7 +18,7 @@ fn esc(s: &str) -> String {
 }
 
 /// A span with the exact value in `data-value` and a rounded one shown.
-fn span(key: &str, v: f64, shown: &str) -> String {
+pub(super) fn span(key: &str, v: f64, shown: &str) -> String {
     format!(
         "<span data-key=\"{key}\" data-value=\"{v:e}\">{}</span>",
         esc(shown)
@@ -25,26 +26,75 @@ fn span(key: &str, v: f64, shown: &str) -> String {
 }
 
 /// A table cell with the exact value in `data-value` and a rounded one shown.
-fn cell(key: &str, v: f64, shown: &str) -> String {
+pub(super) fn cell(key: &str, v: f64, shown: &str) -> String {
     format!(
         "<td data-key=\"{key}\" data-value=\"{v:e}\">{}</td>",
         esc(shown)
     )
 }
 
-pub(super) fn index_html(d: &Data, title: &str) -> String {
-    let mut h = String::new();
-    let _ = write!(
+/// The page's head, style and title line (both models).
+pub(super) const HEAD: &str = "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\"/>\n\
+     <title>ins-health report</title>\n<style>\n\
+     body { font-family: sans-serif; margin: 1.5em; max-width: 1450px; }\n\
+     table { border-collapse: collapse; margin: 1em 0; }\n\
+     td, th { border: 1px solid #bbb; padding: 0.3em 0.6em; text-align: right; }\n\
+     th { background: #eee; }\n img { max-width: 100%; border: 1px solid #ddd; }\n\
+     figure { margin: 1.5em 0; }\n .note { color: #a00; }\n\
+     </style>\n</head>\n<body>\n<h1>ins-health report</h1>\n";
+
+/// The page's end. The browser check reads the title: every image must have loaded.
+pub(super) const SCRIPT: &str = "<script>\nwindow.addEventListener('load', function () {\n\
+         var imgs = Array.prototype.slice.call(document.images);\n\
+         var bad = imgs.filter(function (i) { return !i.complete || i.naturalWidth === 0; });\n\
+         document.title = bad.length === 0 ? 'report-ok ' + imgs.length + ' images'\n\
+           : 'report-broken ' + bad.map(function (i) { return i.getAttribute('src'); }).join(' ');\n\
+         });\n</script>\n</body>\n</html>\n";
+
+/// The input-samples table of `rows` (name, counts), then the resets and gaps.
+pub(super) fn inputs_table(h: &mut String, i: &InputCounters, rows: &[(&str, &InputCount)]) {
+    h.push_str("<h2>Input samples</h2>\n<table id=\"inputs\">\n<tr><th>input</th><th>accepted</th><th>rejected</th>\
+        <th>non-finite</th><th>duplicate</th><th>backwards</th><th>out of buffer</th><th>INS gap</th>\
+        <th>outlier</th><th>overflow</th><th>decode error</th></tr>\n");
+    for &(name, n) in rows {
+        let rejected = n.non_finite
+            + n.duplicate
+            + n.backwards
+            + n.out_of_buffer
+            + n.ins_gap
+            + n.outlier
+            + n.overflow
+            + n.decode_error;
+        let _ = write!(h, "<tr data-input=\"{name}\"><td>{name}</td>");
+        for (k, v) in [
+            ("accepted", n.accepted),
+            ("rejected", rejected),
+            ("non_finite", n.non_finite),
+            ("duplicate", n.duplicate),
+            ("backwards", n.backwards),
+            ("out_of_buffer", n.out_of_buffer),
+            ("ins_gap", n.ins_gap),
+            ("outlier", n.outlier),
+            ("overflow", n.overflow),
+            ("decode_error", n.decode_error),
+        ] {
+            let _ = write!(h, "<td data-key=\"{k}\" data-value=\"{v}\">{v}</td>");
+        }
+        h.push_str("</tr>\n");
+    }
+    let _ = writeln!(
         h,
-        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\"/>\n\
-         <title>ins-health report</title>\n<style>\n\
-         body {{ font-family: sans-serif; margin: 1.5em; max-width: 1450px; }}\n\
-         table {{ border-collapse: collapse; margin: 1em 0; }}\n\
-         td, th {{ border: 1px solid #bbb; padding: 0.3em 0.6em; text-align: right; }}\n\
-         th {{ background: #eee; }}\n img {{ max-width: 100%; border: 1px solid #ddd; }}\n\
-         figure {{ margin: 1.5em 0; }}\n .note {{ color: #a00; }}\n\
-         </style>\n</head>\n<body>\n<h1>ins-health report</h1>\n<p>Results bag: <code>{}</code>; \
-         {} state messages over {:.2} h, {} plain nominal filter messages, {} truth messages.</p>\n",
+        "</table>\n<p>Filter resets: {}, INS gaps: {}.</p>",
+        i.resets, i.gaps
+    );
+}
+
+pub(super) fn index_html(d: &Data, title: &str) -> String {
+    let mut h = String::from(HEAD);
+    let _ = writeln!(
+        h,
+        "<p>Results bag: <code>{}</code>; \
+         {} state messages over {:.2} h, {} plain nominal filter messages, {} truth messages.</p>",
         esc(title),
         d.t.len(),
         d.t.last().copied().unwrap_or(0.0) / 3600.0,
@@ -115,41 +165,9 @@ pub(super) fn index_html(d: &Data, title: &str) -> String {
             esc(&c.message),
         );
     }
-    h.push_str("</table>\n<h2>Input samples</h2>\n<table id=\"inputs\">\n<tr><th>input</th><th>accepted</th><th>rejected</th>\
-        <th>non-finite</th><th>duplicate</th><th>backwards</th><th>out of buffer</th><th>INS gap</th>\
-        <th>outlier</th><th>overflow</th><th>decode error</th></tr>\n");
+    h.push_str("</table>\n");
     let i = &d.last.inputs;
-    for (name, n) in [("ins", &i.ins), ("aid", &i.aid)] {
-        let rejected = n.non_finite
-            + n.duplicate
-            + n.backwards
-            + n.out_of_buffer
-            + n.ins_gap
-            + n.outlier
-            + n.overflow
-            + n.decode_error;
-        let _ = write!(h, "<tr data-input=\"{name}\"><td>{name}</td>");
-        for (k, v) in [
-            ("accepted", n.accepted),
-            ("rejected", rejected),
-            ("non_finite", n.non_finite),
-            ("duplicate", n.duplicate),
-            ("backwards", n.backwards),
-            ("out_of_buffer", n.out_of_buffer),
-            ("ins_gap", n.ins_gap),
-            ("outlier", n.outlier),
-            ("overflow", n.overflow),
-            ("decode_error", n.decode_error),
-        ] {
-            let _ = write!(h, "<td data-key=\"{k}\" data-value=\"{v}\">{v}</td>");
-        }
-        h.push_str("</tr>\n");
-    }
-    let _ = writeln!(
-        h,
-        "</table>\n<p>Filter resets: {}, INS gaps: {}.</p>",
-        i.resets, i.gaps
-    );
+    inputs_table(&mut h, i, &[("ins", &i.ins), ("aid", &i.aid)]);
     for (k, axis) in AXES.iter().enumerate() {
         let _ = writeln!(h, "<h2>{axis} channel</h2>");
         for fig in Fig::ALL {
@@ -164,14 +182,6 @@ pub(super) fn index_html(d: &Data, title: &str) -> String {
             );
         }
     }
-    // The browser check reads the title: every image must have loaded.
-    h.push_str(
-        "<script>\nwindow.addEventListener('load', function () {\n\
-         var imgs = Array.prototype.slice.call(document.images);\n\
-         var bad = imgs.filter(function (i) { return !i.complete || i.naturalWidth === 0; });\n\
-         document.title = bad.length === 0 ? 'report-ok ' + imgs.length + ' images'\n\
-           : 'report-broken ' + bad.map(function (i) { return i.getAttribute('src'); }).join(' ');\n\
-         });\n</script>\n</body>\n</html>\n",
-    );
+    h.push_str(SCRIPT);
     h
 }

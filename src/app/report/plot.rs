@@ -3,6 +3,7 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 use super::FONT;
 use crate::estimation::health::Level;
@@ -116,6 +117,9 @@ pub(super) struct Panel {
     pub(super) lines: Vec<Line>,
     pub(super) bands: Vec<Band>,
     pub(super) note: Option<String>,
+    /// Show a tick within 1e-9 of the axis span of zero as "0" (a tick at zero comes
+    /// out as e.g. -5.6e-17). Off in the paper's figures, which stay as they were.
+    pub(super) snap_zero: bool,
 }
 
 pub(super) const BLUE: RGBColor = RGBColor(31, 119, 180);
@@ -166,6 +170,11 @@ pub(super) fn draw_panel<DB: DrawingBackend>(
     x_max: f64,
 ) -> DrawResult<DB> {
     let (xr, yr) = range(p, x_max);
+    let zero = if p.snap_zero {
+        (yr.end - yr.start).abs() * 1e-9
+    } else {
+        0.0
+    };
     let mut chart = ChartBuilder::on(area)
         .caption(&p.title, (FONT, 20))
         .margin(10)
@@ -176,6 +185,8 @@ pub(super) fn draw_panel<DB: DrawingBackend>(
     let y_fmt = move |v: &f64| {
         if log {
             fmt_tick(10f64.powf(*v))
+        } else if v.abs() < zero {
+            fmt_tick(0.0)
         } else {
             fmt_tick(*v)
         }
@@ -292,4 +303,73 @@ pub(super) fn draw_levels<DB: DrawingBackend>(
 /// `t / s` elementwise (seconds to the plot's time unit).
 pub(super) fn scaled(t: &[f64], s: f64) -> Vec<f64> {
     t.iter().map(|v| v / s).collect()
+}
+
+/// Colour of a health level (OK green, WARN yellow, ERROR red, STALE grey).
+fn level_colour(l: u8) -> RGBColor {
+    match l {
+        0 => RGBColor(60, 170, 60),
+        1 => RGBColor(240, 200, 40),
+        2 => RGBColor(214, 39, 40),
+        _ => RGBColor(150, 150, 150),
+    }
+}
+
+/// Several health levels over time in one chart, one band each (the first on top),
+/// each named inside its band, the colours named in the caption (a legend would cover
+/// the bands); one rectangle per run of equal level.
+pub(super) fn draw_level_rows<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    rows: &[(String, Vec<u8>)],
+    t: &[f64],
+    x_max: f64,
+    x_label: &str,
+) -> DrawResult<DB> {
+    let n = rows.len();
+    let mut chart = ChartBuilder::on(area)
+        .caption(
+            "health level (OK green, WARN yellow, ERROR red, STALE grey)",
+            (FONT, 18),
+        )
+        .margin(10)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..x_max.max(1e-9), 0.0..n as f64)?;
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .y_labels(0)
+        .x_desc(x_label)
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 15))
+        .x_label_formatter(&|v| fmt_tick(*v))
+        .draw()?;
+    for (r, (name, level)) in rows.iter().enumerate() {
+        // Row 0 on top; a thin gap between the bands.
+        let (y0, y1) = ((n - 1 - r) as f64 + 0.08, (n - r) as f64 - 0.08);
+        let mut runs = Vec::new();
+        let mut i = 0;
+        while i < t.len().min(level.len()) {
+            let l = level[i];
+            let start = t[i];
+            while i < t.len().min(level.len()) && level[i] == l {
+                i += 1;
+            }
+            let end = t.get(i).copied().unwrap_or(x_max);
+            runs.push(Rectangle::new(
+                [(start, y0), (end, y1)],
+                level_colour(l).filled(),
+            ));
+        }
+        chart.draw_series(runs)?;
+        chart.draw_series(std::iter::once(Text::new(
+            name.clone(),
+            (x_max * 0.01, (y0 + y1) / 2.0),
+            (FONT, 15)
+                .into_font()
+                .color(&BLACK)
+                .pos(Pos::new(HPos::Left, VPos::Center)),
+        )))?;
+    }
+    Ok(())
 }

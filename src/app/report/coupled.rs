@@ -1,0 +1,837 @@
+//! The report of a coupled-model results bag (`error_model: coupled`): what that model
+//! estimates, one figure per group of states, and one line per thing the bag lacks.
+//!
+//! Figures: attitude (tilt east, tilt north, azimuth), velocity and latitude, aid
+//! latency, gyro (drifts; turn-on biases when the states carry them), accelerometer
+//! (errors; turn-on biases likewise), identification (`tau_w`, `sigma_w`, `q_w`) and
+//! statistics (GLR, block NIS, edge statistic, normalised innovations, levels). The
+//! estimates are drawn with their +-3 sigma band; with the strapdown simulator's
+//! `/sim/truth` the true values are drawn on them, and for the navigation states a
+//! second row draws estimate - truth against the band. A panel is drawn only when its
+//! series has a finite value: what cannot be drawn is said in a line instead.
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::data::{COUPLED_LEN, CoupledTruth, Data};
+use super::figures::line;
+use super::plot::{
+    BLUE, Band, DrawResult, GREEN_, GREY, ORANGE, PURPLE, Panel, RED_, band, draw_level_rows,
+    draw_panel, scaled,
+};
+use super::{ARCSEC_PER_RAD, AXES, COLUMNS, SIZE};
+use crate::estimation::coupled::model::{ACC, GYR, LAT, PE, PN, PU, VE, VN};
+use crate::estimation::units::{DEG_PER_HOUR, MILLI_G, MILLIRAD};
+
+/// First gyro turn-on bias (body x, rad/s), appended by newer estimators after the 13
+/// published entries; then y, z.
+pub(super) const GYRO_BIAS: usize = 13;
+/// First accelerometer turn-on bias (body x, m/s^2), appended after the gyro biases;
+/// then y, z.
+pub(super) const ACCEL_BIAS: usize = 16;
+
+/// Height of one row of panels, px.
+const ROW_H: u32 = 400;
+/// Height of the level chart: caption and time axis, px, and one band per level, px.
+const LEVELS_H: u32 = 110;
+const LEVEL_H: u32 = 50;
+/// (deg/h)^2/h per rad^2/s^3: the unit `q_w` is drawn in.
+const Q_UNIT: f64 = 3600.0 / (DEG_PER_HOUR * DEG_PER_HOUR);
+/// Milliseconds per second.
+const MS_PER_S: f64 = 1e3;
+
+/// One entry of the coupled state as drawn.
+#[derive(Debug, Clone, Copy)]
+struct Entry {
+    index: usize,
+    /// Panel title.
+    name: &'static str,
+    /// Symbol and unit for the y axis.
+    unit: &'static str,
+    /// Drawn unit per SI unit.
+    scale: f64,
+}
+
+const fn entry(index: usize, name: &'static str, unit: &'static str, scale: f64) -> Entry {
+    Entry {
+        index,
+        name,
+        unit,
+        scale,
+    }
+}
+
+const ATTITUDE: [Entry; 3] = [
+    entry(PE, "tilt east phi_E", "phi_E (arcsec)", ARCSEC_PER_RAD),
+    entry(PN, "tilt north phi_N", "phi_N (arcsec)", ARCSEC_PER_RAD),
+    entry(PU, "azimuth phi_U", "phi_U (mrad)", 1.0 / MILLIRAD),
+];
+const VELOCITY: [Entry; 3] = [
+    entry(VE, "velocity error east dV_E", "dV_E (m/s)", 1.0),
+    entry(VN, "velocity error north dV_N", "dV_N (m/s)", 1.0),
+    entry(LAT, "latitude error dL", "dL (arcsec)", ARCSEC_PER_RAD),
+];
+const GYRO_DRIFT: [Entry; 3] = [
+    entry(GYR, "gyro drift x", "eps_x (deg/h)", 1.0 / DEG_PER_HOUR),
+    entry(GYR + 1, "gyro drift y", "eps_y (deg/h)", 1.0 / DEG_PER_HOUR),
+    entry(GYR + 2, "gyro drift z", "eps_z (deg/h)", 1.0 / DEG_PER_HOUR),
+];
+const GYRO_TURN_ON: [Entry; 3] = [
+    entry(
+        GYRO_BIAS,
+        "gyro turn-on bias x",
+        "b_g,x (deg/h)",
+        1.0 / DEG_PER_HOUR,
+    ),
+    entry(
+        GYRO_BIAS + 1,
+        "gyro turn-on bias y",
+        "b_g,y (deg/h)",
+        1.0 / DEG_PER_HOUR,
+    ),
+    entry(
+        GYRO_BIAS + 2,
+        "gyro turn-on bias z",
+        "b_g,z (deg/h)",
+        1.0 / DEG_PER_HOUR,
+    ),
+];
+const ACCEL_ERROR: [Entry; 3] = [
+    entry(ACC, "accelerometer error x", "nabla_x (mg)", 1.0 / MILLI_G),
+    entry(
+        ACC + 1,
+        "accelerometer error y",
+        "nabla_y (mg)",
+        1.0 / MILLI_G,
+    ),
+    entry(
+        ACC + 2,
+        "accelerometer error z",
+        "nabla_z (mg)",
+        1.0 / MILLI_G,
+    ),
+];
+const ACCEL_TURN_ON: [Entry; 3] = [
+    entry(
+        ACCEL_BIAS,
+        "accelerometer turn-on bias x",
+        "b_a,x (mg)",
+        1.0 / MILLI_G,
+    ),
+    entry(
+        ACCEL_BIAS + 1,
+        "accelerometer turn-on bias y",
+        "b_a,y (mg)",
+        1.0 / MILLI_G,
+    ),
+    entry(
+        ACCEL_BIAS + 2,
+        "accelerometer turn-on bias z",
+        "b_a,z (mg)",
+        1.0 / MILLI_G,
+    ),
+];
+
+/// One figure: rows of panels, then level strips.
+pub(super) struct Figure {
+    /// File name without extension.
+    pub(super) stem: &'static str,
+    /// What the figure shows (the page's caption; the panels' titles follow it).
+    pub(super) caption: String,
+    pub(super) rows: Vec<Vec<Panel>>,
+    /// Levels drawn under the panels: name and one level per state.
+    pub(super) levels: Vec<(String, Vec<u8>)>,
+}
+
+impl Figure {
+    /// Size in pixels: the paper figures' width, a row height per row.
+    pub(super) fn size(&self) -> (u32, u32) {
+        let rows = u32::try_from(self.rows.len()).unwrap_or(u32::MAX);
+        let bands = u32::try_from(self.levels.len()).unwrap_or(u32::MAX);
+        let levels = if bands == 0 {
+            0
+        } else {
+            LEVELS_H + LEVEL_H.saturating_mul(bands)
+        };
+        (SIZE.0, ROW_H.saturating_mul(rows) + levels)
+    }
+
+    /// Every panel's title, row by row, then the levels'.
+    pub(super) fn panel_titles(&self) -> Vec<String> {
+        self.rows
+            .iter()
+            .flatten()
+            .map(|p| p.title.clone())
+            .chain(
+                self.levels
+                    .iter()
+                    .map(|(c, _)| format!("health level, {c}")),
+            )
+            .collect()
+    }
+}
+
+/// What the coupled report draws, and what it says it cannot.
+pub(super) struct CoupledReport {
+    pub(super) figures: Vec<Figure>,
+    /// One line per thing the bag lacks (and what is therefore not drawn).
+    pub(super) lacks: Vec<(&'static str, String)>,
+}
+
+/// The figures and "lacks" lines of a coupled-model bag.
+pub(super) fn build(d: &Data) -> CoupledReport {
+    let c = Ctx::new(d);
+    let mut lacks = c.lacks();
+    let mut figures = Vec::new();
+    let mut push = |f: Option<Figure>| figures.extend(f);
+    push(c.navigation(
+        "attitude",
+        "Attitude errors: tilt east and north, azimuth",
+        &ATTITUDE,
+        &mut lacks,
+    ));
+    push(c.navigation(
+        "velocity",
+        "Velocity errors and latitude error (1 arcsec of latitude is about 31 m)",
+        &VELOCITY,
+        &mut lacks,
+    ));
+    push(c.latency(&mut lacks));
+    push(c.sensor(
+        "gyro",
+        "Gyro drifts (body axes, first-order Gauss-Markov)",
+        &GYRO_DRIFT,
+        &GYRO_TURN_ON,
+        &mut lacks,
+    ));
+    push(c.sensor(
+        "accelerometer",
+        "Accelerometer errors (body axes, first-order Gauss-Markov)",
+        &ACCEL_ERROR,
+        &ACCEL_TURN_ON,
+        &mut lacks,
+    ));
+    push(c.identification(&mut lacks));
+    push(c.statistics(&mut lacks));
+    CoupledReport { figures, lacks }
+}
+
+/// The series on the plot's time axis, and the truth matched to the states' stamps.
+struct Ctx<'a> {
+    d: &'a Data,
+    x_label: &'static str,
+    t: Vec<f64>,
+    /// The truth at each state's stamp (None where the bag has none).
+    truth: Vec<Option<&'a CoupledTruth>>,
+}
+
+fn any_finite(v: &[f64]) -> bool {
+    v.iter().any(|x| x.is_finite())
+}
+
+/// The two series are the same sample for sample (NaN equal to NaN).
+fn same(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(x, y)| x == y || (x.is_nan() && y.is_nan()))
+}
+
+fn times(v: &[f64], s: f64) -> Vec<f64> {
+    v.iter().map(|x| x * s).collect()
+}
+
+impl<'a> Ctx<'a> {
+    fn new(d: &'a Data) -> Self {
+        let (x_label, ts) = d.time_unit();
+        Self {
+            d,
+            x_label,
+            t: scaled(&d.t, ts),
+            truth: d.stamp.iter().map(|s| d.truth_coupled.get(s)).collect(),
+        }
+    }
+
+    fn panel(&self, title: &str, y_label: &str) -> Panel {
+        Panel {
+            title: title.to_string(),
+            x_label: self.x_label.to_string(),
+            y_label: y_label.to_string(),
+            log_y: false,
+            lines: Vec::new(),
+            bands: Vec::new(),
+            note: None,
+            snap_zero: true,
+        }
+    }
+
+    /// The true value of entry `i` at each state (NaN where the truth lacks it).
+    fn truth_of(&self, i: usize) -> Vec<f64> {
+        self.truth
+            .iter()
+            .map(|t| t.and_then(|t| t.state.get(i).copied()).unwrap_or(f64::NAN))
+            .collect()
+    }
+
+    /// The truth carries entry `i` at some state's stamp.
+    fn truth_has(&self, i: usize) -> bool {
+        self.truth.iter().flatten().any(|t| t.state.len() > i)
+    }
+
+    /// One line per thing the bag lacks that the report would otherwise draw.
+    fn lacks(&self) -> Vec<(&'static str, String)> {
+        let (d, c) = (self.d, &self.d.coupled);
+        let mut l = Vec::new();
+        if !d.has_truth() {
+            l.push((
+                "truth",
+                "no truth topic (/sim/truth): errors against truth not drawn".to_string(),
+            ));
+        } else if d.truth_coupled.is_empty() {
+            l.push((
+                "truth",
+                "/sim/truth carries no coupled state (not a strapdown simulation): errors against truth not drawn"
+                    .to_string(),
+            ));
+        } else if self.truth.iter().all(Option::is_none) {
+            l.push((
+                "truth",
+                "/sim/truth has no sample at the states' stamps: errors against truth not drawn"
+                    .to_string(),
+            ));
+        }
+        if !d.has_nominal() {
+            l.push((
+                "nominal",
+                "no /ins_health/nominal: plain nominal filter not run (replay with --with-nominal to draw its tilt)"
+                    .to_string(),
+            ));
+        }
+        if c.len() < GYRO_BIAS + 3 {
+            l.push((
+                "gyro_bias",
+                format!(
+                    "coupled_state has {} entries, no gyro turn-on bias (entries 13-15): its panels not drawn",
+                    c.len()
+                ),
+            ));
+        }
+        if c.len() < ACCEL_BIAS + 3 {
+            l.push((
+                "accel_bias",
+                format!(
+                    "coupled_state has {} entries, no accelerometer turn-on bias (entries 16-18): its panels not drawn",
+                    c.len()
+                ),
+            ));
+        }
+        if c.short > 0 {
+            l.push((
+                "coupled_state",
+                format!(
+                    "{} of {} states have fewer than {COUPLED_LEN} coupled_state entries: left out of the coupled panels",
+                    c.short,
+                    d.t.len()
+                ),
+            ));
+        }
+        let inputs = &d.last.inputs;
+        if inputs.imu.accepted == 0 {
+            l.push((
+                "imu",
+                "no IMU input accepted (imu_topic): attitude and specific force from the INS velocity and the flight path"
+                    .to_string(),
+            ));
+        }
+        if inputs.position.accepted == 0 {
+            l.push((
+                "position",
+                "no INS position accepted (position_topic): latitude and height from the site parameters"
+                    .to_string(),
+            ));
+        }
+        if d.other_model > 0 {
+            l.push((
+                "other_model",
+                format!(
+                    "{} states of another error model than the first state's skipped",
+                    d.other_model
+                ),
+            ));
+        }
+        l
+    }
+
+    /// Entry `e`'s estimate with its +-3 sigma band, and its truth when the bag has it.
+    fn estimate_panel(&self, e: Entry) -> Option<Panel> {
+        let x = self.d.coupled.state(e.index)?;
+        if !any_finite(x) {
+            return None;
+        }
+        let sd = self.d.coupled.sigma(e.index);
+        let x = times(x, e.scale);
+        let hi: Vec<f64> = x
+            .iter()
+            .zip(&sd)
+            .map(|(x, s)| x + 3.0 * s * e.scale)
+            .collect();
+        let lo: Vec<f64> = x
+            .iter()
+            .zip(&sd)
+            .map(|(x, s)| x - 3.0 * s * e.scale)
+            .collect();
+        let mut p = self.panel(e.name, e.unit);
+        if any_finite(&hi) {
+            p.bands.push(Band {
+                label: "estimate +-3 sigma".into(),
+                color: BLUE,
+                polygon: band(&self.t, &lo, &hi, COLUMNS),
+            });
+        }
+        if self.truth_has(e.index) {
+            let tr = times(&self.truth_of(e.index), e.scale);
+            p.lines.push(line("true", GREY, &self.t, &tr, 1));
+        }
+        p.lines.push(line("estimate", BLUE, &self.t, &x, 2));
+        Some(p)
+    }
+
+    /// Entry `e`'s estimate - truth with the +-3 sigma band about zero.
+    fn error_panel(&self, e: Entry) -> Option<Panel> {
+        let x = self.d.coupled.state(e.index)?;
+        let tr = self.truth_of(e.index);
+        let err: Vec<f64> = x.iter().zip(&tr).map(|(x, t)| (x - t) * e.scale).collect();
+        if !any_finite(&err) {
+            return None;
+        }
+        let s3: Vec<f64> = times(&self.d.coupled.sigma(e.index), 3.0 * e.scale);
+        let neg: Vec<f64> = s3.iter().map(|s| -s).collect();
+        let mut p = self.panel(&format!("{}: estimate - truth", e.name), e.unit);
+        p.bands.push(Band {
+            label: "+-3 sigma".into(),
+            color: BLUE,
+            polygon: band(&self.t, &neg, &s3, COLUMNS),
+        });
+        p.lines
+            .push(line("estimate - truth", BLUE, &self.t, &err, 1));
+        Some(p)
+    }
+
+    /// The plain nominal filter's tilt about `index` (PE or PN): the paper's channel
+    /// tilt is east `delta = phi_N`, north `delta = -phi_E` (`channel_map`).
+    fn nominal_tilt(&self, p: &mut Panel, index: usize) {
+        let (k, sign) = match index {
+            PE => (1, -1.0),
+            PN => (0, 1.0),
+            _ => return,
+        };
+        let n = &self.d.nominal[k];
+        if n.delta.is_empty() {
+            return;
+        }
+        let (_, ts) = self.d.time_unit();
+        let y = times(&n.delta, sign * ARCSEC_PER_RAD);
+        p.lines.push(line(
+            &format!("plain nominal filter ({} channel)", AXES[k]),
+            ORANGE,
+            &scaled(&n.t, ts),
+            &y,
+            1,
+        ));
+    }
+
+    /// The navigation states `entries`: estimates; estimate - truth below when the truth
+    /// carries them.
+    fn navigation(
+        &self,
+        stem: &'static str,
+        what: &str,
+        entries: &[Entry],
+        lacks: &mut Vec<(&'static str, String)>,
+    ) -> Option<Figure> {
+        let mut top = Vec::new();
+        for &e in entries {
+            match self.estimate_panel(e) {
+                Some(mut p) => {
+                    if self.d.has_nominal() {
+                        self.nominal_tilt(&mut p, e.index);
+                    }
+                    top.push(p);
+                }
+                None => lacks.push(not_drawn(e.name)),
+            }
+        }
+        if top.is_empty() {
+            return None;
+        }
+        let errors: Vec<Panel> = entries
+            .iter()
+            .filter(|e| self.truth_has(e.index))
+            .filter_map(|&e| self.error_panel(e))
+            .collect();
+        let mut caption = format!("{what}: estimate with its +-3 sigma band");
+        if !errors.is_empty() {
+            caption.push_str(", the true value, and below estimate - truth against the band");
+        }
+        if self.d.has_nominal() && entries.iter().any(|e| e.index == PE) {
+            caption.push_str("; the plain nominal filter's tilt (the paper's model per channel)");
+        }
+        let mut rows = vec![top];
+        if !errors.is_empty() {
+            rows.push(errors);
+        }
+        Some(Figure {
+            stem,
+            caption,
+            rows,
+            levels: Vec::new(),
+        })
+    }
+
+    /// The aid latency: identified (compensated + `coupled_state[12]`) with its 95 %
+    /// interval, compensated, true.
+    fn latency(&self, lacks: &mut Vec<(&'static str, String)>) -> Option<Figure> {
+        let [comp, id, lo, hi] = &self.d.coupled.latency;
+        if !any_finite(id) {
+            lacks.push(not_drawn("aid latency"));
+            return None;
+        }
+        let ms = |v: &[f64]| times(v, MS_PER_S);
+        let mut p = self.panel("aid latency", "aid latency (ms)");
+        p.bands.push(Band {
+            label: "95 % interval".into(),
+            color: BLUE,
+            polygon: band(&self.t, &ms(lo), &ms(hi), COLUMNS),
+        });
+        p.lines
+            .push(line("compensated", ORANGE, &self.t, &ms(comp), 2));
+        let truth: Vec<f64> = self
+            .truth
+            .iter()
+            .map(|t| t.map_or(f64::NAN, |t| t.aid_latency * MS_PER_S))
+            .collect();
+        let has_truth = any_finite(&truth);
+        if has_truth {
+            p.lines.push(line("true", GREEN_, &self.t, &truth, 2));
+        }
+        p.lines.push(line("identified", BLUE, &self.t, &ms(id), 2));
+        Some(Figure {
+            stem: "latency",
+            caption: format!(
+                "Aid latency: compensated (parameter aid_latency), identified with its 95 % interval{}",
+                if has_truth { ", true" } else { "" }
+            ),
+            rows: vec![vec![p]],
+            levels: Vec::new(),
+        })
+    }
+
+    /// A sensor's errors (`main`) and, when the states carry them, its turn-on biases.
+    fn sensor(
+        &self,
+        stem: &'static str,
+        what: &str,
+        main: &[Entry; 3],
+        turn_on: &[Entry; 3],
+        lacks: &mut Vec<(&'static str, String)>,
+    ) -> Option<Figure> {
+        let with_bias = self.d.coupled.len() >= turn_on[0].index + 3;
+        let mut top = Vec::new();
+        for (&e, &b) in main.iter().zip(turn_on) {
+            let Some(mut p) = self.estimate_panel(e) else {
+                lacks.push(not_drawn(e.name));
+                continue;
+            };
+            // The truth is the whole sensor error; with a turn-on bias estimated the
+            // comparable estimate is their sum.
+            if with_bias
+                && let (Some(x), Some(bias)) =
+                    (self.d.coupled.state(e.index), self.d.coupled.state(b.index))
+            {
+                let sum: Vec<f64> = x.iter().zip(bias).map(|(x, b)| (x + b) * e.scale).collect();
+                p.lines
+                    .push(line("estimate + turn-on bias", PURPLE, &self.t, &sum, 1));
+            }
+            top.push(p);
+        }
+        let mut rows = Vec::new();
+        if !top.is_empty() {
+            rows.push(top);
+        }
+        let mut caption = format!("{what}: estimate with its +-3 sigma band");
+        if with_bias {
+            let bottom: Vec<Panel> = turn_on
+                .iter()
+                .filter_map(|&b| {
+                    let p = self.estimate_panel(b);
+                    if p.is_none() {
+                        lacks.push(not_drawn(b.name));
+                    }
+                    p
+                })
+                .collect();
+            if !bottom.is_empty() {
+                caption.push_str("; below the turn-on biases (random constants)");
+                rows.push(bottom);
+            }
+        }
+        if rows.is_empty() {
+            return None;
+        }
+        if self.truth_has(main[0].index) {
+            caption.push_str("; the true error (all its terms) from the simulation");
+        }
+        Some(Figure {
+            stem,
+            caption,
+            rows,
+            levels: Vec::new(),
+        })
+    }
+
+    /// One identified parameter (log axis): east's, and north's where it differs; the
+    /// nominal and the true value.
+    fn ident_panel(
+        &self,
+        (title, unit): (&str, &str),
+        v: [&[Vec<f64>; 3]; 2],
+        nominal: f64,
+        truth: Option<f64>,
+    ) -> Option<Panel> {
+        let log = |v: &[f64]| v.iter().map(|x| x.log10()).collect::<Vec<f64>>();
+        if !any_finite(&log(&v[0][0])) {
+            return None;
+        }
+        let (t, n) = (&self.t, self.t.len());
+        let mut p = self.panel(title, unit);
+        p.log_y = true;
+        p.bands.push(Band {
+            label: "95 % interval".into(),
+            color: BLUE,
+            polygon: band(t, &log(&v[0][1]), &log(&v[0][2]), COLUMNS),
+        });
+        let shared = same(&v[0][0], &v[1][0]);
+        let label = if shared {
+            "identified"
+        } else {
+            "identified, east"
+        };
+        p.lines.push(line(label, BLUE, t, &log(&v[0][0]), 2));
+        if !shared {
+            p.lines
+                .push(line("identified, north", PURPLE, t, &log(&v[1][0]), 2));
+        }
+        if nominal.is_finite() {
+            p.lines
+                .push(line("nominal", ORANGE, t, &vec![nominal.log10(); n], 2));
+        }
+        if let Some(tv) = truth {
+            p.lines
+                .push(line("true", GREEN_, t, &vec![tv.log10(); n], 2));
+        }
+        Some(p)
+    }
+
+    /// `tau_w`, `sigma_w`, `q_w` with their 95 % intervals.
+    fn identification(&self, lacks: &mut Vec<(&'static str, String)>) -> Option<Figure> {
+        let [e, n] = &self.d.ch;
+        let last = self.d.last.channels.first();
+        let nom = |f: fn(&crate::io::msgs::ChannelHealth) -> f64| last.map_or(f64::NAN, f);
+        let (tau_n, sigma_n) = (nom(|c| c.tau_w_nominal), nom(|c| c.sigma_w_nominal));
+        let tm = self.d.true_model.map(|m| m[0]);
+        let q_dh: [[Vec<f64>; 3]; 2] = [e, n].map(|c| c.q.clone().map(|v| times(&v, Q_UNIT)));
+        let shared = same(&e.tau[0], &n.tau[0]) && same(&e.sigma_dh[0], &n.sigma_dh[0]);
+        let suffix = if shared { " (shared by the axes)" } else { "" };
+        let panels = [
+            (
+                format!("tau_w{suffix}"),
+                "tau_w (s, log)",
+                [&e.tau, &n.tau],
+                tau_n,
+                tm.map(|m| m.0),
+            ),
+            (
+                format!("sigma_w{suffix}"),
+                "sigma_w (deg/h, log)",
+                [&e.sigma_dh, &n.sigma_dh],
+                sigma_n / DEG_PER_HOUR,
+                tm.map(|m| m.1),
+            ),
+            (
+                format!("q_w = 2 sigma_w^2 / tau_w{suffix}"),
+                "q_w ((deg/h)^2/h, log)",
+                [&q_dh[0], &q_dh[1]],
+                2.0 * sigma_n * sigma_n / tau_n * Q_UNIT,
+                tm.map(|(tau, s_dh)| 2.0 * s_dh * s_dh / tau * 3600.0),
+            ),
+        ];
+        let mut row = Vec::new();
+        for (title, unit, v, nominal, truth) in panels {
+            match self.ident_panel((&title, unit), v, nominal, truth) {
+                Some(p) => row.push(p),
+                None => lacks.push(not_drawn(&title)),
+            }
+        }
+        if row.is_empty() {
+            return None;
+        }
+        Some(Figure {
+            stem: "identification",
+            caption: format!(
+                "Identified gyro-drift model (correlation time tau_w, standard deviation sigma_w, driving-noise intensity q_w) with 95 % intervals, the nominal{} value",
+                if tm.is_some() { " and the true" } else { "" }
+            ),
+            rows: vec![row],
+            levels: Vec::new(),
+        })
+    }
+
+    /// Both channels' `series` in `p`: one line when they are the same (the coupled
+    /// model's joint statistics), else one per channel.
+    fn per_channel(&self, p: &mut Panel, what: &str, series: [&[f64]; 2], width: u32) {
+        if same(series[0], series[1]) {
+            p.lines.push(line(
+                &format!("{what} (joint: east = north)"),
+                BLUE,
+                &self.t,
+                series[0],
+                width,
+            ));
+        } else {
+            for (k, (s, color)) in series.iter().zip([BLUE, PURPLE]).enumerate() {
+                p.lines.push(line(
+                    &format!("{what} {}", AXES[k]),
+                    color,
+                    &self.t,
+                    s,
+                    width,
+                ));
+            }
+        }
+    }
+
+    /// GLR, block NIS, edge statistic and the normalised innovations; the levels.
+    fn statistics(&self, lacks: &mut Vec<(&'static str, String)>) -> Option<Figure> {
+        let [e, n] = &self.d.ch;
+        let last = self.d.last.channels.first();
+        let n_t = self.t.len();
+        let log = |v: &[f64]| v.iter().map(|x| x.max(1e-3).log10()).collect::<Vec<f64>>();
+        let mut panels = Vec::new();
+
+        if any_finite(&e.glr) || any_finite(&n.glr) {
+            let mut p = self.panel("windowed GLR against its threshold", "GLR (1, log)");
+            p.log_y = true;
+            self.per_channel(&mut p, "GLR", [&log(&e.glr), &log(&n.glr)], 1);
+            let th = last.map_or(f64::NAN, |l| l.glr_threshold);
+            p.lines.push(line(
+                "threshold",
+                RED_,
+                &self.t,
+                &vec![th.max(1e-3).log10(); n_t],
+                2,
+            ));
+            panels.push(p);
+        } else {
+            lacks.push(not_drawn("GLR"));
+        }
+
+        if any_finite(&e.nis) || any_finite(&n.nis) {
+            let mut p = self.panel("block NIS against its raise threshold", "block NIS (1)");
+            self.per_channel(&mut p, "block NIS", [&e.nis, &n.nis], 1);
+            let th = last.map_or(f64::NAN, |l| l.nis_threshold);
+            p.lines
+                .push(line("raise threshold", RED_, &self.t, &vec![th; n_t], 2));
+            panels.push(p);
+        } else {
+            lacks.push(not_drawn("block NIS"));
+        }
+
+        let edge = &self.d.coupled.edge;
+        if any_finite(&edge[0]) || any_finite(&edge[1]) {
+            let mut p = self.panel(
+                "edge statistic (score test at the box's edge)",
+                "edge statistic (chi-square(1))",
+            );
+            self.per_channel(&mut p, "edge statistic", [&edge[0], &edge[1]], 1);
+            p.lines.push(line(
+                "threshold",
+                RED_,
+                &self.t,
+                &vec![self.d.last.edge_threshold; n_t],
+                2,
+            ));
+            panels.push(p);
+        } else {
+            lacks.push(not_drawn("edge statistic"));
+        }
+
+        if any_finite(&e.nu) || any_finite(&n.nu) {
+            let mut p = self.panel("normalised velocity innovations", "nu / sqrt(S) (1)");
+            p.bands.push(Band {
+                label: "+-3 bounds".into(),
+                color: GREY,
+                polygon: band(&self.t, &vec![-3.0; n_t], &vec![3.0; n_t], COLUMNS),
+            });
+            self.per_channel(&mut p, "innovation", [&e.nu, &n.nu], 1);
+            panels.push(p);
+        } else {
+            lacks.push(not_drawn("normalised innovations"));
+        }
+
+        let levels = vec![
+            ("overall".to_string(), self.d.coupled.level.clone()),
+            ("east".to_string(), e.level.clone()),
+            ("north".to_string(), n.level.clone()),
+        ];
+        let mut rows = Vec::new();
+        let mut it = panels.into_iter();
+        loop {
+            let row: Vec<Panel> = it.by_ref().take(2).collect();
+            if row.is_empty() {
+                break;
+            }
+            rows.push(row);
+        }
+        Some(Figure {
+            stem: "statistics",
+            caption:
+                "Health statistics with their thresholds; the levels over time (OK green, WARN yellow, ERROR red, STALE grey)"
+                    .into(),
+            rows,
+            levels,
+        })
+    }
+}
+
+fn not_drawn(what: &str) -> (&'static str, String) {
+    (
+        "empty",
+        format!("{what}: no finite value in the bag, not drawn"),
+    )
+}
+
+/// Draws `f` on `root` (sized [`Figure::size`]).
+pub(super) fn draw_figure<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    d: &Data,
+    f: &Figure,
+) -> DrawResult<DB> {
+    root.fill(&WHITE)?;
+    let (xl, ts) = d.time_unit();
+    let x_max = d.t.last().copied().unwrap_or(1.0) / ts;
+    let rows_h = ROW_H * u32::try_from(f.rows.len()).unwrap_or(0);
+    let (top, bottom) = root.split_vertically(rows_h);
+    if !f.rows.is_empty() {
+        let rows = top.split_evenly((f.rows.len(), 1));
+        for (area, row) in rows.iter().zip(&f.rows) {
+            let cells = area.split_evenly((1, row.len().max(1)));
+            for (a, p) in cells.iter().zip(row) {
+                draw_panel(a, p, x_max)?;
+            }
+        }
+    }
+    if !f.levels.is_empty() {
+        draw_level_rows(&bottom, &f.levels, &scaled(&d.t, ts), x_max, xl)?;
+    }
+    root.present()
+}
