@@ -1,5 +1,7 @@
-//! The shipped Foxglove layout (`config/foxglove/ins_health.json`) names only topics we
-//! publish and message paths that exist in their `.msg` definitions (`msg/` for ours).
+//! The shipped Foxglove layouts (`config/foxglove/ins_health.json` for the paper's
+//! error model, `config/foxglove/ins_health_coupled.json` for the coupled one) name only
+//! topics we publish and message paths that exist in their `.msg` definitions (`msg/`
+//! for ours).
 
 use crate::io::msgs::{self, DiagnosticArray, InsHealth, RosMsg};
 
@@ -11,6 +13,18 @@ const TOPICS: &[(&str, &str)] = &[
 
 /// Foxglove's math modifiers the layout may end a numeric path with.
 const MODIFIERS: &[&str] = &["@sqrt", "@negative", "@log10", "@abs", "@rad2deg"];
+
+/// Variable-length arrays of `InsHealth` and the entries they can have: one per channel,
+/// and the coupled state's 13 published entries plus the turn-on biases a newer
+/// estimator appends (gyro 13..=15, accelerometer 16..=18).
+const DOCUMENTED_LEN: &[(&str, usize)] = &[
+    ("channels", 2),
+    ("coupled_state", 19),
+    ("coupled_sigma", 19),
+    ("glr_since_start", 2),
+    ("edge_statistic", 2),
+    ("drift_below_box", 2),
+];
 
 const NUMERIC: &[&str] = &[
     "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
@@ -75,6 +89,15 @@ fn resolve(path: &str) -> Result<String, String> {
                 {
                     return Err(format!("{path}: index {i} beyond {name}[{n}]"));
                 }
+                // An unbounded array of ours is bounded by what the .msg documents.
+                if ty == InsHealth::TYPE_NAME
+                    && let Some((_, n)) = DOCUMENTED_LEN.iter().find(|(f, _)| *f == name)
+                    && i >= *n
+                {
+                    return Err(format!(
+                        "{path}: index {i} beyond the {n} entries of {name}"
+                    ));
+                }
             }
             (None, _) => return Err(format!("{path}: '{name}' is an array; index it")),
             (Some(_), _) => return Err(format!("{path}: '{name}' is not an array")),
@@ -109,50 +132,30 @@ fn paths(v: &serde_json::Value, out: &mut Vec<(String, String)>) {
     }
 }
 
-fn layout() -> serde_json::Value {
-    let file = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/config/foxglove/ins_health.json"
-    );
-    let text = std::fs::read_to_string(file).unwrap();
+/// The paper model's layout and the coupled model's.
+const LAYOUTS: [&str; 2] = ["ins_health.json", "ins_health_coupled.json"];
+
+fn layout(file: &str) -> serde_json::Value {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("config/foxglove")
+        .join(file);
+    let text = std::fs::read_to_string(&path).unwrap();
     serde_json::from_str(&text).unwrap()
 }
 
-#[test]
-fn every_path_of_the_layout_exists_in_our_messages() {
-    let l = layout();
+/// Every topic and message path of the layout `file` resolves (a plotted one to a
+/// number), and every panel is configured and placed. Returns the paths.
+fn checked_paths(file: &str) -> Vec<String> {
+    let l = layout(file);
     let mut found = Vec::new();
     paths(&l, &mut found);
-    assert!(found.len() >= 30, "only {} paths", found.len());
+    assert!(found.len() >= 30, "{file}: only {} paths", found.len());
     for (key, p) in &found {
-        let ty = resolve(p).unwrap_or_else(|e| panic!("layout {key}: {e}"));
+        let ty = resolve(p).unwrap_or_else(|e| panic!("{file} {key}: {e}"));
         if key == "value" {
-            assert!(NUMERIC.contains(&ty.as_str()), "{p} plots a {ty}");
+            assert!(NUMERIC.contains(&ty.as_str()), "{file}: {p} plots a {ty}");
         }
     }
-    // What the issue asks the layout to show, per channel.
-    let joined: Vec<&str> = found.iter().map(|(_, p)| p.as_str()).collect();
-    for k in 0..2 {
-        for field in [
-            "state[1]",
-            "covariance[5].@sqrt",
-            "glr",
-            "glr_threshold",
-            "nis_block",
-            "nis_threshold",
-            "tau_w.@log10",
-            "tau_w_lo.@log10",
-            "tau_w_hi.@log10",
-            "sigma_w.@log10",
-            "sigma_w_lo.@log10",
-            "sigma_w_hi.@log10",
-            "level",
-        ] {
-            let want = format!("/ins_health/state.channels[{k}].{field}");
-            assert!(joined.contains(&want.as_str()), "layout lacks {want}");
-        }
-    }
-    assert!(joined.contains(&"/diagnostics"));
     // Every panel the layout tree names is configured.
     let cfg = l["configById"].as_object().unwrap();
     let mut ids = Vec::new();
@@ -179,14 +182,108 @@ fn every_path_of_the_layout_exists_in_our_messages() {
     for id in &ids {
         assert!(
             cfg.contains_key(id),
-            "layout names panel {id} without config"
+            "{file}: layout names panel {id} without config"
         );
     }
     assert_eq!(
         ids.iter().collect::<std::collections::BTreeSet<_>>().len(),
         cfg.len(),
-        "a configured panel is not placed"
+        "{file}: a configured panel is not placed"
     );
+    found.into_iter().map(|(_, p)| p).collect()
+}
+
+#[test]
+fn every_path_of_the_layouts_exists_in_our_messages() {
+    for file in LAYOUTS {
+        checked_paths(file);
+    }
+}
+
+#[test]
+fn the_paper_layout_shows_each_channel() {
+    let found = checked_paths("ins_health.json");
+    let joined: Vec<&str> = found.iter().map(String::as_str).collect();
+    for k in 0..2 {
+        for field in [
+            "state[1]",
+            "covariance[5].@sqrt",
+            "glr",
+            "glr_threshold",
+            "nis_block",
+            "nis_threshold",
+            "tau_w.@log10",
+            "tau_w_lo.@log10",
+            "tau_w_hi.@log10",
+            "sigma_w.@log10",
+            "sigma_w_lo.@log10",
+            "sigma_w_hi.@log10",
+            "level",
+        ] {
+            let want = format!("/ins_health/state.channels[{k}].{field}");
+            assert!(joined.contains(&want.as_str()), "layout lacks {want}");
+        }
+    }
+    assert!(joined.contains(&"/diagnostics"));
+}
+
+#[test]
+fn the_coupled_layout_shows_what_the_coupled_model_estimates() {
+    let found = checked_paths("ins_health_coupled.json");
+    let joined: Vec<&str> = found.iter().map(String::as_str).collect();
+    let mut want: Vec<String> = Vec::new();
+    // Tilt east and north with their +-1 sigma, the azimuth likewise.
+    for i in [2, 3] {
+        want.push(format!("coupled_state[{i}]"));
+        want.push(format!("coupled_sigma[{i}]"));
+        want.push(format!("coupled_sigma[{i}].@negative"));
+    }
+    for f in [
+        "azimuth_error",
+        "azimuth_error_sigma",
+        "azimuth_error_sigma.@negative",
+        "aid_latency",
+        "aid_latency_lo",
+        "aid_latency_hi",
+        "aid_latency_compensated",
+        "level",
+        "edge_statistic[0]",
+        "edge_statistic[1]",
+        "edge_threshold",
+        "inputs.imu.accepted",
+        "inputs.position.accepted",
+        "inputs",
+    ] {
+        want.push(f.to_string());
+    }
+    // Gyro drifts and the turn-on biases a newer estimator appends; the accelerometer.
+    for i in (6..=11).chain(13..=18) {
+        want.push(format!("coupled_state[{i}]"));
+    }
+    for k in 0..2 {
+        for f in ["glr", "nis_block", "level"] {
+            want.push(format!("channels[{k}].{f}"));
+        }
+    }
+    // The thresholds are the same for both channels.
+    for f in ["glr_threshold", "nis_threshold"] {
+        want.push(format!("channels[0].{f}"));
+    }
+    for f in [
+        "tau_w",
+        "tau_w_lo",
+        "tau_w_hi",
+        "sigma_w",
+        "sigma_w_lo",
+        "sigma_w_hi",
+    ] {
+        want.push(format!("channels[0].{f}.@log10"));
+    }
+    for w in want {
+        let w = format!("/ins_health/state.{w}");
+        assert!(joined.contains(&w.as_str()), "coupled layout lacks {w}");
+    }
+    assert!(joined.contains(&"/diagnostics"));
 }
 
 #[test]
@@ -198,6 +295,9 @@ fn the_checker_refuses_bad_paths() {
         "/ins_health/state.level[0]",
         "/ins_health/state.channels[0].axis.@sqrt",
         "/ins_health/state.channels[0].glr.@cube",
+        "/ins_health/state.coupled_state[19]",
+        "/ins_health/state.edge_statistic[2]",
+        "/ins_health/state.channels[2].glr",
         "/ins_health/statex.level",
         "/nope.level",
     ] {
