@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Opens a report's index.html in headless Chromium (no server: file://) and fails
-# unless every image loaded and the page logged no console error.
-# Usage: tests/browser/check_report.sh REPORT_DIR [SCREENSHOT.png]
+# unless every image loaded, the page logged no console error and, when FIGURE names
+# are given, the page as the browser loaded it has each of those figures (data-figure).
+# Usage: tests/browser/check_report.sh REPORT_DIR [SCREENSHOT.png [FIGURE...]]
 # Installs Debian's chromium when missing (CI runs as root).
 set -euo pipefail
-dir=${1:?usage: check_report.sh REPORT_DIR [SCREENSHOT.png]}
+dir=${1:?usage: check_report.sh REPORT_DIR [SCREENSHOT.png [FIGURE...]]}
 shot=${2:-$dir/screenshot.png}
 index=$(cd "$dir" && pwd)/index.html
 [[ -f $index ]] || { echo "FAIL: $index does not exist (run ins-health report first)" >&2; exit 1; }
@@ -26,6 +27,9 @@ echo "page title: $title"
 if [[ $title != *report-ok* ]]; then
   echo "FAIL: not every image loaded ($title)" >&2; exit 1
 fi
+for fig in "${@:3}"; do
+  grep -q "data-figure=\"$fig\"" <<<"$dom" || { echo "FAIL: the page has no figure $fig" >&2; exit 1; }
+done
 if grep -E 'CONSOLE|Uncaught|SyntaxError' "$log" | grep -iE 'error|uncaught' >&2; then
   echo "FAIL: console errors on the page" >&2; exit 1
 fi
