@@ -50,6 +50,10 @@ fn bare(path: PathBuf) -> BagOutput {
     }
 }
 
+fn params_period(p: &Params) -> f64 {
+    p.estimator.coupled_update_period
+}
+
 fn rendered() -> &'static Rendered {
     static R: OnceLock<Rendered> = OnceLock::new();
     R.get_or_init(|| {
@@ -68,6 +72,7 @@ fn rendered() -> &'static Rendered {
         })
         .unwrap();
         let bag = dir.join("results.mcap");
+        let period = params_period(&params);
         let s = replay::replay(
             &flight,
             &ReplayOptions {
@@ -78,7 +83,13 @@ fn rendered() -> &'static Rendered {
             },
         )
         .unwrap();
-        assert!(s.states > 400, "{} states", s.states);
+        // One state per coupled_update_period (1 s) of aid samples.
+        let periods = (FLIGHT_S / period) as u64;
+        assert!(
+            s.states + 2 >= periods,
+            "{} states in {periods} periods",
+            s.states
+        );
         let out = dir.join("report");
         let summary = report::report(&bag, &out).unwrap();
         Rendered {
@@ -151,8 +162,8 @@ fn a_coupled_bag_draws_the_coupled_figures() {
     }
     let gyro = svg_texts(&r.dir.join("gyro.svg"));
     assert!(gyro.iter().any(|t| t == "gyro drift z"));
-    // 13 entries: no turn-on bias row.
-    assert!(!gyro.iter().any(|t| t.contains("turn-on bias")));
+    // 16 entries: the gyro turn-on biases' row too.
+    assert!(gyro.iter().any(|t| t.contains("turn-on bias")), "{gyro:?}");
     let stats = svg_texts(&r.dir.join("statistics.svg"));
     for title in [
         "windowed GLR against its threshold",
@@ -192,13 +203,14 @@ fn the_page_names_the_coupled_panels_and_quotes_the_last_state() {
     ] {
         assert!(html.contains(panel), "page does not name {panel}");
     }
-    // The bag has truth, IMU and position, not the nominal filter nor turn-on biases.
+    // The bag has truth, IMU, position and the gyro turn-on biases, not the nominal
+    // filter nor accelerometer turn-on biases.
     let lacks: Vec<&str> = doc
         .descendants()
         .filter_map(|n| n.attribute("data-lacks"))
         .collect();
-    assert_eq!(lacks, ["nominal", "gyro_bias", "accel_bias"]);
-    assert_eq!(r.summary.lacks.len(), 3);
+    assert_eq!(lacks, ["nominal", "accel_bias"]);
+    assert_eq!(r.summary.lacks.len(), 2);
     assert!(r.summary.lacks[0].contains("plain nominal filter not run"));
 
     let last = last_state(&r.bag);

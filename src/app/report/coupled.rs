@@ -20,12 +20,12 @@ use super::plot::{
     draw_panel, scaled,
 };
 use super::{ARCSEC_PER_RAD, AXES, COLUMNS, SIZE};
-use crate::estimation::coupled::model::{ACC, GYR, LAT, PE, PN, PU, VE, VN};
+use crate::estimation::coupled::model::published::{ACC, BIAS, GYR, LAT, PE, PN, PU, VE, VN};
 use crate::estimation::units::{DEG_PER_HOUR, MILLI_G, MILLIRAD};
 
-/// First gyro turn-on bias (body x, rad/s), appended by newer estimators after the 13
-/// published entries; then y, z.
-pub(super) const GYRO_BIAS: usize = 13;
+/// First gyro turn-on bias (body x, rad/s), appended after the 13 entries of the first
+/// layout; then y, z.
+pub(super) const GYRO_BIAS: usize = BIAS;
 /// First accelerometer turn-on bias (body x, m/s^2), appended after the gyro biases;
 /// then y, z.
 pub(super) const ACCEL_BIAS: usize = 16;
@@ -536,15 +536,19 @@ impl<'a> Ctx<'a> {
         lacks: &mut Vec<(&'static str, String)>,
     ) -> Option<Figure> {
         let with_bias = self.d.coupled.len() >= turn_on[0].index + 3;
+        // A truth of the newer layout carries the turn-on bias apart (its drift entries
+        // are the Gauss-Markov part); an older one only the whole error.
+        let truth_splits = self.truth_has(turn_on[0].index);
         let mut top = Vec::new();
         for (&e, &b) in main.iter().zip(turn_on) {
             let Some(mut p) = self.estimate_panel(e) else {
                 lacks.push(not_drawn(e.name));
                 continue;
             };
-            // The truth is the whole sensor error; with a turn-on bias estimated the
+            // A truth of the whole sensor error: with a turn-on bias estimated the
             // comparable estimate is their sum.
             if with_bias
+                && !truth_splits
                 && let (Some(x), Some(bias)) =
                     (self.d.coupled.state(e.index), self.d.coupled.state(b.index))
             {
@@ -578,7 +582,9 @@ impl<'a> Ctx<'a> {
         if rows.is_empty() {
             return None;
         }
-        if self.truth_has(main[0].index) {
+        if truth_splits {
+            caption.push_str("; the true values from the simulation");
+        } else if self.truth_has(main[0].index) {
             caption.push_str("; the true error (all its terms) from the simulation");
         }
         Some(Figure {

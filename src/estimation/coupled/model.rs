@@ -137,6 +137,39 @@ pub const PUBLISHED: [usize; N] = [
     BIAS + 2,
 ];
 
+/// Indices of the states in the published order ([`PUBLISHED`]): what a reader of
+/// `coupled_state` indexes with.
+pub mod published {
+    /// East velocity error.
+    pub const VE: usize = 0;
+    /// North velocity error.
+    pub const VN: usize = 1;
+    /// Attitude error about east.
+    pub const PE: usize = 2;
+    /// Attitude error about north.
+    pub const PN: usize = 3;
+    /// Azimuth error.
+    pub const PU: usize = 4;
+    /// Latitude error.
+    pub const LAT: usize = 5;
+    /// First accelerometer error.
+    pub const ACC: usize = 6;
+    /// First gyro drift.
+    pub const GYR: usize = 9;
+    /// Aid latency error.
+    pub const DT: usize = 12;
+    /// First gyro turn-on bias.
+    pub const BIAS: usize = 13;
+}
+
+const _: () = {
+    use published as p;
+    assert!(PUBLISHED[p::VE] == VE && PUBLISHED[p::VN] == VN && PUBLISHED[p::PE] == PE);
+    assert!(PUBLISHED[p::PN] == PN && PUBLISHED[p::PU] == PU && PUBLISHED[p::LAT] == LAT);
+    assert!(PUBLISHED[p::ACC] == ACC && PUBLISHED[p::GYR] == GYR && PUBLISHED[p::DT] == DT);
+    assert!(PUBLISHED[p::BIAS] == BIAS);
+};
+
 /// `x` in the published order ([`PUBLISHED`]).
 pub fn published(x: &[f64; N]) -> [f64; N] {
     std::array::from_fn(|k| x[PUBLISHED[k]])
