@@ -132,7 +132,6 @@ struct Predictor {
     p: Mat,
     t_ns: i64,
     tau: f64,
-    sigma2: f64,
 }
 
 /// The coupled bank with its update cadence.
@@ -254,7 +253,10 @@ impl CoupledFilter {
     }
 
     /// The sample's innovation against the selected cell predicted to its time, within
-    /// the gate on both channels (always true before the first update).
+    /// the gate on both channels (always true before the first update). The state is
+    /// predicted sample by sample (second order in `A dt`); the innovation variance
+    /// takes the covariance of the last update: over one period the aid noise
+    /// (0.1 m/s) dominates what the covariance grows by (a few mm/s of `dV` in a turn).
     fn passes_gate(&mut self, s: &AidSample, fs: &FlightStep) -> bool {
         let Some(pred) = &mut self.predictor else {
             return true;
@@ -265,23 +267,22 @@ impl CoupledFilter {
                 attitude_error_ref: self.bank.attitude_error(),
                 ..*fs
             };
-            let a =
-                model::with_drift_decay(&model::linearised_a(self.bank.model(), &fs).0, pred.tau);
-            // Second order is plenty over a period; the gate needs no more.
-            let ad = a * dt;
-            let phi = Mat::identity() + ad + ad * ad * 0.5;
-            let q = model::q_fixed(self.bank.model()) + model::q_drift_unit(pred.tau) * pred.sigma2;
-            pred.x = phi * pred.x;
-            pred.p = phi * pred.p * phi.transpose() + Mat::from_diagonal(&(q * dt));
+            let (a, drive) = model::linearised_a(self.bank.model(), &fs);
+            let a = model::with_drift_decay(&a, pred.tau);
+            let ax = a * pred.x;
+            pred.x += (ax + a * ax * (0.5 * dt)) * dt;
+            // The drive is over the flight step; over this interval in proportion.
+            let share = if fs.dt > 0.0 { dt / fs.dt } else { 0.0 };
+            pred.x[VE] += drive[0] * share;
+            pred.x[VN] += drive[1] * share;
             pred.t_ns = s.nav.t_ns;
         }
         (0..2).all(|c| {
             let (i, h_dt) = ([VE, VN][c], fs.acceleration[c] / SCALE[DT]);
+            let p = &pred.p;
             let nu = s.z[c] - (pred.x[i] + h_dt * pred.x[DT]);
-            let var =
-                pred.p[(i, i)] + 2.0 * h_dt * pred.p[(i, DT)] + h_dt * h_dt * pred.p[(DT, DT)];
-            let s2 = var + s.r[c];
-            s2 > 0.0 && (nu * nu / s2).sqrt() <= self.gate
+            let var = p[(i, i)] + 2.0 * h_dt * p[(i, DT)] + h_dt * h_dt * p[(DT, DT)] + s.r[c];
+            var > 0.0 && nu * nu <= self.gate * self.gate * var
         })
     }
 
@@ -306,13 +307,12 @@ impl CoupledFilter {
         self.output_step = Some(self.flight_between(t_mean, w.last_t, acc));
         // What the next prediction needs starts at this update.
         self.segments.retain(|s| s.t1 > t_mean);
-        let (x, p, tau, sigma2) = self.bank.selected_cell();
+        let (x, p, tau, _) = self.bank.selected_cell();
         self.predictor = Some(Predictor {
             x,
             p,
             t_ns: t_mean,
             tau,
-            sigma2,
         });
         let missing = Innovation {
             nu: f64::NAN,

@@ -142,7 +142,12 @@ impl BagWriter {
             .compression(compression)
             // Single-threaded zstd: the same bytes on every machine whatever its core
             // count (replay is byte-deterministic), and no worker threads on a node.
-            .compression_threads(0);
+            .compression_threads(0)
+            // zstd's fastest positive level, as rosbag2's `zstd_fast` preset: replaying
+            // a flight copies its inputs into the output, and at the default level (3)
+            // compressing them cost more than the estimation (an 8 h strapdown bag:
+            // 6 s of 17); level 1 halves that for files some 10 % larger.
+            .compression_level(1);
         if options.chunk_size.is_some() {
             write_options = write_options.chunk_size(options.chunk_size);
         }
