@@ -466,6 +466,8 @@ fn on_the_strapdown_simulator() {
     println!("strapdown, degradation at 1 h: {}", summarise(&runs));
     for r in &runs {
         assert!(r.ok_before_change >= 0.99, "seed {}: {r:?}", r.seed);
+        let per_hour = r.level_changes as f64 / r.watched_hours();
+        assert!(per_hour <= 2.0, "seed {}: {per_hour} level changes per hour", r.seed);
         let after = r.warn_after_change.unwrap_or(f64::INFINITY);
         assert!(
             after <= 600.0,
@@ -473,4 +475,204 @@ fn on_the_strapdown_simulator() {
             r.seed
         );
     }
+}
+
+/// The excursion law `(p0 + p1 x + p2 x^2) e^(-x)` per forgetting window, `x = h / 2`,
+/// fitted to the excursion counts `counts[i]` above `levels[i]` in `windows` forgetting
+/// windows by Poisson maximum likelihood (the rate is linear in `p`: iteratively
+/// reweighted least squares, weights `1 / lambda`). The counts of nested levels are not
+/// independent; this is the fit `budget::GLR_RATE_LAW` came from.
+fn fit_glr_law(levels: &[f64], counts: &[u64], windows: f64) -> [f64; 3] {
+    use nalgebra::{Matrix3, Vector3};
+    let basis = |h: f64| {
+        let x = h / 2.0;
+        Vector3::new(1.0, x, x * x) * ((-x).exp() * windows)
+    };
+    let mut p = Vector3::new(4.6, -0.48, 0.115);
+    for _ in 0..50 {
+        let (mut m, mut v) = (Matrix3::zeros(), Vector3::zeros());
+        for (&h, &n) in levels.iter().zip(counts) {
+            let b = basis(h);
+            let lambda = b.dot(&p).max(1e-9);
+            m += b * b.transpose() / lambda;
+            v += b * (n as f64 / lambda);
+        }
+        match m.try_inverse() {
+            Some(inv) => p = inv * v,
+            None => break,
+        }
+    }
+    [p.x, p.y, p.z]
+}
+
+/// Healthy 8 h flights on the strapdown simulator with the coupled model (the nominal
+/// model the truth), statistics recorded: `n` flights of each truth, each truth its own
+/// seeds.
+fn coupled_flights(truths: &[GyroModel], n: usize, budget: Option<f64>) -> Vec<HealthRun> {
+    truths
+        .iter()
+        .enumerate()
+        .flat_map(|(i, &g)| {
+            monte_carlo(
+                |seed| {
+                    let mut s = HealthScenario::strapdown(g, 10.0, COUPLED_HOURS, seed);
+                    s.record = true;
+                    if let Some(b) = budget {
+                        s.params.false_alarms_per_hour = b;
+                    }
+                    s
+                },
+                5000 + 100 * i as u64,
+                n,
+            )
+        })
+        .collect()
+}
+
+/// Flight length of the coupled calibration, h.
+const COUPLED_HOURS: f64 = 8.0;
+
+/// The healthy units of the coupled calibration: inside the box, units whose free
+/// inertial errors stay small over 8 h (0.1 deg/h: tilt within a few mrad). A 1 deg/h
+/// unit flown 8 h without heading aiding reaches tilts of 40 mrad and velocity errors
+/// of 300 m/s, beyond any small-error model (see the README); it is flown 2 h.
+const COUPLED_TRUTHS: [GyroModel; 2] = [
+    GyroModel {
+        tau: 3600.0,
+        sigma: 0.1 * DEG_PER_HOUR,
+    },
+    GyroModel {
+        tau: 600.0,
+        sigma: 0.1 * DEG_PER_HOUR,
+    },
+];
+
+/// The coupled model's statistics are joint (one 16-state filter of both channels):
+/// its windowed GLR and edge statistic are the same on both channels, so a raise is
+/// one event per flight-hour of both channels, and the block NIS is each channel's
+/// own. The events per flight hour of each test: GLR and edge counted once (east), the
+/// NIS on both channels per channel-hour.
+fn coupled_events(runs: &[HealthRun]) -> ([u64; 3], f64) {
+    let hours: f64 = runs.iter().map(HealthRun::watched_hours).sum();
+    let mut n = [0u64; 3];
+    for r in runs {
+        n[0] += u64::from(r.alarms[0].mismatch);
+        n[1] += u64::from(r.alarms[0].inconsistent + r.alarms[1].inconsistent);
+        n[2] += u64::from(r.alarms[0].edge);
+    }
+    (n, hours)
+}
+
+/// The coupled model's false-alarm law, on healthy 8 h strapdown flights: the windowed
+/// GLR's excursions at levels 2-14 against `budget::glr_rate` (the law the thresholds
+/// are solved from), each within its counting error; at least 200 channel-hours with
+/// `INS_HEALTH_FULL=1` (13 flights of each truth), fewer in CI.
+#[test]
+#[ignore = "long: coupled calibration flights, run in release"]
+fn calibrate_coupled() {
+    let forgetting = 3600.0;
+    let runs = coupled_flights(&COUPLED_TRUTHS, seeds(7, 1), None);
+    let hours: f64 = runs.iter().map(HealthRun::watched_hours).sum();
+    let w = hours * 3600.0 / forgetting;
+    println!(
+        "coupled GLR: {:.0} channel-hours, {w:.0} forgetting windows of healthy units",
+        2.0 * hours
+    );
+    let (mut counted, mut modelled) = (0u64, 0.0);
+    let mut far = Vec::new();
+    let levels = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0];
+    let mut counts = Vec::new();
+    for h in levels {
+        let count: u64 = runs
+            .iter()
+            .map(|r| {
+                let s: Vec<SeriesPoint> = r
+                    .series
+                    .iter()
+                    .filter(|p| p.t >= ins_health::evaluate::health::SETTLE_S)
+                    .copied()
+                    .collect();
+                excursions(&s, 0, h)
+            })
+            .sum();
+        counts.push(count);
+        let expected = w * budget::glr_rate(h, forgetting) * forgetting / 3600.0;
+        println!("  h {h:5.1}: {count:5} excursions, the law {expected:7.1}");
+        if (count as f64 - expected).abs() > (4.0 * expected.max(1.0).sqrt()).max(0.25 * expected) {
+            far.push(format!("h {h}: {count} excursions against the law's {expected:.1}"));
+        }
+        counted += count;
+        modelled += expected;
+    }
+    println!(
+        "coupled GLR: the law fitted to these counts {:?}",
+        fit_glr_law(&levels, &counts, w)
+    );
+    assert!(far.is_empty(), "{far:?}");
+    println!(
+        "coupled GLR: measured / law {:.3} over {counted} excursions",
+        counted as f64 / modelled
+    );
+}
+
+/// At a deliberate budget of 0.5 per channel-hour the coupled model's mismatch and
+/// block-NIS tests raise within x1.5 of it on healthy 8 h flights; at the default
+/// budget no test raises more than its 99 % Poisson quantile allows; the level OK and
+/// without flicker. At least 200 channel-hours each with `INS_HEALTH_FULL=1`.
+#[test]
+#[ignore = "long: coupled calibration flights, run in release"]
+fn the_budget_holds_on_the_coupled_model() {
+    let n = seeds(7, 1);
+    let budget = 0.5;
+    let runs = coupled_flights(&COUPLED_TRUTHS, n, Some(budget));
+    let (events, hours) = coupled_events(&runs);
+    let rates = [
+        events[0] as f64 / hours,
+        events[1] as f64 / (2.0 * hours),
+        events[2] as f64 / hours,
+    ];
+    println!(
+        "coupled, budget {budget}/h over {:.0} channel-hours: mismatch {:.3}/h ({}), \
+         inconsistent {:.3}/h ({}), edge {:.3}/h ({})",
+        2.0 * hours,
+        rates[0],
+        events[0],
+        rates[1],
+        events[1],
+        rates[2],
+        events[2]
+    );
+    // The counting error of the CI's few hours is larger than x1.5: there, a
+    // regression bound (x2.5) with the goal (x1.5) beside it.
+    let factor = if std::env::var_os("INS_HEALTH_FULL").is_some() { 1.5 } else { 2.5 };
+    for (name, r) in [("mismatch", rates[0]), ("inconsistent", rates[1])] {
+        assert!(
+            r >= budget / factor && r <= budget * factor,
+            "{name}: {r} per channel-hour against a budget of {budget} (goal x1.5)"
+        );
+    }
+    assert!(rates[2] <= budget * factor, "edge: {} per hour", rates[2]);
+
+    let default = ins_health::EstimatorParams::default().false_alarms_per_hour;
+    let runs = coupled_flights(&COUPLED_TRUTHS, n, None);
+    let (events, hours) = coupled_events(&runs);
+    let joint = poisson_quantile_99(default * hours);
+    let per_channel = poisson_quantile_99(default * 2.0 * hours);
+    println!(
+        "coupled, default budget {default}/h over {:.0} channel-hours: mismatch {}, \
+         inconsistent {}, edge {} (99 % quantiles {joint} joint, {per_channel} per channel)",
+        2.0 * hours,
+        events[0],
+        events[1],
+        events[2]
+    );
+    if std::env::var_os("INS_HEALTH_FULL").is_some() {
+        assert!(2.0 * hours >= 200.0, "{:.0} channel-hours", 2.0 * hours);
+    }
+    assert!(events[0] <= joint, "mismatch {} > {joint}", events[0]);
+    assert!(events[1] <= per_channel, "inconsistent {} > {per_channel}", events[1]);
+    assert!(events[2] <= joint, "edge {} > {joint}", events[2]);
+    let s = summarise(&runs);
+    assert!(ok_min_unflagged(&runs) >= 0.99, "coupled default budget: {s}");
+    assert!(s.changes_per_hour_max <= 2.0, "coupled default budget: {s}");
 }

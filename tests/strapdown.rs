@@ -221,3 +221,69 @@ fn a_turn_on_gyro_bias_is_estimated_and_the_filter_stays_consistent() {
     assert!(s.rms_ratio_max <= 1.1, "{label}: RMS tilt {s}");
     assert_flags_within_budget(label, &s);
 }
+
+/// The coupled filter's updates once a `coupled_update_period` (1 s, the aid samples
+/// averaged) against an update at every aid sample (period 0, ten times the cost): the
+/// same figures within a stated tolerance on the same flights (1.5 h): within 3 sigma
+/// within 0.5 points per state, RMS tilt within 1 %, identified q at the end within
+/// 5 %, the same verdicts.
+#[test]
+#[ignore = "long: strapdown Monte Carlo, run in release"]
+fn averaged_updates_match_an_update_per_aid_sample() {
+    let n = seeds(4, 1);
+    let run = |period: f64| {
+        monte_carlo(
+            |seed| {
+                let mut s = StrapdownScenario::reference(1.5, seed);
+                s.params.coupled_update_period = period;
+                s
+            },
+            1,
+            n,
+        )
+    };
+    let (a, b) = (run(1.0), run(0.0));
+    for (x, y) in a.iter().zip(&b) {
+        println!(
+            "seed {}: within 3 sigma {:?} vs {:?}; RMS tilt {:.1} vs {:.1} urad; q {:.3} vs {:.3}; wall {:.1} vs {:.1} s",
+            x.seed,
+            x.within_3sigma,
+            y.within_3sigma,
+            x.rms_tilt_after_1h * 1e6,
+            y.rms_tilt_after_1h * 1e6,
+            x.ratios_end[0],
+            y.ratios_end[0],
+            x.wall_s,
+            y.wall_s
+        );
+        for k in 0..5 {
+            assert!(
+                (x.within_3sigma[k] - y.within_3sigma[k]).abs() <= 0.005,
+                "seed {}: state {k} within 3 sigma {} vs {}",
+                x.seed,
+                x.within_3sigma[k],
+                y.within_3sigma[k]
+            );
+        }
+        assert!(
+            (x.rms_tilt_after_1h / y.rms_tilt_after_1h - 1.0).abs() <= 0.01,
+            "seed {}: RMS tilt {} vs {}",
+            x.seed,
+            x.rms_tilt_after_1h,
+            y.rms_tilt_after_1h
+        );
+        assert!(
+            (x.ratios_end[0] / y.ratios_end[0] - 1.0).abs() <= 0.05,
+            "seed {}: q {} vs {}",
+            x.seed,
+            x.ratios_end[0],
+            y.ratios_end[0]
+        );
+        assert_eq!(
+            (x.mismatch_at.is_some(), x.nis_raises > 0, x.edge_at.is_some()),
+            (y.mismatch_at.is_some(), y.nis_raises > 0, y.edge_at.is_some()),
+            "seed {}: verdicts",
+            x.seed
+        );
+    }
+}

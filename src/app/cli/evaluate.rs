@@ -28,7 +28,10 @@ pub(super) fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode, Box<dyn std::err
             ScenarioName::Matched => Scenario::matched(a.hours, seed),
         };
         if let Some(b) = &base {
+            // The paper's simulator gives velocities only: its scenarios are of the
+            // paper's model whatever the file's default says.
             s.params = crate::params::EstimatorParams {
+                error_model: s.params.error_model,
                 tau_w_nominal: s.params.tau_w_nominal,
                 sigma_w_nominal: s.params.sigma_w_nominal,
                 ..b.clone()
