@@ -564,7 +564,7 @@ fn coupled_events(runs: &[HealthRun]) -> ([u64; 3], f64) {
 }
 
 /// The coupled model's false-alarm law, on healthy 8 h strapdown flights: the windowed
-/// GLR's excursions at levels 2-14 against `budget::glr_rate` (the law the thresholds
+/// GLR's excursions at levels 1-18 against `budget::GLR_RATE_LAW_COUPLED` (the law the thresholds
 /// are solved from), each within its counting error; at least 200 channel-hours with
 /// `INS_HEALTH_FULL=1` (13 flights of each truth), fewer in CI.
 #[test]
@@ -596,7 +596,7 @@ fn calibrate_coupled() {
             })
             .sum();
         counts.push(count);
-        let expected = w * budget::glr_rate(h, forgetting) * forgetting / 3600.0;
+        let expected = w * budget::glr_rate_of(budget::GLR_RATE_LAW_COUPLED, h, forgetting) * forgetting / 3600.0;
         println!("  h {h:5.1}: {count:5} excursions, the law {expected:7.1}");
         if (count as f64 - expected).abs() > (4.0 * expected.max(1.0).sqrt()).max(0.25 * expected) {
             far.push(format!("h {h}: {count} excursions against the law's {expected:.1}"));

@@ -36,7 +36,7 @@ pub mod budget;
 
 use std::collections::VecDeque;
 
-use crate::estimation::params::EstimatorParams;
+use crate::estimation::params::{ErrorModel, EstimatorParams};
 use crate::estimation::surface::EdgeTest;
 use crate::estimation::units::s_to_ns;
 
@@ -143,7 +143,11 @@ impl From<&EstimatorParams> for HealthConfig {
         Self {
             budget,
             glr_threshold: given_or(p.glr_threshold, || {
-                budget::glr_threshold(budget, p.forgetting_time)
+                let law = match p.error_model {
+                    ErrorModel::Paper => budget::GLR_RATE_LAW,
+                    ErrorModel::Coupled => budget::GLR_RATE_LAW_COUPLED,
+                };
+                budget::glr_threshold_of(law, budget, p.forgetting_time)
             }),
             forgetting_ns: s_to_ns(p.forgetting_time),
             nis_block_ns: s_to_ns(p.nis_block_length),

@@ -46,6 +46,10 @@ use statrs::function::gamma::ln_gamma;
 /// measures the rate again.
 pub const GLR_RATE_LAW: [f64; 3] = [4.6, -0.48, 0.115];
 
+/// The same law measured on the coupled model (`tests/health.rs`, `calibrate_coupled`):
+/// healthy 8 h strapdown flights, one joint statistic for both channels.
+pub const GLR_RATE_LAW_COUPLED: [f64; 3] = GLR_RATE_LAW;
+
 /// `int_a^b f` by tanh-sinh quadrature (exact to about 1e-7 relative here, also with
 /// integrable singularities at the ends, which the chi-square(1) densities have).
 /// `f` takes the point and its distances to `a` and to `b` (accurate near the ends).
@@ -176,16 +180,28 @@ pub fn nis_raise_threshold(budget: f64, block_s: f64, k: usize, raise_count: usi
     )
 }
 
-/// The windowed GLR's alarm rate per hour at threshold `h` on the normalised statistic.
+/// The windowed GLR's alarm rate per hour at threshold `h` on the normalised statistic,
+/// the paper's model ([`GLR_RATE_LAW`]).
 pub fn glr_rate(h: f64, forgetting_s: f64) -> f64 {
+    glr_rate_of(GLR_RATE_LAW, h, forgetting_s)
+}
+
+/// The alarm rate per hour of the excursion law `law` (see [`GLR_RATE_LAW`]) at `h`.
+pub fn glr_rate_of(law: [f64; 3], h: f64, forgetting_s: f64) -> f64 {
     let x = 0.5 * h.max(0.0);
-    let [p0, p1, p2] = GLR_RATE_LAW;
+    let [p0, p1, p2] = law;
     3600.0 / forgetting_s * (p0 + x * (p1 + x * p2)) * (-x).exp()
 }
 
-/// The windowed-GLR threshold (normalised statistic) for `budget` alarms per hour.
+/// The windowed-GLR threshold (normalised statistic) for `budget` alarms per hour, the
+/// paper's model.
 pub fn glr_threshold(budget: f64, forgetting_s: f64) -> f64 {
-    solve_decreasing(|h| glr_rate(h, forgetting_s), budget, 0.0, 400.0)
+    glr_threshold_of(GLR_RATE_LAW, budget, forgetting_s)
+}
+
+/// The threshold of the excursion law `law` for `budget` alarms per hour.
+pub fn glr_threshold_of(law: [f64; 3], budget: f64, forgetting_s: f64) -> f64 {
+    solve_decreasing(|h| glr_rate_of(law, h, forgetting_s), budget, 0.0, 400.0)
 }
 
 /// The bound on the edge flag's raises per hour at threshold `c` on the normalised
