@@ -467,7 +467,11 @@ fn on_the_strapdown_simulator() {
     for r in &runs {
         assert!(r.ok_before_change >= 0.99, "seed {}: {r:?}", r.seed);
         let per_hour = r.level_changes as f64 / r.watched_hours();
-        assert!(per_hour <= 2.0, "seed {}: {per_hour} level changes per hour", r.seed);
+        assert!(
+            per_hour <= 2.0,
+            "seed {}: {per_hour} level changes per hour",
+            r.seed
+        );
         let after = r.warn_after_change.unwrap_or(f64::INFINITY);
         assert!(
             after <= 600.0,
@@ -580,7 +584,9 @@ fn calibrate_coupled() {
     );
     let (mut counted, mut modelled) = (0u64, 0.0);
     let mut far = Vec::new();
-    let levels = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0];
+    let levels = [
+        1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 10.0, 12.0, 14.0, 16.0, 18.0,
+    ];
     let mut counts = Vec::new();
     for h in levels {
         let count: u64 = runs
@@ -596,10 +602,14 @@ fn calibrate_coupled() {
             })
             .sum();
         counts.push(count);
-        let expected = w * budget::glr_rate_of(budget::GLR_RATE_LAW_COUPLED, h, forgetting) * forgetting / 3600.0;
+        let expected =
+            w * budget::glr_rate_of(budget::GLR_RATE_LAW_COUPLED, h, forgetting) * forgetting
+                / 3600.0;
         println!("  h {h:5.1}: {count:5} excursions, the law {expected:7.1}");
         if (count as f64 - expected).abs() > (4.0 * expected.max(1.0).sqrt()).max(0.25 * expected) {
-            far.push(format!("h {h}: {count} excursions against the law's {expected:.1}"));
+            far.push(format!(
+                "h {h}: {count} excursions against the law's {expected:.1}"
+            ));
         }
         counted += count;
         modelled += expected;
@@ -644,7 +654,11 @@ fn the_budget_holds_on_the_coupled_model() {
     );
     // The counting error of the CI's few hours is larger than x1.5: there, a
     // regression bound (x2.5) with the goal (x1.5) beside it.
-    let factor = if std::env::var_os("INS_HEALTH_FULL").is_some() { 1.5 } else { 2.5 };
+    let factor = if std::env::var_os("INS_HEALTH_FULL").is_some() {
+        1.5
+    } else {
+        2.5
+    };
     for (name, r) in [("mismatch", rates[0]), ("inconsistent", rates[1])] {
         assert!(
             r >= budget / factor && r <= budget * factor,
@@ -670,9 +684,16 @@ fn the_budget_holds_on_the_coupled_model() {
         assert!(2.0 * hours >= 200.0, "{:.0} channel-hours", 2.0 * hours);
     }
     assert!(events[0] <= joint, "mismatch {} > {joint}", events[0]);
-    assert!(events[1] <= per_channel, "inconsistent {} > {per_channel}", events[1]);
+    assert!(
+        events[1] <= per_channel,
+        "inconsistent {} > {per_channel}",
+        events[1]
+    );
     assert!(events[2] <= joint, "edge {} > {joint}", events[2]);
     let s = summarise(&runs);
-    assert!(ok_min_unflagged(&runs) >= 0.99, "coupled default budget: {s}");
+    assert!(
+        ok_min_unflagged(&runs) >= 0.99,
+        "coupled default budget: {s}"
+    );
     assert!(s.changes_per_hour_max <= 2.0, "coupled default budget: {s}");
 }

@@ -280,8 +280,16 @@ fn averaged_updates_match_an_update_per_aid_sample() {
             y.ratios_end[0]
         );
         assert_eq!(
-            (x.mismatch_at.is_some(), x.nis_raises > 0, x.edge_at.is_some()),
-            (y.mismatch_at.is_some(), y.nis_raises > 0, y.edge_at.is_some()),
+            (
+                x.mismatch_at.is_some(),
+                x.nis_raises > 0,
+                x.edge_at.is_some()
+            ),
+            (
+                y.mismatch_at.is_some(),
+                y.nis_raises > 0,
+                y.edge_at.is_some()
+            ),
             "seed {}: verdicts",
             x.seed
         );
