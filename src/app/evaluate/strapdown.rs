@@ -105,6 +105,8 @@ pub struct StrapdownRun {
     /// Fraction of truth samples with the error within 3 sigma: dV_E, dV_N, phi_E,
     /// phi_N, phi_U.
     pub within_3sigma: [f64; 5],
+    /// The same of the clairvoyant coupled filter.
+    pub within_3sigma_clairvoyant: [f64; 5],
     /// RMS tilt error (phi_E, phi_N) after 1 h, rad: the estimator.
     pub rms_tilt_after_1h: f64,
     /// The same of the clairvoyant coupled filter, rad.
@@ -187,7 +189,7 @@ pub fn run(s: &StrapdownScenario) -> StrapdownRun {
         latency: [f64::NAN, f64::NAN, s.sim.gnss.latency_s],
         ..StrapdownRun::default()
     };
-    let (mut inside, mut n) = ([0u64; 5], 0u64);
+    let (mut inside, mut inside_clair, mut n) = ([0u64; 5], [0u64; 5], 0u64);
     let (mut sq, mut sq_clair, mut n_tilt) = (0.0, 0.0, 0u64);
     let mut levels = Levels::default();
     let mut last: Option<Box<Update>> = None;
@@ -211,6 +213,7 @@ pub fn run(s: &StrapdownScenario) -> StrapdownRun {
             };
             for (k, i) in [VE, VN, PE, PN, PU].into_iter().enumerate() {
                 inside[k] += u64::from((e.state[i] - truth[k]).abs() <= 3.0 * e.sigma[i]);
+                inside_clair[k] += u64::from((ce.state[i] - truth[k]).abs() <= 3.0 * ce.sigma[i]);
             }
             n += 1;
             if ts >= 3600.0 {
@@ -269,6 +272,7 @@ pub fn run(s: &StrapdownScenario) -> StrapdownRun {
         out.aid_gated = a.outlier as f64 / (a.accepted + a.outlier).max(1) as f64;
     }
     out.within_3sigma = inside.map(|i| i as f64 / n.max(1) as f64);
+    out.within_3sigma_clairvoyant = inside_clair.map(|i| i as f64 / n.max(1) as f64);
     out.rms_tilt_after_1h = (sq / n_tilt.max(1) as f64).sqrt();
     out.rms_tilt_clairvoyant_after_1h = (sq_clair / n_tilt.max(1) as f64).sqrt();
     out.level_time = levels.fractions();
@@ -299,6 +303,11 @@ pub struct StrapdownSummary {
     /// The smallest fraction within 3 sigma over the runs: dV_E, dV_N, phi_E, phi_N,
     /// phi_U.
     pub within_3sigma_min: [f64; 5],
+    /// The share of the truth samples outside 3 sigma over all runs (same order).
+    pub outside_3sigma_pooled: [f64; 5],
+    /// The clairvoyant coupled filter's: the smallest fraction within 3 sigma over the
+    /// runs, and the share outside pooled over them.
+    pub clairvoyant_3sigma: ([f64; 5], [f64; 5]),
     /// The largest RMS tilt error after 1 h over the clairvoyant's, over the runs.
     pub rms_ratio_max: f64,
     /// The RMS tilt error after 1 h over all runs, rad: estimator, clairvoyant.
@@ -333,6 +342,19 @@ fn min(v: impl Iterator<Item = f64>) -> f64 {
     v.fold(f64::INFINITY, f64::min)
 }
 
+/// The share outside 3 sigma over all runs' truth samples (after [`SETTLE_S`]), per
+/// state: each run weighted by its samples.
+fn pooled_outside(runs: &[StrapdownRun], within: fn(&StrapdownRun) -> [f64; 5]) -> [f64; 5] {
+    let weight = |r: &StrapdownRun| (r.duration - SETTLE_S).max(0.0);
+    let total: f64 = runs.iter().map(weight).sum();
+    std::array::from_fn(|k| {
+        runs.iter()
+            .map(|r| (1.0 - within(r)[k]) * weight(r))
+            .sum::<f64>()
+            / total.max(f64::MIN_POSITIVE)
+    })
+}
+
 /// Aggregates runs.
 pub fn summarise(runs: &[StrapdownRun]) -> StrapdownSummary {
     let hours: f64 = runs.iter().map(|r| r.duration / 3600.0).sum();
@@ -351,6 +373,11 @@ pub fn summarise(runs: &[StrapdownRun]) -> StrapdownSummary {
         runs: runs.len(),
         hours,
         within_3sigma_min: std::array::from_fn(|k| min(runs.iter().map(|r| r.within_3sigma[k]))),
+        outside_3sigma_pooled: pooled_outside(runs, |r| r.within_3sigma),
+        clairvoyant_3sigma: (
+            std::array::from_fn(|k| min(runs.iter().map(|r| r.within_3sigma_clairvoyant[k]))),
+            pooled_outside(runs, |r| r.within_3sigma_clairvoyant),
+        ),
         rms_ratio_max: max(runs
             .iter()
             .map(|r| r.rms_tilt_after_1h / r.rms_tilt_clairvoyant_after_1h)),
@@ -410,6 +437,27 @@ impl std::fmt::Display for StrapdownSummary {
             pct(w[2]),
             pct(w[3]),
             pct(w[4])
+        )?;
+        let (cw, cp) = self.clairvoyant_3sigma;
+        let o = self.outside_3sigma_pooled;
+        writeln!(
+            f,
+            "  outside 3 sigma pooled: {:.2} / {:.2} / {:.2} / {:.2} / {:.2} %; the clairvoyant's within (worst run) {:.2} / {:.2} / {:.2} / {:.2} / {:.2} %, outside pooled {:.2} / {:.2} / {:.2} / {:.2} / {:.2} %",
+            pct(o[0]),
+            pct(o[1]),
+            pct(o[2]),
+            pct(o[3]),
+            pct(o[4]),
+            pct(cw[0]),
+            pct(cw[1]),
+            pct(cw[2]),
+            pct(cw[3]),
+            pct(cw[4]),
+            pct(cp[0]),
+            pct(cp[1]),
+            pct(cp[2]),
+            pct(cp[3]),
+            pct(cp[4])
         )?;
         writeln!(
             f,
