@@ -261,6 +261,14 @@ impl CoupledBank {
         Vector3::from_fn(|k, _| self.cells.x(self.best_f, PE + k) / SCALE[PE + k])
     }
 
+    /// The selected cell's velocity error `dV_E, dV_N` (ENU, m/s, up 0) and latitude
+    /// error (rad): where the next step evaluates `A`
+    /// ([`super::kinematics::FlightStep::linearisation_point`]).
+    pub fn velocity_latitude_error(&self) -> (Vector3<f64>, f64) {
+        let x = |i: usize| self.cells.x(self.best_f, i) / SCALE[i];
+        (Vector3::new(x(VE), x(VN), 0.0), x(LAT))
+    }
+
     /// Mixture weights: `w_c ~ exp(L_f,c - max L_f)`, small ones dropped; pairs
     /// `(cell, weight)` summing to 1.
     pub fn weights(&self) -> Vec<(usize, f64)> {

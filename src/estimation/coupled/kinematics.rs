@@ -17,6 +17,19 @@
 //!   else the parameters (a rig at a fixed site).
 //!
 //! The latency row uses the horizontal acceleration of the step (`dV/dt`).
+//!
+//! An unaided INS on a 1 deg/h unit is off by 30-100 m/s in velocity and up to
+//! 20 mrad in latitude within 2 h, so the INS's own state is not where `A` should be
+//! evaluated ([`FlightStep::linearisation_point`]): the track of the INS velocity is
+//! then 10-30 degrees off the aircraft's heading, and the kinematic terms (transport
+//! rate, `tan L`) linearised at the INS state miss products of errors such as
+//! `dw_en(dV) x dV` (0.2 mg at 100 m/s east at 55 deg N: an east tilt of 0.2 mrad).
+//! The bank's estimates of the errors correct both: the flight attitude is that of the
+//! estimated true velocity `V_INS - dV`, and the velocity and latitude of `A` are
+//! those of the midpoint `V_INS - dV / 2`, `L_INS - dL / 2` between the INS and the
+//! estimated truth, where the difference of the kinematic terms is exact to the second
+//! order (the midpoint rule). The specific force stays the INS's own (`C_INS f_b`, what
+//! the large-angle terms of [`super::model::add_large_angle_terms`] are written in).
 
 use nalgebra::{Matrix3, Vector3};
 
@@ -56,6 +69,38 @@ pub struct FlightStep {
     /// linearised ([`super::model::add_large_angle_terms`]): the bank's estimate when
     /// the estimator drives it, zero (the small-angle model) from [`Kinematics::step`].
     pub attitude_error_ref: Vector3<f64>,
+    /// The velocity error `dV = V_INS - V_true` (ENU, m/s; the up component unused)
+    /// that places [`FlightStep::linearisation_point`]: the bank's estimate when the
+    /// estimator drives it, zero (the INS state) from [`Kinematics::step`].
+    pub velocity_error_ref: Vector3<f64>,
+    /// The latitude error `dL = L_INS - L_true` (rad) of the same point.
+    pub latitude_error_ref: f64,
+}
+
+impl FlightStep {
+    /// The flight state `A` is built at: the velocity and latitude of the midpoint
+    /// between the INS and the estimated true state (`V_INS - dV_ref / 2`,
+    /// `L_INS - dL_ref / 2`, where the kinematic terms of the error model are exact to
+    /// the second order in the errors) and, without an IMU attitude, the flight
+    /// attitude of the estimated true velocity `V_INS - dV_ref` (the INS's own
+    /// attitude when the IMU gives it; the step's when that track is too slow). The
+    /// specific force and the height are the step's. With zero references it is
+    /// [`FlightStep::flight`] unchanged.
+    pub fn linearisation_point(&self) -> Flight {
+        let mut fl = self.flight;
+        if self.velocity_error_ref == Vector3::zeros() && self.latitude_error_ref == 0.0 {
+            return fl;
+        }
+        let dv = Vector3::new(self.velocity_error_ref.x, self.velocity_error_ref.y, 0.0);
+        if !self.from_imu
+            && let Some(c) = flight_attitude(&(fl.velocity - dv), &fl.specific_force)
+        {
+            fl.attitude = c;
+        }
+        fl.velocity -= dv * 0.5;
+        fl.latitude -= 0.5 * self.latitude_error_ref;
+        fl
+    }
 }
 
 /// Turns consecutive paired INS samples into flight steps.
@@ -130,6 +175,8 @@ impl Kinematics {
             acceleration,
             from_imu,
             attitude_error_ref: Vector3::zeros(),
+            velocity_error_ref: Vector3::zeros(),
+            latitude_error_ref: 0.0,
         }
     }
 

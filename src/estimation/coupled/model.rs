@@ -40,9 +40,16 @@
 //! `t - d0` by `a (d - d0)` to first order.
 //!
 //! Neglected (stated, not forgotten): the height error (aided), the gravity error of the
-//! latitude error, the variation of the radii with latitude, products of errors except
-//! one. That one is the second order of the specific-force coupling: `f x phi` is the
-//! first order of `(I - R(phi)) f`, `R(phi) = C_true C_INS^T = exp([phi x])`, and without
+//! latitude error, the variation of the radii with latitude (3e-7 /s per unit of `dL` at
+//! 200 m/s north), products of errors except two kinds. The products in the kinematic
+//! terms (transport rate, Earth rate, `tan L`, e.g. `dw_en(dV) x dV`, 0.2 mg at 100 m/s
+//! of east velocity error at 55 deg N) are exact to the second order because `A` is
+//! evaluated at the midpoint between the INS and the estimated true state
+//! ([`super::kinematics::FlightStep::linearisation_point`]). The other is the second
+//! order of the specific-force coupling, in the specific force as the INS resolves it,
+//! `f = C_INS f_b` (what the estimator has, from the INS velocity or its IMU):
+//! `f x phi` is the first order of `(C_INS - C_true) f_b = (I - R(phi)) f`,
+//! `R(phi) = C_true C_INS^T = exp([phi x])`, and without
 //! heading aiding the azimuth error of a 1 deg/h unit reaches 3 degrees in 2 h, where
 //! `1/2 phi x (phi x f)` is `|phi_U| |phi_h| g / 2` (0.1 mg at 50 mrad and 5 mrad) and
 //! more in turns: the accelerometer's whole error budget. It is linearised at the
@@ -344,7 +351,9 @@ pub fn a_matrix(m: &CoupledModel, fl: &Flight) -> Mat {
 }
 
 /// The second-order specific-force terms at a large attitude error, linearised at
-/// `phi_ref` (ENU, rad): with `M = 1/2 (phi_ref f^T + (phi_ref . f) I - 2 f phi_ref^T)`,
+/// `phi_ref` (ENU, rad), `f` the specific force as the INS resolves it (`C_INS f_b`;
+/// in the true one, `C_true f_b`, the second order has the other sign): with
+/// `M = 1/2 (phi_ref f^T + (phi_ref . f) I - 2 f phi_ref^T)`,
 ///
 /// ```text
 /// (I - R(phi)) f = f x phi - 1/2 phi x (phi x f) + O(phi^3)
@@ -370,11 +379,13 @@ pub fn add_large_angle_terms(a: &mut Mat, f: &Vector3<f64>, phi_ref: &Vector3<f6
     [u.x, u.y]
 }
 
-/// `A` of a flight step (internal units) with the large-angle terms at the step's
-/// `attitude_error_ref`, and their drive of `dV_E`, `dV_N` over the whole step (m/s,
-/// the drive held over it).
+/// `A` of a flight step (internal units) at its linearisation point
+/// ([`super::kinematics::FlightStep::linearisation_point`]: the kinematic terms at the
+/// midpoint between the INS and the estimated true state) with the large-angle terms
+/// at the step's `attitude_error_ref`, and their drive of `dV_E`, `dV_N` over the whole
+/// step (m/s, the drive held over it).
 pub fn linearised_a(m: &CoupledModel, fs: &super::kinematics::FlightStep) -> (Mat, [f64; 2]) {
-    let mut a = a_matrix(m, &fs.flight);
+    let mut a = a_matrix(m, &fs.linearisation_point());
     let u = add_large_angle_terms(&mut a, &fs.flight.specific_force, &fs.attitude_error_ref);
     (a, [u[0] * fs.dt * SCALE[VE], u[1] * fs.dt * SCALE[VN]])
 }

@@ -188,6 +188,41 @@ fn flight_attitude_follows_a_coordinated_turn() {
     assert!(fb.y.abs() < 1e-9 * fb.norm(), "{fb}");
 }
 
+/// `A` is evaluated at the midpoint between the INS and the estimated true state, the
+/// flight attitude along the estimated true track; with no error estimate it is the
+/// step's flight state, bit for bit.
+#[test]
+fn linearisation_point_is_the_midpoint_and_the_true_track() {
+    use super::kinematics::FlightStep;
+    let fl = turning();
+    let mut fs = FlightStep {
+        dt: 0.1,
+        flight: fl,
+        acceleration: [0.0; 2],
+        from_imu: false,
+        attitude_error_ref: Vector3::new(1e-3, 0.0, 0.03),
+        velocity_error_ref: Vector3::zeros(),
+        latitude_error_ref: 0.0,
+    };
+    assert_eq!(fs.linearisation_point(), fl);
+    // The INS 60 m/s too fast east, 20 m/s too slow north, 10 mrad too far north.
+    fs.velocity_error_ref = Vector3::new(60.0, -20.0, 0.0);
+    fs.latitude_error_ref = 0.01;
+    let p = fs.linearisation_point();
+    assert_eq!(p.velocity, fl.velocity - Vector3::new(30.0, -10.0, 0.0));
+    assert_eq!(p.latitude, fl.latitude - 0.005);
+    assert_eq!((p.specific_force, p.height), (fl.specific_force, fl.height));
+    let true_v = fl.velocity - fs.velocity_error_ref;
+    let c = super::kinematics::flight_attitude(&true_v, &fl.specific_force).unwrap();
+    assert_eq!(p.attitude, c);
+    // Its body x axis is along the true track, not the INS's.
+    let x = p.attitude.column(0);
+    assert!((x.x.atan2(x.y) - true_v.x.atan2(true_v.y)).abs() < 1e-12);
+    // With the IMU's attitude, the attitude stays.
+    fs.from_imu = true;
+    assert_eq!(fs.linearisation_point().attitude, fl.attitude);
+}
+
 /// The truth of the strapdown simulator in the coupled state's terms (ENU, SI).
 struct Truth {
     dv: [f64; 2],
@@ -319,6 +354,8 @@ fn a_long_gap_is_composed_of_short_steps() {
         acceleration: [0.0; 2],
         from_imu: false,
         attitude_error_ref: nalgebra::Vector3::zeros(),
+        velocity_error_ref: nalgebra::Vector3::zeros(),
+        latitude_error_ref: 0.0,
     };
     let mut long = CoupledBank::new(cfg.clone());
     let mut short = CoupledBank::new(cfg);
@@ -476,6 +513,9 @@ fn blocked_bank_equals_the_scalar_cells() {
         from_imu: false,
         // A unit 3 degrees off in azimuth: the large-angle terms and their drive on.
         attitude_error_ref: nalgebra::Vector3::new(0.004, -0.003, 0.05),
+        // ... and 60 m/s and 10 mrad off in velocity and latitude.
+        velocity_error_ref: nalgebra::Vector3::new(60.0, -25.0, 0.0),
+        latitude_error_ref: 0.01,
     };
     for (k, dt) in [0.1, 3.7, 0.1, 0.0, 60.0, 0.1, 0.25, 3600.0, 0.1, 0.1]
         .into_iter()

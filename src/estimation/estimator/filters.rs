@@ -129,7 +129,8 @@ impl Filters {
                     position: pair.position,
                 });
                 fs.attitude_error_ref = c.bank.attitude_error();
-                c.attitude = fs.flight.attitude;
+                (fs.velocity_error_ref, fs.latitude_error_ref) = c.bank.velocity_latitude_error();
+                c.attitude = fs.linearisation_point().attitude;
                 c.attitude_from_imu = fs.from_imu;
                 c.position_from_ins = pair.position.is_some();
                 let missing = Innovation {
