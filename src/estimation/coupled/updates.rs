@@ -263,8 +263,11 @@ impl CoupledFilter {
         };
         let dt = ns_to_s(s.nav.t_ns - pred.t_ns);
         if dt > 0.0 {
+            let (velocity_error_ref, latitude_error_ref) = self.bank.velocity_latitude_error();
             let fs = FlightStep {
                 attitude_error_ref: self.bank.attitude_error(),
+                velocity_error_ref,
+                latitude_error_ref,
                 ..*fs
             };
             let (a, drive) = model::linearised_a(self.bank.model(), &fs);
@@ -360,6 +363,8 @@ impl CoupledFilter {
             acceleration: [0.0; 2],
             from_imu: false,
             attitude_error_ref: Vector3::zeros(),
+            velocity_error_ref: Vector3::zeros(),
+            latitude_error_ref: 0.0,
         });
         let dt = ns_to_s(t1 - t0).max(0.0);
         let flight = if total > 0.0 {
@@ -374,12 +379,15 @@ impl CoupledFilter {
             from_imu = last.from_imu;
             last.flight
         };
+        let (velocity_error_ref, latitude_error_ref) = self.bank.velocity_latitude_error();
         FlightStep {
             dt,
             flight,
             acceleration: acc,
             from_imu,
             attitude_error_ref: self.bank.attitude_error(),
+            velocity_error_ref,
+            latitude_error_ref,
         }
     }
 
