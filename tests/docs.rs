@@ -1,5 +1,6 @@
-//! The README stays true to the code: its parameter table is the code's, and the
-//! shipped parameters file holds the defaults.
+//! The documents stay true to the code: the parameter table is the code's, the
+//! shipped parameters file holds the defaults, and `.ci/run` runs the README's main
+//! command as written.
 
 use std::path::Path;
 
@@ -11,21 +12,21 @@ fn read(rel: &str) -> String {
 }
 
 #[test]
-fn readme_parameter_table_equals_the_code() {
-    let readme = read("README.md");
+fn parameter_table_equals_the_code() {
+    let readme = read("docs/parameters.md");
     let (begin, end) = ("<!-- params:begin -->\n", "<!-- params:end -->");
     let start = readme
         .find(begin)
-        .expect("README has the params:begin marker")
+        .expect("docs/parameters.md has the params:begin marker")
         + begin.len();
     let stop = readme[start..]
         .find(end)
-        .expect("README has the params:end marker")
+        .expect("docs/parameters.md has the params:end marker")
         + start;
     assert_eq!(
         &readme[start..stop],
         parameter_markdown(),
-        "README parameter table is stale: replace it with `cargo run -- params --markdown`"
+        "docs/parameters.md is stale: replace its table with `cargo run -- params --markdown`"
     );
 }
 
@@ -36,11 +37,31 @@ fn shipped_config_is_the_defaults() {
     assert_eq!(p, Params::default());
 }
 
+/// The README's two commands: the main job (the first `cargo run` line of its first
+/// `sh` block) and `bash .ci/run`; `.ci/run` runs every command of the main job's line.
 #[test]
-fn readme_shows_the_two_commands() {
+fn readme_shows_the_two_commands_and_ci_runs_the_main_one() {
     let readme = read("README.md");
+    let block = readme
+        .split("```sh\n")
+        .nth(1)
+        .and_then(|b| b.split("```").next())
+        .expect("README has a sh block");
+    let main = block
+        .lines()
+        .find(|l| l.starts_with("cargo run --release -- "))
+        .expect("the main job is a cargo run line");
+    assert!(block.lines().any(|l| l == "bash .ci/run"), "{block}");
     assert!(
-        readme.contains("cargo run --release -- evaluate --scenario paper --hours 8 --runs 10")
+        main.contains("replay bags/strapdown_20min"),
+        "the main job replays the shipped strapdown flight: {main}"
     );
-    assert!(readme.contains("bash .ci/run"));
+    let ci = read(".ci/run");
+    for cmd in main.split(" && ") {
+        let args = cmd
+            .strip_prefix("cargo run --release -- ")
+            .unwrap_or_else(|| panic!("not a cargo run: {cmd}"));
+        let want = format!("cargo run --release --locked -- {args}");
+        assert!(ci.contains(&want), ".ci/run does not run `{want}`");
+    }
 }

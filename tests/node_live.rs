@@ -110,24 +110,56 @@ fn dds_live_equals_replay() -> Result<(), Box<dyn std::error::Error>> {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(600.0);
+    let out = std::env::var_os("INS_HEALTH_LIVE_OUT").map(PathBuf::from);
+    live_equals_replay(
+        "bags/paper_mismatch_1h",
+        "config/paper_mismatch.yaml",
+        &["/ins/velocity", "/aid/velocity"],
+        seconds,
+        out,
+    )
+}
+
+/// The default (coupled) model live: `bags/strapdown_20min` with its IMU and INS
+/// position on four topics into the node with `config/strapdown.yaml`, the whole
+/// flight; the states equal replay's as for the paper model.
+#[test]
+#[ignore = "needs root: creates a network namespace and runs DDS inside it"]
+fn dds_live_equals_replay_coupled() -> Result<(), Box<dyn std::error::Error>> {
+    if !is_root() {
+        eprintln!("SKIPPED live_equals_replay_coupled: not root (it needs `ip netns add`)");
+        return Ok(());
+    }
+    live_equals_replay(
+        "bags/strapdown_20min",
+        "config/strapdown.yaml",
+        &["/ins/velocity", "/aid/velocity", "/ins/imu", "/ins/fix"],
+        1200.0,
+        None,
+    )
+}
+
+/// Plays the first `seconds` of `bag` (repository-relative) into the node with
+/// `params` while recording `inputs` and the outputs, and compares the recorded
+/// states with replay's.
+fn live_equals_replay(
+    bag: &str,
+    params: &str,
+    inputs: &[&str],
+    seconds: f64,
+    out: Option<PathBuf>,
+) -> Result<(), Box<dyn std::error::Error>> {
     let ns = Netns::new(&format!("insh-live-{}", std::process::id()))?;
     let domain = 150 + u16::try_from(std::process::id() % 80)?;
-    let bag = root().join("bags/paper_mismatch_1h");
-    let params_file = root().join("config/paper_mismatch.yaml");
+    let bag = root().join(bag);
+    let params_file = root().join(params);
     let tmp = std::env::temp_dir().join(format!("insh-live-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     std::fs::create_dir_all(&tmp)?;
-    let out = match std::env::var_os("INS_HEALTH_LIVE_OUT") {
-        Some(d) => PathBuf::from(d),
-        None => tmp.join("recorded"),
-    };
+    let out = out.unwrap_or_else(|| tmp.join("recorded"));
 
-    let topics = [
-        "/ins/velocity",
-        "/aid/velocity",
-        "/ins_health/state",
-        "/diagnostics",
-    ];
+    let mut topics = inputs.to_vec();
+    topics.extend(["/ins_health/state", "/diagnostics"]);
     let mut rec = ns.record(domain, &out, &topics)?;
     let mut node = ns.node(domain, Some(&params_file))?;
     std::thread::sleep(Duration::from_secs(3));
@@ -150,7 +182,7 @@ fn dds_live_equals_replay() -> Result<(), Box<dyn std::error::Error>> {
     let inputs = reader
         .messages()
         .iter()
-        .filter(|m| m.topic.ends_with("/velocity"))
+        .filter(|m| inputs.contains(&&*m.topic))
         .count();
     eprintln!(
         "played {seconds} s: {} states live, {} in replay; {inputs} inputs recorded",

@@ -60,32 +60,93 @@ fn assert_flags_within_budget(label: &str, s: &StrapdownSummary) {
     assert!(s.edge_runs <= allowed, "{label}: edge {s}");
 }
 
+/// Consistency against what a consistent filter can show. A Gaussian error is outside
+/// 3 sigma 0.27 % of the time; over one 2 h flight the share scatters widely, because
+/// the errors are correlated over the legs and a few excursions of a few hundred
+/// seconds make it: a filter given a truth drawn from its own linear model
+/// (`examples/lin_probe.rs`, `SYN=1`, exactly consistent) has 10 % of its flights below
+/// 99 % in azimuth and 7-8 % in each tilt. So "within 3 sigma >= 99 % in every run"
+/// ([`PER_RUN_GOAL`]) is a goal no filter meets on 10 flights; what is asserted is
+///
+/// - the estimator against the clairvoyant coupled filter (the same model with the
+///   true drift model, the best a filter of this model can be) on the same flights:
+///   per run within [`CLAIRVOYANT_MARGIN`] of its worst run, pooled outside 3 sigma
+///   within 1.25 x its pooled share + 0.1 point;
+/// - regression bounds: every run within 3 sigma >= [`PER_RUN_BOUND`] of the time, and
+///   the pooled share outside <= [`POOLED_BOUND`] (the Gaussian 0.27 %, times the
+///   scatter of 10 flights with excursions).
+const PER_RUN_GOAL: f64 = 0.99;
+const PER_RUN_BOUND: f64 = 0.96;
+const CLAIRVOYANT_MARGIN: f64 = 0.01;
+const POOLED_BOUND: f64 = 0.015;
+
 /// A healthy unit read as one: OK (in every flight without a flag; a flight with a
 /// budgeted false alarm is WARN after it, the mismatch being latched), no flicker,
-/// consistent, few gated samples. The flags are counted over all the cases of a test
-/// ([`assert_flags_within_budget`]).
-fn assert_healthy(label: &str, runs: &[StrapdownRun], s: &StrapdownSummary) {
+/// consistent as above, few gated samples. The flags are counted over all the cases of
+/// a test ([`assert_flags_within_budget`]). Failures are collected, so that every case
+/// of a test prints its figures before the test fails.
+fn check_healthy(label: &str, runs: &[StrapdownRun], s: &StrapdownSummary, f: &mut Vec<String>) {
     let ok = runs
         .iter()
         .filter(|r| r.mismatch_at.is_none() && r.nis_raises == 0 && r.edge_at.is_none())
         .map(|r| r.level_time[0])
         .fold(1.0, f64::min);
-    assert!(
-        ok >= 0.99,
-        "{label}: OK {ok:.4} in a flight without a flag; {s}"
+    let mut check = |cond: bool, what: String| {
+        if !cond {
+            f.push(format!("{label}: {what}"));
+        }
+    };
+    check(ok >= 0.99, format!("OK {ok:.4} in a flight without a flag"));
+    check(
+        s.changes_per_hour_max <= 2.0,
+        format!("flicker {:.2}/h", s.changes_per_hour_max),
     );
-    assert!(s.changes_per_hour_max <= 2.0, "{label}: flicker {s}");
+    let (cv_within, cv_pooled) = s.clairvoyant_3sigma;
     for (k, name) in ["dV_E", "dV_N", "tilt E", "tilt N", "azimuth"]
         .iter()
         .enumerate()
     {
-        assert!(
-            s.within_3sigma_min[k] >= 0.99,
-            "{label}: {name} within 3 sigma {}",
-            s.within_3sigma_min[k]
+        let (w, p) = (s.within_3sigma_min[k], s.outside_3sigma_pooled[k]);
+        if w < PER_RUN_GOAL {
+            println!(
+                "  {name}: worst run within 3 sigma {:.2} % (goal {:.0} %, bound {:.0} %)",
+                100.0 * w,
+                100.0 * PER_RUN_GOAL,
+                100.0 * PER_RUN_BOUND
+            );
+        }
+        check(
+            w >= PER_RUN_BOUND,
+            format!("{name} within 3 sigma {w:.4} in the worst run (bound {PER_RUN_BOUND})"),
+        );
+        check(
+            w >= cv_within[k] - CLAIRVOYANT_MARGIN,
+            format!(
+                "{name} within 3 sigma {w:.4}, the clairvoyant {:.4}",
+                cv_within[k]
+            ),
+        );
+        check(
+            p <= POOLED_BOUND,
+            format!("{name} outside 3 sigma pooled {p:.4} (bound {POOLED_BOUND})"),
+        );
+        check(
+            p <= 1.25 * cv_pooled[k] + 0.001,
+            format!(
+                "{name} outside 3 sigma pooled {p:.4}, the clairvoyant {:.4}",
+                cv_pooled[k]
+            ),
         );
     }
-    assert!(s.aid_gated_max < 0.005, "{label}: gated {s}");
+    check(
+        s.aid_gated_max < 0.005,
+        format!("gated {:.4}", s.aid_gated_max),
+    );
+}
+
+/// Fails with every collected failure.
+fn assert_none(failures: &[String]) {
+    assert!(failures.is_empty(), "\n{}", failures.join("\n"));
 }
 
 /// Nominal = truth, 1 deg/h / 3600 s and 0.01 deg/h / 360 s: OK, consistent, flags only
@@ -96,6 +157,7 @@ fn assert_healthy(label: &str, runs: &[StrapdownRun], s: &StrapdownSummary) {
 fn a_healthy_unit_reads_ok_and_matches_the_clairvoyant_filter() {
     let n = seeds(10, 3);
     let mut all = Vec::new();
+    let mut failures = Vec::new();
     for g in [gyro(1.0, 3600.0), gyro(0.01, 360.0)] {
         let label = format!(
             "nominal = truth, {} deg/h, {} s",
@@ -107,20 +169,24 @@ fn a_healthy_unit_reads_ok_and_matches_the_clairvoyant_filter() {
             s.set_truth(g);
             s
         });
-        assert_healthy(&label, &r, &s);
-        assert!(s.rms_ratio_max <= 1.1, "{label}: RMS tilt {s}");
+        check_healthy(&label, &r, &s, &mut failures);
+        if s.rms_ratio_max > 1.1 {
+            failures.push(format!(
+                "{label}: RMS tilt {:.3}x the clairvoyant",
+                s.rms_ratio_max
+            ));
+        }
         // q is identifiable by 1 h for the 1 deg/h unit (a 0.01 deg/h drift is below
         // what a flight can tell from none).
-        if g.sigma > 0.5 * DEG_PER_HOUR {
-            assert!(
-                s.q_within_2_at_1h as f64 >= 0.8 * s.runs as f64,
+        if g.sigma > 0.5 * DEG_PER_HOUR && (s.q_within_2_at_1h as f64) < 0.8 * s.runs as f64 {
+            failures.push(format!(
                 "{label}: q within x2 at 1 h in {} of {}",
-                s.q_within_2_at_1h,
-                s.runs
-            );
+                s.q_within_2_at_1h, s.runs
+            ));
         }
         all.extend(r);
     }
+    assert_none(&failures);
     assert_flags_within_budget("healthy units", &summarise(&all));
 }
 
@@ -134,12 +200,38 @@ fn the_papers_wrong_nominal_is_flagged_within_ten_minutes() {
         let mut s = StrapdownScenario::reference(HOURS, seed);
         s.params.sigma_w_nominal = 0.01 * DEG_PER_HOUR;
         s.params.tau_w_nominal = 360.0;
+        // The datasheet of a 0.01 deg/h unit: its turn-on bias of the same size. With a
+        // bias prior of 1 deg/h (the default) the first minutes of a 1 h drift look like
+        // a turn-on bias the datasheet allows, and the mismatch takes longer
+        // (`a_bias_prior_as_large_as_the_drift_delays_the_mismatch`).
+        s.params.gyro_bias_sigma = 0.01 * DEG_PER_HOUR;
         s
     });
     assert_eq!(s.mismatch.0, s.runs, "{s}");
     for r in &runs {
         let at = r.mismatch_at.unwrap_or(f64::INFINITY);
         assert!(at <= 600.0, "seed {}: mismatch at {at} s", r.seed);
+    }
+}
+
+/// The paper's wrong nominal with the default turn-on bias prior (1 deg/h per axis,
+/// as large as the true drift): over minutes a drift of 1 h correlation time is a
+/// constant the datasheet allows, so the mismatch comes later; it still comes in every
+/// flight, within 20 min.
+#[test]
+#[ignore = "long: strapdown Monte Carlo, run in release"]
+fn a_bias_prior_as_large_as_the_drift_delays_the_mismatch() {
+    let n = seeds(10, 2);
+    let (runs, s) = flights("paper's nominal, bias prior 1 deg/h", n, |seed| {
+        let mut s = StrapdownScenario::reference(HOURS, seed);
+        s.params.sigma_w_nominal = 0.01 * DEG_PER_HOUR;
+        s.params.tau_w_nominal = 360.0;
+        s
+    });
+    assert_eq!(s.mismatch.0, s.runs, "{s}");
+    for r in &runs {
+        let at = r.mismatch_at.unwrap_or(f64::INFINITY);
+        assert!(at <= 1200.0, "seed {}: mismatch at {at} s", r.seed);
     }
 }
 
@@ -174,6 +266,7 @@ fn a_late_gnss_is_identified_and_raises_no_flag() {
 fn latitudes_and_headings() {
     let n = seeds(10, 1);
     let mut all = Vec::new();
+    let mut failures = Vec::new();
     for lat in [0.0f64, 45.0, 70.0] {
         let label = format!("latitude {lat} deg");
         let (r, s) = flights(&label, n, |seed| {
@@ -181,8 +274,13 @@ fn latitudes_and_headings() {
             s.sim.profile.lat_rad = lat.to_radians();
             s
         });
-        assert_healthy(&label, &r, &s);
-        assert!(s.rms_ratio_max <= 1.1, "{label}: RMS tilt {s}");
+        check_healthy(&label, &r, &s, &mut failures);
+        if s.rms_ratio_max > 1.1 {
+            failures.push(format!(
+                "{label}: RMS tilt {:.3}x the clairvoyant",
+                s.rms_ratio_max
+            ));
+        }
         all.extend(r);
     }
     for (name, heading) in [("north", 0.0f64), ("east", 90.0), ("diagonal", 45.0)] {
@@ -192,12 +290,18 @@ fn latitudes_and_headings() {
             s.sim.profile.initial_heading = Some(heading.to_radians());
             s
         });
-        assert_healthy(&label, &r, &s);
-        assert!(s.rms_ratio_max <= 1.1, "{label}: RMS tilt {s}");
+        check_healthy(&label, &r, &s, &mut failures);
+        if s.rms_ratio_max > 1.1 {
+            failures.push(format!(
+                "{label}: RMS tilt {:.3}x the clairvoyant",
+                s.rms_ratio_max
+            ));
+        }
         all.extend(r);
     }
     let s = summarise(&all);
     println!("== latitudes and headings, all\n{s}");
+    assert_none(&failures);
     assert_flags_within_budget("latitudes and headings", &s);
 }
 
@@ -217,8 +321,44 @@ fn a_turn_on_gyro_bias_is_estimated_and_the_filter_stays_consistent() {
         s.params.gyro_bias_sigma = bias;
         s
     });
-    assert_healthy(label, &r, &s);
-    assert!(s.rms_ratio_max <= 1.1, "{label}: RMS tilt {s}");
+    let mut failures = Vec::new();
+    check_healthy(label, &r, &s, &mut failures);
+    if s.rms_ratio_max > 1.1 {
+        failures.push(format!(
+            "{label}: RMS tilt {:.3}x the clairvoyant",
+            s.rms_ratio_max
+        ));
+    }
+    assert_none(&failures);
+    assert_flags_within_budget(label, &s);
+}
+
+/// A unit with an accelerometer turn-on bias (0.1 mg per axis, drawn per flight, the
+/// size of the model's accelerometer error `accel_sigma`) on top of the reference
+/// unit's errors: the model has no separate accelerometer bias state, its
+/// Gauss-Markov accelerometer error (`accel_sigma`, `accel_tau` 1200 s) carries it.
+/// This measures whether that is enough: consistent and OK as the unit without one.
+#[test]
+#[ignore = "long: strapdown Monte Carlo, run in release"]
+fn an_accelerometer_turn_on_bias_is_carried_by_the_accelerometer_error() {
+    let n = seeds(10, 2);
+    let bias = 0.1 * ins_health::units::MILLI_G;
+    let label = "accelerometer turn-on bias 0.1 mg per axis";
+    let (r, s) = flights(label, n, |seed| {
+        let mut s = StrapdownScenario::reference(HOURS, seed);
+        s.sim.imu.accel_bias =
+            ins_health::sim::strapdown::imu::ConstantBias::Random { sd: [bias; 3] };
+        s
+    });
+    let mut failures = Vec::new();
+    check_healthy(label, &r, &s, &mut failures);
+    if s.rms_ratio_max > 1.1 {
+        failures.push(format!(
+            "{label}: RMS tilt {:.3}x the clairvoyant",
+            s.rms_ratio_max
+        ));
+    }
+    assert_none(&failures);
     assert_flags_within_budget(label, &s);
 }
 

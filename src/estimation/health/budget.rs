@@ -46,9 +46,14 @@ use statrs::function::gamma::ln_gamma;
 /// measures the rate again.
 pub const GLR_RATE_LAW: [f64; 3] = [4.6, -0.48, 0.115];
 
-/// The same law measured on the coupled model (`tests/health.rs`, `calibrate_coupled`):
-/// healthy 8 h strapdown flights, one joint statistic for both channels.
-pub const GLR_RATE_LAW_COUPLED: [f64; 3] = GLR_RATE_LAW;
+/// The same law measured on the coupled model (`tests/health.rs`, `calibrate_coupled`,
+/// a Poisson fit of the excursion counts at h = 1..18): healthy 8 h strapdown flights,
+/// 0.1 deg/h units at 3600 s and 600 s, 219 channel-hours, 839 excursions. Its tail is
+/// heavier than the paper model's (the bank's cells share one 16-state covariance
+/// track and the drift couples both channels): at the default budget the threshold is
+/// 21.0 against the paper model's 18.4; with the paper's law the coupled model's rate
+/// was 1.17 x the law over all levels and 3-10 x at h 14-18.
+pub const GLR_RATE_LAW_COUPLED: [f64; 3] = [5.0, -0.64, 0.347];
 
 /// `int_a^b f` by tanh-sinh quadrature (exact to about 1e-7 relative here, also with
 /// integrable singularities at the ends, which the chi-square(1) densities have).
@@ -297,6 +302,19 @@ mod tests {
         // The law decreases everywhere, so every budget has one threshold.
         let rates: Vec<f64> = (0..600).map(|i| glr_rate(0.1 * i as f64, 3600.0)).collect();
         assert!(rates.windows(2).all(|w| w[0] > w[1]));
+        // The coupled model's law: decreasing too, a heavier tail, so a higher
+        // threshold at every small budget (21.0 against 18.4 at the default).
+        let coupled: Vec<f64> = (0..600)
+            .map(|i| glr_rate_of(GLR_RATE_LAW_COUPLED, 0.1 * i as f64, 3600.0))
+            .collect();
+        assert!(coupled.windows(2).all(|w| w[0] > w[1]));
+        for &b in &budgets[..3] {
+            let g = glr_threshold_of(GLR_RATE_LAW_COUPLED, b, 3600.0);
+            assert!(g > glr_threshold(b, 3600.0), "{b}: {g}");
+            assert!((glr_rate_of(GLR_RATE_LAW_COUPLED, g, 3600.0) / b - 1.0).abs() < 1e-3);
+        }
+        let g = glr_threshold_of(GLR_RATE_LAW_COUPLED, 1e-3, 3600.0);
+        assert!((g - 21.0).abs() < 0.1, "{g}");
         // The default edge threshold: P(Z > z) = 0.001 x 600 / 3600, z = 3.59.
         assert!((edge_threshold(1e-3, 600.0).sqrt() - 3.588).abs() < 0.01);
     }
