@@ -1,6 +1,8 @@
 //! Seeds the fuzz corpora (`fuzz/corpus/<target>/`) from a bag: a few messages of each
-//! topic (the `cdr_decode` seeds carry the type selector byte first), a short simulated
-//! bag for `bag_reader`, the shipped config files for `params_yaml`.
+//! topic (the `cdr_decode` seeds carry the type selector byte first), short simulated
+//! bags for `bag_reader` (a paper one of each compression, a strapdown one with the
+//! IMU and position for the coupled targets), the shipped config files for
+//! `params_yaml`.
 //!
 //! `cargo run --example fuzz_seeds -- BAG OUT_DIR` (see `fuzz/seed_corpus.sh`).
 
@@ -9,8 +11,8 @@ use std::path::{Path, PathBuf};
 use ins_health::bag::{BagReader, Compression, Layout};
 use ins_health::params::Params;
 use ins_health::replay::{self, BagOutput};
-use ins_health::sim::SimConfig;
-use ins_health::simulate::{self, SimulateOptions};
+use ins_health::sim::{SimConfig, strapdown};
+use ins_health::simulate::{self, SimulateOptions, StrapdownOptions};
 
 /// Selector byte of each type in the `cdr_decode` target.
 const SELECTORS: &[(&str, u8)] = &[
@@ -21,6 +23,8 @@ const SELECTORS: &[(&str, u8)] = &[
     ("ins_health_msgs/msg/InsHealth", 4),
     ("diagnostic_msgs/msg/DiagnosticArray", 5),
     ("ins_health_msgs/msg/SimTruth", 6),
+    ("sensor_msgs/msg/Imu", 7),
+    ("sensor_msgs/msg/NavSatFix", 8),
 ];
 
 /// Messages kept per topic.
@@ -57,6 +61,7 @@ fn seed_messages(
             }
             // Pipeline seeds: the raw CDR (the target's arbitrary input wraps it).
             write(&out.join("pipeline"), &name, &m.data)?;
+            write(&out.join("pipeline_coupled"), &name, &m.data)?;
             n += 1;
         }
     }
@@ -110,13 +115,50 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         write(&out.join("bag_reader"), name, &bytes)?;
         write(&out.join("bag_stream"), name, &bytes)?;
-        write(
-            &out.join("estimator"),
-            name,
-            &bytes[..bytes.len().min(4096)],
-        )?;
+        for target in ["estimator", "estimator_coupled"] {
+            write(&out.join(target), name, &bytes[..bytes.len().min(4096)])?;
+        }
         n += 1;
     }
+    // A short strapdown flight (INS, GNSS, and the IMU and position the coupled model
+    // takes: `Imu` and `NavSatFix` seeds), and its replay's coupled outputs.
+    let flight = tmp.join("strapdown.mcap");
+    let mut sim = strapdown::SimConfig::reference();
+    sim.duration_s = 5.0;
+    sim.imu_rate_hz = 20.0;
+    sim.ins_rate_hz = 10.0;
+    sim.gnss_rate_hz = 2.0;
+    let mut coupled = Params::default();
+    coupled.io.imu_topic = simulate::DEFAULT_IMU_TOPIC.into();
+    coupled.io.position_topic = simulate::DEFAULT_POSITION_TOPIC.into();
+    let bare = |path: PathBuf| BagOutput {
+        path,
+        compression: Compression::Zstd,
+        layout: Layout::Bare,
+    };
+    simulate::simulate_strapdown(&StrapdownOptions {
+        sim,
+        params: coupled.clone(),
+        output: bare(flight.clone()),
+    })?;
+    n += seed_messages(&BagReader::open(&flight)?, &out, "strapdown-")?;
+    let replayed = tmp.join("strapdown-replayed.mcap");
+    replay::replay(
+        &flight,
+        &replay::ReplayOptions {
+            params: coupled,
+            output: bare(replayed.clone()),
+            progress: false,
+            with_nominal: false,
+        },
+    )?;
+    n += seed_messages(&BagReader::open(&replayed)?, &out, "strapdown-replayed-")?;
+    let bytes = std::fs::read(&flight)?;
+    write(
+        &out.join("estimator_coupled"),
+        "strapdown.mcap",
+        &bytes[..bytes.len().min(4096)],
+    )?;
     let _ = std::fs::remove_dir_all(&tmp);
     let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("config");
     for e in std::fs::read_dir(config)? {

@@ -8,10 +8,13 @@ set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")"
 SECONDS_PER_TARGET="${1:-15}"
 export RUSTC_BOOTSTRAP=1
-TARGETS=(cdr_decode bag_reader bag_stream params_yaml estimator pipeline)
+TARGETS=(cdr_decode bag_reader bag_stream params_yaml estimator estimator_coupled pipeline pipeline_coupled)
 [ -d corpus/cdr_decode ] || bash ./seed_corpus.sh
 # (a corpus seeded before bag_stream existed: it takes the bag reader's seeds)
 [ -d corpus/bag_stream ] || { mkdir -p corpus/bag_stream && cp corpus/bag_reader/* corpus/bag_stream/; }
+# (and before the coupled targets: the paper targets' seeds)
+[ -d corpus/estimator_coupled ] || { mkdir -p corpus/estimator_coupled && cp corpus/estimator/* corpus/estimator_coupled/; }
+[ -d corpus/pipeline_coupled ] || { mkdir -p corpus/pipeline_coupled && cp corpus/pipeline/* corpus/pipeline_coupled/; }
 cargo fuzz build --sanitizer none -O -a
 status=0
 for t in "${TARGETS[@]}"; do
@@ -28,6 +31,6 @@ for t in "${TARGETS[@]}"; do
         tail -40 "$log"
     fi
     execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' | tail -1)
-    printf 'fuzz %-12s %s executions: %s\n' "$t" "$result" "${execs:-?}"
+    printf 'fuzz %-17s %s executions: %s\n' "$t" "$result" "${execs:-?}"
 done
 exit "$status"

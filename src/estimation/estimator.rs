@@ -42,11 +42,12 @@ use crate::estimation::units::{ns_to_s, s_to_ns};
 
 use crate::estimation::coupled::Fate;
 use align::{Aligner, Paired, Step};
-pub use align::{MAX_INS_SAMPLES, MAX_JUMP_HOLD};
+pub use align::{MAX_GROUND_SPEED, MAX_INS_SAMPLES, MAX_JUMP_HOLD};
 use filters::{ChannelView, FilterConfig, FilterUpdate, Filters};
 pub use types::{
     AXES, ChannelOutput, CoupledOutput, Event, ImuSample, Input, InputCount, InputCounters,
-    PositionSample, RejectReason, Source, Thresholds, Update, VelocitySample,
+    PositionSample, QUATERNION_NORM_TOLERANCE, RejectReason, Source, Thresholds, Update,
+    VelocitySample,
 };
 
 /// An aid gap longer than this (one day, ns) is not predicted across: the filters
@@ -251,9 +252,11 @@ impl Estimator {
     }
 
     /// Inputs taken but not yet accepted or rejected: `(INS, aid)`. Aid samples waiting
-    /// for their INS partner, and samples behind a suspected backward jump.
+    /// for their INS partner or (coupled model) in the open update period, and samples
+    /// behind a suspected backward jump.
     pub fn waiting(&self) -> (usize, usize) {
-        self.aligner.waiting()
+        let (ins, aid) = self.aligner.waiting();
+        (ins, aid + self.filters.held())
     }
 
     /// Counts an input that an adapter could not decode.
@@ -288,6 +291,7 @@ impl Estimator {
         let (ins, aid) = self.aligner.reset();
         self.counters.ins.out_of_buffer += ins;
         self.counters.aid.out_of_buffer += aid;
+        self.drop_held();
         self.restart_filters();
         self.newest_ns = None;
     }
@@ -309,6 +313,7 @@ impl Estimator {
             } => {
                 let reported = self.levels();
                 self.counters.aid.out_of_buffer += dropped_aid;
+                self.drop_held();
                 self.restart_filters();
                 self.newest_ns = None;
                 self.counters.resets += 1;
@@ -362,6 +367,13 @@ impl Estimator {
         });
     }
 
+    /// Counts the aid samples of the coupled filter's open period as dropped
+    /// (`out_of_buffer`, like those waiting at a reset): the filters are about to
+    /// restart without them.
+    fn drop_held(&mut self) {
+        self.counters.aid.out_of_buffer += self.filters.held() as u64;
+    }
+
     /// Fresh banks and monitors; the alignment buffers stay.
     fn restart_filters(&mut self) {
         self.filters = Filters::new(&self.filter_cfg, self.params.aid_latency);
@@ -388,6 +400,7 @@ impl Estimator {
             // Not a gap but another flight (or a clock set by years): start afresh
             // rather than predict the error model across it. The INS buffer stays.
             let reported = self.levels();
+            self.drop_held();
             self.restart_filters();
             self.counters.resets += 1;
             out.push(Event::Reset {

@@ -20,7 +20,7 @@ mod health;
 
 pub use decode::{DecodeError, decode_imu, decode_position};
 pub(crate) use decode::{decode_velocity, frame_contradicts, header_frame_id};
-pub(crate) use diagnostics::{ChannelStatus, DIAGNOSTIC_PREFIX, diagnostics_msg};
+pub(crate) use diagnostics::{ChannelStatus, DIAGNOSTIC_PREFIX, OptionalInput, diagnostics_msg};
 pub use encode::encode_velocity;
 pub(crate) use encode::{fix_msg, header, imu_msg, strapdown_truth_msg, truth_msg};
 pub(crate) use health::health_msg;

@@ -15,18 +15,58 @@
 //! A `DiagnosticArray` is produced when `diagnostics_period` of message time has passed
 //! since the previous one (the time given to [`Pipeline::on_message`] or
 //! [`Pipeline::on_time`]) and whenever a channel's level changes.
+//!
+//! # Optional inputs
+//! With the coupled model, the IMU (`imu_topic`) and the INS position
+//! (`position_topic`) are watched: one that no update has used for more than
+//! [`INPUT_UNUSED_WARN_S`] of message time (silent, every sample rejected, or stamped
+//! away from the aid samples') makes the inputs status WARN, naming the topic, for how
+//! long, what came on it since, and what the model does without it.
 
 use crate::estimation::bank::Identification;
 use crate::estimation::estimator::{
-    ChannelOutput, Estimator, Event, Input, Source, Thresholds, Update,
+    ChannelOutput, Estimator, Event, Input, InputCount, Source, Thresholds, Update,
 };
 use crate::estimation::health::{Flags, Level};
-use crate::estimation::units::s_to_ns;
+use crate::estimation::units::{ns_to_s, s_to_ns};
 use crate::io::convert::{self, ChannelStatus};
 use crate::io::msgs::{DiagnosticArray, InsHealth};
 use crate::io::topics::resolve_in_root;
 use crate::ledger::{self, Combined, FlightRecord, FlightTracker};
-use crate::params::{ParamError, Params, VelocityMsgType};
+use crate::params::{ErrorModel, ParamError, Params, VelocityMsgType};
+
+/// An optional input (IMU, position) that no update has used for longer than this
+/// (message time) is reported in the inputs status (WARN), s: ten of the coupled
+/// model's 1 s updates, and the age beyond which an INS position is not used.
+pub const INPUT_UNUSED_WARN_S: f64 = 10.0;
+
+/// What the pipeline knows of the use of one optional input (IMU, position).
+#[derive(Debug, Clone, Default)]
+struct InputWatch {
+    /// Message time of the last update that used it, ns.
+    used_ns: Option<i64>,
+    /// Message time of the last message on its topic, ns.
+    message_ns: Option<i64>,
+    /// Its counts then (what came since is the difference).
+    counts_at_use: InputCount,
+    /// The last message of its topic that did not decode, and why.
+    last_error: Option<String>,
+}
+
+/// `now - then`, field by field.
+fn counts_since(now: &InputCount, then: &InputCount) -> InputCount {
+    InputCount {
+        accepted: now.accepted.saturating_sub(then.accepted),
+        non_finite: now.non_finite.saturating_sub(then.non_finite),
+        duplicate: now.duplicate.saturating_sub(then.duplicate),
+        backwards: now.backwards.saturating_sub(then.backwards),
+        out_of_buffer: now.out_of_buffer.saturating_sub(then.out_of_buffer),
+        ins_gap: now.ins_gap.saturating_sub(then.ins_gap),
+        outlier: now.outlier.saturating_sub(then.outlier),
+        overflow: now.overflow.saturating_sub(then.overflow),
+        decode_error: now.decode_error.saturating_sub(then.decode_error),
+    }
+}
 
 /// Something the pipeline produced, in order.
 #[derive(Debug, Clone, PartialEq)]
@@ -75,6 +115,11 @@ pub struct Pipeline {
     kept: Option<Vec<Update>>,
     /// The flight's stamps, for the unit ledger.
     flight: FlightTracker,
+    /// The IMU and position inputs' use (coupled model).
+    watch: [InputWatch; 2],
+    /// Message time of the first message or tick, ns: an optional input never used is
+    /// unused since then.
+    start_ns: Option<i64>,
 }
 
 impl Pipeline {
@@ -108,6 +153,8 @@ impl Pipeline {
             reason_at_ns: [None; 2],
             kept: None,
             flight: FlightTracker::new(),
+            watch: Default::default(),
+            start_ns: None,
         })
     }
 
@@ -220,6 +267,10 @@ impl Pipeline {
         let Some(source) = self.source_of(topic) else {
             return out;
         };
+        self.start_ns.get_or_insert(time_ns);
+        if let Some(k) = optional_index(source) {
+            self.watch[k].message_ns = Some(time_ns);
+        }
         let io = &self.params.io;
         let frame = match source {
             Source::Ins => Some((0, io.ins_frame, "ins_frame")),
@@ -259,6 +310,9 @@ impl Pipeline {
             }
             Err(e) => {
                 self.estimator.count_decode_error(source);
+                if let Some(k) = optional_index(source) {
+                    self.watch[k].last_error = Some(e.to_string());
+                }
                 out.push(Output::DecodeError {
                     source,
                     topic: topic.to_string(),
@@ -275,6 +329,7 @@ impl Pipeline {
     /// STALE, periodic diagnostics may be due. `now_ns` is in the stamp time base.
     pub fn on_time(&mut self, now_ns: i64) -> Vec<Output> {
         let mut out = Vec::new();
+        self.start_ns.get_or_insert(now_ns);
         let events = self.estimator.tick(now_ns);
         self.handle(events, &mut out, now_ns);
         self.periodic(now_ns, &mut out);
@@ -301,6 +356,18 @@ impl Pipeline {
                             self.reasons[k] = c.reason(&self.thresholds);
                             self.reason_key[k] = Some(key);
                             self.reason_at_ns[k] = Some(time_ns);
+                        }
+                    }
+                    if let Some(c) = &u.coupled {
+                        let counters = self.estimator.counters();
+                        for (k, used, n) in [
+                            (0, c.attitude_from_imu, counters.imu),
+                            (1, c.position_from_ins, counters.position),
+                        ] {
+                            if used {
+                                self.watch[k].used_ns = Some(time_ns);
+                                self.watch[k].counts_at_use = n;
+                            }
                         }
                     }
                     let mut h = convert::health_msg(&u, &self.thresholds, &self.reasons);
@@ -359,17 +426,123 @@ impl Pipeline {
             output: output(k),
             thresholds: &self.thresholds,
         });
-        let optional = [self.imu_topic.is_some(), self.position_topic.is_some()];
+        let optional = [0, 1].map(|k| convert::OptionalInput {
+            configured: [&self.imu_topic, &self.position_topic][k].is_some(),
+            unused_s: self.unused_s(k, time_ns),
+            warning: self.unused_warning(k, time_ns),
+        });
         let coupled = self.last.as_deref().and_then(|u| u.coupled.as_ref());
+        let position_source = self.position_source();
         convert::diagnostics_msg(
             (time_ns, &self.diag_prefix),
             &channels,
             self.estimator.counters(),
-            (optional, coupled),
+            (optional, coupled.map(|c| (c, position_source))),
             &self.params.io.hardware_id,
         )
     }
+
+    /// How long (message time, s) optional input `k` (0 IMU, 1 position) has gone
+    /// unused by the coupled model's updates; None when it is not watched (not
+    /// configured, or the paper's model, which uses neither).
+    fn unused_s(&self, k: usize, time_ns: i64) -> Option<f64> {
+        let configured = [&self.imu_topic, &self.position_topic][k].is_some();
+        if !configured || self.params.estimator.error_model != ErrorModel::Coupled {
+            return None;
+        }
+        let since = self.watch[k].used_ns.or(self.start_ns)?;
+        Some(ns_to_s(time_ns.saturating_sub(since)).max(0.0))
+    }
+
+    /// Where the coupled model's latitude comes from, in words.
+    fn position_source(&self) -> &'static str {
+        let recent = self.last.as_deref().and_then(|u| u.coupled.as_ref());
+        if recent.is_some_and(|c| c.position_from_ins) {
+            "INS position"
+        } else if self.watch[1].used_ns.is_some() {
+            "the last INS position, held (no recent fix)"
+        } else if self.params.estimator.site_latitude.is_some() {
+            "site parameters (no INS position)"
+        } else {
+            "none yet (waiting for the INS position)"
+        }
+    }
+
+    /// The inputs status's warning of optional input `k` when the latest update went
+    /// without it and it has gone unused for more than [`INPUT_UNUSED_WARN_S`]: which
+    /// topic, for how long, what came on it since it was last used, and what the model
+    /// does without it. Before any update only a position is missed (the model waits
+    /// for it); an IMU unused then says nothing the STALE channels do not.
+    fn unused_warning(&self, k: usize, time_ns: i64) -> Option<String> {
+        let unused = self.unused_s(k, time_ns)?;
+        let latest = self.last.as_deref().and_then(|u| u.coupled.as_ref());
+        let in_use = match (k, latest) {
+            (0, None) => true,
+            (0, Some(c)) => c.attitude_from_imu,
+            (_, c) => c.is_some_and(|c| c.position_from_ins),
+        };
+        if in_use || unused <= INPUT_UNUSED_WARN_S {
+            return None;
+        }
+        let w = &self.watch[k];
+        let counters = self.estimator.counters();
+        let (key, topic, now) = match k {
+            0 => ("imu_topic", self.imu_topic.as_deref()?, counters.imu),
+            _ => ("position_topic", self.position_topic.as_deref()?, counters.position),
+        };
+        let came = counts_since(&now, &w.counts_at_use);
+        let n = came.accepted + came.rejected();
+        let what = if n == 0 {
+            let since = w.message_ns.or(self.start_ns).unwrap_or(time_ns);
+            let silent = ns_to_s(time_ns.saturating_sub(since)).max(0.0);
+            format!("silent for {silent:.0} s")
+        } else {
+            let mut why: Vec<String> = came
+                .by_reason()
+                .iter()
+                .filter(|(_, c)| *c > 0)
+                .map(|(r, c)| format!("{c} rejected {r}"))
+                .collect();
+            if came.decode_error > 0
+                && let Some(e) = &w.last_error
+            {
+                why.push(format!("last: {e}"));
+            }
+            if came.accepted > 0 {
+                // Taken, but none recent at a pair's time: a late input, or stamps on
+                // another clock.
+                let age = ["1 s before", "10 s of"][k];
+                why.push(format!(
+                    "{} taken but none within {age} an aid sample's INS time (late, or \
+                     stamped on another clock)",
+                    came.accepted
+                ));
+            }
+            format!(
+                "unusable for {unused:.0} s ({n} messages since: {})",
+                why.join(", ")
+            )
+        };
+        let effect = match k {
+            0 => "attitude from the flight path (track, flight path, coordinated-turn bank)",
+            _ if w.used_ns.is_some() => "latitude held at the last INS fix",
+            _ if self.params.estimator.site_latitude.is_some() => "latitude from site_latitude",
+            _ => "no latitude: the coupled model waits, aid samples rejected as INS gap",
+        };
+        Some(format!("{key} {topic} {what}: {effect}"))
+    }
 }
+
+/// Index of an optional input in [`Pipeline`]'s watch (0 IMU, 1 position).
+fn optional_index(source: Source) -> Option<usize> {
+    match source {
+        Source::Imu => Some(0),
+        Source::Position => Some(1),
+        Source::Ins | Source::Aid => None,
+    }
+}
+
+
 
 #[cfg(test)]
 mod tests {

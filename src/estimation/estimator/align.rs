@@ -24,6 +24,12 @@
 //!   timeline. A sample on the old timeline before that refutes the jump and the held
 //!   ones are rejected as late (`backwards`): one delayed message never wipes the
 //!   identification.
+//! - IMU samples (coupled model) are kept like the INS's: a late one is inserted while
+//!   it is newer than the last pair's INS time, else rejected (`backwards`).
+//! - An INS position whose latitude moved further from the last one taken than
+//!   [`MAX_GROUND_SPEED`] allows is rejected as an `outlier` (a jump); when the fixes
+//!   that followed it agree with each other for 10 s (the age beyond which a fix is
+//!   not used), the step is taken (the INS re-set its position).
 
 use std::collections::VecDeque;
 
@@ -50,6 +56,19 @@ const MAX_POSITION_AGE_NS: i64 = 10_000_000_000;
 
 /// Largest IMU specific force taken, m/s^2 (50 g).
 const MAX_SPECIFIC_FORCE: f64 = 500.0;
+
+/// The fastest the INS position may move between two fixes, m/s (three times an
+/// airliner's ground speed): a latitude moving faster is a jump of the fix.
+pub const MAX_GROUND_SPEED: f64 = 1000.0;
+
+/// What a latitude may move between two fixes beyond [`MAX_GROUND_SPEED`], m: a GNSS
+/// fix's noise, and the latitude the model needs is good to far more than this
+/// (1 km is 0.009 deg).
+const POSITION_JUMP_MARGIN: f64 = 1000.0;
+
+/// Meridian radius used to turn a latitude change into metres, m (the smallest on
+/// WGS-84, at the equator, so that the bound errs towards taking a fix).
+const MERIDIAN_RADIUS_MIN: f64 = 6_335_439.0;
 
 /// An aid sample with what the INS says at its time.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -109,6 +128,10 @@ pub(crate) struct Aligner {
     imu: VecDeque<(i64, Matrix3<f64>, Option<Vector3<f64>>)>,
     /// The newest INS position: stamp, latitude, height.
     position: Option<(i64, f64, f64)>,
+    /// Fixes that jumped away from `position` and agree with each other: the first's
+    /// stamp and the newest (stamp, latitude, height). Taken once they span
+    /// `MAX_POSITION_AGE_NS`.
+    jumped: Option<(i64, (i64, f64, f64))>,
     /// The aid latency compensated, ns.
     latency_ns: i64,
     /// INS time of the last pair, ns.
@@ -132,6 +155,7 @@ impl Aligner {
             ins: VecDeque::new(),
             imu: VecDeque::new(),
             position: None,
+            jumped: None,
             latency_ns: s_to_ns(p.aid_latency),
             last_pair_t_ns: None,
             pending: VecDeque::new(),
@@ -167,6 +191,7 @@ impl Aligner {
         self.ins.clear();
         self.imu.clear();
         self.position = None;
+        self.jumped = None;
         self.pending.clear();
         self.held.clear();
         self.last_aid_ns = None;
@@ -184,9 +209,9 @@ impl Aligner {
         }
     }
 
-    /// IMU samples are not held across a suspected time jump: they come with the INS,
-    /// and a stamp at or before the newest is rejected (after a reset they start
-    /// afresh).
+    /// IMU samples are not held across a suspected time jump: they come with the INS.
+    /// A late one is inserted where it belongs while it is newer than the last pair's
+    /// INS time (it may still be used), else rejected; after a reset they start afresh.
     fn push_imu(&mut self, s: ImuSample, out: &mut Vec<Step>) {
         let t = s.stamp_ns;
         let force_ok = s.specific_force.is_none_or(|f| {
@@ -196,17 +221,23 @@ impl Aligner {
         let Some(c) = s.attitude_enu().filter(|_| force_ok) else {
             return reject(out, Source::Imu, t, RejectReason::NonFinite);
         };
+        let f = s.specific_force.map(|f| c * Vector3::from(f));
         match self.imu.back() {
             Some(&(last, ..)) if t == last => {
                 return reject(out, Source::Imu, t, RejectReason::Duplicate);
             }
             Some(&(last, ..)) if t < last => {
-                return reject(out, Source::Imu, t, RejectReason::Backwards);
+                if self.last_pair_t_ns.is_some_and(|p| t <= p) {
+                    return reject(out, Source::Imu, t, RejectReason::Backwards);
+                }
+                match self.imu.binary_search_by_key(&t, |e| e.0) {
+                    Ok(_) => return reject(out, Source::Imu, t, RejectReason::Duplicate),
+                    Err(i) => self.imu.insert(i, (t, c, f)),
+                }
             }
-            _ => {}
+            _ => self.imu.push_back((t, c, f)),
         }
-        let f = s.specific_force.map(|f| c * Vector3::from(f));
-        self.imu.push_back((t, c, f));
+        let t = self.imu.back().map_or(t, |e| e.0);
         while self.imu.len() > 2
             && (self.imu[1].0 < t.saturating_sub(self.ins_buffer_ns)
                 || self.imu.len() > MAX_INS_SAMPLES)
@@ -235,7 +266,23 @@ impl Aligner {
             }
             _ => {}
         }
-        self.position = Some((t, s.latitude, s.height));
+        let fix = (t, s.latitude, s.height);
+        if let Some(last) = self.position
+            && jumps(last, fix)
+        {
+            // A jump, or the first fix of a step that stays: taken once the fixes after
+            // it agree with each other for MAX_POSITION_AGE_NS.
+            let first = match self.jumped {
+                Some((first, newest)) if !jumps(newest, fix) => first,
+                _ => t,
+            };
+            if t.saturating_sub(first) < MAX_POSITION_AGE_NS {
+                self.jumped = Some((first, fix));
+                return reject(out, Source::Position, t, RejectReason::Outlier);
+            }
+        }
+        self.jumped = None;
+        self.position = Some(fix);
         out.push(Step::Accepted(Source::Position));
     }
 
@@ -430,6 +477,15 @@ impl Aligner {
     }
 }
 
+/// Whether the latitude moved from fix `a` to fix `b` (stamp ns, latitude rad, height
+/// m) by more than [`MAX_GROUND_SPEED`] over their time apart, plus
+/// [`POSITION_JUMP_MARGIN`].
+fn jumps(a: (i64, f64, f64), b: (i64, f64, f64)) -> bool {
+    let dt = ns_to_s(b.0.saturating_sub(a.0)).abs();
+    let moved = (b.1 - a.1).abs() * MERIDIAN_RADIUS_MIN;
+    moved > MAX_GROUND_SPEED * dt + POSITION_JUMP_MARGIN
+}
+
 fn finite(s: &VelocitySample) -> bool {
     s.velocity
         .iter()
@@ -447,6 +503,7 @@ fn reject(out: &mut Vec<Step>, source: Source, stamp_ns: i64, reason: RejectReas
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::estimation::estimator::QUATERNION_NORM_TOLERANCE;
     use crate::estimation::params::Frame;
 
     const MS: i64 = 1_000_000;
@@ -592,5 +649,81 @@ mod tests {
         assert_eq!(rejected(&s), [(Source::Aid, RejectReason::OutOfBuffer)]);
         assert_eq!(a.reset(), (0, 2));
         assert_eq!(a.buffered(), (0, 0));
+    }
+
+    fn imu(stamp_ns: i64) -> Input {
+        Input::Imu(ImuSample {
+            stamp_ns,
+            orientation: [0.0, 0.0, 0.0, 1.0],
+            specific_force: Some([0.0, 0.0, 9.8]),
+            frame: Frame::Enu,
+        })
+    }
+
+    fn fix(stamp_ns: i64, lat_deg: f64) -> Input {
+        Input::Position(PositionSample {
+            stamp_ns,
+            latitude: lat_deg.to_radians(),
+            longitude: 0.0,
+            height: 100.0,
+        })
+    }
+
+    /// A late IMU sample is inserted until a pair has used its time, then rejected;
+    /// a quaternion off unit norm by more than the tolerance is refused.
+    #[test]
+    fn late_imu_is_inserted_until_a_pair_used_the_time() {
+        let mut a = Aligner::new(&EstimatorParams::default());
+        push(&mut a, imu(T0 + 40 * MS));
+        let s = push(&mut a, imu(T0 + 20 * MS));
+        assert_eq!(s, [Step::Accepted(Source::Imu)]);
+        assert_eq!(a.imu.iter().map(|e| e.0).collect::<Vec<_>>(), [T0 + 20 * MS, T0 + 40 * MS]);
+        let s = push(&mut a, imu(T0 + 20 * MS));
+        assert_eq!(rejected(&s), [(Source::Imu, RejectReason::Duplicate)]);
+        push(&mut a, Input::Ins(sample(T0, 0.0)));
+        push(&mut a, Input::Aid(sample(T0 + 30 * MS, 0.0)));
+        push(&mut a, Input::Ins(sample(T0 + 50 * MS, 0.0)));
+        let s = push(&mut a, imu(T0 + 25 * MS));
+        assert_eq!(rejected(&s), [(Source::Imu, RejectReason::Backwards)]);
+        let s = push(&mut a, imu(T0 + 35 * MS));
+        assert_eq!(s, [Step::Accepted(Source::Imu)]);
+        for q in [[0.0; 4], [0.0, 0.0, 0.0, 1.01], [0.0, 0.0, 0.0, f64::NAN]] {
+            let mut bad = ImuSample {
+                stamp_ns: T0 + 60 * MS,
+                orientation: q,
+                specific_force: None,
+                frame: Frame::Enu,
+            };
+            let s = push(&mut a, Input::Imu(bad));
+            assert_eq!(rejected(&s), [(Source::Imu, RejectReason::NonFinite)], "{q:?}");
+            bad.orientation = [0.0, 0.0, 0.0, 1.0 + 0.5 * QUATERNION_NORM_TOLERANCE];
+            assert_eq!(push(&mut a, Input::Imu(bad)), [Step::Accepted(Source::Imu)]);
+            a.imu.pop_back();
+        }
+    }
+
+    /// A fix that jumps beyond what MAX_GROUND_SPEED allows is an outlier; a step that
+    /// stays is taken once its fixes agree for 10 s; a long silence allows a long way.
+    #[test]
+    fn a_position_jump_is_an_outlier_and_a_step_that_stays_is_taken() {
+        let mut a = Aligner::new(&EstimatorParams::default());
+        const S: i64 = 1_000 * MS;
+        push(&mut a, fix(T0, 55.0));
+        let s = push(&mut a, fix(T0 + S, 56.0));
+        assert_eq!(rejected(&s), [(Source::Position, RejectReason::Outlier)]);
+        // 1 km/s for 1 s plus the 1 km margin: 0.017 deg is within.
+        let s = push(&mut a, fix(T0 + 2 * S, 55.017));
+        assert_eq!(s, [Step::Accepted(Source::Position)]);
+        // A step that stays: rejected for 10 s, taken then.
+        for k in 3..13 {
+            let s = push(&mut a, fix(T0 + k * S, 56.0));
+            assert_eq!(rejected(&s), [(Source::Position, RejectReason::Outlier)], "{k}");
+        }
+        let s = push(&mut a, fix(T0 + 13 * S, 56.0));
+        assert_eq!(s, [Step::Accepted(Source::Position)]);
+        assert_eq!(a.position.map(|p| p.1), Some(56f64.to_radians()));
+        // After 10 min without a fix, 1 deg (111 km) is within 1 km/s.
+        let s = push(&mut a, fix(T0 + 613 * S, 57.0));
+        assert_eq!(s, [Step::Accepted(Source::Position)]);
     }
 }

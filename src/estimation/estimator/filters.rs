@@ -107,6 +107,9 @@ pub(super) struct Coupled {
     filter: CoupledFilter,
     position_from_ins: bool,
     latency_compensated: f64,
+    /// Aid samples taken into the open period, not yet in an update (counted when it
+    /// closes, or as dropped when the filters restart).
+    held: usize,
 }
 
 #[derive(Debug, Clone)]
@@ -123,6 +126,7 @@ impl Filters {
                 filter: CoupledFilter::new(c.bank.clone(), c.site, c.period, c.gate),
                 position_from_ins: false,
                 latency_compensated,
+                held: 0,
             })),
         }
     }
@@ -173,6 +177,12 @@ impl Filters {
                     z,
                     r,
                 });
+                if pushed.fate == Fate::Held {
+                    c.held += 1;
+                }
+                for u in [&pushed.before, &pushed.after].into_iter().flatten() {
+                    c.held = c.held.saturating_sub(u.samples.len());
+                }
                 let update = |u: updates::Update| FilterUpdate {
                     stamp_ns: u.stamp_ns,
                     z: u.z,
@@ -186,6 +196,14 @@ impl Filters {
                     after: pushed.after.map(update),
                 }
             }
+        }
+    }
+
+    /// Aid samples taken but in no update yet (the coupled filter's open period).
+    pub(super) fn held(&self) -> usize {
+        match self {
+            Filters::Paper(_) => 0,
+            Filters::Coupled(c) => c.held,
         }
     }
 

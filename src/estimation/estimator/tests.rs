@@ -330,3 +330,46 @@ fn memory_is_bounded_whatever_the_input() {
     assert_eq!(est.buffered().1, max_pending);
     assert_eq!(est.counters().aid.overflow, 10_000 - max_pending as u64);
 }
+
+/// The coupled model's aid samples in the open update period are waiting (not yet
+/// accepted); a reset, a confirmed backward jump or a day's gap drops them counted
+/// (`out_of_buffer`), so every aid sample stays counted.
+#[test]
+fn aid_samples_in_the_open_coupled_period_are_waiting_and_counted_when_dropped() {
+    let p = EstimatorParams {
+        site_latitude: Some(0.9),
+        tau_w_cells: 3,
+        sigma_w_cells: 3,
+        ..EstimatorParams::default()
+    };
+    let counted = |est: &Estimator, pushed: u64| {
+        let c = est.counters().aid;
+        assert_eq!(c.accepted + c.rejected() + est.waiting().1 as u64, pushed);
+    };
+    let mut est = Estimator::new(&p);
+    // 2.5 s of aid at 10 Hz (26 samples): two 1 s periods closed, the third open.
+    let ev = feed(&mut est, T0, 2);
+    ev.iter().for_each(drop);
+    for k in 0..=25 {
+        est.push(ins(T0 + 2_000 * MS + k * 20 * MS, [100.0, 50.0, 1.0]));
+    }
+    est.push(aid(T0 + 2_100 * MS, [100.0, 50.0, 1.0]));
+    est.push(aid(T0 + 2_200 * MS, [100.0, 50.0, 1.0]));
+    let held = est.waiting().1;
+    assert!(held > 0, "an open period");
+    counted(&est, 22);
+    est.reset();
+    assert_eq!(est.waiting(), (0, 0));
+    assert_eq!(est.counters().aid.out_of_buffer, held as u64);
+    counted(&est, 22);
+    // A day's gap restarts the filters: the open period's samples are dropped counted.
+    feed(&mut est, T0, 2);
+    let held = est.waiting().1 as u64;
+    let before = est.counters().aid.out_of_buffer;
+    let later = T0 + 2 * 86_400_000 * MS;
+    est.push(ins(later, [100.0, 50.0, 1.0]));
+    est.push(aid(later, [100.0, 50.0, 1.0]));
+    assert!(held > 0);
+    assert_eq!(est.counters().aid.out_of_buffer, before + held);
+    counted(&est, 22 + 20 + 1);
+}

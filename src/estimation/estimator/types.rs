@@ -51,6 +51,12 @@ impl VelocitySample {
     }
 }
 
+/// How far a quaternion's norm may be from 1 before it is refused rather than
+/// normalised: a float32 round trip or a few digits printed lose about 1e-7; a
+/// quaternion of norm 0.7 or 1.4 is no rotation anyone meant (a zero one: an
+/// orientation never filled in).
+pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+
 /// The INS's attitude and specific force (`sensor_msgs/Imu` with orientation), used
 /// by the coupled model.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -58,7 +64,8 @@ pub struct ImuSample {
     /// Stamp, ns.
     pub stamp_ns: i64,
     /// Orientation of the body in `frame`, a quaternion `[x, y, z, w]` with
-    /// `v_frame = q v_body` (need not be normalised; a zero one is rejected).
+    /// `v_frame = q v_body`; one whose norm is further than [`QUATERNION_NORM_TOLERANCE`]
+    /// from 1 (a zero one: never filled in) is rejected as `non_finite`.
     pub orientation: [f64; 4],
     /// Specific force in body axes, m/s^2, when the message carries it.
     pub specific_force: Option<[f64; 3]>,
@@ -67,12 +74,12 @@ pub struct ImuSample {
 }
 
 impl ImuSample {
-    /// Body-to-ENU rotation, or None for a quaternion that is not finite or far from
-    /// unit length.
+    /// Body-to-ENU rotation, or None for a quaternion that is not finite or not of
+    /// unit length within [`QUATERNION_NORM_TOLERANCE`].
     pub(crate) fn attitude_enu(&self) -> Option<nalgebra::Matrix3<f64>> {
         let [x, y, z, w] = self.orientation;
         let n = (x * x + y * y + z * z + w * w).sqrt();
-        if !(n.is_finite() && (0.5..2.0).contains(&n)) {
+        if !(n.is_finite() && (n - 1.0).abs() <= QUATERNION_NORM_TOLERANCE) {
             return None;
         }
         let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z));

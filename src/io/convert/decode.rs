@@ -73,10 +73,8 @@ fn sample(
     }
 }
 
-/// How far a quaternion's norm may be from 1 before it is refused rather than
-/// normalised: a float32 round trip or a few digits printed lose about 1e-7; a
-/// zero quaternion (an orientation never filled in) is far outside.
-const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+// The same tolerance as an IMU orientation's.
+use crate::estimation::estimator::QUATERNION_NORM_TOLERANCE;
 
 /// The navigation-frame velocity and x,y variances of an `Odometry` whose twist is in
 /// `child_frame_id` (the body): `v_nav = R(q) v_body`, `Sigma_nav = R Sigma_body R^T` on

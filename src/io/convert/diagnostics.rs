@@ -119,18 +119,30 @@ fn channel_status(
     }
 }
 
+/// What the inputs status says of one optional input (IMU, position).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct OptionalInput {
+    /// Its topic is configured (its counts are reported).
+    pub configured: bool,
+    /// How long the coupled model's updates have not used it, s (None: not watched).
+    pub unused_s: Option<f64>,
+    /// Why it is unused and what the model does without it, when that has lasted
+    /// long enough to report (the status is WARN then).
+    pub warning: Option<String>,
+}
+
 fn inputs_status(
     prefix: &str,
     c: &InputCounters,
-    optional: [bool; 2],
+    optional: &[OptionalInput; 2],
     hardware_id: &str,
 ) -> DiagnosticStatus {
     let mut values = Vec::new();
     let inputs = [
         ("INS", &c.ins, true),
         ("aid", &c.aid, true),
-        ("IMU", &c.imu, optional[0]),
-        ("position", &c.position, optional[1]),
+        ("IMU", &c.imu, optional[0].configured),
+        ("position", &c.position, optional[1].configured),
     ];
     for (name, n, _) in inputs.into_iter().filter(|i| i.2) {
         values.push(kv(&key(&format!("{name} accepted")), n.accepted));
@@ -140,22 +152,42 @@ fn inputs_status(
     }
     values.push(kv("resets", c.resets));
     values.push(kv("aid_gaps", c.gaps));
+    for (name, o) in ["imu", "position"].iter().zip(optional) {
+        if let Some(s) = o.unused_s {
+            values.push(kv(&format!("{name}_unused_s"), format!("{s:.1}")));
+        }
+    }
     let rejected = c.ins.rejected() + c.aid.rejected();
+    let warnings: Vec<&str> = optional.iter().filter_map(|o| o.warning.as_deref()).collect();
     let level = if rejected > 0 && c.aid.accepted == 0 {
         Level::Error
+    } else if !warnings.is_empty() {
+        Level::Warn
     } else {
         Level::Ok
     };
+    let mut message = format!(
+        "INS {} accepted, {} rejected; aid {} accepted, {} rejected",
+        c.ins.accepted,
+        c.ins.rejected(),
+        c.aid.accepted,
+        c.aid.rejected()
+    );
+    for (name, n, _) in inputs[2..].iter().filter(|i| i.2) {
+        message.push_str(&format!(
+            "; {name} {} accepted, {} rejected",
+            n.accepted,
+            n.rejected()
+        ));
+    }
+    for w in warnings {
+        message.push_str("; ");
+        message.push_str(w);
+    }
     DiagnosticStatus {
         level: level.as_u8(),
         name: format!("{prefix}: inputs"),
-        message: format!(
-            "INS {} accepted, {} rejected; aid {} accepted, {} rejected",
-            c.ins.accepted,
-            c.ins.rejected(),
-            c.aid.accepted,
-            c.aid.rejected()
-        ),
+        message,
         hardware_id: hardware_id.to_string(),
         values,
     }
@@ -164,7 +196,11 @@ fn inputs_status(
 /// The coupled model's own status: azimuth, aid latency, where the attitude and the
 /// position come from. Its level is OK: what it reports is information; the channels
 /// carry the verdict.
-fn coupled_status(prefix: &str, c: &CoupledOutput, hardware_id: &str) -> DiagnosticStatus {
+fn coupled_status(
+    prefix: &str,
+    (c, position): (&CoupledOutput, &str),
+    hardware_id: &str,
+) -> DiagnosticStatus {
     let pu = crate::estimation::coupled::model::PU;
     let (lo, hi) = (
         c.latency - Z95 * c.latency_sigma,
@@ -174,11 +210,6 @@ fn coupled_status(prefix: &str, c: &CoupledOutput, hardware_id: &str) -> Diagnos
         "INS IMU"
     } else {
         "flight path (no IMU attitude)"
-    };
-    let position = if c.position_from_ins {
-        "INS position"
-    } else {
-        "site parameters (no INS position)"
     };
     DiagnosticStatus {
         level: Level::Ok.as_u8(),
@@ -240,12 +271,13 @@ fn overall_status(
 /// `ins_health: inputs` (with the IMU and position inputs when they are configured),
 /// and with the coupled model `ins_health: coupled model`; last `ins_health: overall`,
 /// the channels combined. Values are one plain number, `true`/`false` or word per key,
-/// the unit in the key (`tau_w_s`, `sigma_w_lo_deg_h`).
+/// the unit in the key (`tau_w_s`, `sigma_w_lo_deg_h`). The coupled model's output
+/// comes with where its latitude comes from, in words.
 pub(crate) fn diagnostics_msg(
     (stamp_ns, prefix): (i64, &str),
     channels: &[ChannelStatus<'_>; 2],
     counters: &InputCounters,
-    (optional, coupled): ([bool; 2], Option<&CoupledOutput>),
+    (optional, coupled): ([OptionalInput; 2], Option<(&CoupledOutput, &str)>),
     hardware_id: &str,
 ) -> DiagnosticArray {
     let mut status: Vec<DiagnosticStatus> = channels
@@ -253,7 +285,7 @@ pub(crate) fn diagnostics_msg(
         .zip(crate::estimation::estimator::AXES)
         .map(|(s, axis)| channel_status(prefix, axis, s, hardware_id))
         .collect();
-    status.push(inputs_status(prefix, counters, optional, hardware_id));
+    status.push(inputs_status(prefix, counters, &optional, hardware_id));
     if let Some(c) = coupled {
         status.push(coupled_status(prefix, c, hardware_id));
     }
