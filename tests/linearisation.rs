@@ -486,14 +486,15 @@ fn open_loop(cfg: SimConfig, sensor: [f64; 6], inputs: Inputs) -> OpenLoop {
             Event::Truth(t) => {
                 let s = ins.as_ref().filter(|s| s.stamp_ns == t.stamp_ns).unwrap();
                 let imu = inputs == Inputs::Imu;
-                let mut fs = kin.step(&NavSample {
-                    t_ns: s.stamp_ns,
-                    velocity: e * s.velocity_ned,
-                    attitude: imu.then(|| e * s.attitude.to_rotation_matrix().into_inner()),
-                    specific_force: imu.then(|| f_sum / f_n),
-                    position: Some((s.lat_rad, s.height_m)),
-                })
-                .expect("the INS position is given");
+                let mut fs = kin
+                    .step(&NavSample {
+                        t_ns: s.stamp_ns,
+                        velocity: e * s.velocity_ned,
+                        attitude: imu.then(|| e * s.attitude.to_rotation_matrix().into_inner()),
+                        specific_force: imu.then(|| f_sum / f_n),
+                        position: Some((s.lat_rad, s.height_m)),
+                    })
+                    .expect("the INS position is given");
                 (f_sum, f_n) = (Vector3::zeros(), 0.0);
                 let truth = truth_state(&t);
                 let x = x.get_or_insert_with(|| {
