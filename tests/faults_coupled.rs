@@ -380,7 +380,10 @@ fn the_clean_flight_uses_every_input_and_is_ok() {
     let n = |m: fn(&Delivered) -> bool| clean_flight().iter().filter(|d| m(d)).count() as u64;
     assert_eq!(r.counters.imu.accepted, n(is_imu));
     assert_eq!(r.counters.position.accepted, n(is_fix));
-    assert_eq!(r.counters.imu.rejected() + r.counters.position.rejected(), 0);
+    assert_eq!(
+        r.counters.imu.rejected() + r.counters.position.rejected(),
+        0
+    );
     assert!(r.inputs.iter().all(|(_, d)| d.level == OK));
     assert!(r.changes().is_empty(), "{:?}", r.changes());
     assert!(r.states.len() > 400);
@@ -413,9 +416,8 @@ fn a_silent_imu_is_reported_and_the_attitude_comes_from_the_flight_path() {
     assert_warned(&r, 201.0 + INPUT_UNUSED_WARN_S, 321.0);
     let d = r.inputs_at(319.0);
     assert!(
-        d.message.contains(
-            "imu_topic /ins/imu silent for 119 s: attitude from the flight path"
-        ),
+        d.message
+            .contains("imu_topic /ins/imu silent for 119 s: attitude from the flight path"),
         "{}",
         d.message
     );
@@ -501,22 +503,33 @@ fn late_and_reordered_imu_samples_are_inserted_or_counted() {
     let r = run(&swapped);
     let late = r.counters.imu.backwards;
     assert_eq!(r.counters.imu.rejected(), late);
-    assert_eq!(r.rejected(Source::Imu, RejectReason::Backwards) as u64, late);
-    assert_eq!(r.counters.imu.accepted + late, clean().counters.imu.accepted);
+    assert_eq!(
+        r.rejected(Source::Imu, RejectReason::Backwards) as u64,
+        late
+    );
+    assert_eq!(
+        r.counters.imu.accepted + late,
+        clean().counters.imu.accepted
+    );
     // Only the samples whose time an aid sample (2 Hz) used before they came.
     assert!(late > 0 && late <= 2 * FLIGHT_S as u64, "{late}");
     assert!(r.inputs.iter().all(|(_, d)| d.level == OK));
     assert!(r.changes().is_empty(), "{:?}", r.changes());
     r.assert_no_drift_flag("swapped IMU");
     let d = distance(&r, FLIGHT_S - 1.0);
-    eprintln!("IMU pairs swapped: {late} late samples rejected; at the end {d:.4} sd from the clean run");
+    eprintln!(
+        "IMU pairs swapped: {late} late samples rejected; at the end {d:.4} sd from the clean run"
+    );
     assert!(d < 0.05, "{d}");
 
     let delayed = modified_delivery(is_imu, 2 * S);
     let r = run(&delayed);
     assert_eq!(r.counters.imu.accepted, clean().counters.imu.accepted);
     let (from, _) = r.inputs_level_span(WARN).expect("a WARN");
-    assert!(from <= 1.0 + INPUT_UNUSED_WARN_S + 1.5, "WARN from {from} s");
+    assert!(
+        from <= 1.0 + INPUT_UNUSED_WARN_S + 1.5,
+        "WARN from {from} s"
+    );
     let d = r.inputs_at(FLIGHT_S - 2.0);
     assert_eq!(d.level, WARN);
     assert!(
@@ -555,7 +568,10 @@ fn modified_delivery(which: impl Fn(&Delivered) -> bool, delay: i64) -> Vec<Deli
 #[test]
 fn a_nan_zero_or_non_unit_orientation_is_rejected_and_reported() {
     let bad = |d: &Delivered| {
-        is_imu(d) && [100.0, 200.0, 300.0].iter().any(|&s| in_window(d, s, s + 60.0))
+        is_imu(d)
+            && [100.0, 200.0, 300.0]
+                .iter()
+                .any(|&s| in_window(d, s, s + 60.0))
     };
     let flight = modified(bad, |m| {
         if let Msg::Imu(s) = m {
@@ -630,7 +646,8 @@ fn a_no_fix_or_nan_latitude_fix_is_never_a_position() {
     let d = r.inputs_at(309.0);
     assert_eq!(d.level, WARN);
     assert!(
-        d.message.contains("rejected non-finite): latitude held at the last INS fix"),
+        d.message
+            .contains("rejected non-finite): latitude held at the last INS fix"),
         "{}",
         d.message
     );
@@ -680,7 +697,11 @@ fn a_latitude_jump_of_1_deg_is_rejected_and_a_step_that_stays_taken_after_10_s()
     assert_eq!(rejected[0], 150.0);
     assert!((rejected[1] - 300.0).abs() < 1e-9 && (rejected[100] - 309.9).abs() < 1e-6);
     assert!(r.inputs.iter().all(|(_, d)| d.level == OK));
-    assert!(r.states.iter().all(|h| h.position_from_ins || h == &r.states[0]));
+    assert!(
+        r.states
+            .iter()
+            .all(|h| h.position_from_ins || h == &r.states[0])
+    );
     assert!(r.changes().is_empty(), "{:?}", r.changes());
     r.assert_no_drift_flag("latitude jump");
     let one = distance(&r, 299.0);
@@ -714,8 +735,9 @@ fn a_silent_position_is_reported_and_the_latitude_held() {
     assert_warned(&r, 160.0 + INPUT_UNUSED_WARN_S, 451.0);
     let d = r.inputs_at(449.0);
     assert!(
-        d.message
-            .contains("position_topic /ins/fix silent for 299 s: latitude held at the last INS fix"),
+        d.message.contains(
+            "position_topic /ins/fix silent for 299 s: latitude held at the last INS fix"
+        ),
         "{}",
         d.message
     );
@@ -750,7 +772,10 @@ fn a_position_that_never_comes_is_waited_for_and_said() {
     assert_eq!(r.rejected(Source::Aid, RejectReason::InsGap) as u64, aids);
     let stale = r.changes();
     assert_eq!(stale.len(), 2, "{stale:?}");
-    assert!(stale.iter().all(|c| c.2 == Level::Stale && c.0 <= 3.0), "{stale:?}");
+    assert!(
+        stale.iter().all(|c| c.2 == Level::Stale && c.0 <= 3.0),
+        "{stale:?}"
+    );
     let reason = r
         .events
         .iter()

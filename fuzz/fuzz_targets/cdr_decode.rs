@@ -27,7 +27,11 @@ fn check<T: Serialize + DeserializeOwned>(bytes: &[u8]) {
         Err(e) => panic!("re-encoded message does not decode: {e}"),
     };
     let twice = msgs::encode_cdr(&again).ok();
-    assert_eq!(twice.as_deref(), Some(&once[..]), "round trip not a fixed point");
+    assert_eq!(
+        twice.as_deref(),
+        Some(&once[..]),
+        "round trip not a fixed point"
+    );
 }
 
 fuzz_target!(|data: &[u8]| {

@@ -183,9 +183,21 @@ fuzz_target!(|case: Case| {
                     + ins_health::estimation::coupled::updates::MAX_SAMPLES_PER_UPDATE,
             "waiting {wait_ins} + {wait_aid}"
         );
-        assert_eq!(c.ins.accepted + c.ins.rejected() + wait_ins as u64, pushed[0], "INS counts");
-        assert_eq!(c.aid.accepted + c.aid.rejected() + wait_aid as u64, pushed[1], "aid counts");
+        assert_eq!(
+            c.ins.accepted + c.ins.rejected() + wait_ins as u64,
+            pushed[0],
+            "INS counts"
+        );
+        assert_eq!(
+            c.aid.accepted + c.aid.rejected() + wait_aid as u64,
+            pushed[1],
+            "aid counts"
+        );
         assert_eq!(c.imu.accepted + c.imu.rejected(), pushed[2], "IMU counts");
-        assert_eq!(c.position.accepted + c.position.rejected(), pushed[3], "position counts");
+        assert_eq!(
+            c.position.accepted + c.position.rejected(),
+            pushed[3],
+            "position counts"
+        );
     }
 });

@@ -21,7 +21,11 @@ enum Topic {
 
 #[derive(Debug, Arbitrary)]
 enum Op {
-    Message { topic: Topic, time_ns: i64, cdr: Vec<u8> },
+    Message {
+        topic: Topic,
+        time_ns: i64,
+        cdr: Vec<u8>,
+    },
     Time(i64),
 }
 
@@ -73,7 +77,11 @@ fuzz_target!(|case: Case| {
     let mut inputs = 0u64;
     for op in case.ops.iter().take(2048) {
         let out = match op {
-            Op::Message { topic, time_ns, cdr } => {
+            Op::Message {
+                topic,
+                time_ns,
+                cdr,
+            } => {
                 let t = match topic {
                     Topic::Ins => topics[0].as_str(),
                     Topic::Aid => topics[1].as_str(),

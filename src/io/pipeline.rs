@@ -488,7 +488,11 @@ impl Pipeline {
         let counters = self.estimator.counters();
         let (key, topic, now) = match k {
             0 => ("imu_topic", self.imu_topic.as_deref()?, counters.imu),
-            _ => ("position_topic", self.position_topic.as_deref()?, counters.position),
+            _ => (
+                "position_topic",
+                self.position_topic.as_deref()?,
+                counters.position,
+            ),
         };
         let came = counts_since(&now, &w.counts_at_use);
         let n = came.accepted + came.rejected();
@@ -541,8 +545,6 @@ fn optional_index(source: Source) -> Option<usize> {
         Source::Ins | Source::Aid => None,
     }
 }
-
-
 
 #[cfg(test)]
 mod tests {

@@ -677,7 +677,10 @@ mod tests {
         push(&mut a, imu(T0 + 40 * MS));
         let s = push(&mut a, imu(T0 + 20 * MS));
         assert_eq!(s, [Step::Accepted(Source::Imu)]);
-        assert_eq!(a.imu.iter().map(|e| e.0).collect::<Vec<_>>(), [T0 + 20 * MS, T0 + 40 * MS]);
+        assert_eq!(
+            a.imu.iter().map(|e| e.0).collect::<Vec<_>>(),
+            [T0 + 20 * MS, T0 + 40 * MS]
+        );
         let s = push(&mut a, imu(T0 + 20 * MS));
         assert_eq!(rejected(&s), [(Source::Imu, RejectReason::Duplicate)]);
         push(&mut a, Input::Ins(sample(T0, 0.0)));
@@ -695,7 +698,11 @@ mod tests {
                 frame: Frame::Enu,
             };
             let s = push(&mut a, Input::Imu(bad));
-            assert_eq!(rejected(&s), [(Source::Imu, RejectReason::NonFinite)], "{q:?}");
+            assert_eq!(
+                rejected(&s),
+                [(Source::Imu, RejectReason::NonFinite)],
+                "{q:?}"
+            );
             bad.orientation = [0.0, 0.0, 0.0, 1.0 + 0.5 * QUATERNION_NORM_TOLERANCE];
             assert_eq!(push(&mut a, Input::Imu(bad)), [Step::Accepted(Source::Imu)]);
             a.imu.pop_back();
@@ -717,7 +724,11 @@ mod tests {
         // A step that stays: rejected for 10 s, taken then.
         for k in 3..13 {
             let s = push(&mut a, fix(T0 + k * S, 56.0));
-            assert_eq!(rejected(&s), [(Source::Position, RejectReason::Outlier)], "{k}");
+            assert_eq!(
+                rejected(&s),
+                [(Source::Position, RejectReason::Outlier)],
+                "{k}"
+            );
         }
         let s = push(&mut a, fix(T0 + 13 * S, 56.0));
         assert_eq!(s, [Step::Accepted(Source::Position)]);

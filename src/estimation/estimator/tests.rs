@@ -332,8 +332,9 @@ fn memory_is_bounded_whatever_the_input() {
 }
 
 /// The coupled model's aid samples in the open update period are waiting (not yet
-/// accepted); a reset, a confirmed backward jump or a day's gap drops them counted
-/// (`out_of_buffer`), so every aid sample stays counted.
+/// accepted); a restart of the filters drops them counted (`out_of_buffer`), so every
+/// aid sample stays counted: here a reset and a day's gap (a confirmed backward jump
+/// takes the same path).
 #[test]
 fn aid_samples_in_the_open_coupled_period_are_waiting_and_counted_when_dropped() {
     let p = EstimatorParams {
@@ -346,15 +347,18 @@ fn aid_samples_in_the_open_coupled_period_are_waiting_and_counted_when_dropped()
         let c = est.counters().aid;
         assert_eq!(c.accepted + c.rejected() + est.waiting().1 as u64, pushed);
     };
+    // 2 s of aid at 10 Hz (two 1 s periods, closed), then 2.1 and 2.2 s: a third
+    // period open.
+    let two_periods_and_an_open_one = |est: &mut Estimator| {
+        feed(est, T0, 2);
+        for k in 0..=25 {
+            est.push(ins(T0 + 2_000 * MS + k * 20 * MS, [100.0, 50.0, 1.0]));
+        }
+        est.push(aid(T0 + 2_100 * MS, [100.0, 50.0, 1.0]));
+        est.push(aid(T0 + 2_200 * MS, [100.0, 50.0, 1.0]));
+    };
     let mut est = Estimator::new(&p);
-    // 2.5 s of aid at 10 Hz (26 samples): two 1 s periods closed, the third open.
-    let ev = feed(&mut est, T0, 2);
-    ev.iter().for_each(drop);
-    for k in 0..=25 {
-        est.push(ins(T0 + 2_000 * MS + k * 20 * MS, [100.0, 50.0, 1.0]));
-    }
-    est.push(aid(T0 + 2_100 * MS, [100.0, 50.0, 1.0]));
-    est.push(aid(T0 + 2_200 * MS, [100.0, 50.0, 1.0]));
+    two_periods_and_an_open_one(&mut est);
     let held = est.waiting().1;
     assert!(held > 0, "an open period");
     counted(&est, 22);
@@ -363,7 +367,7 @@ fn aid_samples_in_the_open_coupled_period_are_waiting_and_counted_when_dropped()
     assert_eq!(est.counters().aid.out_of_buffer, held as u64);
     counted(&est, 22);
     // A day's gap restarts the filters: the open period's samples are dropped counted.
-    feed(&mut est, T0, 2);
+    two_periods_and_an_open_one(&mut est);
     let held = est.waiting().1 as u64;
     let before = est.counters().aid.out_of_buffer;
     let later = T0 + 2 * 86_400_000 * MS;
@@ -371,5 +375,5 @@ fn aid_samples_in_the_open_coupled_period_are_waiting_and_counted_when_dropped()
     est.push(aid(later, [100.0, 50.0, 1.0]));
     assert!(held > 0);
     assert_eq!(est.counters().aid.out_of_buffer, before + held);
-    counted(&est, 22 + 20 + 1);
+    counted(&est, 22 + 22 + 1);
 }

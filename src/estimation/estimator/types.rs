@@ -158,7 +158,8 @@ impl Input {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, thiserror::Error)]
 #[serde(rename_all = "snake_case")]
 pub enum RejectReason {
-    /// A velocity or stamp is NaN, infinite or out of range.
+    /// A velocity or stamp is NaN, infinite or out of range (an IMU orientation: also
+    /// one not of unit norm; a position: a latitude beyond +-90 deg).
     #[error("non-finite or out-of-range value")]
     NonFinite,
     /// The same stamp was seen already.
@@ -173,7 +174,8 @@ pub enum RejectReason {
     /// The INS samples around the aid stamp are further apart than `ins_max_gap`.
     #[error("INS gap around the aid stamp")]
     InsGap,
-    /// The innovation exceeds the gate.
+    /// The innovation exceeds the gate (an INS position: its latitude jumped further
+    /// than `MAX_GROUND_SPEED` allows).
     #[error("innovation beyond the gate")]
     Outlier,
     /// The aid queue was full; the oldest waiting aid was dropped.

@@ -158,7 +158,10 @@ fn inputs_status(
         }
     }
     let rejected = c.ins.rejected() + c.aid.rejected();
-    let warnings: Vec<&str> = optional.iter().filter_map(|o| o.warning.as_deref()).collect();
+    let warnings: Vec<&str> = optional
+        .iter()
+        .filter_map(|o| o.warning.as_deref())
+        .collect();
     let level = if rejected > 0 && c.aid.accepted == 0 {
         Level::Error
     } else if !warnings.is_empty() {
