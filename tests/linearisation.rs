@@ -200,7 +200,9 @@ fn flight_points(
         if window.len() > 3 {
             window.remove(0);
         }
-        let k0 = k as u64 - 2;
+        let Some(k0) = (k as u64).checked_sub(2) else {
+            continue;
+        };
         if window.len() == 3 && k0 >= 500 && k0.is_multiple_of(every) {
             let (_, v0, turning, bank, climb) = window[0];
             let accel = (window[2].1 - v0) / (2.0 * DT);

@@ -297,6 +297,8 @@ impl HealthScenario {
     /// [`HealthScenario::degrading`] on the strapdown simulator.
     pub fn strapdown_degrading(change_at: f64, hours: f64, seed: u64) -> Self {
         let mut s = Self::strapdown(SMALL_DRIFT, 10.0, hours, seed);
+        // The datasheet of the 0.01 deg/h unit it was (see `strapdown_mismatched`).
+        s.params.gyro_bias_sigma = SMALL_DRIFT.sigma;
         if let Source::Strapdown(sim, _) = &mut s.source {
             sim.imu.gyro_change_at = Some(change_at);
             sim.imu.gyro_change_sigma_rad_s = [PAPER_DRIFT.sigma; 3];
@@ -308,7 +310,10 @@ impl HealthScenario {
     }
 
     /// The true drift model is `truth` from the start, the nominal `nominal_model`,
-    /// on the strapdown simulator.
+    /// on the strapdown simulator. The datasheet of the nominal unit gives its turn-on
+    /// bias the nominal drift's size (`gyro_bias_sigma`): with a bias prior as large
+    /// as a drift of long correlation time, its first minutes are a bias the datasheet
+    /// allows and the mismatch comes later (`tests/strapdown.rs` measures that).
     pub fn strapdown_mismatched(
         truth: GyroModel,
         nominal_model: GyroModel,
@@ -317,6 +322,7 @@ impl HealthScenario {
     ) -> Self {
         let mut s = Self::strapdown(truth, 10.0, hours, seed);
         s.params = nominal(s.params, nominal_model);
+        s.params.gyro_bias_sigma = nominal_model.sigma;
         s
     }
 }
