@@ -212,14 +212,17 @@ fn identification_across_flights_and_no_false_trend_over_stable_flights() {
         trend_units * 8,
         trend_threshold(budget, FLIGHT_HOURS)
     );
-    // NOT MET yet: the trend LR is heavier-tailed than chi-square(2) on this grid (the
-    // interpolated peak values carry the cross-ridge discretisation error); CI mode
-    // measured 4 false flags in 84 tests against a 99 % quantile of 3. Printed, not
-    // asserted, until the peak interpolation across the ridge is fixed (README, "A
-    // unit's life").
-    if flags > allowed {
-        println!("KNOWN SHORTFALL: {flags} false trend flags > {allowed} (the issue's bar)");
-    }
+    // The goal, at most the 99 % quantile of the budget, is not met yet: the trend LR is
+    // heavier-tailed than chi-square(2) on this grid (the interpolated peak values carry
+    // the cross-ridge discretisation error); CI mode measured 4 false flags in 84 tests
+    // against a quantile of 3. Until the peak interpolation across the ridge is fixed
+    // the assertion is a regression bound: 6 false flags per 100 tests.
+    let bound = allowed.max((0.06 * tests as f64).ceil() as u64);
+    println!("false trend flags: {flags}, regression bound {bound}, goal {allowed}");
+    assert!(
+        flags <= bound,
+        "{flags} false trend flags in {tests} tests > the regression bound {bound} (goal {allowed})"
+    );
     println!("total {:.1} s", t0.elapsed().as_secs_f64());
 }
 

@@ -83,9 +83,10 @@ const POOLED_BOUND: f64 = 0.015;
 
 /// A healthy unit read as one: OK (in every flight without a flag; a flight with a
 /// budgeted false alarm is WARN after it, the mismatch being latched), no flicker,
-/// consistent as above, few gated samples. The flags are counted over all the cases of
-/// a test ([`assert_flags_within_budget`]). Failures are collected, so that every case
-/// of a test prints its figures before the test fails.
+/// consistent as above, RMS tilt within 1.1 x the clairvoyant's, few gated samples.
+/// The flags are counted over all the cases of a test ([`assert_flags_within_budget`]).
+/// Failures are collected, so that every case of a test prints its figures before the
+/// test fails.
 fn check_healthy(label: &str, runs: &[StrapdownRun], s: &StrapdownSummary, f: &mut Vec<String>) {
     let ok = runs
         .iter()
@@ -148,6 +149,19 @@ fn check_healthy(label: &str, runs: &[StrapdownRun], s: &StrapdownSummary, f: &m
         s.aid_gated_max < 0.005,
         format!("gated {:.4}", s.aid_gated_max),
     );
+    check(
+        s.rms_ratio_max <= 1.1,
+        format!("RMS tilt {:.3}x the clairvoyant", s.rms_ratio_max),
+    );
+}
+
+/// One case that is its own test: healthy ([`check_healthy`]) and its flags within the
+/// budget.
+fn assert_healthy_case(label: &str, runs: &[StrapdownRun], s: &StrapdownSummary) {
+    let mut failures = Vec::new();
+    check_healthy(label, runs, s, &mut failures);
+    assert_none(&failures);
+    assert_flags_within_budget(label, s);
 }
 
 /// Fails with every collected failure.
@@ -176,12 +190,6 @@ fn a_healthy_unit_reads_ok_and_matches_the_clairvoyant_filter() {
             s
         });
         check_healthy(&label, &r, &s, &mut failures);
-        if s.rms_ratio_max > 1.1 {
-            failures.push(format!(
-                "{label}: RMS tilt {:.3}x the clairvoyant",
-                s.rms_ratio_max
-            ));
-        }
         // q is identifiable by 1 h for the 1 deg/h unit (a 0.01 deg/h drift is below
         // what a flight can tell from none).
         if g.sigma > 0.5 * DEG_PER_HOUR && (s.q_within_2_at_1h as f64) < 0.8 * s.runs as f64 {
@@ -281,12 +289,6 @@ fn latitudes_and_headings() {
             s
         });
         check_healthy(&label, &r, &s, &mut failures);
-        if s.rms_ratio_max > 1.1 {
-            failures.push(format!(
-                "{label}: RMS tilt {:.3}x the clairvoyant",
-                s.rms_ratio_max
-            ));
-        }
         all.extend(r);
     }
     for (name, heading) in [("north", 0.0f64), ("east", 90.0), ("diagonal", 45.0)] {
@@ -297,12 +299,6 @@ fn latitudes_and_headings() {
             s
         });
         check_healthy(&label, &r, &s, &mut failures);
-        if s.rms_ratio_max > 1.1 {
-            failures.push(format!(
-                "{label}: RMS tilt {:.3}x the clairvoyant",
-                s.rms_ratio_max
-            ));
-        }
         all.extend(r);
     }
     let s = summarise(&all);
@@ -327,16 +323,7 @@ fn a_turn_on_gyro_bias_is_estimated_and_the_filter_stays_consistent() {
         s.params.gyro_bias_sigma = bias;
         s
     });
-    let mut failures = Vec::new();
-    check_healthy(label, &r, &s, &mut failures);
-    if s.rms_ratio_max > 1.1 {
-        failures.push(format!(
-            "{label}: RMS tilt {:.3}x the clairvoyant",
-            s.rms_ratio_max
-        ));
-    }
-    assert_none(&failures);
-    assert_flags_within_budget(label, &s);
+    assert_healthy_case(label, &r, &s);
 }
 
 /// A unit with an accelerometer turn-on bias (0.1 mg per axis, drawn per flight, the
@@ -356,16 +343,7 @@ fn an_accelerometer_turn_on_bias_is_carried_by_the_accelerometer_error() {
             ins_health::sim::strapdown::imu::ConstantBias::Random { sd: [bias; 3] };
         s
     });
-    let mut failures = Vec::new();
-    check_healthy(label, &r, &s, &mut failures);
-    if s.rms_ratio_max > 1.1 {
-        failures.push(format!(
-            "{label}: RMS tilt {:.3}x the clairvoyant",
-            s.rms_ratio_max
-        ));
-    }
-    assert_none(&failures);
-    assert_flags_within_budget(label, &s);
+    assert_healthy_case(label, &r, &s);
 }
 
 /// The coupled filter's updates once a `coupled_update_period` (1 s, the aid samples

@@ -53,21 +53,6 @@ struct InputWatch {
     last_error: Option<String>,
 }
 
-/// `now - then`, field by field.
-fn counts_since(now: &InputCount, then: &InputCount) -> InputCount {
-    InputCount {
-        accepted: now.accepted.saturating_sub(then.accepted),
-        non_finite: now.non_finite.saturating_sub(then.non_finite),
-        duplicate: now.duplicate.saturating_sub(then.duplicate),
-        backwards: now.backwards.saturating_sub(then.backwards),
-        out_of_buffer: now.out_of_buffer.saturating_sub(then.out_of_buffer),
-        ins_gap: now.ins_gap.saturating_sub(then.ins_gap),
-        outlier: now.outlier.saturating_sub(then.outlier),
-        overflow: now.overflow.saturating_sub(then.overflow),
-        decode_error: now.decode_error.saturating_sub(then.decode_error),
-    }
-}
-
 /// Something the pipeline produced, in order.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Output {
@@ -494,7 +479,7 @@ impl Pipeline {
                 counters.position,
             ),
         };
-        let came = counts_since(&now, &w.counts_at_use);
+        let came = now.since(&w.counts_at_use);
         let n = came.accepted + came.rejected();
         let what = if n == 0 {
             let since = w.message_ns.or(self.start_ns).unwrap_or(time_ns);

@@ -211,6 +211,21 @@ pub struct InputCount {
 }
 
 impl InputCount {
+    /// What was counted since `then` (an earlier copy), field by field.
+    pub fn since(&self, then: &InputCount) -> InputCount {
+        InputCount {
+            accepted: self.accepted.saturating_sub(then.accepted),
+            non_finite: self.non_finite.saturating_sub(then.non_finite),
+            duplicate: self.duplicate.saturating_sub(then.duplicate),
+            backwards: self.backwards.saturating_sub(then.backwards),
+            out_of_buffer: self.out_of_buffer.saturating_sub(then.out_of_buffer),
+            ins_gap: self.ins_gap.saturating_sub(then.ins_gap),
+            outlier: self.outlier.saturating_sub(then.outlier),
+            overflow: self.overflow.saturating_sub(then.overflow),
+            decode_error: self.decode_error.saturating_sub(then.decode_error),
+        }
+    }
+
     /// Counts one rejection.
     pub(crate) fn reject(&mut self, reason: RejectReason) {
         *match reason {
