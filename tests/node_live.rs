@@ -179,15 +179,23 @@ fn live_equals_replay(
         .filter(|m| &*m.topic == "/ins_health/state")
         .map(|m| InsHealth::from_cdr(&m.data))
         .collect::<Result<_, _>>()?;
-    let inputs = reader
-        .messages()
-        .iter()
-        .filter(|m| inputs.contains(&&*m.topic))
-        .count();
+    // Every input topic reaches the recorder too (IMU and NavSatFix are published best
+    // effort, as sensor data: a reliable subscription would match none of them).
+    let mut recorded = Vec::new();
+    for topic in inputs {
+        let n = reader
+            .messages()
+            .iter()
+            .filter(|m| &*m.topic == *topic)
+            .count();
+        assert!(n > 0, "record: nothing recorded on {topic}");
+        recorded.push(format!("{topic} {n}"));
+    }
     eprintln!(
-        "played {seconds} s: {} states live, {} in replay; {inputs} inputs recorded",
+        "played {seconds} s: {} states live, {} in replay; inputs recorded: {}",
         live.len(),
-        expected.len()
+        expected.len(),
+        recorded.join(", ")
     );
     let lost = expected.len().saturating_sub(live.len());
     assert_eq!(lost, 0, "{lost} states lost");

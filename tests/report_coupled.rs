@@ -204,13 +204,13 @@ fn the_page_names_the_coupled_panels_and_quotes_the_last_state() {
         assert!(html.contains(panel), "page does not name {panel}");
     }
     // The bag has truth, IMU, position and the gyro turn-on biases, not the nominal
-    // filter nor accelerometer turn-on biases.
+    // filter (the accelerometer errors carry their turn-on bias: nothing is missing).
     let lacks: Vec<&str> = doc
         .descendants()
         .filter_map(|n| n.attribute("data-lacks"))
         .collect();
-    assert_eq!(lacks, ["nominal", "accel_bias"]);
-    assert_eq!(r.summary.lacks.len(), 2);
+    assert_eq!(lacks, ["nominal"]);
+    assert_eq!(r.summary.lacks.len(), 1);
     assert!(r.summary.lacks[0].contains("plain nominal filter not run"));
 
     let last = last_state(&r.bag);

@@ -343,6 +343,8 @@ pub(crate) const KNOWN_TOPICS: &[(&str, &str)] = &[
     ("/diagnostics", crate::io::msgs::DiagnosticArray::TYPE_NAME),
     ("/ins/velocity", crate::io::msgs::TwistStamped::TYPE_NAME),
     ("/aid/velocity", crate::io::msgs::TwistStamped::TYPE_NAME),
+    ("/ins/imu", crate::io::msgs::Imu::TYPE_NAME),
+    ("/ins/fix", crate::io::msgs::NavSatFix::TYPE_NAME),
     ("/sim/truth", crate::io::msgs::SimTruth::TYPE_NAME),
     ("/clock", crate::ros::Clock::TYPE_NAME),
 ];
@@ -446,6 +448,8 @@ fn sensor_like(type_name: &str, topic: &str) -> bool {
                 | "geometry_msgs/msg/TwistWithCovarianceStamped"
                 | "geometry_msgs/msg/Vector3Stamped"
                 | "nav_msgs/msg/Odometry"
+                | "sensor_msgs/msg/Imu"
+                | "sensor_msgs/msg/NavSatFix"
         )
 }
 

@@ -36,7 +36,7 @@ pub struct StrapdownScenario {
 }
 
 impl StrapdownScenario {
-    /// The reference flight of the issue: 55 deg N, 10 km, turns banked 15-30 deg, a
+    /// The reference flight: 55 deg N, 10 km, turns banked 15-30 deg, a
     /// 1 deg/h / 3600 s unit, 1 mrad initial azimuth error, GNSS 0.1 m/s at 10 Hz; the
     /// coupled model with a nominal model equal to the truth; the INS position given,
     /// the attitude from the flight.

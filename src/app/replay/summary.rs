@@ -60,6 +60,12 @@ pub struct ReplaySummary {
     pub ins_topic: String,
     /// Aid topic used.
     pub aid_topic: String,
+    /// IMU topic configured (`imu_topic`), if any.
+    pub imu_topic: Option<String>,
+    /// INS position topic configured (`position_topic`), if any.
+    pub position_topic: Option<String>,
+    /// The error model run (`error_model`: "coupled" or "paper").
+    pub error_model: &'static str,
     /// Messages read from the bag (all topics).
     pub messages_read: u64,
     /// Messages on the input topics.
@@ -156,14 +162,19 @@ impl std::fmt::Display for ReplaySummary {
             self.input.display(),
             self.output.display()
         )?;
+        let mut inputs = format!("INS {}, aid {}", self.ins_topic, self.aid_topic);
+        for (name, topic) in [("IMU", &self.imu_topic), ("position", &self.position_topic)] {
+            if let Some(t) = topic {
+                inputs.push_str(&format!(", {name} {t}"));
+            }
+        }
         writeln!(
             f,
-            "  {} messages read, {} on the inputs (INS {}, aid {}), {:.1} s of message time; wrote {} states, {} diagnostics",
+            "  {} messages read, {} on the inputs ({inputs}), {:.1} s of message time; {} model; wrote {} states, {} diagnostics",
             self.messages_read,
             self.input_messages,
-            self.ins_topic,
-            self.aid_topic,
             self.duration_s,
+            self.error_model,
             self.states,
             self.diagnostics
         )?;

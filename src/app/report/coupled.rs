@@ -26,9 +26,6 @@ use crate::estimation::units::{DEG_PER_HOUR, MILLI_G, MILLIRAD};
 /// First gyro turn-on bias (body x, rad/s), appended after the 13 entries of the first
 /// layout; then y, z.
 pub(super) const GYRO_BIAS: usize = BIAS;
-/// First accelerometer turn-on bias (body x, m/s^2), appended after the gyro biases;
-/// then y, z.
-pub(super) const ACCEL_BIAS: usize = 16;
 
 /// Height of one row of panels, px.
 const ROW_H: u32 = 400;
@@ -111,26 +108,6 @@ const ACCEL_ERROR: [Entry; 3] = [
         1.0 / MILLI_G,
     ),
 ];
-const ACCEL_TURN_ON: [Entry; 3] = [
-    entry(
-        ACCEL_BIAS,
-        "accelerometer turn-on bias x",
-        "b_a,x (mg)",
-        1.0 / MILLI_G,
-    ),
-    entry(
-        ACCEL_BIAS + 1,
-        "accelerometer turn-on bias y",
-        "b_a,y (mg)",
-        1.0 / MILLI_G,
-    ),
-    entry(
-        ACCEL_BIAS + 2,
-        "accelerometer turn-on bias z",
-        "b_a,z (mg)",
-        1.0 / MILLI_G,
-    ),
-];
 
 /// One figure: rows of panels, then level strips.
 pub(super) struct Figure {
@@ -201,14 +178,16 @@ pub(super) fn build(d: &Data) -> CoupledReport {
         "gyro",
         "Gyro drifts (body axes, first-order Gauss-Markov)",
         &GYRO_DRIFT,
-        &GYRO_TURN_ON,
+        Some(&GYRO_TURN_ON),
         &mut lacks,
     ));
     push(c.sensor(
         "accelerometer",
-        "Accelerometer errors (body axes, first-order Gauss-Markov)",
+        // No separate accelerometer turn-on bias: the model's accelerometer errors carry
+        // it (measured on the strapdown simulator, docs/validation.md).
+        "Accelerometer errors (body axes, first-order Gauss-Markov; they carry the turn-on bias)",
         &ACCEL_ERROR,
-        &ACCEL_TURN_ON,
+        None,
         &mut lacks,
     ));
     push(c.identification(&mut lacks));
@@ -312,15 +291,6 @@ impl<'a> Ctx<'a> {
                 "gyro_bias",
                 format!(
                     "coupled_state has {} entries, no gyro turn-on bias (entries 13-15): its panels not drawn",
-                    c.len()
-                ),
-            ));
-        }
-        if c.len() < ACCEL_BIAS + 3 {
-            l.push((
-                "accel_bias",
-                format!(
-                    "coupled_state has {} entries, no accelerometer turn-on bias (entries 16-18): its panels not drawn",
                     c.len()
                 ),
             ));
@@ -532,15 +502,17 @@ impl<'a> Ctx<'a> {
         stem: &'static str,
         what: &str,
         main: &[Entry; 3],
-        turn_on: &[Entry; 3],
+        turn_on: Option<&[Entry; 3]>,
         lacks: &mut Vec<(&'static str, String)>,
     ) -> Option<Figure> {
-        let with_bias = self.d.coupled.len() >= turn_on[0].index + 3;
+        let turn_on = turn_on.filter(|b| self.d.coupled.len() >= b[0].index + 3);
+        let with_bias = turn_on.is_some();
+        let turn_on = turn_on.copied().unwrap_or(*main);
         // A truth of the newer layout carries the turn-on bias apart (its drift entries
         // are the Gauss-Markov part); an older one only the whole error.
-        let truth_splits = self.truth_has(turn_on[0].index);
+        let truth_splits = with_bias && self.truth_has(turn_on[0].index);
         let mut top = Vec::new();
-        for (&e, &b) in main.iter().zip(turn_on) {
+        for (&e, &b) in main.iter().zip(&turn_on) {
             let Some(mut p) = self.estimate_panel(e) else {
                 lacks.push(not_drawn(e.name));
                 continue;

@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 
 use super::ARCSEC_PER_RAD;
-use super::coupled::{ACCEL_BIAS, CoupledReport, GYRO_BIAS};
+use super::coupled::{CoupledReport, GYRO_BIAS};
 use super::data::{COUPLED_LEN, Data};
 use super::html::{HEAD, SCRIPT, cell, esc, inputs_table, span};
 use crate::estimation::health::Level;
@@ -39,12 +39,6 @@ fn entry(i: usize) -> (String, &'static str, f64) {
             format!("gyro turn-on bias {}", AXIS[i - GYRO_BIAS]),
             "deg/h",
             1.0 / DEG_PER_HOUR,
-        )
-    } else if (ACCEL_BIAS..ACCEL_BIAS + 3).contains(&i) {
-        (
-            format!("accelerometer turn-on bias {}", AXIS[i - ACCEL_BIAS]),
-            "mg",
-            1.0 / MILLI_G,
         )
     } else {
         (format!("entry {i}"), "SI", 1.0)

@@ -269,7 +269,7 @@ fn the_published_layout_draws_every_group_and_says_what_is_missing() {
         ["gyro drift x", "gyro drift y", "gyro drift z"]
     );
     assert_eq!(figure(&r, "accelerometer").rows.len(), 1);
-    assert_eq!(lacks(&r), ["truth", "nominal", "gyro_bias", "accel_bias"]);
+    assert_eq!(lacks(&r), ["truth", "nominal", "gyro_bias"]);
     let text: Vec<&str> = r.lacks.iter().map(|(_, l)| l.as_str()).collect();
     assert!(text[0].starts_with("no truth topic"), "{}", text[0]);
     assert!(
@@ -303,19 +303,17 @@ fn appended_gyro_biases_get_their_row() {
     );
     assert_eq!(figure(&r, "accelerometer").rows.len(), 1);
     assert!(!lacks(&r).contains(&"gyro_bias"));
-    assert!(lacks(&r).contains(&"accel_bias"));
     assert_no_empty_panel(&r);
 }
 
 #[test]
-fn appended_accelerometer_biases_get_their_row() {
+fn entries_beyond_the_layout_draw_no_panel() {
+    // The accelerometer errors carry the turn-on bias: no bias row, and nothing said
+    // missing, whatever follows the 16 entries.
     let r = coupled::build(&data(bag(19)));
     assert_eq!(figure(&r, "gyro").rows.len(), 2);
-    let acc = figure(&r, "accelerometer");
-    assert_eq!(acc.rows.len(), 2);
-    assert_eq!(acc.rows[1][2].title, "accelerometer turn-on bias z");
+    assert_eq!(figure(&r, "accelerometer").rows.len(), 1);
     assert!(!lacks(&r).contains(&"gyro_bias"));
-    assert!(!lacks(&r).contains(&"accel_bias"));
     assert_no_empty_panel(&r);
 }
 
@@ -469,7 +467,7 @@ fn the_page_names_the_panels_the_lacks_and_every_input() {
         .descendants()
         .filter_map(|n| n.attribute("data-lacks"))
         .collect();
-    assert_eq!(lacks, ["truth", "nominal", "accel_bias"]);
+    assert_eq!(lacks, ["truth", "nominal"]);
     let inputs: Vec<&str> = doc
         .descendants()
         .filter_map(|n| n.attribute("data-input"))
