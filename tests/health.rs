@@ -16,16 +16,7 @@ use ins_health::model::GyroModel;
 use ins_health::units::DEG_PER_HOUR;
 
 mod common;
-use common::poisson_quantile_99;
-
-/// Seeds per cell: 10 for the README's figures, fewer in CI.
-fn seeds(full: usize, ci: usize) -> usize {
-    if std::env::var_os("INS_HEALTH_FULL").is_some() {
-        full
-    } else {
-        ci
-    }
-}
+use common::{full, poisson_quantile_99, seeds};
 
 fn gyro(sigma_deg_h: f64, tau: f64) -> GyroModel {
     GyroModel {
@@ -654,11 +645,7 @@ fn the_budget_holds_on_the_coupled_model() {
     );
     // The counting error of the CI's few hours is larger than x1.5: there, a
     // regression bound (x2.5) with the goal (x1.5) beside it.
-    let factor = if std::env::var_os("INS_HEALTH_FULL").is_some() {
-        1.5
-    } else {
-        2.5
-    };
+    let factor = if full() { 1.5 } else { 2.5 };
     for (name, r) in [("mismatch", rates[0]), ("inconsistent", rates[1])] {
         assert!(
             r >= budget / factor && r <= budget * factor,
@@ -680,7 +667,7 @@ fn the_budget_holds_on_the_coupled_model() {
         events[1],
         events[2]
     );
-    if std::env::var_os("INS_HEALTH_FULL").is_some() {
+    if full() {
         assert!(2.0 * hours >= 200.0, "{:.0} channel-hours", 2.0 * hours);
     }
     assert!(events[0] <= joint, "mismatch {} > {joint}", events[0]);

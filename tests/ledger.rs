@@ -9,6 +9,7 @@
 //! false trend flags, 10 units for the trend.
 
 mod common;
+use common::{full, median};
 
 use std::path::Path;
 
@@ -28,10 +29,6 @@ const TRUTH: GyroModel = GyroModel {
 const FLIGHT_HOURS: f64 = 6.0;
 /// Stamps of flight `f` of a unit start this far apart (a day).
 const FLIGHT_SPACING_NS: i64 = 86_400_000_000_000;
-
-fn full() -> bool {
-    std::env::var_os("INS_HEALTH_FULL").is_some()
-}
 
 /// One simulated flight of a unit, `hours` long, its truth `gyro`, INS at the aid's
 /// 10 Hz (the estimator interpolates nothing then; the physics is the paper's). With
@@ -73,16 +70,6 @@ fn fly(
 
 fn ln_ratio(a: f64, b: f64) -> f64 {
     (a / b).ln()
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
 }
 
 fn grid() -> GridDef {

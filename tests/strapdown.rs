@@ -15,16 +15,7 @@ use ins_health::model::GyroModel;
 use ins_health::units::DEG_PER_HOUR;
 
 mod common;
-use common::poisson_quantile_99;
-
-/// Seeds per case: 10 for the README's figures, fewer in CI.
-fn seeds(full: usize, ci: usize) -> usize {
-    if std::env::var_os("INS_HEALTH_FULL").is_some() {
-        full
-    } else {
-        ci
-    }
-}
+use common::{poisson_quantile_99, seeds};
 
 const HOURS: f64 = 2.0;
 

@@ -7,6 +7,7 @@ use arbitrary::Arbitrary;
 use ins_health::estimator::{
     Estimator, Event, Input, MAX_INS_SAMPLES, MAX_JUMP_HOLD, VelocitySample,
 };
+use ins_health::health::Level;
 use ins_health::params::{EstimatorParams, Frame};
 use libfuzzer_sys::fuzz_target;
 
@@ -82,7 +83,8 @@ fuzz_target!(|ops: Vec<Op>| {
         };
         for e in &events {
             if let Event::Update(u) = e {
-                assert!(u.level == u.channels[0].level.max(u.channels[1].level));
+                // The overall level is the channels' as diagnostic_aggregator combines them.
+                assert_eq!(u.level, Level::combine(u.channels.iter().map(|c| c.level)));
             }
         }
         let c = est.counters();
@@ -93,7 +95,11 @@ fuzz_target!(|ops: Vec<Op>| {
         // partner, either behind a suspected time jump, at most MAX_JUMP_HOLD).
         let (wait_ins, wait_aid) = est.waiting();
         assert!(wait_ins + wait_aid <= MAX_JUMP_HOLD + params.max_pending_aid);
-        assert_eq!(c.ins.accepted + c.ins.rejected() + wait_ins as u64, pushed_ins, "INS counts");
+        assert_eq!(
+            c.ins.accepted + c.ins.rejected() + wait_ins as u64,
+            pushed_ins,
+            "INS counts"
+        );
         assert_eq!(
             c.aid.accepted + c.aid.rejected() + wait_aid as u64,
             pushed_aid,

@@ -10,6 +10,7 @@ use ins_health::estimator::{
     Estimator, Event, ImuSample, Input, MAX_INS_SAMPLES, MAX_JUMP_HOLD, PositionSample,
     VelocitySample,
 };
+use ins_health::health::Level;
 use ins_health::params::{EstimatorParams, Frame};
 use libfuzzer_sys::fuzz_target;
 
@@ -164,7 +165,8 @@ fuzz_target!(|case: Case| {
         };
         for e in &events {
             if let Event::Update(u) = e {
-                assert!(u.level == u.channels[0].level.max(u.channels[1].level));
+                // The overall level is the channels' as diagnostic_aggregator combines them.
+                assert_eq!(u.level, Level::combine(u.channels.iter().map(|c| c.level)));
                 assert!(u.coupled.is_some(), "a coupled update without its outputs");
             }
         }

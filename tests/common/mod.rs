@@ -25,6 +25,28 @@ pub fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// `INS_HEALTH_FULL=1`: the long tests run the figures of `docs/validation.md` (more
+/// seeds, units and hours) instead of CI's shorter set.
+pub fn full() -> bool {
+    std::env::var_os("INS_HEALTH_FULL").is_some()
+}
+
+/// `full` seeds (or units) for the documented figures, `ci` in CI.
+pub fn seeds(full: usize, ci: usize) -> usize {
+    if self::full() { full } else { ci }
+}
+
+/// The median (the mean of the two middle values for an even count); NaN when empty.
+pub fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    match n {
+        0 => f64::NAN,
+        _ if n % 2 == 1 => v[n / 2],
+        _ => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
 /// The smallest `n` with `P(N <= n) >= 0.99` for a Poisson count of mean `mean`.
 pub fn poisson_quantile_99(mean: f64) -> u64 {
     let (mut n, mut p, mut cdf) = (0u64, (-mean).exp(), 0.0);

@@ -175,14 +175,37 @@ fn solve_decreasing(f: impl Fn(f64) -> f64, target: f64, mut lo: f64, mut hi: f6
 
 /// The block-NIS raise threshold for `budget` raises per hour with blocks of
 /// `block_s`, `k` blocks in the statistic and `raise_count` windows to raise.
+///
+/// Solving it takes ~50 ms (a bisection over a triple quadrature), and every estimator
+/// derives it for each channel: the values solved are kept for the process, keyed by
+/// the exact arguments, so building an estimator costs microseconds after the first
+/// (a fleet replay, the fuzzers, the tests build thousands).
 pub fn nis_raise_threshold(budget: f64, block_s: f64, k: usize, raise_count: usize) -> f64 {
+    use std::sync::{Mutex, OnceLock};
+    type Key = (u64, u64, usize, usize);
+    static SOLVED: OnceLock<Mutex<Vec<(Key, f64)>>> = OnceLock::new();
+    let key = (budget.to_bits(), block_s.to_bits(), k, raise_count);
+    let solved = SOLVED.get_or_init(|| Mutex::new(Vec::new()));
+    // A poisoned lock only means another thread panicked mid-push: the values are
+    // still whole (each entry is pushed complete).
+    let lookup = |v: &Vec<(Key, f64)>| v.iter().find(|(k, _)| *k == key).map(|e| e.1);
+    if let Some(h) = lookup(&solved.lock().unwrap_or_else(|e| e.into_inner())) {
+        return h;
+    }
     let per_block = (budget * block_s / 3600.0).min(0.1);
-    solve_decreasing(
+    let h = solve_decreasing(
         |h| nis_raise_probability(k, raise_count, h),
         per_block,
         0.0,
         (40.0 * k as f64).max(200.0),
-    )
+    );
+    let mut v = solved.lock().unwrap_or_else(|e| e.into_inner());
+    // Bounded: a process that asks for ever new budgets keeps only the latest 64.
+    if v.len() >= 64 {
+        v.remove(0);
+    }
+    v.push((key, h));
+    h
 }
 
 /// The windowed GLR's alarm rate per hour at threshold `h` on the normalised statistic,
