@@ -1,7 +1,8 @@
 //! ARCHITECTURE.md's layer table is the rule: every `crate::` path in a file of `src/`
 //! names only its own layer or a layer its row says it depends on, and the core uses no
 //! crate but those the document names. Test code (`tests.rs`, `#[cfg(test)]` items) may
-//! reach anywhere.
+//! reach anywhere. The files are read as Rust by `syn` (paths, `use` trees, the tokens
+//! of macro calls), so comments and strings never count.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -64,113 +65,146 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// The production lines of a file: comments, and `#[cfg(test)]` items (to their closing
-/// brace), left out.
-fn production_lines(text: &str) -> Vec<(usize, String)> {
-    let mut out = Vec::new();
-    let mut skipping = false;
-    let mut depth = 0i64;
-    let mut opened = false;
-    for (i, line) in text.lines().enumerate() {
-        let code = line.split(" //").next().unwrap_or("");
-        let t = code.trim();
-        if t.starts_with("//") {
-            continue;
+/// What the production code of a file names. Items under `#[cfg(test)]` are left out;
+/// paths inside macro calls are read from their tokens (`crate :: X`).
+#[derive(Default)]
+struct Names {
+    /// (line, module) of every `crate::module`, in paths and `use` trees.
+    crate_modules: Vec<(usize, String)>,
+    /// (line, first segment) of every `use` tree that does not start at `crate`.
+    use_roots: Vec<(usize, String)>,
+    /// The first segment of every other path (which crates a file names at all).
+    path_roots: BTreeSet<String>,
+    /// Modules and macros the file declares (`mod align;`, `macro_rules! declare`).
+    local: BTreeSet<String>,
+}
+
+fn is_test(attrs: &[syn::Attribute]) -> bool {
+    attrs.iter().any(|a| {
+        a.path().is_ident("cfg") && a.parse_args::<syn::Ident>().is_ok_and(|i| i == "test")
+    })
+}
+
+impl<'ast> syn::visit::Visit<'ast> for Names {
+    fn visit_item(&mut self, i: &'ast syn::Item) {
+        match i {
+            syn::Item::Mod(m) => {
+                self.local.insert(m.ident.to_string());
+            }
+            syn::Item::Macro(syn::ItemMacro { ident: Some(m), .. }) => {
+                self.local.insert(m.to_string());
+            }
+            _ => {}
         }
-        if !skipping && t.starts_with("#[cfg(test)]") {
-            skipping = true;
-            depth = 0;
-            opened = false;
-            continue;
+        let attrs = match i {
+            syn::Item::Mod(x) => &x.attrs,
+            syn::Item::Fn(x) => &x.attrs,
+            syn::Item::Use(x) => &x.attrs,
+            syn::Item::Impl(x) => &x.attrs,
+            syn::Item::Const(x) => &x.attrs,
+            syn::Item::Struct(x) => &x.attrs,
+            _ => &Vec::new(),
+        };
+        if !is_test(attrs) {
+            syn::visit::visit_item(self, i);
         }
-        if skipping {
-            for c in t.chars() {
-                match c {
-                    '{' => {
-                        depth += 1;
-                        opened = true;
-                    }
-                    '}' => depth -= 1,
-                    _ => {}
+    }
+
+    fn visit_path(&mut self, p: &'ast syn::Path) {
+        let mut segs = p.segments.iter();
+        if let Some(first) = segs.next() {
+            if first.ident == "crate" {
+                if let Some(m) = segs.next() {
+                    let line = m.ident.span().start().line;
+                    self.crate_modules.push((line, m.ident.to_string()));
                 }
+            } else {
+                self.path_roots.insert(first.ident.to_string());
             }
-            // An item without a body (`mod tests;`, `use ...;`) ends at its semicolon.
-            if (opened && depth <= 0) || (!opened && t.ends_with(';')) {
-                skipping = false;
-            }
-            continue;
         }
-        out.push((i + 1, t.to_string()));
+        syn::visit::visit_path(self, p);
+    }
+
+    fn visit_item_use(&mut self, u: &'ast syn::ItemUse) {
+        let tops: Vec<&syn::UseTree> = match &u.tree {
+            syn::UseTree::Group(g) => g.items.iter().collect(),
+            t => vec![t],
+        };
+        for t in tops {
+            let (ident, rest) = match t {
+                syn::UseTree::Path(p) => (&p.ident, Some(&*p.tree)),
+                syn::UseTree::Name(n) => (&n.ident, None),
+                syn::UseTree::Rename(r) => (&r.ident, None),
+                _ => continue,
+            };
+            let line = ident.span().start().line;
+            if ident == "crate" {
+                for m in rest.map(use_heads).unwrap_or_default() {
+                    self.crate_modules.push((line, m));
+                }
+            } else {
+                self.use_roots.push((line, ident.to_string()));
+                self.path_roots.insert(ident.to_string());
+            }
+        }
+    }
+
+    fn visit_macro(&mut self, m: &'ast syn::Macro) {
+        use proc_macro2::TokenTree::{Ident, Punct};
+        let tokens = flatten(m.tokens.clone());
+        for w in tokens.windows(4) {
+            if let (Ident(c), Punct(a), Punct(b), Ident(module)) = (&w[0], &w[1], &w[2], &w[3])
+                && c == "crate"
+                && a.as_char() == ':'
+                && b.as_char() == ':'
+            {
+                let line = module.span().start().line;
+                self.crate_modules.push((line, module.to_string()));
+            }
+        }
+        syn::visit::visit_macro(self, m);
+    }
+}
+
+/// The first names under a `use crate::` tree: `io` of `io::msgs`, each of a group.
+fn use_heads(t: &syn::UseTree) -> Vec<String> {
+    match t {
+        syn::UseTree::Path(p) => vec![p.ident.to_string()],
+        syn::UseTree::Name(n) => vec![n.ident.to_string()],
+        syn::UseTree::Rename(r) => vec![r.ident.to_string()],
+        syn::UseTree::Group(g) => g.items.iter().flat_map(use_heads).collect(),
+        syn::UseTree::Glob(_) => Vec::new(),
+    }
+}
+
+fn flatten(ts: proc_macro2::TokenStream) -> Vec<proc_macro2::TokenTree> {
+    let mut out = Vec::new();
+    for t in ts {
+        match t {
+            proc_macro2::TokenTree::Group(g) => out.extend(flatten(g.stream())),
+            t => out.push(t),
+        }
     }
     out
 }
 
-/// The top-level modules named by `crate::` paths in a line, `crate::{a::x, b}` included.
-fn crate_modules(line: &str) -> Vec<String> {
-    let mut out = Vec::new();
-    let mut rest = line;
-    while let Some(k) = rest.find("crate::") {
-        let after = &rest[k + "crate::".len()..];
-        if let Some(group) = after.strip_prefix('{') {
-            let mut depth = 1;
-            let mut item = String::new();
-            let mut at_start = true;
-            for c in group.chars() {
-                match c {
-                    '{' => depth += 1,
-                    '}' => {
-                        depth -= 1;
-                        if depth == 0 {
-                            break;
-                        }
-                    }
-                    ',' if depth == 1 => at_start = true,
-                    c if depth == 1 && at_start && (c.is_alphanumeric() || c == '_') => {
-                        item.push(c);
-                    }
-                    _ => {
-                        if !item.is_empty() {
-                            out.push(std::mem::take(&mut item));
-                        }
-                        if depth == 1 && !c.is_whitespace() {
-                            at_start = false;
-                        }
-                    }
-                }
-            }
-            if !item.is_empty() {
-                out.push(item);
-            }
-        } else {
-            let name: String = after
-                .chars()
-                .take_while(|c| c.is_alphanumeric() || *c == '_')
-                .collect();
-            if !name.is_empty() {
-                out.push(name);
-            }
-        }
-        rest = after;
-    }
-    out
+fn read(text: &str) -> Names {
+    let file = syn::parse_file(text).unwrap_or_else(|e| panic!("does not parse: {e}"));
+    let mut n = Names::default();
+    syn::visit::Visit::visit_file(&mut n, &file);
+    n
 }
 
 #[test]
-fn the_parser_reads_paths_groups_and_test_items() {
-    assert_eq!(crate_modules("use crate::io::msgs;"), ["io"]);
-    assert_eq!(
-        crate_modules("use crate::{estimation::x, io::{a, b}, sim};"),
-        ["estimation", "io", "sim"]
+fn the_reader_sees_paths_groups_macros_and_skips_test_items() {
+    let n = read(
+        "use crate::a;\n// crate::b\nuse crate::{estimation::x, io::{p, q}};\n#[cfg(test)]\nmod tests {\n    use crate::c;\n}\n#[cfg(test)]\nuse crate::d;\nfn f() { crate::e::g(); println!(\"{}\", crate::h::X); nalgebra::zero(); }\nuse statrs::erf;\n",
     );
-    assert_eq!(
-        crate_modules("let x = crate::params::P::new(crate::sim::S);"),
-        ["params", "sim"]
-    );
-    let lines = production_lines(
-        "use crate::a;\n// crate::b\n#[cfg(test)]\nmod tests {\n    use crate::c;\n}\n#[cfg(test)]\nuse crate::d;\nfn f() { crate::e::g() }\n",
-    );
-    let names: Vec<String> = lines.iter().flat_map(|(_, l)| crate_modules(l)).collect();
-    assert_eq!(names, ["a", "e"]);
+    let modules: Vec<&str> = n.crate_modules.iter().map(|(_, m)| m.as_str()).collect();
+    assert_eq!(modules, ["a", "estimation", "io", "e", "h"]);
+    assert_eq!(n.crate_modules[0].0, 1, "line numbers");
+    assert!(n.path_roots.contains("nalgebra"));
+    assert_eq!(n.use_roots, [(11, "statrs".to_string())]);
 }
 
 #[test]
@@ -233,24 +267,21 @@ fn every_crate_path_follows_the_layer_table() {
             layer.depends_on.iter().map(String::as_str).collect()
         };
         let text = std::fs::read_to_string(f).expect("source file");
-        for (n, line) in production_lines(&text) {
-            for m in crate_modules(&line) {
-                let Some(target) = layer_of.get(m.as_str()) else {
-                    continue; // a re-export at the crate root (`crate::Params`)
-                };
-                if target.name == layer.name {
-                    continue;
-                }
-                used.insert((layer.name.clone(), target.name.clone()));
-                if !allowed.contains(target.name.as_str()) {
-                    wrong.push(format!(
-                        "src/{}:{n}: {} uses {} (`crate::{m}`): {}",
-                        rel.display(),
-                        layer.name,
-                        target.name,
-                        line
-                    ));
-                }
+        for (n, m) in read(&text).crate_modules {
+            let Some(target) = layer_of.get(m.as_str()) else {
+                continue; // a re-export at the crate root (`crate::Params`)
+            };
+            if target.name == layer.name {
+                continue;
+            }
+            used.insert((layer.name.clone(), target.name.clone()));
+            if !allowed.contains(target.name.as_str()) {
+                wrong.push(format!(
+                    "src/{}:{n}: {} uses {} (`crate::{m}`)",
+                    rel.display(),
+                    layer.name,
+                    target.name,
+                ));
             }
         }
     }
@@ -299,57 +330,23 @@ fn the_core_uses_only_the_crates_the_document_names() {
             continue;
         }
         let text = std::fs::read_to_string(f).expect("source file");
-        // Modules declared in the file itself (`mod published { .. }`, `mod align;`).
-        let local: BTreeSet<String> = text
-            .lines()
-            .filter_map(|l| {
-                let l = l.trim();
-                l.strip_prefix("pub mod ")
-                    .or_else(|| l.strip_prefix("pub(crate) mod "))
-                    .or_else(|| l.strip_prefix("mod "))
-                    .or_else(|| l.strip_prefix("macro_rules! "))
-            })
-            .map(|l| {
-                l.chars()
-                    .take_while(|c| c.is_alphanumeric() || *c == '_')
-                    .collect()
-            })
-            .collect();
-        for (n, line) in production_lines(&text) {
-            for c in &named {
-                if line.contains(&format!("{c}::")) {
-                    found.insert(c.clone());
-                }
-            }
-            let Some(path) = line
-                .strip_prefix("use ")
-                .or_else(|| line.strip_prefix("pub use "))
-                .or_else(|| line.strip_prefix("pub(crate) use "))
-            else {
-                continue;
-            };
-            let krate: String = path
-                .trim_start_matches("::")
-                .chars()
-                .take_while(|c| c.is_alphanumeric() || *c == '_')
-                .collect();
+        let n = read(&text);
+        found.extend(n.path_roots.intersection(&named).cloned());
+        for (line, krate) in &n.use_roots {
             // (an enum's variants, `use Check::{..}`, are not a crate)
             if own.contains(&krate.as_str())
-                || krate.is_empty()
                 || krate.starts_with(|c: char| c.is_uppercase())
+                || n.local.contains(krate)
             {
                 continue;
             }
-            // A `use` of a sibling module brought in by `mod` (use align::...).
+            // A `use` of a sibling module declared by the parent (`use align::...`).
             let sibling = f.with_file_name(format!("{krate}.rs")).exists()
                 || f.with_extension("").join(format!("{krate}.rs")).exists()
-                || f.with_extension("").join(&krate).is_dir();
-            if sibling || local.contains(&krate) {
-                continue;
-            }
-            if !named.contains(&krate) {
+                || f.with_extension("").join(krate).is_dir();
+            if !sibling && !named.contains(krate) {
                 let rel = f.strip_prefix(root()).unwrap_or(f);
-                wrong.push(format!("{}:{n}: {line}", rel.display()));
+                wrong.push(format!("{}:{line}: use {krate}", rel.display()));
             }
         }
     }

@@ -1,6 +1,7 @@
 //! The summary of a replay: level changes, final identification, counters, and what
 //! went wrong with the bag, printed as text or serialised as JSON.
 
+use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use crate::estimation::estimator::InputCounters;
@@ -165,7 +166,7 @@ impl std::fmt::Display for ReplaySummary {
         let mut inputs = format!("INS {}, aid {}", self.ins_topic, self.aid_topic);
         for (name, topic) in [("IMU", &self.imu_topic), ("position", &self.position_topic)] {
             if let Some(t) = topic {
-                inputs.push_str(&format!(", {name} {t}"));
+                write!(inputs, ", {name} {t}")?;
             }
         }
         writeln!(

@@ -505,22 +505,21 @@ impl<'a> Ctx<'a> {
         turn_on: Option<&[Entry; 3]>,
         lacks: &mut Vec<(&'static str, String)>,
     ) -> Option<Figure> {
+        // The biases drawn only when the states carry them.
         let turn_on = turn_on.filter(|b| self.d.coupled.len() >= b[0].index + 3);
-        let with_bias = turn_on.is_some();
-        let turn_on = turn_on.copied().unwrap_or(*main);
         // A truth of the newer layout carries the turn-on bias apart (its drift entries
         // are the Gauss-Markov part); an older one only the whole error.
-        let truth_splits = with_bias && self.truth_has(turn_on[0].index);
+        let truth_splits = turn_on.is_some_and(|b| self.truth_has(b[0].index));
         let mut top = Vec::new();
-        for (&e, &b) in main.iter().zip(&turn_on) {
+        for (k, &e) in main.iter().enumerate() {
             let Some(mut p) = self.estimate_panel(e) else {
                 lacks.push(not_drawn(e.name));
                 continue;
             };
             // A truth of the whole sensor error: with a turn-on bias estimated the
             // comparable estimate is their sum.
-            if with_bias
-                && !truth_splits
+            if !truth_splits
+                && let Some(b) = turn_on.map(|b| b[k])
                 && let (Some(x), Some(bias)) =
                     (self.d.coupled.state(e.index), self.d.coupled.state(b.index))
             {
@@ -535,7 +534,7 @@ impl<'a> Ctx<'a> {
             rows.push(top);
         }
         let mut caption = format!("{what}: estimate with its +-3 sigma band");
-        if with_bias {
+        if let Some(turn_on) = turn_on {
             let bottom: Vec<Panel> = turn_on
                 .iter()
                 .filter_map(|&b| {
