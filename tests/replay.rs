@@ -508,5 +508,49 @@ fn python_written_bag_replays() {
     .unwrap();
     assert_eq!(s.states, 601);
     assert_eq!(s.counters.ins.accepted, 3001);
+    assert_eq!(s.counters.aid.accepted, 601);
+    assert_eq!(s.waiting_at_end, Default::default());
+    assert!(s.level_changes.is_empty(), "{:?}", s.level_changes);
+}
+
+/// The same bag through the default (coupled) model with the site's latitude, as a
+/// user with only the two velocity topics runs it: the last aid sample is in the open
+/// update period when the bag ends; the summary accounts for it instead of losing it.
+#[test]
+fn python_written_bag_replays_coupled_and_every_input_is_accounted_for() {
+    let dir = scratch("python-coupled");
+    let bag = root().join("tests/fixtures/python_twist.mcap");
+    let mut params = Params::default();
+    params.estimator.site_latitude = Some(45f64.to_radians());
+    let s = replay::replay(
+        &bag,
+        &ReplayOptions {
+            params,
+            output: bare(dir.join("out.mcap")),
+            progress: false,
+            with_nominal: false,
+        },
+    )
+    .unwrap();
+    assert_eq!(s.error_model, "coupled");
+    assert_eq!(
+        s.states, 60,
+        "one state per coupled_update_period over 60 s"
+    );
+    let c = &s.counters;
+    assert_eq!(
+        c.ins.accepted + c.ins.rejected() + s.waiting_at_end.ins,
+        3001
+    );
+    assert_eq!(
+        c.aid.accepted + c.aid.rejected() + s.waiting_at_end.aid,
+        601
+    );
+    assert_eq!(s.waiting_at_end.aid, 1, "{s}");
+    assert!(
+        s.to_string()
+            .contains("waiting when the bag ended (not processed): INS 0, aid 1"),
+        "{s}"
+    );
     assert!(s.level_changes.is_empty(), "{:?}", s.level_changes);
 }

@@ -22,7 +22,7 @@ use crate::params::{ParamError, Params, VelocityMsgType};
 
 pub use fleet::{FleetItem, FleetSummary, expand_inputs, fleet_json, is_fleet_dir, replay_fleet};
 use nominal::NominalFilters;
-pub use summary::{FinalChannel, LevelChange, OverallLevel, ReplaySummary};
+pub use summary::{FinalChannel, LevelChange, OverallLevel, ReplaySummary, WaitingAtEnd};
 use threads::{Item, Reader, Writer};
 
 /// Decode errors quoted one by one in a summary; the rest are only counted.
@@ -201,6 +201,7 @@ pub(crate) fn replay_on(
         level_changes: Vec::new(),
         channels: Vec::new(),
         counters: Default::default(),
+        waiting_at_end: Default::default(),
         decode_errors: Vec::new(),
         bag_notes: Vec::new(),
     };
@@ -272,6 +273,11 @@ pub(crate) fn replay_on(
     }
     summary.output = written.map_err(ReplayError::Write)?.mcap_path;
     summary.counters = *pipeline.estimator().counters();
+    let (ins, aid) = pipeline.estimator().waiting();
+    summary.waiting_at_end = WaitingAtEnd {
+        ins: ins as u64,
+        aid: aid as u64,
+    };
     summary.channels = final_channels(&pipeline);
     if let Some(s) = session {
         s.record = pipeline.flight_record(&s.hardware_id, s.flight_id.as_deref());

@@ -416,13 +416,15 @@ impl Pipeline {
             unused_s: self.unused_s(k, time_ns),
             warning: self.unused_warning(k, time_ns),
         });
-        let coupled = self.last.as_deref().and_then(|u| u.coupled.as_ref());
-        let position_source = self.position_source();
+        let coupled = (self.params.estimator.error_model == ErrorModel::Coupled).then(|| {
+            let last = self.last.as_deref().and_then(|u| u.coupled.as_ref());
+            (last, self.position_source())
+        });
         convert::diagnostics_msg(
             (time_ns, &self.diag_prefix),
             &channels,
             self.estimator.counters(),
-            (optional, coupled.map(|c| (c, position_source))),
+            (optional, coupled),
             &self.params.io.hardware_id,
         )
     }
@@ -597,22 +599,25 @@ mod tests {
         coupled.estimator.site_latitude = Some(0.0);
         let mut published = std::collections::BTreeSet::new();
         for p in [Params::paper(), coupled] {
-            let pipe = Pipeline::new(&p).unwrap();
-            let mut d = pipe.diagnostics(0);
-            if p.estimator.error_model == crate::params::ErrorModel::Coupled {
-                // The coupled status appears once there is an update; run a few.
-                let mut pipe = pipe;
-                for ev in Simulator::new(SimConfig::paper(5.0, 1)) {
-                    let (topic, s) = ev.on_default_topic();
-                    pipe.on_message(topic, s.stamp_ns, &twist(&s));
-                }
-                d = pipe.diagnostics(5_000_000_000);
-                assert!(
-                    d.status
-                        .iter()
-                        .any(|s| s.name == "ins_health: coupled model")
-                );
+            let mut pipe = Pipeline::new(&p).unwrap();
+            let names = |d: &DiagnosticArray| -> Vec<String> {
+                d.status.iter().map(|s| s.name.clone()).collect()
+            };
+            let first = names(&pipe.diagnostics(0));
+            let coupled = p.estimator.error_model == crate::params::ErrorModel::Coupled;
+            assert_eq!(
+                first.contains(&"ins_health: coupled model".to_string()),
+                coupled,
+                "{first:?}"
+            );
+            // The same statuses after some updates: a dashboard (and the aggregator's
+            // `expected` list) never sees one appear late.
+            for ev in Simulator::new(SimConfig::paper(5.0, 1)) {
+                let (topic, s) = ev.on_default_topic();
+                pipe.on_message(topic, s.stamp_ns, &twist(&s));
             }
+            let d = pipe.diagnostics(5_000_000_000);
+            assert_eq!(names(&d), first);
             for st in &d.status {
                 let n = analyzers
                     .iter()

@@ -25,8 +25,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from check_bags import typestore_with_ours  # noqa: E402
 
 INPUTS = ('/ins/velocity', '/aid/velocity')
-STATUS_NAMES = ['ins_health: east channel', 'ins_health: north channel', 'ins_health: inputs',
-                'ins_health: overall']
+CHANNEL_STATUS = ['ins_health: east channel', 'ins_health: north channel', 'ins_health: inputs']
+
+
+def status_names(error_model: str) -> list[str]:
+    """The statuses of every /diagnostics message, in order; the coupled model adds its own."""
+    extra = ['ins_health: coupled model'] if error_model == 'coupled' else []
+    return CHANNEL_STATUS + extra + ['ins_health: overall']
 
 
 def check_state(msg, where: str) -> None:
@@ -42,9 +47,9 @@ def check_state(msg, where: str) -> None:
             raise AssertionError(f'{where}: state/covariance sizes')
 
 
-def check_diag(msg, where: str) -> None:
+def check_diag(msg, where: str, error_model: str) -> None:
     names = [s.name for s in msg.status]
-    if names != STATUS_NAMES:
+    if names != status_names(error_model):
         raise AssertionError(f'{where}: status names {names}')
 
 
@@ -73,7 +78,7 @@ def check_mcap_ros2(mcap_path: Path, summary: dict) -> None:
             if channel.topic == '/ins_health/state':
                 check_state(decoded, where)
             elif channel.topic == '/diagnostics':
-                check_diag(decoded, where)
+                check_diag(decoded, where, summary['error_model'])
     check_counts(label, counts, summary)
 
 
@@ -98,7 +103,7 @@ def check_rosbags(path: Path, summary: dict) -> None:
                 check_state(msg, where)
                 store.deserialize_cdr(rawdata, conn.msgtype)
             elif conn.topic == '/diagnostics':
-                check_diag(msg, where)
+                check_diag(msg, where, summary['error_model'])
     check_counts(label, counts, summary)
 
 

@@ -31,15 +31,23 @@ $py tests/python/check_replay.py \
     "$out/replay_bare.mcap" "$out/replay_bare.json" \
     "$out/replay_dir" "$out/replay_dir.json"
 
-# 3. A bag written by mcap-ros2-support's writer replays.
+# 3. A bag written by mcap-ros2-support's writer replays with the product's default
+# (coupled) model, as a user with only the two velocity topics runs it: the site's
+# latitude is the one parameter such a user must give (tests/replay.rs replays the same
+# bag with the paper's model).
 $py tests/python/write_twist_bag.py "$out/python_twist.mcap"
-"$bin" replay "$out/python_twist.mcap" --output "$out/python_replayed.mcap" --bare --json \
-    > "$out/python_replayed.json"
+printf 'ins_health:\n  ros__parameters:\n    site_latitude_deg: 45.0\n' > "$out/site.yaml"
+"$bin" replay "$out/python_twist.mcap" --params-file "$out/site.yaml" \
+    --output "$out/python_replayed.mcap" --bare --json > "$out/python_replayed.json"
 $py - "$out/python_replayed.json" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
-assert s['states'] == 601, s['states']
+assert s['error_model'] == 'coupled', s['error_model']
+# One state per coupled_update_period (1 s) over the 60 s flight.
+assert s['states'] == 60, s['states']
 assert s['counters']['ins']['accepted'] == 3001, s['counters']
+# The last aid sample is in the open update period when the bag ends: waiting, not lost.
+assert s['counters']['aid']['accepted'] + s['waiting_at_end']['aid'] == 601, s
 assert not s['level_changes'], s['level_changes']
 print(f"ok replay of a bag written by mcap-ros2-support: {s['states']} states, no level change")
 PY

@@ -7,7 +7,7 @@ Usage: write_twist_bag.py OUT.mcap
 10 Hz, `geometry_msgs/msg/TwistStamped` in ENU. The INS velocity carries a slowly
 drifting error (a 1 cm/s bias growing by 1 mm/s per minute), the aid 0.1 m/s white
 noise: well inside the default nominal model, so a replay with the default
-parameters never flags. Deterministic (fixed seed); no channel metadata (no QoS, no
+parameters (and the site's latitude, which the default coupled model needs) never flags. Deterministic (fixed seed); no channel metadata (no QoS, no
 type hash), as a writer outside rosbag2 produces it.
 """
 

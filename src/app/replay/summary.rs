@@ -85,10 +85,24 @@ pub struct ReplaySummary {
     pub channels: Vec<FinalChannel>,
     /// Input counters at the end.
     pub counters: InputCounters,
+    /// Inputs still waiting when the bag ended, neither accepted nor rejected: INS
+    /// samples after the last aid sample, and aid samples of the coupled model's last,
+    /// open update period (`coupled_update_period`). With the counters, every input
+    /// message is accounted for.
+    pub waiting_at_end: WaitingAtEnd,
     /// Undecodable messages (the first few quoted, with file, topic and position).
     pub decode_errors: Vec<String>,
     /// Problems with the bag: damage and notes from the reader.
     pub bag_notes: Vec<String>,
+}
+
+/// Inputs taken but not processed when the bag ended ([`ReplaySummary::waiting_at_end`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct WaitingAtEnd {
+    /// INS velocity samples.
+    pub ins: u64,
+    /// Aid velocity samples.
+    pub aid: u64,
 }
 
 /// The overall level over a replay: the channels' levels combined as
@@ -268,6 +282,14 @@ impl std::fmt::Display for ReplaySummary {
             "  resets {}, aid gaps {}",
             self.counters.resets, self.counters.gaps
         )?;
+        let w = self.waiting_at_end;
+        if w.ins + w.aid > 0 {
+            writeln!(
+                f,
+                "  waiting when the bag ended (not processed): INS {}, aid {}",
+                w.ins, w.aid
+            )?;
+        }
         if !self.decode_errors.is_empty() {
             writeln!(f, "undecodable messages:")?;
             for e in &self.decode_errors {

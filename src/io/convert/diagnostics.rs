@@ -198,12 +198,23 @@ fn inputs_status(
 
 /// The coupled model's own status: azimuth, aid latency, where the attitude and the
 /// position come from. Its level is OK: what it reports is information; the channels
-/// carry the verdict.
+/// carry the verdict. Before the model's first update it is there too (a dashboard
+/// sees the same statuses in every message), saying so, with only the position source.
 fn coupled_status(
     prefix: &str,
-    (c, position): (&CoupledOutput, &str),
+    (c, position): (Option<&CoupledOutput>, &str),
     hardware_id: &str,
 ) -> DiagnosticStatus {
+    let name = format!("{prefix}: coupled model");
+    let Some(c) = c else {
+        return DiagnosticStatus {
+            level: Level::Ok.as_u8(),
+            name,
+            message: format!("no update yet; latitude from {position}"),
+            hardware_id: hardware_id.to_string(),
+            values: vec![kv("position_source", position)],
+        };
+    };
     let pu = crate::estimation::coupled::model::PU;
     let (lo, hi) = (
         c.latency - Z95 * c.latency_sigma,
@@ -216,7 +227,7 @@ fn coupled_status(
     };
     DiagnosticStatus {
         level: Level::Ok.as_u8(),
-        name: format!("{prefix}: coupled model"),
+        name,
         message: format!(
             "azimuth error {:.3} mrad (sd {:.3}); aid latency {:.3} s [{lo:.3}, {hi:.3}]; attitude from {attitude}; latitude from {position}",
             c.state[pu] * 1e3,
@@ -272,15 +283,15 @@ fn overall_status(
 /// `<prefix>: <task>` as diagnostic_updater names them (`prefix` the node's name): one
 /// per channel (`ins_health: east channel`, `ins_health: north channel`),
 /// `ins_health: inputs` (with the IMU and position inputs when they are configured),
-/// and with the coupled model `ins_health: coupled model`; last `ins_health: overall`,
-/// the channels combined. Values are one plain number, `true`/`false` or word per key,
+/// and with the coupled model `ins_health: coupled model` (from the first message on,
+/// before its first update too); last `ins_health: overall`, the channels combined. Values are one plain number, `true`/`false` or word per key,
 /// the unit in the key (`tau_w_s`, `sigma_w_lo_deg_h`). The coupled model's output
 /// comes with where its latitude comes from, in words.
 pub(crate) fn diagnostics_msg(
     (stamp_ns, prefix): (i64, &str),
     channels: &[ChannelStatus<'_>; 2],
     counters: &InputCounters,
-    (optional, coupled): ([OptionalInput; 2], Option<(&CoupledOutput, &str)>),
+    (optional, coupled): ([OptionalInput; 2], Option<(Option<&CoupledOutput>, &str)>),
     hardware_id: &str,
 ) -> DiagnosticArray {
     let mut status: Vec<DiagnosticStatus> = channels
