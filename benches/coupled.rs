@@ -127,13 +127,13 @@ fn coupled(c: &mut Criterion) {
     g.bench_function("aid_step_turn", |b| {
         b.iter(|| black_box(bank.step(&turn.0, turn.1, [0.01; 2], 6.0)))
     });
-    g.bench_function("mixture", |b| b.iter(|| black_box(warm.mixture())));
+    g.bench_function("mixture", |b| b.iter(|| black_box(warm.mixture(0))));
     g.throughput(Throughput::Elements(steps.len() as u64));
     g.bench_function("flight_30min", |b| {
         b.iter(|| {
             let mut bank = CoupledBank::new(config());
             run(&mut bank, &steps);
-            bank.glr()
+            bank.glr(0)
         })
     });
     let scenario = StrapdownScenario::reference(20.0 / 60.0, 1);

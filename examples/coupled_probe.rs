@@ -109,7 +109,7 @@ fn main() {
                 }
                 let dv = t.velocity_error_ned;
                 let phi = ned * t.attitude_error_ned;
-                let m = bank.mixture();
+                let m = bank.mixture(0);
                 let est = [m.x[VE], m.x[VN], m.x[PE], m.x[PN], m.x[PU]];
                 let sd = [VE, VN, PE, PN, PU].map(|i| m.p[(i, i)].sqrt());
                 let truth = [dv.y, dv.x, phi.x, phi.y, phi.z];
@@ -122,11 +122,11 @@ fn main() {
                 }
                 n += 1;
                 if n.is_multiple_of(6000) {
-                    let id = bank.identify();
+                    let id = bank.identify(0);
                     println!(
                         "t {:6.0} s  GLR {:7.1}  sigma {:.3} [{:.3}, {:.3}] deg/h  tau {:.0} [{:.0}, {:.0}] s  q/q_true {:.2}  azimuth err {:+.3} mrad (sd {:.3})",
                         ts,
-                        bank.glr(),
+                        bank.glr(0),
                         id.sigma / DEG_PER_HOUR,
                         id.sigma_lo / DEG_PER_HOUR,
                         id.sigma_hi / DEG_PER_HOUR,

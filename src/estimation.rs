@@ -10,7 +10,7 @@
 //! |---|---|
 //! | eqs. 4-10 (model), 12-14 (discrete form) | [`model`] |
 //! | M1-M4 (predict, covariance, gain, update) | [`kalman`] |
-//! | M5-M6 (interval identification of `tau_w`, `sigma_w`) | [`bank`], [`surface`] |
+//! | M5-M6 (interval identification of `tau_w`, `sigma_w`): the bank both models share, the paper's cells | [`grid_bank`], [`surface`]; [`bank`] |
 //! | health flags and levels | [`health`] |
 //! | two channels, input alignment, rejections | [`estimator`] |
 //! | the coupled navigation-frame error model of a strapdown INS, its filter and bank | [`coupled`] |
@@ -18,6 +18,7 @@
 pub mod bank;
 pub mod coupled;
 pub mod estimator;
+pub mod grid_bank;
 pub mod health;
 pub mod kalman;
 pub mod model;

@@ -128,6 +128,12 @@ fn calibrate() {
         "GLR: measured / law {a:.3} over {counted} excursions (law {:?})",
         budget::GLR_RATE_LAW
     );
+    // All levels together, by the same rule as each level: a real check, the bound on
+    // the sum is tighter than the sum of the levels' bounds.
+    assert!(
+        (counted as f64 - modelled).abs() <= (4.0 * modelled.sqrt()).max(0.25 * modelled),
+        "GLR: measured / law {a:.3}"
+    );
     let edge_runs = flights(&edges);
     let ch = channel_hours(&edge_runs);
     println!("edge: {ch:.0} channel-hours of healthy units at the box's edges");
@@ -610,9 +616,11 @@ fn calibrate_coupled() {
         fit_glr_law(&levels, &counts, w)
     );
     assert!(far.is_empty(), "{far:?}");
-    println!(
-        "coupled GLR: measured / law {:.3} over {counted} excursions",
-        counted as f64 / modelled
+    let a = counted as f64 / modelled;
+    println!("coupled GLR: measured / law {a:.3} over {counted} excursions");
+    assert!(
+        (counted as f64 - modelled).abs() <= (4.0 * modelled.sqrt()).max(0.25 * modelled),
+        "coupled GLR: measured / law {a:.3}"
     );
 }
 

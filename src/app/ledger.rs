@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use serde_json::{Value, json};
 
+pub use crate::app::replay::LedgerSession;
 use crate::app::replay::{self, BagOutput, ReplayError, ReplayOptions, ReplaySummary};
 use crate::estimation::surface::Identification;
 use crate::estimation::units::DEG_PER_HOUR;
@@ -54,24 +55,6 @@ impl LedgerCmdError {
             _ => 1,
         }
     }
-}
-
-/// One flight of a unit replayed with its ledger.
-#[derive(Debug, Clone, Default)]
-pub struct LedgerSession {
-    /// The unit (the parameter `hardware_id`).
-    pub hardware_id: String,
-    /// The unit's flights already in the ledger.
-    pub flights: Vec<FlightRecord>,
-    /// This flight's id (the bag digest; `None`: its first stamp). Left out of the
-    /// prior: a bag replayed again is not its own prior.
-    pub flight_id: Option<String>,
-    /// Half-life of the prior in flight hours (0: every flight counts).
-    pub half_life_h: f64,
-    /// The prior loaded, per channel (set by the replay).
-    pub prior: [Option<Combined>; 2],
-    /// The flight's record (set by the replay at its end).
-    pub record: Option<FlightRecord>,
 }
 
 /// SHA-256 (hex, prefixed `sha256:`) of a bag: its `.mcap` files in name order (a

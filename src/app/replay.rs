@@ -129,6 +129,25 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
     replay_on(input, opts, true, None)
 }
 
+/// One flight of a unit replayed with its ledger (`replay --ledger`, `ledger import`):
+/// what the replay takes from the unit's ledger and what it leaves for it.
+#[derive(Debug, Clone, Default)]
+pub struct LedgerSession {
+    /// The unit (the parameter `hardware_id`).
+    pub hardware_id: String,
+    /// The unit's flights already in the ledger.
+    pub flights: Vec<crate::ledger::FlightRecord>,
+    /// This flight's id (the bag digest; `None`: its first stamp). Left out of the
+    /// prior: a bag replayed again is not its own prior.
+    pub flight_id: Option<String>,
+    /// Half-life of the prior in flight hours (0: every flight counts).
+    pub half_life_h: f64,
+    /// The prior loaded, per channel (set by the replay).
+    pub prior: [Option<crate::ledger::Combined>; 2],
+    /// The flight's record (set by the replay at its end).
+    pub record: Option<crate::ledger::FlightRecord>,
+}
+
 /// [`replay`] of one flight of a unit with its ledger: the unit's earlier flights
 /// are the estimator's prior before the first message, and the flight's record is
 /// left in `session` at the end (the caller writes it).
@@ -138,7 +157,7 @@ pub fn replay(input: &Path, opts: &ReplayOptions) -> Result<ReplaySummary, Repla
 pub fn replay_with_ledger(
     input: &Path,
     opts: &ReplayOptions,
-    session: &mut crate::app::ledger::LedgerSession,
+    session: &mut LedgerSession,
 ) -> Result<ReplaySummary, ReplayError> {
     replay_on(input, opts, true, Some(session))
 }
@@ -149,7 +168,7 @@ pub(crate) fn replay_on(
     input: &Path,
     opts: &ReplayOptions,
     threaded: bool,
-    mut session: Option<&mut crate::app::ledger::LedgerSession>,
+    mut session: Option<&mut LedgerSession>,
 ) -> Result<ReplaySummary, ReplayError> {
     opts.params.require_latitude()?;
     let mut pipeline = Pipeline::new(&opts.params)?;

@@ -13,7 +13,9 @@
 //!   that follow a drift model that changes in flight).
 //!
 //! The output state is the mixture `x = sum w x_c`, `P = sum w (P_c + dx dx^T)` with
-//! `w_c ~ exp(L_f,c - max L_f)`. The identified parameters are the peak of `L_c`,
+//! `w_c ~ exp(L_f,c - max L_f)`. That part is common to both error models and lives in
+//! [`crate::estimation::grid_bank`]; this module brings the paper's cells
+//! ([`LoopCells`]) and their step. The identified parameters are the peak of `L_c`,
 //! refined by a separable 3-point parabola in `(ln tau, ln sigma)`, and the 95 %
 //! identified interval is the bounding box of the cells with
 //! `2 (max L_c - L_c) <= chi2_2(0.95)`, padded by one cell. The interval corrections of
@@ -30,12 +32,13 @@ use nalgebra::{Matrix4, Vector4};
 
 use self::cells::{Cells, Simd, StepBlock};
 use self::tracks::Tracks;
+use crate::estimation::grid_bank::{CellSet, GridBank, MAX_COLUMNS};
 use crate::estimation::kalman::{
     Innovation, KalmanError, StepKey, initial_covariance, propagate_state,
 };
 use crate::estimation::model::{DV, DW, Discrete, LoopModel, Scaling};
+use crate::estimation::surface::GridConfig;
 pub use crate::estimation::surface::Identification;
-use crate::estimation::surface::{EdgeTest, GridConfig};
 
 /// Number of discretisations kept (one per distinct dt seen recently).
 const CACHE_SLOTS: usize = 8;
@@ -70,9 +73,6 @@ pub fn log_grid(lo: f64, hi: f64, n: usize) -> Vec<f64> {
         .collect()
 }
 
-/// Most channels one bank carries on one set of covariance tracks.
-pub(crate) const MAX_COLUMNS: usize = 2;
-
 /// The outcome of one aid sample.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) enum BankStep {
@@ -88,7 +88,7 @@ pub(crate) enum BankStep {
         /// Per column.
         selected: [Innovation; MAX_COLUMNS],
     },
-    /// The columns disagree on the gate: nothing was changed; [`Bank::split`] the bank
+    /// The columns disagree on the gate: nothing was changed; [`GridBank::split`] the bank
     /// and step each column on its own.
     NeedsSplit,
 }
@@ -104,7 +104,12 @@ struct CacheSlot {
     lambda: f64,
 }
 
-/// The identification bank of one channel, or of several channels that share it.
+/// The paper's bank: the identification bank of one channel, or of several channels
+/// that share it.
+pub(crate) type Bank = GridBank<LoopCells>;
+
+/// The cells of the paper's bank: one Schuler-loop filter (M1-M4) per grid cell, for
+/// one channel or several channels that share them.
 ///
 /// The covariance recursion of a cell does not depend on the data, only on the steps
 /// and the observation noise. Channels observed at the same stamps with the same noise
@@ -121,7 +126,7 @@ struct CacheSlot {
 /// cells of one `tau` share `Phi`), vectorised. Only the covariance tracks that are
 /// not frozen for the step's key are visited one by one.
 #[derive(Debug, Clone)]
-pub(crate) struct Bank {
+pub(crate) struct LoopCells {
     cfg: BankConfig,
     columns: usize,
     /// Covariance tracks: grid cells row-major over (tau, sigma), then the nominal cell.
@@ -134,23 +139,15 @@ pub(crate) struct Bank {
     row: Vec<u16>,
     /// `sigma_scaled^2` of each cell ((deg/h)^2): selects its Qd.
     ss: Vec<f64>,
-    /// Per column, the cell with the largest L_f.
-    best_f: [usize; MAX_COLUMNS],
     cache: Vec<CacheSlot>,
     steps: u64,
     simd: Simd,
 }
 
-impl Bank {
-    #[cfg(test)]
-    /// A one-channel bank at the initial state.
-    pub(crate) fn new(cfg: BankConfig) -> Self {
-        Self::with_columns(cfg, 1)
-    }
-
-    /// A bank for `columns` channels (1 or [`MAX_COLUMNS`]; clamped) sharing
-    /// covariance tracks.
-    pub(crate) fn with_columns(cfg: BankConfig, columns: usize) -> Self {
+impl LoopCells {
+    /// Cells for `columns` channels (1 or [`MAX_COLUMNS`]; clamped) sharing
+    /// covariance tracks, at the initial state.
+    fn new(cfg: BankConfig, columns: usize) -> Self {
         let columns = columns.clamp(1, MAX_COLUMNS);
         let (nt, ns) = (cfg.grid.taus.len(), cfg.grid.sigmas.len());
         let n = nt * ns + 1;
@@ -185,65 +182,26 @@ impl Bank {
             columns,
             cells: Cells::new(n, columns),
             row,
-            best_f: [n - 1; MAX_COLUMNS],
             cache: Vec::with_capacity(CACHE_SLOTS),
             steps: 0,
             simd: Simd::detect(),
         }
     }
 
-    /// One single-column bank per column, each exactly the bank that column would
-    /// have had on its own.
-    pub(crate) fn split(&self) -> Vec<Bank> {
-        (0..self.columns)
-            .map(|c| Bank {
-                cfg: self.cfg.clone(),
-                columns: 1,
-                tracks: self.tracks.clone(),
-                n: self.n,
-                cells: self.cells.column(c),
-                row: self.row.clone(),
-                ss: self.ss.clone(),
-                best_f: [self.best_f[c], 0],
-                cache: self.cache.clone(),
-                steps: self.steps,
-                simd: self.simd,
-            })
-            .collect()
-    }
-
-    /// Runs the loops compiled for `simd` (the tests try every variant).
-    #[cfg(test)]
-    fn set_simd(&mut self, simd: Simd) {
-        self.simd = simd;
-    }
-
-    /// The configuration.
-    pub(crate) fn config(&self) -> &BankConfig {
-        &self.cfg
-    }
-
-    #[cfg(test)]
-    /// Channels carried.
-    pub(crate) fn columns(&self) -> usize {
-        self.columns
-    }
-
-    #[cfg(test)]
-    /// Number of cells, the nominal one included.
-    pub(crate) fn len(&self) -> usize {
-        self.n
-    }
-
-    /// Index of the nominal cell.
-    pub(crate) fn nominal_index(&self) -> usize {
-        self.n - 1
-    }
-
-    #[cfg(test)]
-    /// Number of aid samples processed.
-    pub(crate) fn steps(&self) -> u64 {
-        self.steps
+    /// Column `c` alone, exactly the cells that column would have had on its own.
+    fn column(&self, c: usize) -> Self {
+        LoopCells {
+            cfg: self.cfg.clone(),
+            columns: 1,
+            tracks: self.tracks.clone(),
+            n: self.n,
+            cells: self.cells.column(c),
+            row: self.row.clone(),
+            ss: self.ss.clone(),
+            cache: self.cache.clone(),
+            steps: self.steps,
+            simd: self.simd,
+        }
     }
 
     fn slot(&mut self, dt_ns: i64) -> usize {
@@ -280,18 +238,10 @@ impl Bank {
         }
     }
 
-    /// One aid sample: predict every cell over `dt_ns`, gate each column on its
-    /// selected cell, update every cell with `z[c]` (m/s) and the common noise
-    /// variance `r` ((m/s)^2), accumulate the likelihoods.
-    ///
-    /// # Errors
-    /// [`KalmanError::TooFewObservations`], [`KalmanError::BadObservation`] (non-finite
-    /// or absurd `z`), [`KalmanError::BadVariance`], [`KalmanError::NegativeStep`];
-    /// nothing is changed then.
-    /// [`KalmanError::NotPositiveDefinite`] if a cell's innovation variance is not
-    /// positive (not reachable with `r > 0`: `S >= r`).
-    pub(crate) fn step(
+    /// [`GridBank::step`], `best_f` the bank's selected cells.
+    fn step(
         &mut self,
+        best_f: &mut [usize; MAX_COLUMNS],
         dt_ns: i64,
         z: &[f64],
         r: f64,
@@ -326,7 +276,7 @@ impl Bank {
         let mut selected = [Innovation { nu: 0.0, s: 1.0 }; MAX_COLUMNS];
         let mut pass = [true; MAX_COLUMNS];
         for c in 0..cols {
-            let i = self.best_f[c];
+            let i = best_f[c];
             let row = self.row[i] as usize;
             let x = propagate_state(&slot.rows[row].phi, &self.cells.x(c, i));
             let s = if self.tracks.frozen_for(i, key) {
@@ -395,51 +345,14 @@ impl Bank {
             }
         }
         let skip: Vec<usize> = failed.iter().map(|f| f.0).collect();
-        for c in 0..cols {
-            self.best_f[c] = self.cells.best_f(c, &skip);
+        for (c, best) in best_f.iter_mut().enumerate().take(cols) {
+            *best = self.cells.best_f(c, &skip);
         }
         self.steps += 1;
         match failed.last() {
             Some(&(_, e)) => Err(e),
             None => Ok(BankStep::Updated { selected }),
         }
-    }
-
-    #[cfg(test)]
-    /// Mixture weights of column `c`: `w_c ~ exp(L_f,c - max L_f)`, small ones
-    /// dropped. Returns `(index, weight)` pairs summing to 1.
-    pub(crate) fn weights(&self, c: usize) -> Vec<(usize, f64)> {
-        let mut w = Vec::new();
-        self.weights_into(c, &mut w);
-        w
-    }
-
-    fn weights_into(&self, c: usize, w: &mut Vec<(usize, f64)>) {
-        let lf = self.cells.lf(c);
-        let max = lf[self.best_f[c]];
-        let floor = self.cfg.grid.weight_floor.ln();
-        w.clear();
-        w.extend(lf.iter().enumerate().filter_map(|(i, l)| {
-            let d = l - max;
-            (d >= floor).then(|| (i, d.exp()))
-        }));
-        let sum: f64 = w.iter().map(|p| p.1).sum();
-        w.iter_mut().for_each(|p| p.1 /= sum);
-    }
-
-    /// Mixture state and covariance of column `c`, SI:
-    /// `x = sum w x_c`, `P = sum w (P_c + (x_c - x)(x_c - x)^T)`.
-    pub(crate) fn mixture(&self, c: usize) -> (Vector4<f64>, Matrix4<f64>) {
-        thread_local! {
-            // The weights of one call: kept between calls (two per aid update) so
-            // that a call does not allocate.
-            static WEIGHTS: std::cell::RefCell<Vec<(usize, f64)>> =
-                const { std::cell::RefCell::new(Vec::new()) };
-        }
-        WEIGHTS.with_borrow_mut(|w| {
-            self.weights_into(c, w);
-            self.mixture_of(c, w)
-        })
     }
 
     fn mixture_of(&self, c: usize, w: &[(usize, f64)]) -> (Vector4<f64>, Matrix4<f64>) {
@@ -460,72 +373,114 @@ impl Bank {
         }
         (Scaling::state_to_si(&x), Scaling::cov_to_si(&p))
     }
+}
 
-    /// The GLR statistic of the nominal model for column `c`:
-    /// `2 (max L_c - L_nominal)`.
-    pub(crate) fn glr(&self, c: usize) -> f64 {
-        let lc = self.cells.lc(c);
-        let max = lc.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        2.0 * (max - lc[self.nominal_index()])
+impl CellSet for LoopCells {
+    type Mixture = (Vector4<f64>, Matrix4<f64>);
+
+    fn grid(&self) -> &GridConfig {
+        &self.cfg.grid
     }
 
-    /// The windowed GLR statistic of column `c`: the same on the forgetting
-    /// log-likelihoods, `2 (max L_f - L_f,nominal)`; it forgets with the mixture's
-    /// time constant, so it follows a drift model that changes in flight.
-    pub(crate) fn glr_windowed(&self, c: usize) -> f64 {
-        let lf = self.cells.lf(c);
-        2.0 * (lf[self.best_f[c]] - lf[self.nominal_index()])
+    fn columns(&self) -> usize {
+        self.columns
     }
 
-    /// Subtracts the maxima from `L_c` and `L_f`, which leaves every difference (and so
-    /// every output) unchanged and keeps the sums in range over long flights.
-    pub(crate) fn renormalise(&mut self) {
-        let cols = self.columns;
-        for c in 0..cols {
-            for l in self.cells.likelihoods_mut(c) {
-                let max = l.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-                if max.is_finite() {
-                    l.iter_mut().for_each(|v| *v -= max);
-                }
-            }
-        }
+    fn lc(&self, c: usize) -> &[f64] {
+        self.cells.lc(c)
     }
 
-    /// M6: the identified model of column `c` and its interval, from the cumulative
-    /// log-likelihoods.
-    pub(crate) fn identify(&self, c: usize) -> Identification {
-        let ns = self.cfg.grid.sigmas.len();
-        let lc = self.cells.lc(c);
-        self.cfg.grid.as_grid().identify(|i, j| lc[i * ns + j])
+    fn lf(&self, c: usize) -> &[f64] {
+        self.cells.lf(c)
     }
 
-    /// M6 on the cumulative log-likelihoods of column `c` plus a prior surface over
-    /// the grid cells (row-major over (tau, sigma); the length checked by the caller).
-    pub(crate) fn identify_with_prior(&self, c: usize, prior: &[f64]) -> Identification {
-        let ns = self.cfg.grid.sigmas.len();
-        let lc = self.cells.lc(c);
-        self.cfg
-            .grid
-            .as_grid()
-            .identify(|i, j| lc[i * ns + j] + prior.get(i * ns + j).copied().unwrap_or(0.0))
+    fn likelihoods_mut(&mut self, c: usize) -> [&mut [f64]; 2] {
+        self.cells.likelihoods_mut(c)
     }
 
-    /// The cumulative log-likelihoods `L_c` of column `c` over the grid cells (the
-    /// nominal cell left out), row-major over (tau, sigma).
-    pub(crate) fn surface(&self, c: usize) -> Vec<f64> {
-        self.cells.lc(c)[..self.nominal_index()].to_vec()
-    }
-
-    /// The edge test of column `c` on the windowed (forgetting) log-likelihoods, `id`
-    /// its current identification.
-    pub(crate) fn edge_test(&self, c: usize, id: &Identification) -> EdgeTest {
-        let ns = self.cfg.grid.sigmas.len();
-        let lf = self.cells.lf(c);
-        self.cfg.grid.as_grid().edge_test(|i, j| lf[i * ns + j], id)
+    fn mixture(&self, c: usize, w: &[(usize, f64)]) -> Self::Mixture {
+        self.mixture_of(c, w)
     }
 }
 
+impl GridBank<LoopCells> {
+    #[cfg(test)]
+    /// A one-channel bank at the initial state.
+    pub(crate) fn new(cfg: BankConfig) -> Self {
+        Self::with_columns(cfg, 1)
+    }
+
+    /// A bank for `columns` channels (1 or [`MAX_COLUMNS`]; clamped) sharing
+    /// covariance tracks.
+    pub(crate) fn with_columns(cfg: BankConfig, columns: usize) -> Self {
+        GridBank::from_cells(LoopCells::new(cfg, columns))
+    }
+
+    /// One single-column bank per column, each exactly the bank that column would
+    /// have had on its own.
+    pub(crate) fn split(&self) -> Vec<Bank> {
+        (0..self.cells.columns)
+            .map(|c| GridBank {
+                cells: self.cells.column(c),
+                best_f: [self.best_f[c], 0],
+            })
+            .collect()
+    }
+
+    /// Runs the loops compiled for `simd` (the tests try every variant).
+    #[cfg(test)]
+    fn set_simd(&mut self, simd: Simd) {
+        self.cells.simd = simd;
+    }
+
+    /// The configuration.
+    pub(crate) fn config(&self) -> &BankConfig {
+        &self.cells.cfg
+    }
+
+    #[cfg(test)]
+    /// Channels carried.
+    pub(crate) fn columns(&self) -> usize {
+        self.cells.columns
+    }
+
+    #[cfg(test)]
+    /// Number of cells, the nominal one included.
+    pub(crate) fn len(&self) -> usize {
+        self.cells.n
+    }
+
+    #[cfg(test)]
+    /// Number of aid samples processed.
+    pub(crate) fn steps(&self) -> u64 {
+        self.cells.steps
+    }
+
+    /// One aid sample: predict every cell over `dt_ns`, gate each column on its
+    /// selected cell, update every cell with `z[c]` (m/s) and the common noise
+    /// variance `r` ((m/s)^2), accumulate the likelihoods.
+    ///
+    /// # Errors
+    /// [`KalmanError::TooFewObservations`], [`KalmanError::BadObservation`] (non-finite
+    /// or absurd `z`), [`KalmanError::BadVariance`], [`KalmanError::NegativeStep`];
+    /// nothing is changed then.
+    /// [`KalmanError::NotPositiveDefinite`] if a cell's innovation variance is not
+    /// positive (not reachable with `r > 0`: `S >= r`).
+    pub(crate) fn step(
+        &mut self,
+        dt_ns: i64,
+        z: &[f64],
+        r: f64,
+        gate: f64,
+    ) -> Result<BankStep, KalmanError> {
+        self.cells.step(&mut self.best_f, dt_ns, z, r, gate)
+    }
+}
+
+// The bank as it was before its cells became arrays, the bit-for-bit reference of the
+// tests: kept with the tests, out of the production tree.
 #[cfg(test)]
+#[path = "../../tests/reference/paper_bank.rs"]
 mod reference;
 #[cfg(test)]
 mod tests;

@@ -10,7 +10,8 @@
 //! Gauss-Markov drift per gyro axis (the paper's eq. 7, per axis), the accelerometer
 //! errors per axis and the aid latency as a state. [`filter`] is one Kalman filter of it
 //! (the paper's M1-M4), [`bank`] the interval identification of the drift model over the
-//! box (M5-M6), and [`kinematics`] builds what the model needs about the flight from
+//! box (M5-M6), [`frame`] the navigation frame (WGS-84, Earth and transport rates), and
+//! [`kinematics`] builds what the model needs about the flight from
 //! what an INS publishes.
 //!
 //! The error model is selected by the parameter `error_model` (`paper` or `coupled`);
@@ -18,10 +19,14 @@
 
 pub mod bank;
 pub mod filter;
+pub mod frame;
 pub mod kinematics;
 mod lanes;
 pub mod model;
+// The coupled bank before its cells went into lane blocks, the bit-for-bit reference
+// of the tests: kept with the tests, out of the production tree.
 #[cfg(test)]
+#[path = "../../tests/reference/coupled_bank.rs"]
 mod reference;
 #[cfg(test)]
 mod tests;

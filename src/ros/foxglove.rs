@@ -27,7 +27,7 @@ use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, Web
 use tokio::sync::mpsc;
 
 use crate::io::msgs::{self, DiagnosticArray, InsHealth, RosMsg, header_stamp_ns};
-use crate::ros::node::Output;
+use crate::io::pipeline::Output;
 
 /// Messages waiting between the node and the server thread.
 pub const QUEUE: usize = 4096;

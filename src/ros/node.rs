@@ -61,14 +61,10 @@ pub const SHUTDOWN_DEADLINE: Duration = Duration::from_millis(900);
 /// Time given to RustDDS to send the final outputs before the node is dropped.
 const FLUSH: Duration = Duration::from_millis(150);
 
-/// Something the pipeline wants published.
-#[derive(Debug, Clone, PartialEq)]
-pub enum Output {
-    /// On `ins_health/state`.
-    State(Box<InsHealth>),
-    /// On `/diagnostics`.
-    Diagnostics(DiagnosticArray),
-}
+/// What the pipeline gives the node: the one output type of every sink (the DDS
+/// publishers, the Foxglove view); the node publishes the states and the diagnostics,
+/// and logs the events and the decode errors.
+pub use crate::io::pipeline::Output;
 
 /// The estimator glue the node drives; sans-I/O.
 pub trait NodePipeline {

@@ -366,7 +366,7 @@ mod soa {
                 }
             }
             assert_eq!(new.len(), 2, "the split happened");
-            assert!(new.iter().all(|b| b.simd == simd));
+            assert!(new.iter().all(|b| b.cells.simd == simd));
         }
     }
 }

@@ -7,7 +7,8 @@
 //! the vertical gyro shows only through the azimuth in manoeuvres. Each cell is one
 //! 13-state filter of both horizontal channels, so its likelihood is the joint one of
 //! both channels' innovations; the GLR, the mixture and the identification are the
-//! paper bank's ([`crate::estimation::bank`]) on that joint likelihood.
+//! grid bank's ([`crate::estimation::grid_bank`]), the same code as the paper's bank, on
+//! that joint likelihood.
 //!
 //! The covariances depend on the data here, so neither the gain freezing nor the
 //! east/north sharing of the paper bank apply; the cost is kept down by the structure
@@ -24,8 +25,9 @@ use super::model::{
     self, ACC, BIAS, CoupledModel, DT, Discrete, DriftPart, GYR, LAT, MAX_SUBSTEP_S, Mat, N, PE,
     PN, PU, SCALE, State, VE, VN,
 };
+use crate::estimation::grid_bank::{CellSet, GridBank};
 use crate::estimation::kalman::{Innovation, KalmanError};
-use crate::estimation::surface::{EdgeTest, GridConfig, Identification};
+use crate::estimation::surface::GridConfig;
 
 /// Initial standard deviations of the navigation errors (SI).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -68,12 +70,15 @@ pub struct Mixture {
     pub p: Mat,
 }
 
-/// The coupled bank.
+/// The coupled bank: one column (both channels are in each cell's state).
+pub type CoupledBank = GridBank<CoupledCells>;
+
+/// The cells of the coupled bank: one 13-state filter of both channels per grid cell.
 #[derive(Debug, Clone)]
-pub struct CoupledBank {
+pub struct CoupledCells {
     cfg: CoupledConfig,
-    /// Grid cells row-major over (tau, sigma), then the nominal cell.
-    cells: AnyCells,
+    /// Grid cells row-major over (tau, sigma), then the nominal cell, in SIMD lanes.
+    lanes: AnyCells,
     /// Number of cells.
     n: usize,
     /// The step's coefficients (kept to reuse the allocation).
@@ -82,23 +87,17 @@ pub struct CoupledBank {
     lc: Vec<f64>,
     /// Forgetting log-likelihood.
     lf: Vec<f64>,
-    best_f: usize,
     q_fixed: SVector<f64, N>,
     /// The tau of each discretisation row: the grid's, then the nominal's.
     row_tau: Vec<f64>,
 }
 
-impl CoupledBank {
-    /// A bank at the initial state, its cells in the fastest layout of this machine.
-    pub fn new(cfg: CoupledConfig) -> Self {
-        Self::with_layout(cfg, Layout::detect())
-    }
-
-    /// A bank at the initial state in `layout`.
+impl CoupledCells {
+    /// The cells at the initial state in `layout`.
     ///
     /// # Panics
     /// If the layout is not available on this machine.
-    pub(super) fn with_layout(cfg: CoupledConfig, layout: Layout) -> Self {
+    fn new(cfg: CoupledConfig, layout: Layout) -> Self {
         let cell = |sigma: f64, row: usize| {
             let s = sigma * SCALE[GYR];
             (State::zeros(), initial_covariance(&cfg, sigma), s * s, row)
@@ -131,54 +130,18 @@ impl CoupledBank {
                 drive: [0.0; 2],
             },
             cfg,
-            cells: AnyCells::new(layout, &cells),
+            lanes: AnyCells::new(layout, &cells),
             n,
             lc: vec![0.0; n],
             lf: vec![0.0; n],
-            best_f: n - 1,
             row_tau,
         }
     }
 
-    /// The configuration.
-    pub fn config(&self) -> &CoupledConfig {
-        &self.cfg
-    }
-
-    /// The error model.
-    pub fn model(&self) -> &CoupledModel {
-        &self.cfg.model
-    }
-
-    /// The selected cell (largest forgetting likelihood): its state and covariance
-    /// (internal units), its `tau_w` (s) and its squared drift SD ((deg/h)^2).
-    pub fn selected_cell(&self) -> (State, Mat, f64, f64) {
-        let k = self.best_f;
-        let ns = self.cfg.grid.sigmas.len();
-        let (tau, sigma) = if k == self.nominal_index() {
-            (self.cfg.grid.nominal.tau, self.cfg.grid.nominal.sigma)
-        } else {
-            (self.cfg.grid.taus[k / ns], self.cfg.grid.sigmas[k % ns])
-        };
-        let (x, p) = self.cells.cell(k);
-        let s = sigma * SCALE[GYR];
-        (x, p, tau, s * s)
-    }
-
-    fn nominal_index(&self) -> usize {
-        self.n - 1
-    }
-
-    /// One aid sample: every cell predicted over the flight step, each channel gated on
-    /// the selected cell (largest forgetting likelihood) and updated with `z` (m/s,
-    /// E and N) of noise variance `r` ((m/s)^2).
-    ///
-    /// # Errors
-    /// [`KalmanError::BadObservation`], [`KalmanError::BadVariance`] for bad `z` or
-    /// `r` (nothing changed); [`KalmanError::NotPositiveDefinite`] if a cell lost
-    /// definiteness (that cell skips the update).
-    pub fn step(
+    /// [`GridBank::step`] of the coupled cells, `best_f` the selected cell.
+    fn step(
         &mut self,
+        best_f: &mut usize,
         fs: &FlightStep,
         z: [f64; 2],
         r: [f64; 2],
@@ -206,11 +169,11 @@ impl CoupledBank {
             gate,
         };
         let coef = moved.then_some(&self.coef);
-        let out = self.cells.step(coef, &aid, self.best_f);
+        let out = self.lanes.step(coef, &aid, *best_f);
         let lambda = (-fs.dt / self.cfg.grid.forgetting_time).exp();
         let mut best = (0, f64::NEG_INFINITY);
         for k in 0..self.n {
-            let l = self.cells.ll(k);
+            let l = self.lanes.ll(k);
             self.lc[k] += l;
             let f = lambda * self.lf[k] + l;
             self.lf[k] = f;
@@ -218,7 +181,7 @@ impl CoupledBank {
                 best = (k, f);
             }
         }
-        self.best_f = best.0;
+        *best_f = best.0;
         match out.failure {
             Some(f) => Err(failure_error(f)),
             None => Ok([
@@ -275,130 +238,128 @@ impl CoupledBank {
         }
         true
     }
+}
+
+impl CellSet for CoupledCells {
+    type Mixture = Mixture;
+
+    fn grid(&self) -> &GridConfig {
+        &self.cfg.grid
+    }
+
+    fn columns(&self) -> usize {
+        1
+    }
+
+    fn lc(&self, _c: usize) -> &[f64] {
+        &self.lc
+    }
+
+    fn lf(&self, _c: usize) -> &[f64] {
+        &self.lf
+    }
+
+    fn likelihoods_mut(&mut self, _c: usize) -> [&mut [f64]; 2] {
+        [&mut self.lc, &mut self.lf]
+    }
+
+    fn mixture(&self, _c: usize, w: &[(usize, f64)]) -> Mixture {
+        let mut dense = vec![0.0; self.n];
+        for &(k, wk) in w {
+            dense[k] = wk;
+        }
+        let (x, p) = self.lanes.mixture(&dense);
+        Mixture {
+            x: State::from_fn(|i, _| x[i] / SCALE[i]),
+            p: Mat::from_fn(|i, j| p[(i, j)] / (SCALE[i] * SCALE[j])),
+        }
+    }
+}
+
+impl GridBank<CoupledCells> {
+    /// A bank at the initial state, its cells in the fastest layout of this machine.
+    pub fn new(cfg: CoupledConfig) -> Self {
+        Self::with_layout(cfg, Layout::detect())
+    }
+
+    /// A bank at the initial state in `layout`.
+    ///
+    /// # Panics
+    /// If the layout is not available on this machine.
+    pub(super) fn with_layout(cfg: CoupledConfig, layout: Layout) -> Self {
+        GridBank::from_cells(CoupledCells::new(cfg, layout))
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &CoupledConfig {
+        &self.cells.cfg
+    }
+
+    /// The error model.
+    pub fn model(&self) -> &CoupledModel {
+        &self.cells.cfg.model
+    }
+
+    /// The selected cell (largest forgetting likelihood): its state and covariance
+    /// (internal units), its `tau_w` (s) and its squared drift SD ((deg/h)^2).
+    pub fn selected_cell(&self) -> (State, Mat, f64, f64) {
+        let k = self.best_f[0];
+        let ns = self.cells.cfg.grid.sigmas.len();
+        let (tau, sigma) = if k == self.nominal_index() {
+            (
+                self.cells.cfg.grid.nominal.tau,
+                self.cells.cfg.grid.nominal.sigma,
+            )
+        } else {
+            (
+                self.cells.cfg.grid.taus[k / ns],
+                self.cells.cfg.grid.sigmas[k % ns],
+            )
+        };
+        let (x, p) = self.cells.lanes.cell(k);
+        let s = sigma * SCALE[GYR];
+        (x, p, tau, s * s)
+    }
+
+    /// One aid sample: every cell predicted over the flight step, each channel gated on
+    /// the selected cell (largest forgetting likelihood) and updated with `z` (m/s,
+    /// E and N) of noise variance `r` ((m/s)^2).
+    ///
+    /// # Errors
+    /// [`KalmanError::BadObservation`], [`KalmanError::BadVariance`] for bad `z` or
+    /// `r` (nothing changed); [`KalmanError::NotPositiveDefinite`] if a cell lost
+    /// definiteness (that cell skips the update).
+    pub fn step(
+        &mut self,
+        fs: &FlightStep,
+        z: [f64; 2],
+        r: [f64; 2],
+        gate: f64,
+    ) -> Result<ChannelSteps, KalmanError> {
+        self.cells.step(&mut self.best_f[0], fs, z, r, gate)
+    }
 
     /// The selected cell's attitude error `phi` (ENU, rad): the point at which the
     /// next step linearises the large-angle terms
     /// ([`model::add_large_angle_terms`]).
     pub fn attitude_error(&self) -> Vector3<f64> {
-        Vector3::from_fn(|k, _| self.cells.x(self.best_f, PE + k) / SCALE[PE + k])
+        Vector3::from_fn(|k, _| self.cells.lanes.x(self.best_f[0], PE + k) / SCALE[PE + k])
     }
 
     /// The selected cell's velocity error `dV_E, dV_N` (ENU, m/s, up 0) and latitude
     /// error (rad): where the next step evaluates `A`
     /// ([`super::kinematics::FlightStep::linearisation_point`]).
     pub fn velocity_latitude_error(&self) -> (Vector3<f64>, f64) {
-        let x = |i: usize| self.cells.x(self.best_f, i) / SCALE[i];
+        let x = |i: usize| self.cells.lanes.x(self.best_f[0], i) / SCALE[i];
         (Vector3::new(x(VE), x(VN), 0.0), x(LAT))
-    }
-
-    /// Mixture weights: `w_c ~ exp(L_f,c - max L_f)`, small ones dropped; pairs
-    /// `(cell, weight)` summing to 1.
-    pub fn weights(&self) -> Vec<(usize, f64)> {
-        let max = self.lf[self.best_f];
-        let floor = self.cfg.grid.weight_floor.ln();
-        let mut w: Vec<(usize, f64)> = self
-            .lf
-            .iter()
-            .enumerate()
-            .filter_map(|(i, l)| {
-                let d = l - max;
-                (d >= floor).then(|| (i, d.exp()))
-            })
-            .collect();
-        let sum: f64 = w.iter().map(|p| p.1).sum();
-        w.iter_mut().for_each(|p| p.1 /= sum);
-        w
-    }
-
-    /// The mixture state and covariance, SI: `x = sum w x_c`,
-    /// `P = sum w (P_c + (x_c - x)(x_c - x)^T)`, with the weights of [`Self::weights`].
-    pub fn mixture(&self) -> Mixture {
-        let max = self.lf[self.best_f];
-        let floor = self.cfg.grid.weight_floor.ln();
-        let mut w: Vec<f64> = self
-            .lf
-            .iter()
-            .map(|l| {
-                let d = l - max;
-                if d >= floor { d.exp() } else { 0.0 }
-            })
-            .collect();
-        let sum: f64 = w.iter().sum();
-        w.iter_mut().for_each(|v| *v /= sum);
-        let (x, p) = self.cells.mixture(&w);
-        Mixture {
-            x: State::from_fn(|i, _| x[i] / SCALE[i]),
-            p: Mat::from_fn(|i, j| p[(i, j)] / (SCALE[i] * SCALE[j])),
-        }
     }
 
     /// Cell `k`'s state and covariance (internal units) and its likelihoods `L_c`,
     /// `L_f` (tests).
     #[cfg(test)]
     pub(super) fn cell(&self, k: usize) -> (State, Mat, f64, f64) {
-        let (x, p) = self.cells.cell(k);
-        (x, p, self.lc[k], self.lf[k])
-    }
-
-    /// The selected cell (tests).
-    #[cfg(test)]
-    pub(super) fn selected(&self) -> usize {
-        self.best_f
-    }
-
-    /// The GLR statistic of the nominal model: `2 (max L_c - L_nominal)`.
-    pub fn glr(&self) -> f64 {
-        let max = self.lc.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-        2.0 * (max - self.lc[self.nominal_index()])
-    }
-
-    /// The windowed GLR statistic: `2 (max L_f - L_f,nominal)` on the forgetting
-    /// log-likelihoods.
-    pub fn glr_windowed(&self) -> f64 {
-        2.0 * (self.lf[self.best_f] - self.lf[self.nominal_index()])
-    }
-
-    /// Subtracts the maxima from `L_c` and `L_f` (every difference unchanged).
-    pub fn renormalise(&mut self) {
-        for l in [&mut self.lc, &mut self.lf] {
-            let max = l.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            if max.is_finite() {
-                l.iter_mut().for_each(|v| *v -= max);
-            }
-        }
-    }
-
-    /// M6: the identified model and its interval, from the cumulative log-likelihoods.
-    pub fn identify(&self) -> Identification {
-        let ns = self.cfg.grid.sigmas.len();
-        self.cfg.grid.as_grid().identify(|i, j| self.lc[i * ns + j])
-    }
-
-    /// M6 on the cumulative log-likelihoods plus a prior surface over the grid cells
-    /// (row-major over (tau, sigma)).
-    pub fn identify_with_prior(&self, prior: &[f64]) -> Identification {
-        let ns = self.cfg.grid.sigmas.len();
-        self.cfg
-            .grid
-            .as_grid()
-            .identify(|i, j| self.lc[i * ns + j] + prior.get(i * ns + j).copied().unwrap_or(0.0))
-    }
-
-    /// The cumulative log-likelihoods `L_c` over the grid cells (the nominal cell left
-    /// out), row-major over (tau, sigma).
-    pub fn surface(&self) -> Vec<f64> {
-        let n = self.cfg.grid.taus.len() * self.cfg.grid.sigmas.len();
-        self.lc[..n].to_vec()
-    }
-
-    /// The edge test on the windowed (forgetting) log-likelihoods, `id` the current
-    /// identification.
-    pub fn edge_test(&self, id: &Identification) -> EdgeTest {
-        let ns = self.cfg.grid.sigmas.len();
-        self.cfg
-            .grid
-            .as_grid()
-            .edge_test(|i, j| self.lf[i * ns + j], id)
+        let (x, p) = self.cells.lanes.cell(k);
+        (x, p, self.cells.lc[k], self.cells.lf[k])
     }
 }
 

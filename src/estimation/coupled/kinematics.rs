@@ -33,7 +33,7 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::model::{Flight, Terms};
+use super::frame::{Flight, Terms};
 
 /// Below this horizontal speed (m/s) the track has no direction: the last flight
 /// attitude is kept.

@@ -394,7 +394,7 @@ impl CoupledFilter {
     /// The mixture estimate at the last update, predicted to the last sample of its
     /// period (the published stamp), SI.
     pub fn output(&self) -> Mixture {
-        let m = self.bank.mixture();
+        let m = self.bank.mixture(0);
         let Some(fs) = self.output_step.filter(|f| f.dt > 0.0) else {
             return m;
         };

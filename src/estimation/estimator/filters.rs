@@ -118,6 +118,25 @@ pub(super) enum Filters {
     Coupled(Box<Coupled>),
 }
 
+/// `body` on channel `k`'s grid bank ([`crate::estimation::grid_bank::GridBank`]) and
+/// its column there, whichever the model: the paper's bank of that channel (or the
+/// shared one), the coupled bank's only column. The banks differ in their cells' type,
+/// so this is a match, written once.
+macro_rules! on_bank {
+    ($filters:expr, $k:expr, |$bank:ident, $c:ident| $body:expr) => {
+        match $filters {
+            Filters::Paper(banks) => {
+                let ($bank, $c) = banks.get($k);
+                $body
+            }
+            Filters::Coupled(coupled) => {
+                let ($bank, $c) = (coupled.filter.bank(), 0);
+                $body
+            }
+        }
+    };
+}
+
 impl Filters {
     pub(super) fn new(cfg: &FilterConfig, latency_compensated: f64) -> Self {
         match cfg {
@@ -223,58 +242,28 @@ impl Filters {
     /// The GLR statistics of channel `k`, windowed (forgetting likelihoods) and since
     /// start (the coupled model's are joint).
     pub(super) fn glr(&self, k: usize) -> (f64, f64) {
-        match self {
-            Filters::Paper(b) => {
-                let (bank, c) = b.get(k);
-                (bank.glr_windowed(c), bank.glr(c))
-            }
-            Filters::Coupled(c) => (c.filter.bank().glr_windowed(), c.filter.bank().glr()),
-        }
+        on_bank!(self, k, |bank, c| (bank.glr_windowed(c), bank.glr(c)))
     }
 
     /// The edge test of channel `k` on the windowed likelihoods.
     pub(super) fn edge_test(&self, k: usize, id: &Identification) -> EdgeTest {
-        match self {
-            Filters::Paper(b) => {
-                let (bank, c) = b.get(k);
-                bank.edge_test(c, id)
-            }
-            Filters::Coupled(c) => c.filter.bank().edge_test(id),
-        }
+        on_bank!(self, k, |bank, c| bank.edge_test(c, id))
     }
 
     /// M6 for channel `k` (the coupled model's drift model is shared by the axes).
     pub(super) fn identify(&self, k: usize) -> Identification {
-        match self {
-            Filters::Paper(b) => {
-                let (bank, c) = b.get(k);
-                bank.identify(c)
-            }
-            Filters::Coupled(c) => c.filter.bank().identify(),
-        }
+        on_bank!(self, k, |bank, c| bank.identify(c))
     }
 
     /// M6 for channel `k` on its cumulative log-likelihoods plus `prior` (grid cells,
     /// row-major over (tau, sigma)).
     pub(super) fn identify_with_prior(&self, k: usize, prior: &[f64]) -> Identification {
-        match self {
-            Filters::Paper(b) => {
-                let (bank, c) = b.get(k);
-                bank.identify_with_prior(c, prior)
-            }
-            Filters::Coupled(c) => c.filter.bank().identify_with_prior(prior),
-        }
+        on_bank!(self, k, |bank, c| bank.identify_with_prior(c, prior))
     }
 
     /// Channel `k`'s cumulative log-likelihood surface over the grid cells.
     pub(super) fn surface(&self, k: usize) -> Vec<f64> {
-        match self {
-            Filters::Paper(b) => {
-                let (bank, c) = b.get(k);
-                bank.surface(c)
-            }
-            Filters::Coupled(c) => c.filter.bank().surface(),
-        }
+        on_bank!(self, k, |bank, c| bank.surface(c))
     }
 
     /// Both channels' estimates, and the coupled model's extra outputs.

@@ -5,7 +5,7 @@ use super::ledger::NodeLedger;
 use super::{NodePipeline, Output};
 use crate::estimation::estimator::{AXES, Event};
 use crate::io::msgs::header_stamp_ns;
-use crate::io::pipeline::{self, Pipeline};
+use crate::io::pipeline::Pipeline;
 use crate::params::{ParamError, Params};
 
 /// [`Pipeline`] as the node's [`NodePipeline`].
@@ -78,18 +78,19 @@ impl LivePipeline {
         Some(stamp.saturating_add(now_ns.saturating_sub(at).max(0)))
     }
 
-    fn convert(&self, outputs: Vec<pipeline::Output>) -> Vec<Output> {
-        let mut out = Vec::new();
-        for o in outputs {
+    /// The pipeline's outputs as the node's sinks take them: the ledger's status added
+    /// to each diagnostics array, the events and decode errors logged (and kept: a
+    /// sink that wants them has them).
+    fn convert(&self, mut outputs: Vec<Output>) -> Vec<Output> {
+        for o in &mut outputs {
             match o {
-                pipeline::Output::State(h) => out.push(Output::State(h)),
-                pipeline::Output::Diagnostics(mut d) => {
+                Output::State(_) | Output::Event(Event::Update(_)) => {}
+                Output::Diagnostics(d) => {
                     if let Some(l) = &self.ledger {
                         d.status.push(l.status(self.pipeline.node_name()));
                     }
-                    out.push(Output::Diagnostics(d));
                 }
-                pipeline::Output::Event(Event::LevelChanged {
+                Output::Event(Event::LevelChanged {
                     channel,
                     from,
                     to,
@@ -97,25 +98,24 @@ impl LivePipeline {
                     ..
                 }) => tracing::info!(
                     "{} channel: {from} -> {to}: {reason}",
-                    AXES.get(channel).copied().unwrap_or("?")
+                    AXES.get(*channel).copied().unwrap_or("?")
                 ),
-                pipeline::Output::Event(Event::Rejected {
+                Output::Event(Event::Rejected {
                     source,
                     stamp_ns,
                     reason,
                 }) => tracing::debug!("{source:?} input at {stamp_ns} ns rejected: {reason:?}"),
-                pipeline::Output::Event(Event::Reset { stamp_ns, jump_s }) => {
+                Output::Event(Event::Reset { stamp_ns, jump_s }) => {
                     tracing::warn!(
                         "time jumped back {jump_s:.3} s at {stamp_ns} ns: estimator reset"
                     );
                 }
-                pipeline::Output::Event(Event::Update(_)) => {}
-                pipeline::Output::DecodeError { topic, error, .. } => {
+                Output::DecodeError { topic, error, .. } => {
                     tracing::debug!("{topic}: message does not decode: {error}");
                 }
             }
         }
-        out
+        outputs
     }
 }
 

@@ -133,7 +133,7 @@ fn ledger_status(out: &[Output]) -> Option<msgs::DiagnosticStatus> {
             .iter()
             .find(|s| s.name == "ins_health: ledger")
             .cloned(),
-        Output::State(_) => None,
+        _ => None,
     })
 }
 
@@ -170,7 +170,7 @@ fn the_node_writes_its_flight_and_a_corrupt_ledger_is_a_warning() {
                 .find(|kv| kv.key == "unit_tau_w_s")
                 .map(|kv| kv.value.clone())
         }),
-        Output::State(_) => None,
+        _ => None,
     });
     assert!(unit.is_some_and(|v| v.parse::<f64>().is_ok_and(|t| t > 0.0)));
     // A corrupt file: WARN naming it, and the node still runs.

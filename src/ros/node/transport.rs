@@ -152,6 +152,8 @@ impl Outputs {
                     .async_publish(m)
                     .await
                     .map_err(|e| e.to_string()),
+                // Logged by the pipeline (`LivePipeline`); nothing to publish.
+                Output::Event(_) | Output::DecodeError { .. } => Ok(()),
             };
             if let Err(e) = r {
                 tracing::warn!("publish failed: {e}");
