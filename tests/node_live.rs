@@ -336,7 +336,8 @@ fn dds_bad_input_on_the_wire() -> Result<(), Box<dyn std::error::Error>> {
     let domain = 20 + u16::try_from(std::process::id() % 80)?;
     let out = tmp.join("recorded");
     let mut rec = ns.record(domain, &out, &["/ins_health/state", "/diagnostics"])?;
-    let mut node = ns.node(domain, None)?;
+    // The paper's model (a state per aid sample: the burst's count below), pinned.
+    let mut node = ns.node(domain, Some(&root().join("config/paper_matched.yaml")))?;
     std::thread::sleep(Duration::from_secs(3));
     let mut play = ns.play(domain, &input, 20000.0, &[])?;
     wait(&mut play, Duration::from_secs(60)).map_err(|e| format!("play: {e}"))?;
@@ -569,7 +570,8 @@ fn dds_soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
     let domain = 140 + u16::try_from(std::process::id() % 10)?;
     let out = tmp.join("recorded");
     let mut rec = ns.record(domain, &out, &["/ins_health/state", "/diagnostics"])?;
-    let mut node = ns.node(domain, None)?;
+    // Params::paper(), the replay's above: config/paper_matched.yaml.
+    let mut node = ns.node(domain, Some(&root().join("config/paper_matched.yaml")))?;
     let pid = node.0.id();
     std::thread::sleep(Duration::from_secs(3));
     let mut play = ns.play(domain, &bag, rate, &[])?;

@@ -58,7 +58,10 @@ fn twist(stamp_ns: i64, vx: f64, vy: f64) -> TwistStamped {
 fn dds_node_publishes_health_over_loopback() -> Result<(), Box<dyn std::error::Error>> {
     let domain = 100 + u16::try_from(std::process::id() % 100)?;
     let child = Command::new(env!("CARGO_BIN_EXE_ins-health"))
+        // The product's default (coupled) model on the two velocity topics needs the
+        // site's latitude, as a user with no INS position gives it.
         .args(["node", "--ros-args", "-p", "aid_timeout:=5.0"])
+        .args(["-p", "site_latitude_deg:=45.0"])
         .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env_remove("ROS_LOCALHOST_ONLY")
