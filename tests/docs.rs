@@ -1,6 +1,6 @@
 //! The documents stay true to the code: the parameter table is the code's, the
-//! shipped parameters file holds the defaults, and `.ci/run` runs the README's main
-//! command as written.
+//! shipped parameters file holds the defaults, the results page is what its JSON says,
+//! and `.ci/run` runs the README's main command as written.
 
 use std::path::Path;
 
@@ -9,6 +9,27 @@ use ins_health::params::{Params, parameter_markdown};
 fn read(rel: &str) -> String {
     let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
     std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// `docs/results.md` is the rendering of `docs/results/*.json`, and the generator
+/// script runs the evaluations the page names.
+#[test]
+fn results_page_is_generated_from_the_committed_json() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/results");
+    let page = ins_health::app::results::render(&dir).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        read("docs/results.md"),
+        page,
+        "docs/results.md is stale: run `bash docs/results/generate.sh` (or only its last \
+         step, `cargo run --release --example results > docs/results.md`)"
+    );
+    for s in ins_health::app::results::SOURCES {
+        assert!(page.contains(s.args), "{} is not on the page", s.args);
+    }
+    assert!(
+        read("README.md").contains("docs/results.md"),
+        "the README links the results"
+    );
 }
 
 #[test]

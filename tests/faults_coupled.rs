@@ -592,11 +592,15 @@ fn a_nan_zero_or_non_unit_orientation_is_rejected_and_reported() {
     for from in [100.0, 200.0, 300.0] {
         let d = r.inputs_at(from + 59.0);
         assert_eq!(d.level, WARN, "{from}: {}", d.message);
-        assert!(
-            d.message.contains("imu_topic /ins/imu unusable for 59 s (590 messages since: 590 rejected non-finite): attitude from the flight path"),
-            "{}",
-            d.message
-        );
+        // The messages since the last update that used the IMU: 59 s of them at 10 Hz,
+        // less those that came while that update waited for the IMU at its time
+        // (at most MAX_OPTIONAL_WAIT_NS, 0.5 s).
+        let since = (585..=590).find(|n| {
+            d.message.contains(&format!(
+                "imu_topic /ins/imu unusable for 59 s ({n} messages since: {n} rejected non-finite): attitude from the flight path"
+            ))
+        });
+        assert!(since.is_some(), "{}", d.message);
         assert_eq!(r.inputs_at(from + 5.0).level, OK);
         assert_eq!(r.inputs_at(from + 62.0).level, OK);
         assert!(!r.state_at(from + 30.0).attitude_from_imu);

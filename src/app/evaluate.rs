@@ -274,7 +274,7 @@ pub(crate) fn chi2_quantile(dof: f64, z: f64) -> f64 {
 }
 
 /// Aggregate figures of one filter over the runs and channels.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct FilterSummary {
     /// Name.
     pub name: String,
@@ -292,7 +292,7 @@ pub struct FilterSummary {
 }
 
 /// Median and 16-84 % range of a ratio.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Spread {
     /// Median.
     pub median: f64,
@@ -316,7 +316,7 @@ fn spread(mut v: Vec<f64>) -> Spread {
 }
 
 /// Identification figures at one mark.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct IdentSummary {
     /// Time, s.
     pub t: f64,
@@ -335,7 +335,7 @@ pub struct IdentSummary {
 }
 
 /// Everything over a Monte Carlo set.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Summary {
     /// Runs.
     pub runs: usize,

@@ -251,6 +251,14 @@ impl Estimator {
         self.aligner.buffered()
     }
 
+    /// Declares which optional inputs come (the IMU, the INS position: configured
+    /// topics of the coupled model). Each aid pair then waits for their samples at its
+    /// time, so that the result does not depend on the order in which the topics'
+    /// messages arrive: the live node computes what `replay` of its recording does.
+    pub fn expect_optional_inputs(&mut self, imu: bool, position: bool) {
+        self.aligner.expect(imu, position);
+    }
+
     /// Inputs taken but not yet accepted or rejected: `(INS, aid)`. Aid samples waiting
     /// for their INS partner or (coupled model) in the open update period, and samples
     /// behind a suspected backward jump.

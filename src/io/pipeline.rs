@@ -114,7 +114,13 @@ impl Pipeline {
     /// [`ParamError`] when the parameters do not validate.
     pub fn new(params: &Params) -> Result<Self, ParamError> {
         params.validate()?;
-        let estimator = Estimator::new(&params.estimator);
+        let mut estimator = Estimator::new(&params.estimator);
+        if params.estimator.error_model == ErrorModel::Coupled {
+            estimator.expect_optional_inputs(
+                !params.io.imu_topic.is_empty(),
+                !params.io.position_topic.is_empty(),
+            );
+        }
         Ok(Self {
             thresholds: estimator.thresholds(),
             estimator,

@@ -96,7 +96,7 @@ impl StrapdownScenario {
 }
 
 /// The figures of one run (after [`SETTLE_S`] unless said).
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct StrapdownRun {
     /// Seed.
     pub seed: u64,
@@ -477,15 +477,14 @@ impl std::fmt::Display for StrapdownSummary {
             pct(self.ok_min),
             self.changes_per_hour_max
         )?;
+        let when = match self.mismatch {
+            (0, _, _) => String::new(),
+            (_, median, most) => format!(" (median {median:.0} s, at most {most:.0} s)"),
+        };
         writeln!(
             f,
-            "  flags: mismatch in {} of {} runs (median {:.0} s, at most {:.0} s); {} block-NIS raises; edge in {} runs",
-            self.mismatch.0,
-            self.runs,
-            self.mismatch.1,
-            self.mismatch.2,
-            self.nis_raises,
-            self.edge_runs
+            "  flags: mismatch in {} of {} runs{when}; {} block-NIS raises; edge in {} runs",
+            self.mismatch.0, self.runs, self.nis_raises, self.edge_runs
         )?;
         writeln!(
             f,

@@ -26,6 +26,16 @@
 //!   identification.
 //! - IMU samples (coupled model) are kept like the INS's: a late one is inserted while
 //!   it is newer than the last pair's INS time, else rejected (`backwards`).
+//! - With the IMU and the INS position configured ([`Aligner::expect`]), a pair also
+//!   waits until each of them that is flowing has a sample at or after its time: a
+//!   pair takes the newest attitude and fix at or before its time and the specific
+//!   force up to it, so what it holds depends on the stamps only, not on the order in
+//!   which the topics' messages arrived (the live node and `replay` of its recording
+//!   agree bit for bit). A stream whose newest sample is more than
+//!   [`MAX_OPTIONAL_WAIT_NS`] of INS time behind is not waited for (stalled, or slower
+//!   than 2 Hz: for those the order across topics can still matter), and a full aid
+//!   queue releases its oldest: the wait delays an update by at most that, well inside
+//!   `aid_timeout`.
 //! - An INS position whose latitude moved further from the last one taken than
 //!   [`MAX_GROUND_SPEED`] allows is rejected as an `outlier` (a jump); when the fixes
 //!   that followed it agree with each other for 10 s (the age beyond which a fix is
@@ -53,6 +63,10 @@ const MAX_ATTITUDE_AGE_NS: i64 = 1_000_000_000;
 
 /// A position older than this at the pair's time is not used, ns.
 const MAX_POSITION_AGE_NS: i64 = 10_000_000_000;
+
+/// A configured IMU or position stream whose newest sample is further behind the INS
+/// than this is not waited for (stalled), ns: the longest a pair waits for it.
+pub const MAX_OPTIONAL_WAIT_NS: i64 = 500_000_000;
 
 /// Largest IMU specific force taken, m/s^2 (50 g).
 const MAX_SPECIFIC_FORCE: f64 = 500.0;
@@ -128,6 +142,14 @@ pub(crate) struct Aligner {
     imu: VecDeque<(i64, Matrix3<f64>, Option<Vector3<f64>>)>,
     /// The newest INS position: stamp, latitude, height.
     position: Option<(i64, f64, f64)>,
+    /// The fixes taken, oldest first, back to one older than [`MAX_POSITION_AGE_NS`]
+    /// before the newest: a pair takes the newest at or before its time.
+    fixes: VecDeque<(i64, f64, f64)>,
+    /// IMU and position configured: pairs wait for their samples (see the rules).
+    expect: [bool; 2],
+    /// Stamp of the first INS sample since the start or the last reset, ns: a stream
+    /// that has not come yet is waited for only in the first [`MAX_OPTIONAL_WAIT_NS`].
+    first_ins_ns: Option<i64>,
     /// Fixes that jumped away from `position` and agree with each other: the first's
     /// stamp and the newest (stamp, latitude, height). Taken once they span
     /// `MAX_POSITION_AGE_NS`.
@@ -155,6 +177,9 @@ impl Aligner {
             ins: VecDeque::new(),
             imu: VecDeque::new(),
             position: None,
+            fixes: VecDeque::new(),
+            expect: [false; 2],
+            first_ins_ns: None,
             jumped: None,
             latency_ns: s_to_ns(p.aid_latency),
             last_pair_t_ns: None,
@@ -166,6 +191,12 @@ impl Aligner {
             time_jump_ns: s_to_ns(p.time_jump_reset),
             max_pending: p.max_pending_aid,
         }
+    }
+
+    /// Whether the IMU and the INS position are configured inputs: pairs then wait for
+    /// their samples at their time (see the module's rules).
+    pub(crate) fn expect(&mut self, imu: bool, position: bool) {
+        self.expect = [imu, position];
     }
 
     /// Samples held: INS buffer and aid queue lengths.
@@ -191,6 +222,8 @@ impl Aligner {
         self.ins.clear();
         self.imu.clear();
         self.position = None;
+        self.fixes.clear();
+        self.first_ins_ns = None;
         self.jumped = None;
         self.pending.clear();
         self.held.clear();
@@ -245,6 +278,7 @@ impl Aligner {
             self.imu.pop_front();
         }
         out.push(Step::Accepted(Source::Imu));
+        self.release_pending(out);
     }
 
     fn push_position(&mut self, s: PositionSample, out: &mut Vec<Step>) {
@@ -283,7 +317,15 @@ impl Aligner {
         }
         self.jumped = None;
         self.position = Some(fix);
+        self.fixes.push_back(fix);
+        while self.fixes.len() > 2
+            && (self.fixes[1].0 < t.saturating_sub(MAX_POSITION_AGE_NS)
+                || self.fixes.len() > MAX_INS_SAMPLES)
+        {
+            self.fixes.pop_front();
+        }
         out.push(Step::Accepted(Source::Position));
+        self.release_pending(out);
     }
 
     fn push_ins(&mut self, s: VelocitySample, out: &mut Vec<Step>) {
@@ -311,6 +353,7 @@ impl Aligner {
             }
             _ => self.ins.push_back((t, v)),
         }
+        self.first_ins_ns.get_or_insert(t);
         out.push(Step::Accepted(Source::Ins));
         self.trim_ins();
         self.release_pending(out);
@@ -411,6 +454,10 @@ impl Aligner {
             if newest < t {
                 return;
             }
+            // A full queue releases its oldest rather than dropping it.
+            if self.pending.len() < self.max_pending && !self.optional_inputs_cover(t, newest) {
+                return;
+            }
             self.pending.pop_front();
             if t < first {
                 reject(out, Source::Aid, aid.stamp_ns, RejectReason::OutOfBuffer);
@@ -424,9 +471,12 @@ impl Aligner {
             let since = self.last_pair_t_ns.replace(t);
             let (attitude, specific_force) = self.imu_at(t, since);
             let position = self
-                .position
-                .filter(|(s, ..)| t.abs_diff(*s) <= MAX_POSITION_AGE_NS.unsigned_abs())
-                .map(|(_, lat, h)| (lat, h));
+                .fixes
+                .iter()
+                .rev()
+                .find(|(s, ..)| *s <= t)
+                .filter(|(s, ..)| t.saturating_sub(*s) <= MAX_POSITION_AGE_NS)
+                .map(|&(_, lat, h)| (lat, h));
             out.push(Step::Pair(Box::new(Paired {
                 aid,
                 t_ns: t,
@@ -436,6 +486,24 @@ impl Aligner {
                 position,
             })));
         }
+    }
+
+    /// Whether every configured optional input (IMU, position) that is flowing has a
+    /// sample at or after `t`. One whose newest sample is more than
+    /// [`MAX_OPTIONAL_WAIT_NS`] behind the INS (at `newest_ins`) is not waited for, nor
+    /// one that has not come once the INS has run that long.
+    fn optional_inputs_cover(&self, t: i64, newest_ins: i64) -> bool {
+        let stalled_before = newest_ins.saturating_sub(MAX_OPTIONAL_WAIT_NS);
+        let started_before = self.first_ins_ns.is_some_and(|f| f < stalled_before);
+        let newest = [self.imu.back().map(|e| e.0), self.position.map(|p| p.0)];
+        self.expect
+            .iter()
+            .zip(newest)
+            .all(|(&expected, n)| match n {
+                _ if !expected => true,
+                Some(n) => n >= t || n < stalled_before,
+                None => started_before,
+            })
     }
 
     /// The IMU attitude at `t` (the newest sample at or before it, if recent) and the

@@ -235,3 +235,127 @@ fn a_position_jump_is_an_outlier_and_a_step_that_stays_is_taken() {
     let s = push(&mut a, fix(T0 + 613 * S, 57.0));
     assert_eq!(s, [Step::Accepted(Source::Position)]);
 }
+
+/// 10 s of a coupled unit's inputs, stamp by stamp: INS and IMU at 100 Hz, the INS
+/// position and the aid at 10 Hz (the aid 5 ms after a fix), each sample a little
+/// different from the one before.
+fn coupled_inputs() -> Vec<Input> {
+    let mut v = Vec::new();
+    for k in 0..1000i64 {
+        let t = T0 + k * 10 * MS;
+        let a = k as f64 * 1e-3;
+        v.push(Input::Ins(sample(t, 100.0 + a)));
+        v.push(Input::Imu(ImuSample {
+            stamp_ns: t,
+            orientation: [0.0, 0.0, (a / 2.0).sin(), (a / 2.0).cos()],
+            specific_force: Some([a.sin(), 0.0, 9.8]),
+            frame: Frame::Enu,
+        }));
+        if k % 10 == 0 {
+            v.push(Input::Position(PositionSample {
+                stamp_ns: t,
+                latitude: 0.9 + a * 1e-3,
+                longitude: 0.1,
+                height: 1000.0 + a,
+            }));
+        }
+        if k % 10 == 5 {
+            v.push(Input::Aid(sample(t, 100.0)));
+        }
+    }
+    v
+}
+
+/// The same inputs as DDS may deliver them: each topic in order, but the IMU three
+/// samples and the position two fixes behind the INS and the aid.
+fn late_optional_topics(inputs: &[Input]) -> Vec<Input> {
+    let (mut out, mut imu, mut fix) = (Vec::new(), VecDeque::new(), VecDeque::new());
+    for &i in inputs {
+        match i {
+            Input::Imu(_) => imu.push_back(i),
+            Input::Position(_) => fix.push_back(i),
+            _ => out.push(i),
+        }
+        if imu.len() > 3 {
+            out.extend(imu.pop_front());
+        }
+        if fix.len() > 2 {
+            out.extend(fix.pop_front());
+        }
+    }
+    out.extend(imu);
+    out.extend(fix);
+    out
+}
+
+fn all_pairs(expect: bool, inputs: &[Input]) -> Vec<Paired> {
+    let mut a = Aligner::new(&EstimatorParams::default());
+    a.expect(expect, expect);
+    let mut out = Vec::new();
+    for &i in inputs {
+        a.push(i, &mut out);
+    }
+    out.iter()
+        .filter_map(|s| match s {
+            Step::Pair(p) => Some(**p),
+            _ => None,
+        })
+        .collect()
+}
+
+/// With the IMU and the position expected, every pair holds the same attitude,
+/// specific force and fix whatever the order across topics: the node and the replay
+/// of its recording agree. Without the expectation the late topics change the pairs
+/// (what the rule is for).
+#[test]
+fn pairs_do_not_depend_on_the_order_across_topics() {
+    let inputs = coupled_inputs();
+    let late = late_optional_topics(&inputs);
+    assert_eq!(late.len(), inputs.len());
+    let (a, b) = (all_pairs(true, &inputs), all_pairs(true, &late));
+    // The last aid waits for a fix after it, which never comes in these 10 s.
+    assert_eq!(a.len(), 99);
+    assert_eq!(a, b);
+    assert!(
+        a.iter()
+            .all(|p| p.attitude.is_some() && p.position.is_some())
+    );
+    // The fix taken is the newest at or before the pair's time (5 ms after it).
+    assert_eq!(a[3].position, Some((0.9 + 0.03 * 1e-3, 1000.0 + 0.03)));
+    assert_ne!(all_pairs(false, &inputs), all_pairs(false, &late));
+}
+
+/// A configured IMU that stops: the pairs wait for it at most MAX_OPTIONAL_WAIT_NS of
+/// INS time, then go on without it (no attitude), none lost.
+#[test]
+fn a_stalled_optional_input_delays_pairs_by_at_most_the_wait() {
+    let inputs: Vec<Input> = coupled_inputs()
+        .into_iter()
+        .filter(|i| !matches!(i, Input::Imu(s) if s.stamp_ns > T0 + 3_000 * MS))
+        .collect();
+    let mut a = Aligner::new(&EstimatorParams::default());
+    a.expect(true, true);
+    let mut released = Vec::new();
+    let mut newest_ins = 0;
+    for i in inputs {
+        if let Input::Ins(s) = i {
+            newest_ins = s.stamp_ns;
+        }
+        let mut out = Vec::new();
+        a.push(i, &mut out);
+        for s in out {
+            if let Step::Pair(p) = s {
+                assert!(newest_ins - p.t_ns <= MAX_OPTIONAL_WAIT_NS + 10 * MS);
+                released.push(*p);
+            }
+        }
+    }
+    let waiting = a.waiting().1;
+    assert_eq!(released.len() + waiting, 100, "no aid lost");
+    assert!(
+        waiting <= 6,
+        "{waiting} aid samples still waiting at the end"
+    );
+    let late = released.iter().filter(|p| p.t_ns > T0 + 4_000 * MS);
+    assert!(late.clone().count() > 0 && late.clone().all(|p| p.attitude.is_none()));
+}
