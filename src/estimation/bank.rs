@@ -15,7 +15,7 @@
 //! The output state is the mixture `x = sum w x_c`, `P = sum w (P_c + dx dx^T)` with
 //! `w_c ~ exp(L_f,c - max L_f)`. That part is common to both error models and lives in
 //! [`crate::estimation::grid_bank`]; this module brings the paper's cells
-//! ([`LoopCells`]) and their step. The identified parameters are the peak of `L_c`,
+//! (`LoopCells`) and their step. The identified parameters are the peak of `L_c`,
 //! refined by a separable 3-point parabola in `(ln tau, ln sigma)`, and the 95 %
 //! identified interval is the bounding box of the cells with
 //! `2 (max L_c - L_c) <= chi2_2(0.95)`, padded by one cell. The interval corrections of

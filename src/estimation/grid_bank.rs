@@ -35,7 +35,7 @@ pub trait CellSet {
     /// The grid the cells cover, the nominal model and the identification settings.
     fn grid(&self) -> &GridConfig;
 
-    /// Channels (columns) carried: 1 to [`MAX_COLUMNS`].
+    /// Channels (columns) carried: 1 or 2 (the paper's east and north).
     fn columns(&self) -> usize;
 
     /// Cumulative log-likelihoods `L_c` of column `c`, one per cell, the nominal last.

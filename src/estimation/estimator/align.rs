@@ -26,7 +26,7 @@
 //!   identification.
 //! - IMU samples (coupled model) are kept like the INS's: a late one is inserted while
 //!   it is newer than the last pair's INS time, else rejected (`backwards`).
-//! - With the IMU and the INS position configured ([`Aligner::expect`]), a pair also
+//! - With the IMU and the INS position configured (`Aligner::expect`), a pair also
 //!   waits until each of them that is flowing has a sample at or after its time: a
 //!   pair takes the newest attitude and fix at or before its time and the specific
 //!   force up to it, so what it holds depends on the stamps only, not on the order in
