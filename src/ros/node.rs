@@ -82,6 +82,19 @@ pub trait NodePipeline {
     }
 }
 
+/// What wakes the node's event loop.
+#[derive(Debug)]
+enum Wake {
+    /// A message (CDR) on input `index` of the subscribed inputs.
+    Input(usize, Vec<u8>),
+    /// A `/clock` message (with `use_sim_time`).
+    Clock(Vec<u8>),
+    /// The timer ([`TICK`]): STALE detection, periodic diagnostics, `/rosout`.
+    Tick,
+    /// SIGINT or SIGTERM (its name): shut down.
+    Stop(&'static str),
+}
+
 /// Errors of the node.
 #[derive(Debug, thiserror::Error)]
 pub(crate) enum NodeError {
@@ -279,13 +292,12 @@ where
         sim: params.io.use_sim_time,
         sim_now_ns: 0,
     };
-    // Input index (into `inputs`) or usize::MAX for /clock.
-    let mut streams: SelectAll<LocalBoxStream<'_, (usize, Vec<u8>)>> = SelectAll::new();
+    let mut streams: SelectAll<LocalBoxStream<'_, Wake>> = SelectAll::new();
     for (i, (_, s)) in inputs.iter().enumerate() {
-        streams.push(s.cdr_stream().map(move |b| (i, b)).boxed_local());
+        streams.push(s.cdr_stream().map(move |b| Wake::Input(i, b)).boxed_local());
     }
     if let Some(c) = &clock_sub {
-        streams.push(c.cdr_stream().map(|b| (usize::MAX, b)).boxed_local());
+        streams.push(c.cdr_stream().map(Wake::Clock).boxed_local());
     }
     let rosout = Rosout {
         writer: ros2_client::RosoutRaw::rosout_writer(&node.logging_handle()),
@@ -308,45 +320,46 @@ where
     // share of the end-to-end latency (the rest is the DDS transport), logged at exit.
     let mut processing = hdrhistogram::Histogram::<u64>::new(3).ok();
     let signal_name = loop {
-        tokio::select! {
-            Some((i, bytes)) = streams.next() => {
-                let received = std::time::Instant::now();
-                if i == usize::MAX {
-                    match msgs::decode_cdr::<Clock>(&bytes) {
-                        Ok(c) => clock.sim_now_ns = c.clock.as_nanos(),
-                        Err(e) => tracing::debug!("bad /clock message: {e}"),
-                    }
+        let wake = tokio::select! {
+            Some(w) = streams.next() => w,
+            _ = tick.tick() => Wake::Tick,
+            _ = sigint.recv() => Wake::Stop("SIGINT"),
+            _ = sigterm.recv() => Wake::Stop("SIGTERM"),
+        };
+        let received = std::time::Instant::now();
+        let (from_input, tick) = (matches!(wake, Wake::Input(..)), matches!(wake, Wake::Tick));
+        let mut out = match wake {
+            Wake::Stop(name) => break name,
+            Wake::Clock(bytes) => {
+                match msgs::decode_cdr::<Clock>(&bytes) {
+                    Ok(c) => clock.sim_now_ns = c.clock.as_nanos(),
+                    Err(e) => tracing::debug!("bad /clock message: {e}"),
+                }
+                continue;
+            }
+            Wake::Input(i, bytes) => {
+                let Some((topic, _)) = inputs.get(i) else {
                     continue;
-                }
-                let now = clock.now_ns();
-                if let Some((topic, _)) = inputs.get(i) {
-                    if let Some(v) = &view {
-                        v.input(i, &bytes);
-                    }
-                    let mut out = pipeline.on_message(topic, now, &bytes);
-                    if let Some(v) = &view {
-                        v.annotate(&mut out);
-                        v.outputs(&out);
-                    }
-                    let state = out.iter().any(|o| matches!(o, Output::State(_)));
-                    outputs.publish(out).await;
-                    if let (true, Some(h)) = (state, processing.as_mut()) {
-                        let us = u64::try_from(received.elapsed().as_micros()).unwrap_or(u64::MAX);
-                        h.saturating_record(us.max(1));
-                    }
-                }
-            }
-            _ = tick.tick() => {
-                let mut out = pipeline.on_time(clock.now_ns());
+                };
                 if let Some(v) = &view {
-                    v.annotate(&mut out);
-                    v.outputs(&out);
+                    v.input(i, &bytes);
                 }
-                outputs.publish(out).await;
-                rosout.publish();
+                pipeline.on_message(topic, clock.now_ns(), &bytes)
             }
-            _ = sigint.recv() => break "SIGINT",
-            _ = sigterm.recv() => break "SIGTERM",
+            Wake::Tick => pipeline.on_time(clock.now_ns()),
+        };
+        if let Some(v) = &view {
+            v.annotate(&mut out);
+            v.outputs(&out);
+        }
+        let state = from_input && out.iter().any(|o| matches!(o, Output::State(_)));
+        outputs.publish(out).await;
+        if let (true, Some(h)) = (state, processing.as_mut()) {
+            let us = u64::try_from(received.elapsed().as_micros()).unwrap_or(u64::MAX);
+            h.saturating_record(us.max(1));
+        }
+        if tick {
+            rosout.publish();
         }
     };
 
