@@ -568,7 +568,7 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
                 };
                 let t = now_ns();
                 let mut data = Vec::with_capacity(m.0.len() + 4);
-                data.extend_from_slice(&[0, 1, 0, 0]);
+                data.extend_from_slice(&msgs::CDR_LE_HEADER);
                 data.extend_from_slice(&m.0);
                 w.write(*id, t, t, &data)?;
                 *counts.entry(name.clone()).or_default() += 1;

@@ -49,7 +49,7 @@ pub use pipeline::LivePipeline;
 pub(crate) use setup::{NodeSetup, init_logging};
 use transport::{
     CdrSource, Outputs, Rosout, declare_parameters, ros_name, sensor_qos, start_view, state_qos,
-    subscribe, subscribe_velocity,
+    subscribe,
 };
 
 /// Default node name.
@@ -217,11 +217,21 @@ where
     let mut inputs: Vec<(String, Box<dyn CdrSource>)> = vec![
         (
             params.io.ins_topic.clone(),
-            subscribe_velocity(&mut node, &ins_name, params.io.ins_type)?,
+            subscribe(
+                &mut node,
+                &ins_name,
+                params.io.ins_type.ros_name(),
+                &sensor_qos(),
+            )?,
         ),
         (
             params.io.aid_topic.clone(),
-            subscribe_velocity(&mut node, &aid_name, params.io.aid_type)?,
+            subscribe(
+                &mut node,
+                &aid_name,
+                params.io.aid_type.ros_name(),
+                &sensor_qos(),
+            )?,
         ),
     ];
     // The coupled model's optional inputs, when configured.
@@ -229,20 +239,21 @@ where
         let name = resolve(&params.io.imu_topic)?;
         inputs.push((
             params.io.imu_topic.clone(),
-            subscribe::<Imu>(&mut node, &name, &sensor_qos())?,
+            subscribe(&mut node, &name, Imu::TYPE_NAME, &sensor_qos())?,
         ));
     }
     if !params.io.position_topic.is_empty() {
         let name = resolve(&params.io.position_topic)?;
         inputs.push((
             params.io.position_topic.clone(),
-            subscribe::<NavSatFix>(&mut node, &name, &sensor_qos())?,
+            subscribe(&mut node, &name, NavSatFix::TYPE_NAME, &sensor_qos())?,
         ));
     }
     let clock_sub: Option<Box<dyn CdrSource>> = if params.io.use_sim_time {
-        Some(subscribe::<Clock>(
+        Some(subscribe(
             &mut node,
             &ros_name("/clock")?,
+            Clock::TYPE_NAME,
             &QosProfile::subscription_default(),
         )?)
     } else {

@@ -9,11 +9,9 @@ use ros2_client::{
 };
 
 use super::{NodeError, Output, dds};
-use crate::io::msgs::{
-    self, DiagnosticArray, InsHealth, Odometry, RosMsg, TwistStamped, TwistWithCovarianceStamped,
-    Vector3Stamped,
-};
-use crate::params::{Params, RosValue, VelocityMsgType};
+use crate::io::msgs::{CDR_LE_HEADER, DiagnosticArray, InsHealth};
+use crate::params::{Params, RosValue};
+use crate::ros::live::{RawCdr, RawSeed};
 use crate::ros::message_type_name;
 
 /// Declares every parameter with its value and descriptor, read-only: `ros2 param
@@ -81,21 +79,29 @@ pub(super) fn ros_name(absolute: &str) -> Result<Name, NodeError> {
     })
 }
 
-/// A subscription of any message type, read as re-encoded CDR.
+/// A subscription of any message type, read as CDR with its encapsulation header.
 pub(super) trait CdrSource {
     fn cdr_stream(&self) -> LocalBoxStream<'_, Vec<u8>>;
 }
 
-impl<M: RosMsg + 'static> CdrSource for Subscription<M> {
+/// The node subscribes by type name and reads the serialized body as it came: the
+/// pipeline decodes it (`io::convert`), so the node knows no input message type and a
+/// new one is a change of the parameters and the converters only. DDS hands over the
+/// body without its encapsulation; it is put back as little-endian CDR, which is what
+/// every ROS 2 peer on x86 and ARM sends (a big-endian publisher's body would be
+/// mislabelled: none is in use).
+impl CdrSource for Subscription<RawCdr> {
     fn cdr_stream(&self) -> LocalBoxStream<'_, Vec<u8>> {
-        self.async_stream()
+        self.async_stream_seed(RawSeed)
             .map(|r| match r {
-                Ok((m, _info)) => msgs::encode_cdr(&m).unwrap_or_else(|e| {
-                    tracing::warn!("re-encoding a received message failed: {e}");
-                    Vec::new()
-                }),
+                Ok((m, _info)) => {
+                    let mut cdr = Vec::with_capacity(m.0.len() + CDR_LE_HEADER.len());
+                    cdr.extend_from_slice(&CDR_LE_HEADER);
+                    cdr.extend_from_slice(&m.0);
+                    cdr
+                }
                 Err(e) => {
-                    tracing::debug!("received a message that does not decode: {e:?}");
+                    tracing::debug!("received a sample that could not be read: {e:?}");
                     Vec::new()
                 }
             })
@@ -103,34 +109,21 @@ impl<M: RosMsg + 'static> CdrSource for Subscription<M> {
     }
 }
 
-pub(super) fn subscribe<M: RosMsg + 'static>(
+/// A subscription to `name` of the ROS type `type_name` (`"geometry_msgs/msg/TwistStamped"`),
+/// read as raw CDR.
+pub(super) fn subscribe(
     node: &mut Node,
     name: &Name,
+    type_name: &str,
     qos: &QosProfile,
 ) -> Result<Box<dyn CdrSource>, NodeError> {
     let topic = node
-        .create_topic(name, message_type_name(M::TYPE_NAME), qos)
+        .create_topic(name, message_type_name(type_name), qos)
         .map_err(dds("create topic"))?;
     let sub = node
-        .create_subscription::<M>(&topic, Some(qos.clone()))
+        .create_subscription::<RawCdr>(&topic, Some(qos.clone()))
         .map_err(dds("create subscription"))?;
     Ok(Box::new(sub))
-}
-
-pub(super) fn subscribe_velocity(
-    node: &mut Node,
-    name: &Name,
-    ty: VelocityMsgType,
-) -> Result<Box<dyn CdrSource>, NodeError> {
-    let qos = sensor_qos();
-    match ty {
-        VelocityMsgType::TwistStamped => subscribe::<TwistStamped>(node, name, &qos),
-        VelocityMsgType::TwistWithCovarianceStamped => {
-            subscribe::<TwistWithCovarianceStamped>(node, name, &qos)
-        }
-        VelocityMsgType::Vector3Stamped => subscribe::<Vector3Stamped>(node, name, &qos),
-        VelocityMsgType::Odometry => subscribe::<Odometry>(node, name, &qos),
-    }
 }
 
 pub(super) struct Outputs {
