@@ -66,6 +66,19 @@ impl serde::Serialize for RawCdr {
     }
 }
 
+impl RawCdr {
+    /// The body as a serialized message with its encapsulation header, as bags and
+    /// the pipeline take it: little-endian CDR, what every ROS 2 peer on x86 and ARM
+    /// sends (DDS hands over the body without the header; a big-endian publisher's
+    /// body would be mislabelled: none is in use).
+    pub(crate) fn into_cdr(self) -> Vec<u8> {
+        let mut cdr = Vec::with_capacity(self.0.len() + msgs::CDR_LE_HEADER.len());
+        cdr.extend_from_slice(&msgs::CDR_LE_HEADER);
+        cdr.extend_from_slice(&self.0);
+        cdr
+    }
+}
+
 /// Reads every remaining octet of a sample as a [`RawCdr`].
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct RawSeed;
@@ -567,10 +580,7 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
                     continue;
                 };
                 let t = now_ns();
-                let mut data = Vec::with_capacity(m.0.len() + 4);
-                data.extend_from_slice(&msgs::CDR_LE_HEADER);
-                data.extend_from_slice(&m.0);
-                w.write(*id, t, t, &data)?;
+                w.write(*id, t, t, &m.into_cdr())?;
                 *counts.entry(name.clone()).or_default() += 1;
             }
             _ = flush.tick() => w.flush()?,

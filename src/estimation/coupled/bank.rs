@@ -304,17 +304,12 @@ impl GridBank<CoupledCells> {
     /// (internal units), its `tau_w` (s) and its squared drift SD ((deg/h)^2).
     pub fn selected_cell(&self) -> (State, Mat, f64, f64) {
         let k = self.best_f[0];
-        let ns = self.cells.cfg.grid.sigmas.len();
+        let g = &self.cells.cfg.grid;
+        let ns = g.sigmas.len();
         let (tau, sigma) = if k == self.nominal_index() {
-            (
-                self.cells.cfg.grid.nominal.tau,
-                self.cells.cfg.grid.nominal.sigma,
-            )
+            (g.nominal.tau, g.nominal.sigma)
         } else {
-            (
-                self.cells.cfg.grid.taus[k / ns],
-                self.cells.cfg.grid.sigmas[k % ns],
-            )
+            (g.taus[k / ns], g.sigmas[k % ns])
         };
         let (x, p) = self.cells.lanes.cell(k);
         let s = sigma * SCALE[GYR];

@@ -140,17 +140,16 @@ pub(crate) struct Aligner {
     ins: VecDeque<(i64, [f64; 3])>,
     /// IMU: attitude (body to ENU) and specific force in ENU.
     imu: VecDeque<(i64, Matrix3<f64>, Option<Vector3<f64>>)>,
-    /// The newest INS position: stamp, latitude, height.
-    position: Option<(i64, f64, f64)>,
-    /// The fixes taken, oldest first, back to one older than [`MAX_POSITION_AGE_NS`]
-    /// before the newest: a pair takes the newest at or before its time.
+    /// The INS positions taken (stamp, latitude, height), oldest first, back to one
+    /// older than [`MAX_POSITION_AGE_NS`] before the newest: a pair takes the newest at
+    /// or before its time; the newest is what a new fix is screened against.
     fixes: VecDeque<(i64, f64, f64)>,
     /// IMU and position configured: pairs wait for their samples (see the rules).
     expect: [bool; 2],
     /// Stamp of the first INS sample since the start or the last reset, ns: a stream
     /// that has not come yet is waited for only in the first [`MAX_OPTIONAL_WAIT_NS`].
     first_ins_ns: Option<i64>,
-    /// Fixes that jumped away from `position` and agree with each other: the first's
+    /// Fixes that jumped away from the newest taken and agree with each other: the first's
     /// stamp and the newest (stamp, latitude, height). Taken once they span
     /// `MAX_POSITION_AGE_NS`.
     jumped: Option<(i64, (i64, f64, f64))>,
@@ -176,7 +175,6 @@ impl Aligner {
         Self {
             ins: VecDeque::new(),
             imu: VecDeque::new(),
-            position: None,
             fixes: VecDeque::new(),
             expect: [false; 2],
             first_ins_ns: None,
@@ -221,7 +219,6 @@ impl Aligner {
         let (ins, aid) = self.waiting();
         self.ins.clear();
         self.imu.clear();
-        self.position = None;
         self.fixes.clear();
         self.first_ins_ns = None;
         self.jumped = None;
@@ -291,7 +288,8 @@ impl Aligner {
         if !ok {
             return reject(out, Source::Position, t, RejectReason::NonFinite);
         }
-        match self.position {
+        let newest = self.fixes.back().copied();
+        match newest {
             Some((last, ..)) if t == last => {
                 return reject(out, Source::Position, t, RejectReason::Duplicate);
             }
@@ -301,7 +299,7 @@ impl Aligner {
             _ => {}
         }
         let fix = (t, s.latitude, s.height);
-        if let Some(last) = self.position
+        if let Some(last) = newest
             && jumps(last, fix)
         {
             // A jump, or the first fix of a step that stays: taken once the fixes after
@@ -316,7 +314,6 @@ impl Aligner {
             }
         }
         self.jumped = None;
-        self.position = Some(fix);
         self.fixes.push_back(fix);
         while self.fixes.len() > 2
             && (self.fixes[1].0 < t.saturating_sub(MAX_POSITION_AGE_NS)
@@ -495,7 +492,7 @@ impl Aligner {
     fn optional_inputs_cover(&self, t: i64, newest_ins: i64) -> bool {
         let stalled_before = newest_ins.saturating_sub(MAX_OPTIONAL_WAIT_NS);
         let started_before = self.first_ins_ns.is_some_and(|f| f < stalled_before);
-        let newest = [self.imu.back().map(|e| e.0), self.position.map(|p| p.0)];
+        let newest = [self.imu.back().map(|e| e.0), self.fixes.back().map(|p| p.0)];
         self.expect
             .iter()
             .zip(newest)

@@ -9,7 +9,7 @@ use ros2_client::{
 };
 
 use super::{NodeError, Output, dds};
-use crate::io::msgs::{CDR_LE_HEADER, DiagnosticArray, InsHealth};
+use crate::io::msgs::{DiagnosticArray, InsHealth};
 use crate::params::{Params, RosValue};
 use crate::ros::live::{RawCdr, RawSeed};
 use crate::ros::message_type_name;
@@ -84,22 +84,15 @@ pub(super) trait CdrSource {
     fn cdr_stream(&self) -> LocalBoxStream<'_, Vec<u8>>;
 }
 
-/// The node subscribes by type name and reads the serialized body as it came: the
-/// pipeline decodes it (`io::convert`), so the node knows no input message type and a
-/// new one is a change of the parameters and the converters only. DDS hands over the
-/// body without its encapsulation; it is put back as little-endian CDR, which is what
-/// every ROS 2 peer on x86 and ARM sends (a big-endian publisher's body would be
-/// mislabelled: none is in use).
+/// The node subscribes by type name and reads the serialized body as it came
+/// ([`RawCdr::into_cdr`]): the pipeline decodes it (`io::convert`), so the node knows
+/// no input message type and a new one is a change of the parameters and the
+/// converters only.
 impl CdrSource for Subscription<RawCdr> {
     fn cdr_stream(&self) -> LocalBoxStream<'_, Vec<u8>> {
         self.async_stream_seed(RawSeed)
             .map(|r| match r {
-                Ok((m, _info)) => {
-                    let mut cdr = Vec::with_capacity(m.0.len() + CDR_LE_HEADER.len());
-                    cdr.extend_from_slice(&CDR_LE_HEADER);
-                    cdr.extend_from_slice(&m.0);
-                    cdr
-                }
+                Ok((m, _info)) => m.into_cdr(),
                 Err(e) => {
                     tracing::debug!("received a sample that could not be read: {e:?}");
                     Vec::new()

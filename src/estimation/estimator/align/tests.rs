@@ -230,7 +230,7 @@ fn a_position_jump_is_an_outlier_and_a_step_that_stays_is_taken() {
     }
     let s = push(&mut a, fix(T0 + 13 * S, 56.0));
     assert_eq!(s, [Step::Accepted(Source::Position)]);
-    assert_eq!(a.position.map(|p| p.1), Some(56f64.to_radians()));
+    assert_eq!(a.fixes.back().map(|p| p.1), Some(56f64.to_radians()));
     // After 10 min without a fix, 1 deg (111 km) is within 1 km/s.
     let s = push(&mut a, fix(T0 + 613 * S, 57.0));
     assert_eq!(s, [Step::Accepted(Source::Position)]);
