@@ -9,6 +9,8 @@
 //! - [`discovery`]: `ROS_AUTOMATIC_DISCOVERY_RANGE` / `ROS_LOCALHOST_ONLY` and the
 //!   loopback-only default.
 //! - `rosout`: `tracing` events at INFO and above onto `/rosout`.
+//! - `session`: the one DDS session the three commands share (participant, node,
+//!   names, QoS profiles, raw-CDR readers and writers).
 
 pub mod args;
 pub mod discovery;
@@ -16,6 +18,7 @@ pub(crate) mod foxglove;
 pub mod live;
 pub mod node;
 pub(crate) mod rosout;
+pub(crate) mod session;
 
 use serde::{Deserialize, Serialize};
 

@@ -71,6 +71,10 @@ impl Netns {
     }
 }
 
+/// INS samples the live node may have counted beyond replay when it publishes a state:
+/// one second of the played bag's 10 Hz INS (DDS keeps no order across topics).
+const INS_AHEAD_MAX: u64 = 10;
+
 fn term(child: &mut Reap, within: Duration) -> Result<(), String> {
     let pid = child.0.id().to_string();
     let _ = Command::new("kill").args(["-TERM", &pid]).status();
@@ -216,8 +220,10 @@ fn live_equals_replay(
             assert_eq!(ca.level, cb.level, "state {i} {}: level", ca.axis);
         }
         // Bitwise (NaN-safe): every estimate and text. The input counters are a
-        // snapshot at publication: across topics DDS keeps no order, so the INS
-        // sample stamped like the aid may already be counted (one more INS accepted).
+        // snapshot at publication: across topics DDS keeps no order, so INS samples
+        // stamped after the aid may already be counted when the aid arrives (more INS
+        // accepted: up to a second of them was seen under load), or the one stamped
+        // like the aid not yet (one fewer).
         // The reason texts quote the GLR and NIS values as of the last diagnostics
         // period, which follows the node's timer in live and the bag's times in
         // replay: the texts may differ in those quoted numbers, so they are left out
@@ -234,10 +240,10 @@ fn live_equals_replay(
             "state {i}: estimates differ:\nlive   {a:?}\nreplay {b:?}"
         );
         assert_eq!(a.inputs.aid, b.inputs.aid, "state {i}: aid counters");
-        let d = a.inputs.ins.accepted.abs_diff(b.inputs.ins.accepted);
+        let ahead = i128::from(a.inputs.ins.accepted) - i128::from(b.inputs.ins.accepted);
         assert!(
-            d <= 1,
-            "state {i}: INS accepted {} vs {}",
+            (-1..=i128::from(INS_AHEAD_MAX)).contains(&ahead),
+            "state {i}: INS accepted {} live vs {} in replay",
             a.inputs.ins.accepted,
             b.inputs.ins.accepted
         );

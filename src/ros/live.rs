@@ -1,30 +1,38 @@
 //! `ins-health play` and `ins-health record`: bags to and from DDS, on ros2-client /
 //! RustDDS, with the node's discovery settings (loopback only unless told otherwise).
 //!
-//! Messages travel as raw CDR ([`RawCdr`]): play publishes the recorded bytes of any
-//! type under the recorded type name, record stores the received bytes as they are.
+//! Messages travel as raw CDR (`RawCdr`, `ros/session.rs`): play publishes the recorded
+//! bytes of any type under the recorded type name, record stores the received bytes as
+//! they are.
 //! RustDDS writes its own encapsulation header (CDR little-endian); a recorded message
 //! whose header is not little-endian CDR is skipped with a note (re-encoding it would
 //! need the type). Record assumes received samples are little-endian CDR (what every
 //! DDS implementation on x86/ARM writes) and stores them with the `00 01 00 00` header.
 
 use std::collections::BTreeMap;
-use std::fmt;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use futures::stream::{LocalBoxStream, SelectAll, StreamExt};
 use ros2_client::{
-    Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    Context, NodeOptions, Publisher, QosProfile,
     qos::{History, Reliability, WhenFull},
 };
-use serde::de::{DeserializeSeed, SeqAccess, Visitor};
-use serde::ser::SerializeTuple;
 
 use crate::io::bag::{BagError, BagReader, BagWriter, Compression, Layout, Options, Qos};
 use crate::io::msgs::{self, RosMsg};
 use crate::ros::discovery::DiscoveryConfig;
-use crate::ros::message_type_name;
+use crate::ros::session::{RawCdr, RawSeed, Session, SessionError, qos_from_recorded, ros_name};
+
+/// A session of its own for `play` or `record`, node `name` in the root namespace.
+fn open_session(name: &str) -> Result<Session, LiveError> {
+    let discovery = DiscoveryConfig::from_env()?;
+    Ok(Session::open(
+        &discovery,
+        ("/", name),
+        NodeOptions::new().enable_rosout(false),
+    )?)
+}
 
 /// Errors of `play` and `record`.
 #[derive(Debug, thiserror::Error)]
@@ -32,9 +40,9 @@ pub(crate) enum LiveError {
     /// The bag cannot be read or written.
     #[error(transparent)]
     Bag(#[from] BagError),
-    /// A DDS entity could not be created.
-    #[error("DDS: {0}")]
-    Dds(String),
+    /// A DDS entity or a name could not be created.
+    #[error(transparent)]
+    Session(#[from] SessionError),
     /// Bad usage (option values, unknown topic types).
     #[error("{0}")]
     Usage(String),
@@ -46,119 +54,10 @@ pub(crate) enum LiveError {
     Discovery(#[from] crate::ros::discovery::DiscoveryError),
 }
 
-fn dds<E: fmt::Debug>(what: &str) -> impl FnOnce(E) -> LiveError + '_ {
-    move |e| LiveError::Dds(format!("{what}: {e:?}"))
-}
-
-/// A serialized message body (CDR, without the 4-byte encapsulation header), sent and
-/// received as it is whatever its type.
-#[derive(Debug, Clone, PartialEq, Eq, Default)]
-pub struct RawCdr(pub Vec<u8>);
-
-impl serde::Serialize for RawCdr {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        // A tuple of octets: no length prefix, no alignment.
-        let mut t = s.serialize_tuple(self.0.len())?;
-        for b in &self.0 {
-            t.serialize_element(b)?;
-        }
-        t.end()
-    }
-}
-
-impl RawCdr {
-    /// The body as a serialized message with its encapsulation header, as bags and
-    /// the pipeline take it: little-endian CDR, what every ROS 2 peer on x86 and ARM
-    /// sends (DDS hands over the body without the header; a big-endian publisher's
-    /// body would be mislabelled: none is in use).
-    pub(crate) fn into_cdr(self) -> Vec<u8> {
-        let mut cdr = Vec::with_capacity(self.0.len() + msgs::CDR_LE_HEADER.len());
-        cdr.extend_from_slice(&msgs::CDR_LE_HEADER);
-        cdr.extend_from_slice(&self.0);
-        cdr
-    }
-}
-
-/// Reads every remaining octet of a sample as a [`RawCdr`].
-#[derive(Debug, Clone, Copy, Default)]
-pub(crate) struct RawSeed;
-
-struct RawVisitor;
-
-impl<'de> Visitor<'de> for RawVisitor {
-    type Value = RawCdr;
-    fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str("octets")
-    }
-    fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<RawCdr, A::Error> {
-        let mut v = Vec::with_capacity(256);
-        // The CDR deserializer fails at the end of the input: that is the end.
-        while let Ok(Some(b)) = seq.next_element::<u8>() {
-            v.push(b);
-        }
-        Ok(RawCdr(v))
-    }
-}
-
-impl<'de> DeserializeSeed<'de> for RawSeed {
-    type Value = RawCdr;
-    fn deserialize<D: serde::Deserializer<'de>>(self, d: D) -> Result<RawCdr, D::Error> {
-        d.deserialize_tuple(usize::MAX, RawVisitor)
-    }
-}
-
-fn ros_name(topic: &str) -> Result<Name, LiveError> {
-    let abs = crate::io::topics::resolve_in_root(topic);
-    Name::parse(&abs).map_err(|e| LiveError::Usage(format!("bad topic name '{abs}': {e:?}")))
-}
-
-fn make_node(name: &str) -> Result<(Context, Node), LiveError> {
-    let discovery = DiscoveryConfig::from_env()?;
-    for w in &discovery.warnings {
-        tracing::warn!("{w}");
-    }
-    tracing::info!("{}", discovery.describe());
-    let participant = discovery
-        .participant_builder()
-        .build()
-        .map_err(dds("domain participant"))?;
-    let context = Context::from_domain_participant(participant).map_err(dds("context"))?;
-    let node_name = NodeName::new("/", name).map_err(dds("node name"))?;
-    let node = context
-        .new_node(node_name, NodeOptions::new().enable_rosout(false))
-        .map_err(dds("node"))?;
-    Ok((context, node))
-}
-
 fn now_ns() -> u64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
-}
-
-/// The DDS QoS of a recorded `offered_qos_profiles` text (first profile): reliability
-/// and keep-last depth; sensor data (best effort, keep last 5) when there is none.
-#[must_use]
-pub(crate) fn qos_from_recorded(offered: &str) -> QosProfile {
-    let mut depth = 5;
-    let mut best_effort = true;
-    if offered.contains("reliability") {
-        best_effort = offered.contains("best_effort");
-        depth = offered
-            .lines()
-            .find_map(|l| l.trim().trim_start_matches("- ").strip_prefix("depth:"))
-            .and_then(|v| v.trim().parse::<usize>().ok())
-            .filter(|d| *d > 0)
-            .unwrap_or(10);
-    }
-    let q = QosProfile::publisher_default().history(History::KeepLast { depth });
-    if best_effort {
-        q.reliability(Reliability::BestEffort)
-    } else {
-        q.reliability(Reliability::Reliable {
-            when_full: WhenFull::DEFAULT,
-        })
-    }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -214,7 +113,7 @@ pub(crate) struct PlaySummary {
 /// data QoS when none is recorded), at the recorded timing scaled by `rate`.
 ///
 /// # Errors
-/// [`LiveError::Bag`] if the bag cannot be read, [`LiveError::Usage`] for bad options, [`LiveError::Dds`].
+/// [`LiveError::Bag`] if the bag cannot be read, [`LiveError::Usage`] for bad options, [`LiveError::Session`].
 pub(crate) fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveError> {
     if !(opts.rate.is_finite() && opts.rate >= 0.0) {
         return Err(LiveError::Usage(format!(
@@ -230,7 +129,7 @@ pub(crate) fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveEr
     summary
         .notes
         .extend(reader.damage().iter().map(ToString::to_string));
-    let (context, mut node) = make_node("ins_health_play")?;
+    let mut session = open_session("ins_health_play")?;
     let mut pubs: BTreeMap<String, Publisher<RawCdr>> = BTreeMap::new();
     for t in reader.topics() {
         if t.type_name.split('/').count() != 3 {
@@ -241,27 +140,12 @@ pub(crate) fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveEr
             continue;
         }
         let qos = qos_from_recorded(&t.offered_qos_profiles);
-        let topic = node
-            .create_topic(&ros_name(&t.name)?, message_type_name(&t.type_name), &qos)
-            .map_err(dds("create topic"))?;
-        let p = node
-            .create_publisher::<RawCdr>(&topic, Some(qos))
-            .map_err(dds("create publisher"))?;
-        pubs.insert(t.name.clone(), p);
+        let name = ros_name(&crate::io::topics::resolve_in_root(&t.name))?;
+        pubs.insert(t.name.clone(), session.writer(&name, &t.type_name, &qos)?);
     }
     let clock_pub: Option<Publisher<crate::ros::Clock>> = if opts.clock {
         let qos = QosProfile::publisher_default().reliability(Reliability::BestEffort);
-        let topic = node
-            .create_topic(
-                &ros_name("/clock")?,
-                message_type_name(crate::ros::Clock::TYPE_NAME),
-                &qos,
-            )
-            .map_err(dds("create topic"))?;
-        Some(
-            node.create_publisher(&topic, Some(qos))
-                .map_err(dds("create publisher"))?,
-        )
+        Some(session.writer(&ros_name("/clock")?, crate::ros::Clock::TYPE_NAME, &qos)?)
     } else {
         None
     };
@@ -342,8 +226,7 @@ pub(crate) fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveEr
     std::thread::sleep(Duration::from_millis(300));
     drop(pubs);
     drop(clock_pub);
-    drop(node);
-    drop(context);
+    drop(session);
     Ok(summary)
 }
 
@@ -473,7 +356,7 @@ fn sensor_like(type_name: &str, topic: &str) -> bool {
 ///
 /// # Errors
 /// [`LiveError::Usage`] for a topic of unknown type, [`LiveError::Bag`] when the bag
-/// cannot be written, [`LiveError::Dds`], [`LiveError::Runtime`].
+/// cannot be written, [`LiveError::Session`], [`LiveError::Runtime`].
 pub(crate) fn record(opts: &RecordOptions) -> Result<RecordSummary, LiveError> {
     let rt = tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -488,7 +371,7 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
     if opts.topics.is_empty() {
         return Err(LiveError::Usage("no topic to record".into()));
     }
-    let (context, mut node) = make_node("ins_health_record")?;
+    let mut session = open_session("ins_health_record")?;
     let mut typed = Vec::new();
     let mut unknown = Vec::new();
     for t in &opts.topics {
@@ -510,7 +393,7 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
         }
     }
     if !unknown.is_empty() {
-        typed.extend(types_from_graph(&context, &unknown, DISCOVERY_WAIT).await?);
+        typed.extend(types_from_graph(&session.context, &unknown, DISCOVERY_WAIT).await?);
     }
     let mut w = BagWriter::create(
         &opts.output,
@@ -536,12 +419,7 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
                 })
                 .history(History::KeepLast { depth: 1000 })
         };
-        let topic = node
-            .create_topic(&ros_name(name)?, message_type_name(ty), &qos)
-            .map_err(dds("create topic"))?;
-        let sub = node
-            .create_subscription::<RawCdr>(&topic, Some(qos))
-            .map_err(dds("create subscription"))?;
+        let sub = session.raw_reader(&ros_name(name)?, ty, &qos)?;
         let schema = msgs::schema_text(ty).unwrap_or_default();
         let recorded_qos = if sensor {
             crate::io::bag::Qos::sensor_data()
@@ -592,8 +470,7 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
     drop(streams);
     let summary = w.finish()?;
     drop(subs);
-    drop(node);
-    drop(context);
+    drop(session);
     Ok(RecordSummary {
         mcap_path: summary.mcap_path,
         messages: counts,
@@ -619,27 +496,5 @@ mod tests {
         ] {
             assert_eq!(ros_type_from_dds(bad), None, "{bad}");
         }
-    }
-
-    #[test]
-    fn raw_roundtrip_through_cdr() {
-        let m = crate::io::msgs::TwistStamped::default();
-        let cdr = msgs::encode_cdr(&m).unwrap_or_default();
-        let raw = RawCdr(cdr[4..].to_vec());
-        let body = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&raw).unwrap_or_default();
-        assert_eq!(body, &cdr[4..]);
-        let mut de = cdr_encoding::CdrDeserializer::<byteorder::LittleEndian>::new(&body);
-        let back = RawSeed.deserialize(&mut de).unwrap_or_default();
-        assert_eq!(back, raw);
-    }
-
-    #[test]
-    fn qos_of_recorded_profiles() {
-        let q = |t: &str| format!("{:?}", qos_from_recorded(t));
-        let be = q("- history: keep_last\n  depth: 5\n  reliability: best_effort\n");
-        assert!(be.contains("BestEffort") && be.contains("depth: 5"), "{be}");
-        let r = q("- history: keep_last\n  depth: 10\n  reliability: reliable\n");
-        assert!(r.contains("Reliable") && r.contains("depth: 10"), "{r}");
-        assert!(q("").contains("BestEffort"));
     }
 }

@@ -31,14 +31,15 @@
 use std::time::Duration;
 
 use futures::stream::{LocalBoxStream, SelectAll, StreamExt};
-use ros2_client::{Context, Name, NodeName, NodeOptions, QosProfile};
+use ros2_client::{Name, NodeOptions, QosProfile};
 
 use crate::io::msgs::{self, DiagnosticArray, Imu, InsHealth, NavSatFix, RosMsg};
 use crate::io::topics;
 use crate::params::{ParamError, Params};
+use crate::ros::Clock;
 use crate::ros::args::RosArgsError;
 use crate::ros::discovery::DiscoveryError;
-use crate::ros::{Clock, message_type_name};
+use crate::ros::session::{Session, SessionError, ros_name, sensor_qos, state_qos};
 
 mod ledger;
 mod pipeline;
@@ -47,10 +48,7 @@ mod transport;
 
 pub use pipeline::LivePipeline;
 pub(crate) use setup::{NodeSetup, init_logging};
-use transport::{
-    CdrSource, Outputs, Rosout, declare_parameters, ros_name, sensor_qos, start_view, state_qos,
-    subscribe,
-};
+use transport::{CdrSource, Outputs, Rosout, declare_parameters, start_view, subscribe};
 
 /// Default node name.
 pub(crate) const NODE_NAME: &str = "ins_health";
@@ -107,15 +105,10 @@ pub(crate) enum NodeError {
     /// Bad discovery environment.
     #[error(transparent)]
     Discovery(#[from] DiscoveryError),
-    /// A name ros2-client does not accept.
-    #[error("invalid ROS name '{name}': {reason}")]
-    Name {
-        /// The name.
-        name: String,
-        /// Why.
-        reason: String,
-    },
-    /// Creating a DDS entity failed.
+    /// Creating a DDS entity or a name failed.
+    #[error(transparent)]
+    Session(#[from] SessionError),
+    /// The spinner could not start.
     #[error("DDS: {0}")]
     Dds(String),
     /// The Foxglove live view could not start.
@@ -181,33 +174,15 @@ where
         ros_args,
         discovery,
     } = setup;
-    for w in &discovery.warnings {
-        tracing::warn!("{w}");
-    }
-    tracing::info!(
-        "{}; ROS {} wire conventions",
-        discovery.describe(),
-        ros2_client::COMPILED_ROS_DISTRO
-    );
-    let participant = discovery
-        .participant_builder()
-        .build()
-        .map_err(dds("domain participant"))?;
-    let context = Context::from_domain_participant(participant).map_err(dds("context"))?;
-    let node_name =
-        NodeName::new(ros_args.namespace(), ros_args.node_name(NODE_NAME)).map_err(|e| {
-            NodeError::Name {
-                name: ros_args.node_fqn(NODE_NAME),
-                reason: format!("{e:?}"),
-            }
-        })?;
     let options = declare_parameters(NodeOptions::new().enable_rosout(true), &params);
-    let mut node = context
-        .new_node(node_name, options)
-        .map_err(|e| NodeError::Dds(format!("node: {e:?}")))?;
+    let mut session = Session::open(
+        &discovery,
+        (ros_args.namespace(), ros_args.node_name(NODE_NAME)),
+        options,
+    )?;
 
     let resolve = |name: &str| -> Result<Name, NodeError> {
-        ros_name(&ros_args.resolve_topic(NODE_NAME, name)?)
+        Ok(ros_name(&ros_args.resolve_topic(NODE_NAME, name)?)?)
     };
     let ins_name = resolve(&params.io.ins_topic)?;
     let aid_name = resolve(&params.io.aid_topic)?;
@@ -218,7 +193,7 @@ where
         (
             params.io.ins_topic.clone(),
             subscribe(
-                &mut node,
+                &mut session,
                 &ins_name,
                 params.io.ins_type.ros_name(),
                 &sensor_qos(),
@@ -227,7 +202,7 @@ where
         (
             params.io.aid_topic.clone(),
             subscribe(
-                &mut node,
+                &mut session,
                 &aid_name,
                 params.io.aid_type.ros_name(),
                 &sensor_qos(),
@@ -239,19 +214,19 @@ where
         let name = resolve(&params.io.imu_topic)?;
         inputs.push((
             params.io.imu_topic.clone(),
-            subscribe(&mut node, &name, Imu::TYPE_NAME, &sensor_qos())?,
+            subscribe(&mut session, &name, Imu::TYPE_NAME, &sensor_qos())?,
         ));
     }
     if !params.io.position_topic.is_empty() {
         let name = resolve(&params.io.position_topic)?;
         inputs.push((
             params.io.position_topic.clone(),
-            subscribe(&mut node, &name, NavSatFix::TYPE_NAME, &sensor_qos())?,
+            subscribe(&mut session, &name, NavSatFix::TYPE_NAME, &sensor_qos())?,
         ));
     }
     let clock_sub: Option<Box<dyn CdrSource>> = if params.io.use_sim_time {
         Some(subscribe(
-            &mut node,
+            &mut session,
             &ros_name("/clock")?,
             Clock::TYPE_NAME,
             &QosProfile::subscription_default(),
@@ -261,23 +236,9 @@ where
     };
 
     let qos = state_qos();
-    let state_topic = node
-        .create_topic(&state_name, message_type_name(InsHealth::TYPE_NAME), &qos)
-        .map_err(dds("create topic"))?;
-    let diag_topic = node
-        .create_topic(
-            &diag_name,
-            message_type_name(DiagnosticArray::TYPE_NAME),
-            &qos,
-        )
-        .map_err(dds("create topic"))?;
     let outputs = Outputs {
-        state: node
-            .create_publisher(&state_topic, Some(qos.clone()))
-            .map_err(dds("create publisher"))?,
-        diagnostics: node
-            .create_publisher(&diag_topic, Some(qos.clone()))
-            .map_err(dds("create publisher"))?,
+        state: session.writer(&state_name, InsHealth::TYPE_NAME, &qos)?,
+        diagnostics: session.writer(&diag_name, DiagnosticArray::TYPE_NAME, &qos)?,
     };
 
     // Dashboards: the Foxglove live view, when foxglove_port is set.
@@ -291,7 +252,7 @@ where
         &diag_name.to_string(),
     )?;
 
-    let spinner = node.spinner().map_err(dds("spinner"))?;
+    let spinner = session.node.spinner().map_err(dds("spinner"))?;
     let mut spin = tokio::task::spawn_local(async move {
         if let Err(e) = spinner.spin().await {
             tracing::warn!("ros2-client spinner stopped: {e}");
@@ -311,14 +272,14 @@ where
         streams.push(c.cdr_stream().map(Wake::Clock).boxed_local());
     }
     let rosout = Rosout {
-        writer: ros2_client::RosoutRaw::rosout_writer(&node.logging_handle()),
+        writer: ros2_client::RosoutRaw::rosout_writer(&session.node.logging_handle()),
         name: ros_args.node_name(NODE_NAME).to_owned(),
     };
     let mut tick = tokio::time::interval(TICK);
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
     tracing::info!(
         "node {} up: {} [{}] and {} [{}] -> {}, {}",
-        node.fully_qualified_name(),
+        session.node.fully_qualified_name(),
         ins_name,
         params.io.ins_type.ros_name(),
         aid_name,
@@ -407,6 +368,7 @@ where
     // Dropping the node tells its spinner to stop; let the spinner drop its readers while
     // the participant is still alive (aborting it first made the node's drop log an
     // error: the spinner's stop channel was already closed).
+    let Session { context, node } = session;
     drop(node);
     if tokio::time::timeout(FLUSH, &mut spin).await.is_err() {
         spin.abort();

@@ -1,18 +1,14 @@
-//! The node's DDS side: parameters declared for `ros2 param`, QoS profiles,
+//! The node's side of the DDS session: parameters declared for `ros2 param`,
 //! subscriptions read as CDR, the publishers of the outputs and of `/rosout`, and the
 //! Foxglove live view.
 
 use futures::stream::{LocalBoxStream, StreamExt};
-use ros2_client::{
-    Name, Node, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription,
-    qos::{History, Reliability, WhenFull},
-};
+use ros2_client::{Name, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
 
-use super::{NodeError, Output, dds};
+use super::{NodeError, Output};
 use crate::io::msgs::{DiagnosticArray, InsHealth};
 use crate::params::{Params, RosValue};
-use crate::ros::live::{RawCdr, RawSeed};
-use crate::ros::message_type_name;
+use crate::ros::session::{RawCdr, RawSeed, Session};
 
 /// Declares every parameter with its value and descriptor, read-only: `ros2 param
 /// list/get/describe/dump` show them all, `ros2 param set` is refused with the reason.
@@ -60,25 +56,6 @@ pub(super) fn declare_parameters(mut options: NodeOptions, params: &Params) -> N
     options
 }
 
-pub(super) fn sensor_qos() -> QosProfile {
-    QosProfile::subscription_default().history(History::KeepLast { depth: 5 })
-}
-
-pub(super) fn state_qos() -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability(Reliability::Reliable {
-            when_full: WhenFull::DEFAULT,
-        })
-        .history(History::KeepLast { depth: 10 })
-}
-
-pub(super) fn ros_name(absolute: &str) -> Result<Name, NodeError> {
-    Name::parse(absolute).map_err(|e| NodeError::Name {
-        name: absolute.to_owned(),
-        reason: format!("{e:?}"),
-    })
-}
-
 /// A subscription of any message type, read as CDR with its encapsulation header.
 pub(super) trait CdrSource {
     fn cdr_stream(&self) -> LocalBoxStream<'_, Vec<u8>>;
@@ -105,18 +82,12 @@ impl CdrSource for Subscription<RawCdr> {
 /// A subscription to `name` of the ROS type `type_name` (`"geometry_msgs/msg/TwistStamped"`),
 /// read as raw CDR.
 pub(super) fn subscribe(
-    node: &mut Node,
+    session: &mut Session,
     name: &Name,
     type_name: &str,
     qos: &QosProfile,
 ) -> Result<Box<dyn CdrSource>, NodeError> {
-    let topic = node
-        .create_topic(name, message_type_name(type_name), qos)
-        .map_err(dds("create topic"))?;
-    let sub = node
-        .create_subscription::<RawCdr>(&topic, Some(qos.clone()))
-        .map_err(dds("create subscription"))?;
-    Ok(Box::new(sub))
+    Ok(Box::new(session.raw_reader(name, type_name, qos)?))
 }
 
 pub(super) struct Outputs {
