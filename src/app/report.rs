@@ -146,6 +146,28 @@ fn register_font() {
     });
 }
 
+/// A figure drawn into an RGB buffer and written as an 8-bit RGB PNG. (plotters'
+/// own PNG writer pulls in the `image` crate and its decoders, a tenth of a first
+/// build; the `png` crate is all a figure needs.)
+fn png_file<F>(path: &Path, (w, h): (u32, u32), draw: F) -> Result<(), String>
+where
+    F: FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), String>,
+{
+    let mut rgb = vec![0u8; w as usize * h as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, (w, h)).into_drawing_area();
+        draw(&root)?;
+        root.present().map_err(|e| e.to_string())?;
+    }
+    let file = std::fs::File::create(path).map_err(|e| e.to_string())?;
+    let mut png = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+    png.set_color(png::ColorType::Rgb);
+    png.set_depth(png::BitDepth::Eight);
+    let mut writer = png.write_header().map_err(|e| e.to_string())?;
+    writer.write_image_data(&rgb).map_err(|e| e.to_string())?;
+    writer.finish().map_err(|e| e.to_string())
+}
+
 fn render(d: &Data, fig: Fig, k: usize, dir: &Path) -> Result<[PathBuf; 2], ReportError> {
     let stem = fig.stem(k);
     let png = dir.join(format!("{stem}.png"));
@@ -154,10 +176,10 @@ fn render(d: &Data, fig: Fig, k: usize, dir: &Path) -> Result<[PathBuf; 2], Repo
         path: p.to_path_buf(),
         message: e,
     };
-    {
-        let root = BitMapBackend::new(&png, SIZE).into_drawing_area();
-        draw_fig(&root, d, fig, k).map_err(|e| err(&png, e.to_string()))?;
-    }
+    png_file(&png, SIZE, |root| {
+        draw_fig(root, d, fig, k).map_err(|e| e.to_string())
+    })
+    .map_err(|e| err(&png, e))?;
     {
         let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
         draw_fig(&root, d, fig, k).map_err(|e| err(&svg, e.to_string()))?;
@@ -173,10 +195,10 @@ fn render_coupled(d: &Data, f: &coupled::Figure, dir: &Path) -> Result<[PathBuf;
         message: e,
     };
     let size = f.size();
-    {
-        let root = BitMapBackend::new(&png, size).into_drawing_area();
-        coupled::draw_figure(&root, d, f).map_err(|e| err(&png, e.to_string()))?;
-    }
+    png_file(&png, size, |root| {
+        coupled::draw_figure(root, d, f).map_err(|e| e.to_string())
+    })
+    .map_err(|e| err(&png, e))?;
     {
         let root = SVGBackend::new(&svg, size).into_drawing_area();
         coupled::draw_figure(&root, d, f).map_err(|e| err(&svg, e.to_string()))?;

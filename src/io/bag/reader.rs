@@ -20,18 +20,10 @@ mod records;
 mod summary;
 
 use crate::io::msgs::normalize_type_name;
-pub(super) use records::{Inflater, check_lengths, chunk_records};
+pub(super) use records::{check_lengths, chunk_records};
 
 /// Largest uncompressed chunk accepted (bags here are tens of MB).
 const MAX_CHUNK: u64 = 1 << 30;
-
-const OP_HEADER: u8 = 0x01;
-const OP_FOOTER: u8 = 0x02;
-const OP_SCHEMA: u8 = 0x03;
-const OP_CHANNEL: u8 = 0x04;
-const OP_MESSAGE: u8 = 0x05;
-const OP_CHUNK: u8 = 0x06;
-const OP_METADATA: u8 = 0x0C;
 
 /// One message, in log-time order.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -124,7 +116,6 @@ pub struct BagReader {
     /// In index mode (the streaming reader's first pass): where the kept messages
     /// are, instead of the messages.
     pub(super) index: Option<Index>,
-    inflater: Inflater,
 }
 
 /// Where the messages of a bag are, for [`super::BagStream`]: one entry per record

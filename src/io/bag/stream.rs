@@ -24,20 +24,15 @@ use std::collections::{BinaryHeap, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use mcap::records::Record;
+use mcap::records::{Record, op};
 
 use super::error::BagError;
 use super::metadata::BagMetadata;
 use super::reader::{
-    BagMessage, BagReader, ChannelRec, Inflater, ReadNote, RecordRef, TopicSummary, check_lengths,
+    BagMessage, BagReader, ChannelRec, ReadNote, RecordRef, TopicSummary, check_lengths,
     chunk_records,
 };
 use super::source::{FileSource, Owned, Source};
-
-const OP_SCHEMA: u8 = 0x03;
-const OP_CHANNEL: u8 = 0x04;
-const OP_MESSAGE: u8 = 0x05;
-const OP_CHUNK: u8 = 0x06;
 
 /// Merge key of an open record's next message: log time, then its place in the
 /// files (file, record offset, offset in the record), then the slot holding it.
@@ -125,7 +120,6 @@ pub struct BagStream {
     /// The slot of the message last handed out, freed at the next call.
     last_slot: Option<usize>,
     buf: Vec<u8>,
-    inflater: Inflater,
     messages: u64,
     last_log_time: Option<u64>,
     from_summary: usize,
@@ -183,7 +177,6 @@ impl BagStream {
             name_of: HashMap::new(),
             last_slot: None,
             buf: Vec::new(),
-            inflater: Inflater::default(),
             messages: index.messages,
             last_log_time: index.last_log_time,
             from_summary: index.from_summary,
@@ -262,7 +255,7 @@ impl BagStream {
             path: path.clone(),
             offset: r.offset,
             record: r.record,
-            opcode: if r.chunk { OP_CHUNK } else { OP_MESSAGE },
+            opcode: if r.chunk { op::CHUNK } else { op::MESSAGE },
             what,
         };
         let len = usize::try_from(r.len).map_err(|e| corrupt(e.to_string()))?;
@@ -318,21 +311,17 @@ impl BagStream {
             }
             Ok(())
         };
-        let mut inflater = std::mem::take(&mut self.inflater);
         let read = if r.chunk {
-            inflater.chunk(body).and_then(|content| {
-                chunk_records(content, |opcode, pos, inner| {
-                    if matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
-                        take((r.record, pos as u64), opcode, inner)
-                            .map_err(|e| format!("at chunk offset {pos}: {e}"))?;
-                    }
-                    Ok(())
-                })
+            chunk_records(body, |opcode, pos, inner| {
+                if matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) {
+                    take((r.record, pos as u64), opcode, inner)
+                        .map_err(|e| format!("at chunk offset {pos}: {e}"))?;
+                }
+                Ok(())
             })
         } else {
-            take((r.record, 0), OP_MESSAGE, body)
+            take((r.record, 0), op::MESSAGE, body)
         };
-        self.inflater = inflater;
         self.buf = buf;
         self.sources[r.file] = Some(src);
         let checked = read.map_err(&corrupt).and_then(|()| {

@@ -523,7 +523,8 @@ fn a_chunk_damaged_half_way_is_dropped_with_its_counts() {
 }
 
 /// A chunk whose header claims far more uncompressed bytes than its data holds is
-/// damage, found by decompressing as a stream: the claimed size is never allocated up
+/// damage, found by decompressing as a stream (the mcap crate's sans-I/O reader
+/// decompresses what each record needs): the claimed size is never allocated up
 /// front (a 40-byte chunk could otherwise make the reader reserve 1 GiB).
 #[test]
 fn chunk_claiming_a_huge_uncompressed_size_is_damage() {
@@ -543,16 +544,111 @@ fn chunk_claiming_a_huge_uncompressed_size_is_damage() {
         let bad = tmp(&format!("huge_bad_{name}.mcap"));
         std::fs::write(&bad, &bytes).expect("write");
         let r = BagReader::open_recover(&bad).expect("open");
-        let damage = r
-            .damage()
-            .first()
-            .map(ToString::to_string)
-            .unwrap_or_default();
+        let first = r.damage().first();
         assert!(
-            damage.contains(&format!("header says {claimed}")),
-            "{name}: {damage}"
+            matches!(first, Some(BagError::Corrupt { opcode: 0x06, .. })),
+            "{name}: {first:?}"
+        );
+        let damage = first.map(ToString::to_string).unwrap_or_default();
+        assert!(damage.contains("decompress"), "{name}: {damage}");
+        assert!(
+            r.messages().is_empty(),
+            "{name}: the damaged chunk is dropped whole"
         );
     }
+}
+
+/// An MCAP file of the header and one chunk of `content` (`compression` "" or "zstd"),
+/// cut after the chunk (the linear pass reads it).
+fn one_chunk_file(content: &[u8], compression: &str) -> Vec<u8> {
+    let data = match compression {
+        "zstd" => zstd::bulk::compress(content, 1).expect("zstd"),
+        _ => content.to_vec(),
+    };
+    let mut chunk = Vec::new();
+    chunk.extend_from_slice(&0u64.to_le_bytes()); // message start time
+    chunk.extend_from_slice(&0u64.to_le_bytes()); // message end time
+    chunk.extend_from_slice(&(content.len() as u64).to_le_bytes());
+    chunk.extend_from_slice(&0u32.to_le_bytes()); // no CRC
+    chunk.extend_from_slice(&(compression.len() as u32).to_le_bytes());
+    chunk.extend_from_slice(compression.as_bytes());
+    chunk.extend_from_slice(&(data.len() as u64).to_le_bytes());
+    chunk.extend_from_slice(&data);
+    let mut header = Vec::new();
+    for text in ["ros2", "test"] {
+        header.extend_from_slice(&(text.len() as u32).to_le_bytes());
+        header.extend_from_slice(text.as_bytes());
+    }
+    let mut file = mcap::MAGIC.to_vec();
+    for (opcode, body) in [(0x01u8, &header), (0x06, &chunk)] {
+        file.push(opcode);
+        file.extend_from_slice(&(body.len() as u64).to_le_bytes());
+        file.extend_from_slice(body);
+    }
+    file
+}
+
+fn peak_rss_kib() -> i64 {
+    // SAFETY: getrusage writes the struct it is given and nothing else.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    let rc = unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) };
+    assert_eq!(rc, 0, "getrusage");
+    usage.ru_maxrss
+}
+
+/// A record inside a chunk whose length runs past the chunk's content is damage (the
+/// chunk dropped whole), in a compressed and in an uncompressed chunk, and its claimed
+/// length (900 MiB here) is never allocated: the reader's buffer grows with what the
+/// decompressor gives.
+#[test]
+fn a_record_running_past_its_chunk_is_damage_and_not_allocated() {
+    let mut content = vec![0x05u8];
+    content.extend_from_slice(&(900u64 << 20).to_le_bytes());
+    content.extend_from_slice(&[0u8; 22]);
+    for compression in ["", "zstd"] {
+        let before = peak_rss_kib();
+        let file = one_chunk_file(&content, compression);
+        let r = BagReader::from_bytes(&file, "chunk.mcap").expect("an MCAP file");
+        let first = r.damage().first();
+        assert!(
+            matches!(first, Some(BagError::Corrupt { opcode: 0x06, .. })),
+            "{compression:?}: {first:?}"
+        );
+        let grown_mib = (peak_rss_kib() - before) / 1024;
+        assert!(
+            grown_mib < 200,
+            "{compression:?}: peak RSS grew by {grown_mib} MiB"
+        );
+    }
+}
+
+/// A fuzzer's input (bag_stream): an uncompressed chunk whose record is longer than the
+/// chunk's records (its `compressed_size`) but not than the chunk record. The mcap
+/// crate's reader took the record from the bytes after them and then overflowed a
+/// subtraction (a panic with debug assertions); it is damage.
+#[test]
+fn a_record_longer_than_its_uncompressed_chunk_is_damage() {
+    let file: [u8; 195] = [
+        137, 77, 67, 65, 80, 48, 13, 10, 4, 35, 0, 0, 0, 0, 0, 0, 0, 0, 6, 35, 0, 0, 0, 0, 0, 8, 0,
+        0, 0, 32, 0, 16, 0, 0, 0, 41, 0, 0, 0, 0, 0, 0, 12, 12, 137, 77, 67, 65, 80, 49, 13, 10, 4,
+        35, 0, 0, 0, 0, 0, 0, 0, 0, 0, 35, 0, 0, 0, 0, 0, 8, 0, 0, 0, 32, 0, 16, 0, 0, 0, 41, 0, 0,
+        0, 0, 0, 0, 12, 12, 137, 77, 67, 65, 80, 49, 13, 4, 35, 0, 0, 0, 0, 0, 0, 0, 0, 6, 64, 0,
+        0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 35,
+        0, 164, 0, 0, 0, 0, 0, 0, 16, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
+        0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 12, 64, 0, 250, 2, 243,
+    ];
+    let reader = BagReader::from_bytes(&file[..], "fuzz.mcap").expect("MCAP magic");
+    assert!(
+        reader
+            .damage()
+            .iter()
+            .any(|d| matches!(d, BagError::Corrupt { opcode: 0x06, .. })),
+        "{:?}",
+        reader.damage()
+    );
+    let mut stream = BagStream::from_bytes(file.to_vec(), "fuzz.mcap").expect("MCAP magic");
+    while stream.next_ref().is_some() {}
+    assert!(!stream.damage().is_empty());
 }
 
 #[test]

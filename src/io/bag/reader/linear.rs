@@ -8,12 +8,12 @@ use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 use std::sync::Arc;
 
-use mcap::records::Record;
+use mcap::records::{Record, op};
 
 use super::records::{check_lengths, chunk_records};
 use super::{
-    BagMessage, BagReader, ChannelRec, FileState, NoteKind, OP_CHANNEL, OP_CHUNK, OP_FOOTER,
-    OP_HEADER, OP_MESSAGE, OP_METADATA, OP_SCHEMA, RecordRef, SchemaRec, Source, TopicSummary,
+    BagMessage, BagReader, ChannelRec, FileState, NoteKind, RecordRef, SchemaRec, Source,
+    TopicSummary,
 };
 use crate::io::bag::BagError;
 use crate::io::msgs::normalize_type_name;
@@ -122,11 +122,11 @@ impl BagReader {
                 offset: pos,
                 len,
                 record,
-                chunk: opcode == OP_CHUNK,
+                chunk: opcode == op::CHUNK,
                 start: 0,
             };
             match opcode {
-                OP_HEADER => match mcap::parse_record(opcode, body) {
+                op::HEADER => match mcap::parse_record(opcode, body) {
                     Ok(Record::Header(h)) => {
                         if h.profile != "ros2" {
                             self.note(
@@ -140,7 +140,7 @@ impl BagReader {
                     Ok(_) => {}
                     Err(e) => return Err(corrupt(format!("header: {e}"))),
                 },
-                OP_FOOTER => {
+                op::FOOTER => {
                     let end = pos + 9 + len;
                     let available = file_len - end;
                     if available < magic.len() as u64 {
@@ -159,19 +159,19 @@ impl BagReader {
                     }
                     return Ok(());
                 }
-                OP_SCHEMA | OP_CHANNEL | OP_MESSAGE => {
+                op::SCHEMA | op::CHANNEL | op::MESSAGE => {
                     let mut pending = Vec::new();
                     self.handle_record(state, opcode, body, topics, &mut pending, (record, 0))
                         .map_err(corrupt)?;
                     self.commit(topics, pending, at);
                 }
-                OP_CHUNK => {
+                op::CHUNK => {
                     let mut pending = Vec::new();
                     self.handle_chunk(state, body, topics, &mut pending, record)
                         .map_err(corrupt)?;
                     self.commit(topics, pending, at);
                 }
-                OP_METADATA => match mcap::parse_record(opcode, body) {
+                op::METADATA => match mcap::parse_record(opcode, body) {
                     Ok(Record::Metadata(m)) => {
                         if m.name == "rosbag2"
                             && let Some(text) = m.metadata.get("serialized_metadata")
@@ -226,18 +226,13 @@ impl BagReader {
         pending: &mut Vec<BagMessage>,
         record: u64,
     ) -> Result<(), String> {
-        let mut inflater = std::mem::take(&mut self.inflater);
-        let read = inflater.chunk(body).and_then(|content| {
-            chunk_records(content, |opcode, pos, inner| {
-                if matches!(opcode, OP_SCHEMA | OP_CHANNEL | OP_MESSAGE) {
-                    self.handle_record(state, opcode, inner, topics, pending, (record, pos as u64))
-                        .map_err(|e| format!("at chunk offset {pos}: {e}"))?;
-                }
-                Ok(())
-            })
-        });
-        self.inflater = inflater;
-        read
+        chunk_records(body, |opcode, pos, inner| {
+            if matches!(opcode, op::SCHEMA | op::CHANNEL | op::MESSAGE) {
+                self.handle_record(state, opcode, inner, topics, pending, (record, pos as u64))
+                    .map_err(|e| format!("at chunk offset {pos}: {e}"))?;
+            }
+            Ok(())
+        })
     }
 
     pub(super) fn handle_record(

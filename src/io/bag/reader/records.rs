@@ -1,114 +1,66 @@
-//! Record-level parsing shared by the reader's passes: a chunk's content
-//! decompressed and checked, the records inside it, and the length check done before
-//! a record is handed to the mcap crate's parser.
+//! Record-level parsing shared by the reader's passes: a chunk's records through the
+//! mcap crate's sans-I/O reader, and the length check done before a record is handed
+//! to the mcap crate's parser.
 
-use std::io::Read;
+use mcap::records::op;
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
-use mcap::records::Record;
+use super::MAX_CHUNK;
 
-use super::{MAX_CHUNK, OP_CHANNEL, OP_CHUNK, OP_HEADER, OP_METADATA, OP_SCHEMA};
-
-pub(super) const OP_CHUNK_INDEX: u8 = 0x08;
-pub(super) const OP_STATISTICS: u8 = 0x0B;
-
-/// Decompresses chunks, keeping what can be reused from one chunk to the next (the
-/// zstd context, the output buffer): a chunk costs no allocation once the first is
-/// done.
-#[derive(Default)]
-pub(in crate::io::bag) struct Inflater {
-    zstd: Option<zstd::zstd_safe::DCtx<'static>>,
-    out: Vec<u8>,
-}
-
-impl std::fmt::Debug for Inflater {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Inflater").finish_non_exhaustive()
-    }
-}
-
-impl Inflater {
-    /// A chunk record's content, decompressed and checked against the header's size
-    /// and CRC: borrowed from `body` for an uncompressed chunk, else in the
-    /// inflater's buffer (valid until the next call).
-    ///
-    /// # Errors
-    /// What is wrong with the chunk, in words.
-    pub(in crate::io::bag) fn chunk<'a>(&'a mut self, body: &'a [u8]) -> Result<&'a [u8], String> {
-        let (header, data) = match mcap::parse_record(OP_CHUNK, body) {
-            Ok(Record::Chunk { header, data }) => (header, data),
-            Ok(_) => return Err("not a chunk".into()),
-            Err(e) => return Err(format!("chunk: {e}")),
-        };
-        if header.uncompressed_size > MAX_CHUNK {
-            return Err(format!(
-                "chunk claims {} bytes uncompressed (limit {MAX_CHUNK})",
-                header.uncompressed_size
-            ));
-        }
-        let size = usize::try_from(header.uncompressed_size).map_err(|e| e.to_string())?;
-        // The header's size is a claim, not a fact: a damaged or hostile chunk of a few
-        // bytes can say 1 GiB. Decompress as a stream, reading at most size + 1 bytes,
-        // into a buffer that grows with what actually comes out.
-        let data: &'a [u8] = match data {
-            std::borrow::Cow::Borrowed(d) => d,
-            // parse_record borrows the body; an owned copy would be a parser change.
-            std::borrow::Cow::Owned(_) => return Err("chunk data not borrowed".into()),
-        };
-        let out = &mut self.out;
-        let mut inflate = |reader: &mut dyn Read, what: &str| -> Result<(), String> {
-            out.clear();
-            out.reserve(size.min(data.len().saturating_mul(16) + 4096));
-            reader
-                .take(header.uncompressed_size + 1)
-                .read_to_end(out)
-                .map_err(|e| format!("{what} decompression failed: {e}"))?;
-            Ok(())
-        };
-        let content: &[u8] = match header.compression.as_str() {
-            "" => data,
-            "zstd" => {
-                let dctx = match &mut self.zstd {
-                    Some(d) => d,
-                    None => self.zstd.insert(
-                        zstd::zstd_safe::DCtx::try_create()
-                            .ok_or("zstd decompression failed: no context")?,
-                    ),
-                };
-                dctx.reset(zstd::zstd_safe::ResetDirective::SessionOnly)
-                    .map_err(|c| {
-                        format!(
-                            "zstd decompression failed: {}",
-                            zstd::zstd_safe::get_error_name(c)
-                        )
-                    })?;
-                let mut decoder = zstd::stream::read::Decoder::with_context(data, dctx);
-                inflate(&mut decoder, "zstd")?;
-                &self.out
+/// Calls `f(opcode, offset, body)` for each record of the chunk record `body` (the
+/// record after its opcode and length), in order; `offset` is the record's place in the
+/// chunk's uncompressed content. The chunk is read by the mcap crate's sans-I/O
+/// [`LinearReader`]: decompression (zstd, lz4), the uncompressed size and CRC checks,
+/// the records inside. A reader per chunk, given the chunk and then the end of input,
+/// so that a chunk whose content ends inside a record is damage, not a shorter chunk.
+///
+/// # Errors
+/// What is wrong with the chunk, in words (decompression, size, CRC, a record that
+/// runs past the content's end), or what `f` returns.
+pub(in crate::io::bag) fn chunk_records(
+    body: &[u8],
+    mut f: impl FnMut(u8, usize, &[u8]) -> Result<(), String>,
+) -> Result<(), String> {
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default()
+            .with_skip_start_magic(true)
+            .with_skip_end_magic(true)
+            .with_validate_chunk_crcs(true)
+            // The header's sizes are claims: a damaged chunk of a few bytes can say
+            // 1 GiB. The reader buffers what actually comes, up to this.
+            .with_record_length_limit(usize::try_from(MAX_CHUNK).unwrap_or(usize::MAX)),
+    );
+    let mut head = [0u8; 9];
+    head[0] = op::CHUNK;
+    head[1..].copy_from_slice(&(body.len() as u64).to_le_bytes());
+    let mut parts: [&[u8]; 2] = [&head, body];
+    let mut offset = 0usize;
+    loop {
+        match reader.next_event() {
+            Some(Ok(LinearReadEvent::ReadRequest(n))) => {
+                match parts.iter_mut().find(|p| !p.is_empty()) {
+                    Some(part) => {
+                        let n = n.min(part.len());
+                        reader.insert(n).copy_from_slice(&part[..n]);
+                        reader.notify_read(n);
+                        *part = &part[n..];
+                    }
+                    // The end of input: the reader says whether it fell inside a record.
+                    None => reader.notify_read(0),
+                }
             }
-            "lz4" => {
-                let mut decoder = lz4::Decoder::new(data)
-                    .map_err(|e| format!("lz4 decompression failed: {e}"))?;
-                inflate(&mut decoder, "lz4")?;
-                &self.out
+            Some(Ok(LinearReadEvent::Record { opcode, data })) => {
+                f(opcode, offset, data)?;
+                offset += 9 + data.len();
             }
-            other => return Err(format!("unsupported chunk compression {other:?}")),
-        };
-        if content.len() != size {
-            return Err(format!(
-                "chunk holds {} bytes uncompressed, header says {size}",
-                content.len()
-            ));
-        }
-        if header.uncompressed_crc != 0 {
-            let crc = crc32fast::hash(content);
-            if crc != header.uncompressed_crc {
+            Some(Err(mcap::McapError::UnexpectedEof)) => {
                 return Err(format!(
-                    "chunk CRC mismatch (stored {:08x}, computed {crc:08x})",
-                    header.uncompressed_crc
+                    "chunk ends inside a record at chunk offset {offset}"
                 ));
             }
+            Some(Err(e)) => return Err(format!("chunk: {e}")),
+            None => return Ok(()),
         }
-        Ok(content)
     }
 }
 
@@ -161,35 +113,35 @@ pub(in crate::io::bag) fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), S
     }
     let mut c = Cur { body, pos: 0 };
     match opcode {
-        OP_HEADER => {
+        op::HEADER => {
             c.string()?;
             c.string()
         }
-        OP_SCHEMA => {
+        op::SCHEMA => {
             c.skip(2)?;
             c.string()?;
             c.string()
         }
-        OP_CHANNEL => {
+        op::CHANNEL => {
             c.skip(4)?;
             c.string()?;
             c.string()?;
             c.map()
         }
-        OP_CHUNK => {
+        op::CHUNK => {
             c.skip(8 + 8 + 8 + 4)?;
             c.string()
         }
-        OP_METADATA => {
+        op::METADATA => {
             c.string()?;
             c.map()
         }
         // A map of fixed-size entries is a byte length and the bytes.
-        OP_STATISTICS => {
+        op::STATISTICS => {
             c.skip(8 + 2 + 4 + 4 + 4 + 4 + 8 + 8)?;
             c.string()
         }
-        OP_CHUNK_INDEX => {
+        op::CHUNK_INDEX => {
             c.skip(8 + 8 + 8 + 8)?;
             c.string()?;
             c.skip(8)?;
@@ -198,34 +150,4 @@ pub(in crate::io::bag) fn check_lengths(opcode: u8, body: &[u8]) -> Result<(), S
         }
         _ => Ok(()),
     }
-}
-
-/// Calls `f(opcode, offset, body)` for each record of a chunk's content, in order.
-///
-/// # Errors
-/// The content ends inside a record, or a record runs past its end; or what `f`
-/// returns.
-pub(in crate::io::bag) fn chunk_records(
-    content: &[u8],
-    mut f: impl FnMut(u8, usize, &[u8]) -> Result<(), String>,
-) -> Result<(), String> {
-    let mut pos = 0usize;
-    while pos < content.len() {
-        let rest = content.len() - pos;
-        if rest < 9 {
-            return Err(format!("chunk ends inside a record at chunk offset {pos}"));
-        }
-        let opcode = content[pos];
-        let mut len_bytes = [0u8; 8];
-        len_bytes.copy_from_slice(&content[pos + 1..pos + 9]);
-        let len = u64::from_le_bytes(len_bytes);
-        if len > (rest - 9) as u64 {
-            return Err(format!(
-                "record at chunk offset {pos} (opcode {opcode:#04x}) runs past the chunk end"
-            ));
-        }
-        f(opcode, pos, &content[pos + 9..pos + 9 + len as usize])?;
-        pos += 9 + len as usize;
-    }
-    Ok(())
 }

@@ -17,12 +17,11 @@
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::Path;
 
-use mcap::records::Record;
+use mcap::records::{Record, op};
 
-use super::records::{OP_CHUNK_INDEX, OP_STATISTICS, check_lengths};
+use super::records::check_lengths;
 use super::{
-    BagReader, ChannelRec, FileState, NoteKind, OP_CHANNEL, OP_CHUNK, OP_FOOTER, OP_HEADER,
-    OP_MESSAGE, OP_METADATA, OP_SCHEMA, RecordRef, SchemaRec, Source, TopicSummary,
+    BagReader, ChannelRec, FileState, NoteKind, RecordRef, SchemaRec, Source, TopicSummary,
 };
 use crate::io::bag::BagError;
 
@@ -40,8 +39,6 @@ struct DataScan {
     /// Offset of the DataEnd record and the CRC it stores.
     data_end: Option<(u64, u32)>,
 }
-
-const OP_DATA_END: u8 = 0x0F;
 
 /// CRC-32 of `src[start..end]`, read in blocks.
 fn crc_of(src: &mut dyn Source, start: u64, end: u64) -> std::io::Result<u32> {
@@ -96,7 +93,7 @@ impl BagReader {
         let (Some(flen), Some(summary_start)) = (u64_at(&footer, 1), u64_at(&footer, 9)) else {
             return Ok(false);
         };
-        if footer[0] != OP_FOOTER
+        if footer[0] != op::FOOTER
             || flen != FOOTER_LEN - 9
             || summary_start < m
             || summary_start >= footer_at
@@ -197,7 +194,7 @@ fn data_scan(src: &mut dyn Source, end: u64, file: usize) -> std::io::Result<Opt
             return Ok(None);
         };
         match opcode {
-            OP_CHUNK => {
+            op::CHUNK => {
                 if len < 8 {
                     return Ok(None);
                 }
@@ -212,7 +209,7 @@ fn data_scan(src: &mut dyn Source, end: u64, file: usize) -> std::io::Result<Opt
                     start: u64::from_le_bytes(start),
                 });
             }
-            OP_HEADER | OP_METADATA => {
+            op::HEADER | op::METADATA => {
                 let n = usize::try_from(len).unwrap_or(usize::MAX);
                 let body = src.body(pos + 9, n, &mut buf)?;
                 if check_lengths(opcode, body).is_err() {
@@ -230,7 +227,7 @@ fn data_scan(src: &mut dyn Source, end: u64, file: usize) -> std::io::Result<Opt
                     _ => return Ok(None),
                 }
             }
-            OP_DATA_END => {
+            op::DATA_END => {
                 if len < 4 {
                     return Ok(None);
                 }
@@ -239,7 +236,7 @@ fn data_scan(src: &mut dyn Source, end: u64, file: usize) -> std::io::Result<Opt
                 scan.data_end = Some((pos, u32::from_le_bytes(crc)));
             }
             // Loose schemas, channels and messages: the linear pass knows their order.
-            OP_SCHEMA | OP_CHANNEL | OP_MESSAGE | OP_FOOTER => return Ok(None),
+            op::SCHEMA | op::CHANNEL | op::MESSAGE | op::FOOTER => return Ok(None),
             _ => {}
         }
         pos += 9 + len;
@@ -269,7 +266,7 @@ fn parse_summary(section: &[u8]) -> Option<Summary> {
         let body = section.get(pos + 9..pos.checked_add(9)?.checked_add(len)?)?;
         if matches!(
             opcode,
-            OP_SCHEMA | OP_CHANNEL | OP_STATISTICS | OP_CHUNK_INDEX
+            op::SCHEMA | op::CHANNEL | op::STATISTICS | op::CHUNK_INDEX
         ) {
             check_lengths(opcode, body).ok()?;
             match mcap::parse_record(opcode, body).ok()? {
