@@ -577,3 +577,166 @@ fn replay_into_a_ledger_twice_stores_the_flight_once_and_a_corrupt_ledger_is_a_c
         "{err}"
     );
 }
+
+/// `ledger plot` of a 12-flight unit whose drift doubles from flight 7: a figure per
+/// channel (PNG and SVG) and a page whose values are the ledger's. With
+/// `INS_HEALTH_LEDGER_PLOT_DIR` the output stays there (`.ci/run` loads the page in
+/// headless Chromium).
+#[test]
+#[ignore = "12 flights of 1 h; run in release"]
+fn ledger_plot_draws_a_units_history() {
+    let doubled = GyroModel {
+        sigma: 2.0 * TRUTH.sigma,
+        ..TRUTH
+    };
+    let flights: Vec<FlightRecord> = (0..12u64)
+        .into_par_iter()
+        .map(|f| {
+            fly(
+                900,
+                f,
+                1.0,
+                if f < 6 { TRUTH } else { doubled },
+                &[],
+                |_| {},
+            )
+        })
+        .collect();
+    let dir = common::scratch("plot");
+    let path = dir.join("ledger.sqlite");
+    let mut ledger = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
+    for f in &flights {
+        ledger.write_flight(f).unwrap_or_else(|e| panic!("{e}"));
+    }
+    drop(ledger);
+    let out_dir = std::env::var_os("INS_HEALTH_LEDGER_PLOT_DIR")
+        .map_or_else(|| dir.join("plot"), std::path::PathBuf::from);
+    let out = bin()
+        .args(["ledger", "plot", "unit-900", "--ledger"])
+        .arg(&path)
+        .arg("--output")
+        .arg(&out_dir)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("12 flight(s)"), "{stdout}");
+
+    // Each figure: a PNG of the stated size with something drawn, an SVG with the
+    // four panels' titles.
+    for ch in CHANNELS {
+        let png_path = out_dir.join(format!("ledger_{ch}.png"));
+        let file = std::fs::File::open(&png_path).unwrap_or_else(|e| panic!("{e}"));
+        let mut reader = png::Decoder::new(std::io::BufReader::new(file))
+            .read_info()
+            .unwrap_or_else(|e| panic!("{}: {e}", png_path.display()));
+        let mut buf = vec![0; reader.output_buffer_size().unwrap_or(0)];
+        let info = reader
+            .next_frame(&mut buf)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!((info.width, info.height), (1400, 1000));
+        let drawn = buf.iter().filter(|&&b| b < 200).count();
+        assert!(drawn > 10_000, "{}: almost blank", png_path.display());
+        let svg_path = out_dir.join(format!("ledger_{ch}.svg"));
+        let svg = std::fs::read_to_string(&svg_path).unwrap_or_else(|e| panic!("{e}"));
+        let doc = roxmltree::Document::parse(&svg).unwrap_or_else(|e| panic!("{e}"));
+        let text: String = doc
+            .descendants()
+            .filter_map(|n| n.text())
+            .collect::<Vec<_>>()
+            .join(" ");
+        for title in [
+            "tau_w",
+            "sigma_w",
+            "q_w",
+            "trend",
+            "combined up to the flight",
+        ] {
+            assert!(text.contains(title), "{}: no {title:?}", svg_path.display());
+        }
+    }
+
+    // The page: both figures, a row per flight and channel, and the combination's
+    // values equal to what `ledger show` computes.
+    let html =
+        std::fs::read_to_string(out_dir.join("index.html")).unwrap_or_else(|e| panic!("{e}"));
+    let xml = html.replace("<!DOCTYPE html>", "");
+    let doc = roxmltree::Document::parse(&xml)
+        .unwrap_or_else(|e| panic!("index.html is not well-formed: {e}"));
+    for ch in CHANNELS {
+        assert!(html.contains(&format!("data-figure=\"ledger_{ch}\"")));
+    }
+    let rows = doc
+        .descendants()
+        .filter(|n| n.attribute("data-flight").is_some())
+        .count();
+    assert_eq!(rows, 24, "a row per flight and channel");
+    let history = ins_health::app::ledger::UnitHistory::of(
+        "unit-900",
+        flights.clone(),
+        0.0,
+        EstimatorParams::paper().false_alarms_per_hour,
+    );
+    for (k, ch) in CHANNELS.iter().enumerate() {
+        let row = doc
+            .descendants()
+            .find(|n| {
+                n.attribute("data-channel") == Some(ch) && n.attribute("data-flight").is_none()
+            })
+            .unwrap_or_else(|| panic!("no combined row for {ch}"));
+        let tau: f64 = row
+            .descendants()
+            .find(|n| n.attribute("data-key") == Some("tau_w_s"))
+            .and_then(|n| n.attribute("data-value"))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or_else(|| panic!("no combined tau_w for {ch}"));
+        let want = history.combined[k]
+            .as_ref()
+            .map(|c| c.identification.tau)
+            .unwrap_or(f64::NAN);
+        assert!(
+            (tau / want - 1.0).abs() < 1e-12,
+            "{ch}: page tau_w {tau} against the ledger's {want}"
+        );
+        let changed = row
+            .descendants()
+            .find(|n| n.attribute("data-key") == Some("drift_model_changed"))
+            .and_then(|n| n.text())
+            .unwrap_or("");
+        assert_eq!(
+            changed,
+            history.trend[k].changed_at.as_deref().unwrap_or("no"),
+            "{ch}: the page's verdict is the trend test's"
+        );
+    }
+    // Failures are clear and exit 1: a unit the ledger lacks, an output that is a file.
+    for (unit, output, says) in [
+        (
+            "unit-none",
+            out_dir.clone(),
+            "no flights of hardware_id \"unit-none\"",
+        ),
+        ("unit-900", path.clone(), "creating"),
+    ] {
+        let out = bin()
+            .args(["ledger", "plot", unit, "--ledger"])
+            .arg(&path)
+            .arg("--output")
+            .arg(&output)
+            .output()
+            .unwrap_or_else(|e| panic!("{e}"));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{stderr}");
+        assert!(stderr.contains(says), "{stderr}");
+    }
+    println!(
+        "ledger plot of 12 flights in {}: trend changed at east {:?}, north {:?}",
+        out_dir.display(),
+        history.trend[0].changed_at,
+        history.trend[1].changed_at
+    );
+}

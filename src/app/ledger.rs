@@ -1,5 +1,8 @@
-//! `ledger`: a unit's flights from its ledger file (`show`, `export`), bags replayed
-//! into it (`import`), and `replay --ledger` (the [`LedgerSession`] of one flight).
+//! `ledger`: a unit's flights from its ledger file (`show`, `export`, `plot`), bags
+//! replayed into it (`import`), and `replay --ledger` (the [`LedgerSession`] of one
+//! flight).
+
+mod plot;
 
 use std::fmt::Write as _;
 use std::io::Read as _;
@@ -14,6 +17,7 @@ use crate::estimation::units::DEG_PER_HOUR;
 use crate::io::bag::{Compression, Layout};
 use crate::ledger::{CHANNELS, Combined, FlightRecord, Ledger, LedgerError, Trend, combine, trend};
 use crate::params::Params;
+pub use plot::{PlotSummary, plot};
 
 /// Errors of the `ledger` commands and `replay --ledger`.
 #[derive(Debug, thiserror::Error)]

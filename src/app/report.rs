@@ -21,9 +21,9 @@
 mod coupled;
 mod data;
 mod figures;
-mod html;
+pub(crate) mod html;
 mod html_coupled;
-mod plot;
+pub(crate) mod plot;
 #[cfg(test)]
 mod tests;
 
@@ -47,7 +47,7 @@ pub(super) const SIZE: (u32, u32) = (1400, 800);
 /// Plot columns that decimation keeps per figure panel (about the pixel width).
 pub(super) const COLUMNS: usize = 1400;
 /// Font family registered for the bitmap backend.
-pub(super) const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 /// Channel names.
 pub(super) use crate::estimation::estimator::AXES;
 
@@ -138,7 +138,7 @@ fn draw_fig<DB: DrawingBackend>(
     root.present()
 }
 
-fn register_font() {
+pub(crate) fn register_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // The font is shipped in the `dejavu` crate and known to parse.
@@ -149,7 +149,7 @@ fn register_font() {
 /// A figure drawn into an RGB buffer and written as an 8-bit RGB PNG. (plotters'
 /// own PNG writer pulls in the `image` crate and its decoders, a tenth of a first
 /// build; the `png` crate is all a figure needs.)
-fn png_file<F>(path: &Path, (w, h): (u32, u32), draw: F) -> Result<(), String>
+pub(crate) fn png_file<F>(path: &Path, (w, h): (u32, u32), draw: F) -> Result<(), String>
 where
     F: FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), String>,
 {

@@ -46,6 +46,22 @@ pub(super) enum LedgerCommand {
         #[arg(long)]
         params_file: Option<PathBuf>,
     },
+    /// Figures of a unit's history (PNG and SVG per channel: per-flight and combined
+    /// tau_w, sigma_w, q_w with 95 % intervals on log axes, the trend statistic
+    /// against its threshold) and an index.html, into --output.
+    Plot {
+        /// The unit (its hardware_id).
+        hardware_id: String,
+        /// Ledger file.
+        #[arg(long)]
+        ledger: PathBuf,
+        /// Output directory (created if missing).
+        #[arg(long)]
+        output: PathBuf,
+        /// Parameters file (ledger_half_life, false_alarms_per_hour).
+        #[arg(long)]
+        params_file: Option<PathBuf>,
+    },
     /// Replays bags (each one flight of the unit named by hardware_id) into the
     /// ledger, in the order given.
     Import {

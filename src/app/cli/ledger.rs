@@ -1,5 +1,5 @@
-//! `ledger`: a unit's flights (`show`), every flight (`export`), bags replayed into it
-//! (`import`).
+//! `ledger`: a unit's flights (`show`, `plot`), every flight (`export`), bags replayed
+//! into it (`import`).
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -40,6 +40,27 @@ pub(super) fn ledger_cmd(a: LedgerArgs) -> ExitCode {
                 } else {
                     print!("{}", h.to_table());
                 }
+            }
+            LedgerCommand::Plot {
+                hardware_id,
+                ledger,
+                output,
+                params_file,
+            } => {
+                let p = params_or_default(params_file.as_ref())?;
+                let h = lg::UnitHistory::load(
+                    &ledger,
+                    &hardware_id,
+                    p.io.ledger_half_life,
+                    p.estimator.false_alarms_per_hour,
+                )?;
+                let s = lg::plot(&h, p.io.ledger_half_life, &output)?;
+                println!(
+                    "unit {hardware_id}: {} flight(s); wrote {} and {} figures",
+                    s.flights,
+                    s.index.display(),
+                    s.figures.len()
+                );
             }
             LedgerCommand::Export {
                 ledger,

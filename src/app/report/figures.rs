@@ -88,6 +88,7 @@ pub(super) fn line(label: &str, color: RGBColor, t: &[f64], y: &[f64], width: u3
         color,
         points: decimate(t, y, COLUMNS),
         width,
+        markers: false,
     }
 }
 

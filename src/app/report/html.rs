@@ -10,7 +10,7 @@ use crate::estimation::health::Level;
 use crate::estimation::units::DEG_PER_HOUR;
 use crate::io::msgs::{InputCount, InputCounters};
 
-pub(super) fn esc(s: &str) -> String {
+pub(crate) fn esc(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")
@@ -26,25 +26,30 @@ pub(super) fn span(key: &str, v: f64, shown: &str) -> String {
 }
 
 /// A table cell with the exact value in `data-value` and a rounded one shown.
-pub(super) fn cell(key: &str, v: f64, shown: &str) -> String {
+pub(crate) fn cell(key: &str, v: f64, shown: &str) -> String {
     format!(
         "<td data-key=\"{key}\" data-value=\"{v:e}\">{}</td>",
         esc(shown)
     )
 }
 
-/// The page's head, style and title line (both models).
-pub(super) const HEAD: &str = "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\"/>\n\
-     <title>ins-health report</title>\n<style>\n\
-     body { font-family: sans-serif; margin: 1.5em; max-width: 1450px; }\n\
-     table { border-collapse: collapse; margin: 1em 0; }\n\
-     td, th { border: 1px solid #bbb; padding: 0.3em 0.6em; text-align: right; }\n\
-     th { background: #eee; }\n img { max-width: 100%; border: 1px solid #ddd; }\n\
-     figure { margin: 1.5em 0; }\n .note { color: #a00; }\n\
-     </style>\n</head>\n<body>\n<h1>ins-health report</h1>\n";
+/// A page's head, style and title line (both models' reports, the ledger's plot).
+pub(crate) fn head(title: &str) -> String {
+    let t = esc(title);
+    format!(
+        "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\"/>\n\
+         <title>{t}</title>\n<style>\n\
+         body {{ font-family: sans-serif; margin: 1.5em; max-width: 1450px; }}\n\
+         table {{ border-collapse: collapse; margin: 1em 0; }}\n\
+         td, th {{ border: 1px solid #bbb; padding: 0.3em 0.6em; text-align: right; }}\n\
+         th {{ background: #eee; }}\n img {{ max-width: 100%; border: 1px solid #ddd; }}\n\
+         figure {{ margin: 1.5em 0; }}\n .note {{ color: #a00; }}\n\
+         </style>\n</head>\n<body>\n<h1>{t}</h1>\n"
+    )
+}
 
 /// The page's end. The browser check reads the title: every image must have loaded.
-pub(super) const SCRIPT: &str = "<script>\nwindow.addEventListener('load', function () {\n\
+pub(crate) const SCRIPT: &str = "<script>\nwindow.addEventListener('load', function () {\n\
          var imgs = Array.prototype.slice.call(document.images);\n\
          var bad = imgs.filter(function (i) { return !i.complete || i.naturalWidth === 0; });\n\
          document.title = bad.length === 0 ? 'report-ok ' + imgs.length + ' images'\n\
@@ -90,7 +95,7 @@ pub(super) fn inputs_table(h: &mut String, i: &InputCounters, rows: &[(&str, &In
 }
 
 pub(super) fn index_html(d: &Data, title: &str) -> String {
-    let mut h = String::from(HEAD);
+    let mut h = head("ins-health report");
     let _ = writeln!(
         h,
         "<p>Results bag: <code>{}</code>; \

@@ -7,7 +7,7 @@ use std::fmt::Write as _;
 use super::ARCSEC_PER_RAD;
 use super::coupled::{CoupledReport, GYRO_BIAS};
 use super::data::{COUPLED_LEN, Data};
-use super::html::{HEAD, SCRIPT, cell, esc, inputs_table, span};
+use super::html::{SCRIPT, cell, esc, head, inputs_table, span};
 use crate::estimation::health::Level;
 use crate::estimation::units::{DEG_PER_HOUR, MILLI_G, MILLIRAD};
 
@@ -50,7 +50,7 @@ fn sig(v: f64) -> String {
 }
 
 pub(super) fn index_html(d: &Data, r: &CoupledReport, title: &str) -> String {
-    let mut h = String::from(HEAD);
+    let mut h = head("ins-health report");
     let l = &d.last;
     let _ = writeln!(
         h,

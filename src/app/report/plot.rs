@@ -56,7 +56,7 @@ pub fn decimate(t: &[f64], y: &[f64], columns: usize) -> Vec<(f64, f64)> {
 
 /// A band `lo..hi` decimated: per column the lowest `lo` and highest `hi`, as the
 /// polygon of the upper edge then the lower edge reversed.
-pub(super) fn band(t: &[f64], lo: &[f64], hi: &[f64], columns: usize) -> Vec<(f64, f64)> {
+pub(crate) fn band(t: &[f64], lo: &[f64], hi: &[f64], columns: usize) -> Vec<(f64, f64)> {
     let up = envelope(t, hi, columns, f64::max);
     let mut down = envelope(t, lo, columns, f64::min);
     down.reverse();
@@ -89,45 +89,47 @@ fn envelope(t: &[f64], y: &[f64], columns: usize, pick: fn(f64, f64) -> f64) -> 
 // ---------------------------------------------------------------------------------------
 // drawing
 
-pub(super) type DrawResult<DB> =
+pub(crate) type DrawResult<DB> =
     Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
 /// A line: label, colour, points (already scaled and decimated), dashed.
-pub(super) struct Line {
-    pub(super) label: String,
-    pub(super) color: RGBColor,
-    pub(super) points: Vec<(f64, f64)>,
-    pub(super) width: u32,
+pub(crate) struct Line {
+    pub(crate) label: String,
+    pub(crate) color: RGBColor,
+    pub(crate) points: Vec<(f64, f64)>,
+    pub(crate) width: u32,
+    /// Each point marked (a series of a few points: a ledger's flights).
+    pub(crate) markers: bool,
 }
 
 /// A filled band: label, colour, polygon.
-pub(super) struct Band {
-    pub(super) label: String,
-    pub(super) color: RGBColor,
-    pub(super) polygon: Vec<(f64, f64)>,
+pub(crate) struct Band {
+    pub(crate) label: String,
+    pub(crate) color: RGBColor,
+    pub(crate) polygon: Vec<(f64, f64)>,
 }
 
 /// One panel.
-pub(super) struct Panel {
-    pub(super) title: String,
-    pub(super) x_label: String,
-    pub(super) y_label: String,
+pub(crate) struct Panel {
+    pub(crate) title: String,
+    pub(crate) x_label: String,
+    pub(crate) y_label: String,
     /// y values are log10 of the quantity; labels show the quantity.
-    pub(super) log_y: bool,
-    pub(super) lines: Vec<Line>,
-    pub(super) bands: Vec<Band>,
-    pub(super) note: Option<String>,
+    pub(crate) log_y: bool,
+    pub(crate) lines: Vec<Line>,
+    pub(crate) bands: Vec<Band>,
+    pub(crate) note: Option<String>,
     /// Show a tick within 1e-9 of the axis span of zero as "0" (a tick at zero comes
     /// out as e.g. -5.6e-17). Off in the paper's figures, which stay as they were.
-    pub(super) snap_zero: bool,
+    pub(crate) snap_zero: bool,
 }
 
-pub(super) const BLUE: RGBColor = RGBColor(31, 119, 180);
-pub(super) const ORANGE: RGBColor = RGBColor(230, 120, 20);
-pub(super) const GREEN_: RGBColor = RGBColor(44, 160, 44);
-pub(super) const GREY: RGBColor = RGBColor(90, 90, 90);
-pub(super) const RED_: RGBColor = RGBColor(214, 39, 40);
-pub(super) const PURPLE: RGBColor = RGBColor(148, 103, 189);
+pub(crate) const BLUE: RGBColor = RGBColor(31, 119, 180);
+pub(crate) const ORANGE: RGBColor = RGBColor(230, 120, 20);
+pub(crate) const GREEN_: RGBColor = RGBColor(44, 160, 44);
+pub(crate) const GREY: RGBColor = RGBColor(90, 90, 90);
+pub(crate) const RED_: RGBColor = RGBColor(214, 39, 40);
+pub(crate) const PURPLE: RGBColor = RGBColor(148, 103, 189);
 
 fn range(panel: &Panel, x_max: f64) -> (std::ops::Range<f64>, std::ops::Range<f64>) {
     let mut lo = f64::INFINITY;
@@ -164,7 +166,7 @@ fn fmt_tick(v: f64) -> String {
     }
 }
 
-pub(super) fn draw_panel<DB: DrawingBackend>(
+pub(crate) fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     p: &Panel,
     x_max: f64,
@@ -220,6 +222,14 @@ pub(super) fn draw_panel<DB: DrawingBackend>(
             .draw_series(LineSeries::new(l.points.iter().copied(), c.stroke_width(w)))?
             .label(&l.label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2)));
+        if l.markers {
+            chart.draw_series(
+                l.points
+                    .iter()
+                    .filter(|(x, y)| x.is_finite() && y.is_finite())
+                    .map(|&pt| Circle::new(pt, 3 + w, c.filled())),
+            )?;
+        }
     }
     chart
         .configure_series_labels()
