@@ -490,6 +490,49 @@ fn usage_and_unreadable_input() {
     assert!(text(&o).contains("already exists"), "{}", text(&o));
 }
 
+/// `simulate --start-unix-s` moves the flight's stamps (so that the flights of a unit
+/// have their own days); a start the stamps cannot hold is a usage error.
+#[test]
+fn simulate_starts_where_asked() {
+    let dir = scratch("start");
+    let first = |bag: &Path| {
+        let r = BagReader::open(bag).unwrap_or_else(|e| panic!("{e}"));
+        r.messages().iter().map(|m| m.log_time).min().unwrap_or(0)
+    };
+    let mut starts = Vec::new();
+    for (name, start) in [("default", None), ("day2", Some("1760086400"))] {
+        let bag = dir.join(name);
+        let mut args = vec![
+            "simulate",
+            "--hours",
+            "0.01",
+            "--bare",
+            "--output",
+            bag.to_str().unwrap(),
+        ];
+        if let Some(s) = start {
+            args.extend(["--start-unix-s", s]);
+        }
+        let o = run(&args);
+        assert!(o.status.success(), "{}", text(&o));
+        starts.push(first(&bag));
+    }
+    assert!(starts[0] >= 1_760_000_000_000_000_000, "{starts:?}");
+    assert_eq!(starts[1] - starts[0], 86_400_000_000_000, "a day later");
+    for bad in ["-1", "NaN", "9.3e9"] {
+        let o = run(&[
+            "simulate",
+            "--hours",
+            "0.01",
+            &format!("--start-unix-s={bad}"),
+            "--output",
+            dir.join(format!("bad{bad}")).to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{bad}: {}", text(&o));
+        assert!(text(&o).contains("--start-unix-s"), "{}", text(&o));
+    }
+}
+
 /// A bag written by Python's `mcap-ros2-support` writer (`tests/python/write_twist_bag.py`,
 /// regenerated and replayed again by `tests/python/run.sh`).
 #[test]

@@ -262,6 +262,10 @@ pub(super) struct SimulateArgs {
     /// True gyro drift correlation time, s.
     #[arg(long)]
     pub(super) true_tau: Option<f64>,
+    /// First stamp, s since the Unix epoch (default: 1760000000, 2025-10-09). Give each
+    /// flight of a unit its own start, so that a ledger orders them as flown.
+    #[arg(long)]
+    pub(super) start_unix_s: Option<f64>,
     #[command(flatten)]
     pub(super) strapdown: StrapdownArgs,
     #[command(flatten)]

@@ -20,10 +20,26 @@ pub(super) fn simulate_cmd(a: &SimulateArgs) -> Result<(), ReplayError> {
             a.hours
         )));
     }
+    let start_ns = match a.start_unix_s {
+        None => None,
+        // Whole ns, and the flight's end within i64 ns (year 2262).
+        Some(s) if s.is_finite() && s >= 0.0 && s + a.hours * 3600.0 < 9.2e9 => {
+            Some((s * 1e9).round() as i64)
+        }
+        Some(s) => {
+            return Err(ReplayError::Usage(format!(
+                "--start-unix-s must be a time from 0 s (1970) on with the flight ending before \
+                 2262, got {s}"
+            )));
+        }
+    };
     let params = a.out.params()?;
     if a.scenario == ScenarioName::Strapdown {
         let mut sim = strapdown::SimConfig::reference();
         sim.duration_s = a.hours * 3600.0;
+        if let Some(t) = start_ns {
+            sim.start_ns = t;
+        }
         sim.seed = a.seed;
         sim.ins_rate_hz = a.ins_rate;
         sim.gnss_rate_hz = a.aid_rate;
@@ -51,6 +67,9 @@ pub(super) fn simulate_cmd(a: &SimulateArgs) -> Result<(), ReplayError> {
     // The paper's scenarios simulate the same truth; they differ in the nominal model,
     // which is the replay's params file.
     let mut sim = SimConfig::paper(a.hours * 3600.0, a.seed);
+    if let Some(t) = start_ns {
+        sim.start_ns = t;
+    }
     sim.ins_rate = a.ins_rate;
     sim.aid_rate = a.aid_rate;
     if let Some(v) = a.true_sigma_deg_h {
