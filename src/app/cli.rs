@@ -98,10 +98,11 @@ enum Command {
     /// Example: ins-health serve out/replayed
     Serve(ServeArgs),
     /// The unit ledger: a unit's flights, its combined identification and the trend
-    /// between flights (`show`), every flight as CSV or JSON (`export`), bags
-    /// replayed into it (`import`).
+    /// between flights (`show`; as figures and a page: `plot`), every flight as CSV or
+    /// JSON (`export`), bags replayed into it (`import`).
     ///
-    /// Exit codes: 0 ok, 1 unreadable ledger or bag, or no such unit, 2 usage.
+    /// Exit codes: 0 ok, 1 unreadable ledger or bag, no such unit, or an output that
+    /// cannot be written, 2 usage.
     ///
     /// Example: ins-health ledger show ins --ledger ledger.sqlite --json
     Ledger(LedgerArgs),

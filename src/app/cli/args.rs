@@ -49,6 +49,8 @@ pub(super) enum LedgerCommand {
     /// Figures of a unit's history (PNG and SVG per channel: per-flight and combined
     /// tau_w, sigma_w, q_w with 95 % intervals on log axes, the trend statistic
     /// against its threshold) and an index.html, into --output.
+    ///
+    /// Example: ins-health ledger plot ins --ledger ledger.sqlite --output out/unit_plot
     Plot {
         /// The unit (its hardware_id).
         hardware_id: String,
