@@ -423,6 +423,7 @@ impl GridBank<LoopCells> {
             .map(|c| GridBank {
                 cells: self.cells.column(c),
                 best_f: [self.best_f[c], 0],
+                prior: [self.prior[c].clone(), None],
             })
             .collect()
     }
@@ -473,7 +474,12 @@ impl GridBank<LoopCells> {
         r: f64,
         gate: f64,
     ) -> Result<BankStep, KalmanError> {
-        self.cells.step(&mut self.best_f, dt_ns, z, r, gate)
+        let out = self.cells.step(&mut self.best_f, dt_ns, z, r, gate);
+        if let Ok(BankStep::Gated { .. } | BankStep::Updated { .. }) = out {
+            let dt = dt_ns as f64 * 1e-9;
+            self.forget_priors((-dt / self.cells.cfg.grid.forgetting_time).exp());
+        }
+        out
     }
 }
 

@@ -167,7 +167,9 @@ impl Estimator {
     /// the parameters). From the next identification on, each channel's
     /// [`ChannelOutput::unit`] is the identification on this flight's surface plus
     /// the prior; the flight's own identification, GLR and flags are unchanged (they
-    /// mean "this flight's data"). Non-finite cells count as no evidence (0).
+    /// mean "this flight's data"). The mixture (the state estimate) starts from the
+    /// prior too and forgets it with the forgetting time, as it forgets the flight's
+    /// own old data. Non-finite cells count as no evidence (0).
     ///
     /// # Errors
     /// [`PriorMismatch`] when the length is not the grid's; nothing changes then.
@@ -192,11 +194,16 @@ impl Estimator {
                 .map(|v| if v.is_finite() { v - max } else { 0.0 })
                 .collect(),
         );
-        self.channels[k].unit = Some(
-            self.filters
-                .identify_with_prior(k, self.priors[k].as_deref().unwrap_or(&[])),
-        );
+        let prior = self.priors[k].as_deref().unwrap_or(&[]);
+        self.filters.set_mixture_prior(k, prior);
+        self.channels[k].unit = Some(self.filters.identify_with_prior(k, prior));
         Ok(())
+    }
+
+    /// The weight of channel `k`'s prior in its mixture: 1 when loaded, falling as
+    /// `exp(-t / forgetting_time)` over the flight, 0 once forgotten or without one.
+    pub fn mixture_prior_weight(&self, k: usize) -> f64 {
+        self.filters.mixture_prior_weight(k)
     }
 
     /// Channel `k`'s cumulative log-likelihood surface of this flight's data over the

@@ -21,11 +21,33 @@
 //!
 //! Cells are numbered row-major over `(tau, sigma)` of the grid, then the nominal cell
 //! (the a-priori model) last.
+//!
+//! # A known unit's prior
+//! A unit's ledger gives the cumulative log-likelihood surface `L_p` of its earlier
+//! flights. It is evidence from before the flight, so the mixture forgets it as it
+//! forgets the flight's own old data: `w_c ~ exp(L_f,c + a L_p,c)` with `a = 1` at the
+//! start and `a *= lambda` at every step (`a = exp(-t / T_f)`). The GLRs, the edge test
+//! and the selected cell stay on the flight's own `L_f` (they mean "this flight's
+//! data"); once `a` is below [`PRIOR_FORGOTTEN`] the prior is dropped and the weights
+//! are again those of a bank without one, to the bit.
 
 use crate::estimation::surface::{EdgeTest, GridConfig, Identification};
 
 /// Most channels one bank carries on one set of cells (the paper's east and north).
 pub(crate) const MAX_COLUMNS: usize = 2;
+
+/// A prior's weight `a` below which the mixture has forgotten it (its largest
+/// contribution, `a` times a summed surface's depth of at most some 1e5 units, is then
+/// below 1e-7 of a log-likelihood unit).
+pub const PRIOR_FORGOTTEN: f64 = 1e-12;
+
+/// A unit's prior in the mixture weights: `L_p` per cell (maximum 0; the nominal cell
+/// takes the value of the grid cell nearest to it) and its weight `a`.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct MixturePrior {
+    surface: Vec<f64>,
+    weight: f64,
+}
 
 /// A model's cells, as the bank sees them: their likelihoods and their mixture.
 pub trait CellSet {
@@ -61,6 +83,8 @@ pub struct GridBank<C> {
     /// Per column, the selected cell: the largest `L_f` (the gate's and the
     /// linearisation's reference).
     pub(crate) best_f: [usize; MAX_COLUMNS],
+    /// Per column, the unit's prior in the mixture weights (none by default).
+    pub(crate) prior: [Option<MixturePrior>; MAX_COLUMNS],
 }
 
 impl<C: CellSet> GridBank<C> {
@@ -70,6 +94,58 @@ impl<C: CellSet> GridBank<C> {
         Self {
             cells,
             best_f: [nominal; MAX_COLUMNS],
+            prior: [None, None],
+        }
+    }
+
+    /// Sets column `c`'s mixture prior from a unit's surface over the grid cells
+    /// (row-major over (tau, sigma), maximum 0, non-finite cells 0): from now on the
+    /// weights are `w ~ exp(L_f + a L_p)`, `a` starting at 1 (see the module doc). A
+    /// surface of another length, or a column the bank lacks, is ignored.
+    pub(crate) fn set_mixture_prior(&mut self, c: usize, surface: &[f64]) {
+        let g = self.cells.grid();
+        let (nt, ns) = (g.taus.len(), g.sigmas.len());
+        if c >= self.cells.columns() || surface.len() != nt * ns || nt == 0 || ns == 0 {
+            return;
+        }
+        let nearest = |v: &[f64], x: f64| {
+            (0..v.len())
+                .min_by(|&i, &j| (v[i] / x).ln().abs().total_cmp(&(v[j] / x).ln().abs()))
+                .unwrap_or(0)
+        };
+        let nominal = nearest(&g.taus, g.nominal.tau) * ns + nearest(&g.sigmas, g.nominal.sigma);
+        let mut lp: Vec<f64> = surface
+            .iter()
+            .map(|v| if v.is_finite() { *v } else { 0.0 })
+            .collect();
+        let max = lp.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        lp.iter_mut().for_each(|v| *v -= max);
+        lp.push(lp[nominal]);
+        self.prior[c] = Some(MixturePrior {
+            surface: lp,
+            weight: 1.0,
+        });
+    }
+
+    /// The weight `a` of column `c`'s mixture prior (0 when it has none or has
+    /// forgotten it).
+    pub fn mixture_prior_weight(&self, c: usize) -> f64 {
+        self.prior
+            .get(c)
+            .and_then(Option::as_ref)
+            .map_or(0.0, |p| p.weight)
+    }
+
+    /// A step with forgetting factor `lambda` was taken: the priors fade with it.
+    pub(crate) fn forget_priors(&mut self, lambda: f64) {
+        for p in &mut self.prior {
+            if let Some(q) = p {
+                q.weight *= lambda;
+                // A NaN weight (no finite lambda) is forgotten too.
+                if q.weight.is_nan() || q.weight < PRIOR_FORGOTTEN {
+                    *p = None;
+                }
+            }
         }
     }
 
@@ -93,15 +169,15 @@ impl<C: CellSet> GridBank<C> {
 
     fn weights_into(&self, c: usize, w: &mut Vec<(usize, f64)>) {
         let lf = self.cells.lf(c);
-        let max = lf[self.best_f[c]];
         let floor = self.cells.grid().weight_floor.ln();
-        w.clear();
-        w.extend(lf.iter().enumerate().filter_map(|(i, l)| {
-            let d = l - max;
-            (d >= floor).then(|| (i, d.exp()))
-        }));
-        let sum: f64 = w.iter().map(|p| p.1).sum();
-        w.iter_mut().for_each(|p| p.1 /= sum);
+        match &self.prior[c] {
+            Some(p) => {
+                let v = || lf.iter().zip(&p.surface).map(|(l, s)| l + p.weight * s);
+                let max = v().fold(f64::NEG_INFINITY, f64::max);
+                normalised_exp(w, v(), max, floor);
+            }
+            None => normalised_exp(w, lf.iter().copied(), lf[self.best_f[c]], floor),
+        }
     }
 
     /// The mixture estimate of column `c` ([`CellSet::mixture`] with [`Self::weights`]).
@@ -185,4 +261,16 @@ impl<C: CellSet> GridBank<C> {
         let lf = self.cells.lf(c);
         grid.as_grid().edge_test(|i, j| lf[i * ns + j], id)
     }
+}
+
+/// `w_i ~ exp(v_i - max)` for the cells with `v_i - max >= floor` (ln of the weight
+/// floor), as `(cell, weight)` pairs summing to 1.
+fn normalised_exp(w: &mut Vec<(usize, f64)>, v: impl Iterator<Item = f64>, max: f64, floor: f64) {
+    w.clear();
+    w.extend(v.enumerate().filter_map(|(i, l)| {
+        let d = l - max;
+        (d >= floor).then(|| (i, d.exp()))
+    }));
+    let sum: f64 = w.iter().map(|p| p.1).sum();
+    w.iter_mut().for_each(|p| p.1 /= sum);
 }

@@ -156,3 +156,34 @@ fn the_trend_test_flags_the_flight_that_changed() {
     // The threshold: chi-square(2) at 0.006.
     assert!((trend_threshold(1e-3, 6.0) - 10.23).abs() < 0.01);
 }
+
+/// `load_prior` puts the unit into the estimator's mixture as well as its
+/// identification, for both error models (the coupled model's one bank takes it too).
+#[test]
+fn a_loaded_prior_starts_the_mixture() {
+    for params in [EstimatorParams::paper(), EstimatorParams::default()] {
+        let g = GridDef::from_params(&params);
+        let s = surface(
+            &g,
+            3600.0,
+            1.0 * crate::estimation::units::DEG_PER_HOUR,
+            40.0,
+        );
+        let flights = vec![flight("f1", 1, s)];
+        let mut est = Estimator::new(&params);
+        assert_eq!(est.mixture_prior_weight(0), 0.0);
+        let loaded = load_prior(&flights, &mut est, None, 0.0);
+        assert!(
+            loaded.iter().all(Option::is_some),
+            "{:?}",
+            params.error_model
+        );
+        for k in 0..2 {
+            assert_eq!(est.mixture_prior_weight(k), 1.0, "{:?}", params.error_model);
+        }
+        // The flight replayed again is not its own prior.
+        let mut again = Estimator::new(&params);
+        let _ = load_prior(&flights, &mut again, Some("f1"), 0.0);
+        assert_eq!(again.mixture_prior_weight(0), 0.0);
+    }
+}

@@ -59,6 +59,61 @@ mod grid {
         assert_eq!(bank.glr(0), 0.0);
     }
 
+    /// A unit's prior sets the first mixture weights, fades as `exp(-t / T_f)`, and
+    /// once forgotten the weights and the mixture are a plain bank's, to the bit.
+    #[test]
+    fn a_prior_sets_the_first_weights_and_is_then_forgotten() {
+        let cfg = paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        });
+        let mut plain = Bank::new(cfg.clone());
+        let mut known = Bank::new(cfg);
+        let peak = 8 * 17 + 12;
+        let surface: Vec<f64> = (0..13 * 17)
+            .map(|i| if i == peak { 3.0 } else { -197.0 })
+            .collect();
+        known.set_mixture_prior(0, &surface);
+        let weight_at = |b: &Bank, cell: usize| {
+            b.weights(0)
+                .iter()
+                .find(|p| p.0 == cell)
+                .map_or(0.0, |p| p.1)
+        };
+        assert!(
+            weight_at(&known, peak) > 0.999,
+            "{}",
+            weight_at(&known, peak)
+        );
+        assert!((weight_at(&plain, peak) - 1.0 / 222.0).abs() < 1e-12);
+        assert_eq!(known.mixture_prior_weight(0), 1.0);
+        // A prior of another length is ignored.
+        let mut other = Bank::new(paper_config(GyroModel {
+            tau: 360.0,
+            sigma: 0.01 * DEG_PER_HOUR,
+        }));
+        other.set_mixture_prior(0, &surface[1..]);
+        assert_eq!(other.mixture_prior_weight(0), 0.0);
+        // One minute steps, the same observations into both.
+        let dt_ns = 60_000_000_000;
+        let mut steps = 0;
+        while known.mixture_prior_weight(0) > 0.0 {
+            let z = 0.01 * (steps as f64 * 0.7).sin();
+            plain.step(dt_ns, &[z], 0.01, 6.0).unwrap();
+            known.step(dt_ns, &[z], 0.01, 6.0).unwrap();
+            steps += 1;
+            if steps == 1 {
+                let a = known.mixture_prior_weight(0);
+                assert!((a - (-60.0_f64 / 3600.0).exp()).abs() < 1e-12, "{a}");
+            }
+            assert!(steps < 2000, "the prior is never forgotten");
+        }
+        // exp(-t / 3600 s) < 1e-12 after 27.6 forgetting times: 1658 minutes.
+        assert!((1655..=1660).contains(&steps), "{steps}");
+        assert_eq!(plain.weights(0), known.weights(0));
+        assert_eq!(plain.mixture(0), known.mixture(0));
+    }
+
     #[test]
     fn bad_observations_change_nothing() {
         let mut bank = Bank::new(paper_config(GyroModel {

@@ -331,7 +331,11 @@ impl GridBank<CoupledCells> {
         r: [f64; 2],
         gate: f64,
     ) -> Result<ChannelSteps, KalmanError> {
-        self.cells.step(&mut self.best_f[0], fs, z, r, gate)
+        let out = self.cells.step(&mut self.best_f[0], fs, z, r, gate);
+        if out.is_ok() {
+            self.forget_priors((-fs.dt / self.cells.cfg.grid.forgetting_time).exp());
+        }
+        out
     }
 
     /// The selected cell's attitude error `phi` (ENU, rad): the point at which the

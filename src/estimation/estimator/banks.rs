@@ -32,6 +32,14 @@ impl Banks {
         }
     }
 
+    /// Channel `k`'s bank and its column, to change.
+    pub(super) fn get_mut(&mut self, k: usize) -> (&mut Bank, usize) {
+        match self {
+            Banks::Shared(b) => (b, k),
+            Banks::Split(bs) => (&mut bs[k], 0),
+        }
+    }
+
     fn split(&mut self) {
         if let Banks::Shared(b) = self {
             let mut v = b.split().into_iter();

@@ -261,6 +261,25 @@ impl Filters {
         on_bank!(self, k, |bank, c| bank.identify_with_prior(c, prior))
     }
 
+    /// Channel `k`'s mixture starts from the unit's `prior` (grid cells, row-major
+    /// over (tau, sigma)), forgotten with the forgetting time
+    /// ([`crate::estimation::grid_bank`]). The coupled model's one bank takes the
+    /// latest channel's.
+    pub(super) fn set_mixture_prior(&mut self, k: usize, prior: &[f64]) {
+        match self {
+            Filters::Paper(banks) => {
+                let (bank, c) = banks.get_mut(k);
+                bank.set_mixture_prior(c, prior);
+            }
+            Filters::Coupled(coupled) => coupled.filter.bank_mut().set_mixture_prior(0, prior),
+        }
+    }
+
+    /// The weight of channel `k`'s mixture prior (1 when just set, 0 once forgotten).
+    pub(super) fn mixture_prior_weight(&self, k: usize) -> f64 {
+        on_bank!(self, k, |bank, c| bank.mixture_prior_weight(c))
+    }
+
     /// Channel `k`'s cumulative log-likelihood surface over the grid cells.
     pub(super) fn surface(&self, k: usize) -> Vec<f64> {
         on_bank!(self, k, |bank, c| bank.surface(c))
