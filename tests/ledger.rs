@@ -18,7 +18,7 @@ use ins_health::estimation::units::DEG_PER_HOUR;
 use ins_health::ledger::{
     CHANNELS, FlightRecord, FlightTracker, GridDef, Ledger, combine, trend, trend_threshold,
 };
-use ins_health::sim::{SimConfig, Simulator};
+use ins_health::sim::{SimConfig, SimEvent, Simulator};
 use ins_health::{Estimator, EstimatorParams, Event, Update};
 use rayon::prelude::*;
 
@@ -738,5 +738,79 @@ fn ledger_plot_draws_a_units_history() {
         out_dir.display(),
         history.trend[0].changed_at,
         history.trend[1].changed_at
+    );
+}
+
+/// RMS error of the drift estimate (state `dw`, both channels), deg/h, over the first
+/// `minutes` of flight `flight` of `unit` (`hours` long), with the unit's `prior`.
+fn drift_error_early(
+    unit: u64,
+    flight: u64,
+    hours: f64,
+    prior: &[FlightRecord],
+    minutes: f64,
+) -> f64 {
+    let params = EstimatorParams::paper();
+    let mut est = Estimator::new(&params);
+    if !prior.is_empty() {
+        let loaded = ins_health::ledger::load_prior(prior, &mut est, None, 0.0);
+        assert!(loaded.iter().all(Option::is_some), "prior not loaded");
+    }
+    let mut sim = SimConfig::paper(hours * 3600.0, 1_000_003 * unit + 7919 * flight + 11);
+    sim.ins_rate = 10.0;
+    sim.gyro = TRUTH;
+    sim.start_ns += flight as i64 * FLIGHT_SPACING_NS;
+    let end_ns = sim.start_ns + (minutes * 60e9) as i64;
+    let (mut se, mut n) = (0.0, 0.0);
+    for ev in Simulator::new(sim) {
+        let truth = match &ev {
+            SimEvent::Aid(_, t) => Some(*t),
+            SimEvent::Ins(_) => None,
+        };
+        for e in est.push(ev.input()) {
+            if let (Event::Update(u), Some(t)) = (e, truth)
+                && u.stamp_ns <= end_ns
+            {
+                for (c, x) in u.channels.iter().zip([t.east, t.north]) {
+                    se += (c.state[3] - x[3]).powi(2);
+                    n += 1.0;
+                }
+            }
+        }
+    }
+    (se / n).sqrt() / DEG_PER_HOUR
+}
+
+/// The prior in the mixture: over the first 20 min of a flight of a known unit (4
+/// earlier flights of 6 h), the drift estimate is closer to the truth than without it.
+#[test]
+#[ignore = "8 units x 4 flights of 6 h; run in release"]
+fn a_known_units_prior_improves_the_first_minutes_of_the_estimate() {
+    let units = if full() { 20 } else { 8 };
+    let rows: Vec<(f64, f64)> = (0..units)
+        .into_par_iter()
+        .map(|u| {
+            let history: Vec<FlightRecord> = (0..4)
+                .map(|f| fly(u, f, FLIGHT_HOURS, TRUTH, &[], |_| {}))
+                .collect();
+            (
+                drift_error_early(u, 4, 0.5, &history, 20.0),
+                drift_error_early(u, 4, 0.5, &[], 20.0),
+            )
+        })
+        .collect();
+    let mean = |f: fn(&(f64, f64)) -> f64| rows.iter().map(f).sum::<f64>() / rows.len() as f64;
+    let (with, without) = (mean(|r| r.0), mean(|r| r.1));
+    let better = rows.iter().filter(|r| r.0 < r.1).count();
+    println!(
+        "drift estimate RMS error over the first 20 min, {units} units: {with:.3} deg/h with the prior, {without:.3} without; better in {better}/{units}"
+    );
+    assert!(
+        with < 0.9 * without,
+        "the prior gains less than 10 %: {with:.3} against {without:.3} deg/h"
+    );
+    assert!(
+        better * 2 > units as usize,
+        "better in only {better}/{units}"
     );
 }
