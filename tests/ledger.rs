@@ -41,16 +41,8 @@ fn fly(
     prior: &[FlightRecord],
     mut check: impl FnMut(&Update),
 ) -> FlightRecord {
-    let params = EstimatorParams::paper();
-    let mut est = Estimator::new(&params);
-    if !prior.is_empty() {
-        let loaded = ins_health::ledger::load_prior(prior, &mut est, None, 0.0);
-        assert!(loaded.iter().all(Option::is_some), "prior not loaded");
-    }
-    let mut sim = SimConfig::paper(hours * 3600.0, 1_000_003 * unit + 7919 * flight + 11);
-    sim.ins_rate = 10.0;
-    sim.gyro = gyro;
-    sim.start_ns += flight as i64 * FLIGHT_SPACING_NS;
+    let mut est = unit_estimator(prior);
+    let sim = unit_flight(unit, flight, hours, gyro);
     let mut tracker = FlightTracker::new();
     let mut last = None;
     for ev in Simulator::new(sim) {
@@ -66,6 +58,26 @@ fn fly(
     tracker
         .record(&est, &last, &format!("unit-{unit}"), None)
         .unwrap_or_else(|| panic!("no record"))
+}
+
+/// The paper model's estimator, the unit's earlier flights `prior` loaded (if any).
+fn unit_estimator(prior: &[FlightRecord]) -> Estimator {
+    let mut est = Estimator::new(&EstimatorParams::paper());
+    if !prior.is_empty() {
+        let loaded = ins_health::ledger::load_prior(prior, &mut est, None, 0.0);
+        assert!(loaded.iter().all(Option::is_some), "prior not loaded");
+    }
+    est
+}
+
+/// Flight `flight` of `unit`: `hours` long, truth `gyro`, INS at the aid's 10 Hz, its
+/// own seed and day.
+fn unit_flight(unit: u64, flight: u64, hours: f64, gyro: GyroModel) -> SimConfig {
+    let mut sim = SimConfig::paper(hours * 3600.0, 1_000_003 * unit + 7919 * flight + 11);
+    sim.ins_rate = 10.0;
+    sim.gyro = gyro;
+    sim.start_ns += flight as i64 * FLIGHT_SPACING_NS;
+    sim
 }
 
 fn ln_ratio(a: f64, b: f64) -> f64 {
@@ -750,16 +762,8 @@ fn drift_error_early(
     prior: &[FlightRecord],
     minutes: f64,
 ) -> f64 {
-    let params = EstimatorParams::paper();
-    let mut est = Estimator::new(&params);
-    if !prior.is_empty() {
-        let loaded = ins_health::ledger::load_prior(prior, &mut est, None, 0.0);
-        assert!(loaded.iter().all(Option::is_some), "prior not loaded");
-    }
-    let mut sim = SimConfig::paper(hours * 3600.0, 1_000_003 * unit + 7919 * flight + 11);
-    sim.ins_rate = 10.0;
-    sim.gyro = TRUTH;
-    sim.start_ns += flight as i64 * FLIGHT_SPACING_NS;
+    let mut est = unit_estimator(prior);
+    let sim = unit_flight(unit, flight, hours, TRUTH);
     let end_ns = sim.start_ns + (minutes * 60e9) as i64;
     let (mut se, mut n) = (0.0, 0.0);
     for ev in Simulator::new(sim) {

@@ -15,6 +15,23 @@ fn params_or_default(f: Option<&PathBuf>) -> Result<Params, ReplayError> {
     }
 }
 
+/// The unit's history in the ledger, combined and tested with the parameters of
+/// `params_file` (or the defaults), and those parameters.
+fn history(
+    ledger: &std::path::Path,
+    hardware_id: &str,
+    params_file: Option<&PathBuf>,
+) -> Result<(Params, crate::app::ledger::UnitHistory), crate::app::ledger::LedgerCmdError> {
+    let p = params_or_default(params_file)?;
+    let h = crate::app::ledger::UnitHistory::load(
+        ledger,
+        hardware_id,
+        p.io.ledger_half_life,
+        p.estimator.false_alarms_per_hour,
+    )?;
+    Ok((p, h))
+}
+
 pub(super) fn ledger_cmd(a: LedgerArgs) -> ExitCode {
     use crate::app::ledger::{self as lg, LedgerCmdError};
     let run = || -> Result<(), LedgerCmdError> {
@@ -25,13 +42,7 @@ pub(super) fn ledger_cmd(a: LedgerArgs) -> ExitCode {
                 json,
                 params_file,
             } => {
-                let p = params_or_default(params_file.as_ref())?;
-                let h = lg::UnitHistory::load(
-                    &ledger,
-                    &hardware_id,
-                    p.io.ledger_half_life,
-                    p.estimator.false_alarms_per_hour,
-                )?;
+                let (_, h) = history(&ledger, &hardware_id, params_file.as_ref())?;
                 if json {
                     println!(
                         "{}",
@@ -47,13 +58,7 @@ pub(super) fn ledger_cmd(a: LedgerArgs) -> ExitCode {
                 output,
                 params_file,
             } => {
-                let p = params_or_default(params_file.as_ref())?;
-                let h = lg::UnitHistory::load(
-                    &ledger,
-                    &hardware_id,
-                    p.io.ledger_half_life,
-                    p.estimator.false_alarms_per_hour,
-                )?;
+                let (p, h) = history(&ledger, &hardware_id, params_file.as_ref())?;
                 let s = lg::plot(&h, p.io.ledger_half_life, &output)?;
                 println!(
                     "unit {hardware_id}: {} flight(s); wrote {} and {} figures",
