@@ -90,7 +90,7 @@
     frame_id: "enu"                  # string: frame_id of the ins_health/state header: the navigation frame the channels are in (east, north).
 
     # --- unit ledger: evidence across flights per hardware_id (docs/ledger.md) ---
-    ledger_path: ""                  # path: SQLite file of the unit ledger (e.g. ~/.local/state/ins-health/ledger.sqlite); empty: off. The unit's earlier flights are the prior, this flight is written to it.
+    ledger_path: ""                  # path: The unit ledger: a SQLite file (e.g. ~/.local/state/ins-health/ledger.sqlite) or a fleet's PostgreSQL database (postgresql://user@host:port/db); empty: off. The unit's earlier flights are the prior, this flight is written to it.
     ledger_half_life: 0.0            # h: Half-life of the ledger's flights in flight hours (older flights count 0.5^(h / half-life)); 0: every flight counts fully.
     ledger_period: 600.0             # s: Period of the node's ledger writes in message time (a power cut loses at most this); also written at shutdown.
 

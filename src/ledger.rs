@@ -17,14 +17,17 @@
 //!   test of each flight against the flights before it.
 //!
 //! Two parts: this file and [`combine`](mod@self::combine) are the pure core (no I/O: plain
-//! records in, identifications and statistics out); [`sqlite`] is the storage adapter
-//! (an embedded SQLite file; `docs/ledger.md` has its schema and migrations).
+//! records in, identifications and statistics out); [`store`] is the storage adapter,
+//! an embedded SQLite file ([`sqlite`]) or a PostgreSQL server for a fleet
+//! ([`postgres`]); `docs/ledger.md` has the schema and its migrations.
 
 pub mod combine;
+pub mod postgres;
 pub mod sqlite;
+pub mod store;
 
 pub use combine::{Combined, Trend, TrendTest, combine, trend, trend_threshold};
-pub use sqlite::{Ledger, LedgerError};
+pub use store::{Ledger, LedgerError, SCHEMA_VERSION, is_postgres_url};
 
 use crate::estimation::bank::log_grid;
 use crate::estimation::estimator::{Estimator, Event, Update};

@@ -196,7 +196,7 @@ declare_params! {
         unit "string", check Any;
 
         section "unit ledger: evidence across flights per hardware_id (docs/ledger.md)";
-        /// SQLite file of the unit ledger (e.g. ~/.local/state/ins-health/ledger.sqlite); empty: off. The unit's earlier flights are the prior, this flight is written to it.
+        /// The unit ledger: a SQLite file (e.g. ~/.local/state/ins-health/ledger.sqlite) or a fleet's PostgreSQL database (postgresql://user@host:port/db); empty: off. The unit's earlier flights are the prior, this flight is written to it.
         ledger_path: String = String::new();
         unit "path", check Any;
         /// Half-life of the ledger's flights in flight hours (older flights count 0.5^(h / half-life)); 0: every flight counts fully.

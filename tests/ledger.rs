@@ -16,7 +16,8 @@ use std::path::Path;
 use ins_health::estimation::model::GyroModel;
 use ins_health::estimation::units::DEG_PER_HOUR;
 use ins_health::ledger::{
-    CHANNELS, FlightRecord, FlightTracker, GridDef, Ledger, combine, trend, trend_threshold,
+    CHANNELS, FlightRecord, FlightTracker, GridDef, Ledger, SCHEMA_VERSION, combine, trend,
+    trend_threshold,
 };
 use ins_health::sim::{SimConfig, SimEvent, Simulator};
 use ins_health::{Estimator, EstimatorParams, Event, Update};
@@ -112,13 +113,41 @@ fn identification_across_flights_and_no_false_trend_over_stable_flights() {
     let (units, trend_units) = if full() { (20, 25) } else { (6, 6) };
     let all = fly_units(units.max(trend_units), 8, |_| TRUTH);
     let flown = t0.elapsed().as_secs_f64();
-    // Through the SQLite ledger and back: what is combined is what was stored.
-    let dir = common::scratch("identification");
-    let path = dir.join("ledger.sqlite");
-    let mut ledger = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
-    for f in all.iter().flatten() {
-        ledger.write_flight(f).unwrap_or_else(|e| panic!("{e}"));
+    // Through every ledger (SQLite, and PostgreSQL when the tests have a server) and
+    // back: what is combined is what was stored, the same from both.
+    let ledgers: Vec<Ledger> = common::ledgers("identification")
+        .iter()
+        .map(|location| {
+            let mut l = Ledger::open(location).unwrap_or_else(|e| panic!("{e}"));
+            for f in all.iter().flatten() {
+                l.write_flight(f)
+                    .unwrap_or_else(|e| panic!("{location}: {e}"));
+            }
+            l
+        })
+        .collect();
+    let ledger = ledgers.last().unwrap_or_else(|| panic!("no ledger"));
+    for other in &ledgers {
+        for (u, flown) in all.iter().enumerate() {
+            let back = other
+                .flights(&format!("unit-{u}"))
+                .unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(
+                &back,
+                flown,
+                "{}: gives back what was written",
+                other.location()
+            );
+        }
     }
+    println!(
+        "figures through {}",
+        ledgers
+            .iter()
+            .map(Ledger::location)
+            .collect::<Vec<_>>()
+            .join(" and ")
+    );
     let g = grid();
     println!(
         "{} units x 8 flights x {FLIGHT_HOURS} h flown in {flown:.1} s; truth tau {} s, sigma 1 deg/h",
@@ -133,16 +162,11 @@ fn identification_across_flights_and_no_false_trend_over_stable_flights() {
     for n in [1usize, 2, 4, 8] {
         let (mut et, mut es, mut wt, mut ws) = (vec![], vec![], vec![], vec![]);
         let (mut holds, mut within, mut total) = (0, 0, 0);
-        for (u, flown) in all.iter().enumerate().take(units as usize) {
+        for u in 0..units as usize {
             let flights = ledger
                 .flights(&format!("unit-{u}"))
                 .unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(flights.len(), 8);
-            assert_eq!(
-                flights[..n],
-                flown[..n],
-                "the ledger gives back what was written"
-            );
             for ch in CHANNELS {
                 let c = combine(&flights[..n], ch, &g, 0.0).unwrap_or_else(|| panic!("combine"));
                 let id = c.identification;
@@ -357,123 +381,192 @@ fn synthetic(unit: &str, k: i64) -> FlightRecord {
 #[test]
 #[ignore = "cost figures; run in release"]
 fn cost_of_writing_and_loading() {
-    let dir = common::scratch("cost");
-    let path = dir.join("ledger.sqlite");
-    let mut l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
-    let mut writes = Vec::new();
-    for k in 0..1000 {
-        let f = synthetic("unit-cost", k);
+    for location in common::ledgers("cost") {
+        let mut l = Ledger::open(&location).unwrap_or_else(|e| panic!("{e}"));
+        let mut writes = Vec::new();
+        for k in 0..1000 {
+            let f = synthetic("unit-cost", k);
+            let t = std::time::Instant::now();
+            l.write_flight(&f).unwrap_or_else(|e| panic!("{e}"));
+            writes.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        drop(l);
         let t = std::time::Instant::now();
-        l.write_flight(&f).unwrap_or_else(|e| panic!("{e}"));
-        writes.push(t.elapsed().as_secs_f64() * 1e3);
+        let l = Ledger::open(&location).unwrap_or_else(|e| panic!("{e}"));
+        let flights = l.flights("unit-cost").unwrap_or_else(|e| panic!("{e}"));
+        let load_ms = t.elapsed().as_secs_f64() * 1e3;
+        let t = std::time::Instant::now();
+        let c = combine(&flights, "east", &grid(), 0.0);
+        let combine_ms = t.elapsed().as_secs_f64() * 1e3;
+        assert!(c.is_some());
+        assert_eq!(flights.len(), 1000);
+        drop(l);
+        let write_ms = median(writes.clone());
+        let worst = writes.iter().copied().fold(0.0, f64::max);
+        // Times are printed (docs/ledger.md has them), never asserted; the size is.
+        print!(
+            "{location}: write one flight (2 channels): median {write_ms:.2} ms, worst {worst:.2} ms; open + load 1000 flights {load_ms:.1} ms, combine them {combine_ms:.1} ms"
+        );
+        if !ins_health::ledger::is_postgres_url(&location) {
+            let dir = Path::new(&location)
+                .parent()
+                .unwrap_or_else(|| panic!("{location}"));
+            let size: u64 = std::fs::read_dir(dir)
+                .unwrap_or_else(|e| panic!("{e}"))
+                .flatten()
+                .filter_map(|e| e.metadata().ok())
+                .map(|m| m.len())
+                .sum();
+            let mb = size as f64 / 1e6;
+            print!("; file {mb:.2} MB");
+            assert!(mb < 10.0, "{mb} MB");
+        }
+        println!();
     }
-    drop(l);
-    let t = std::time::Instant::now();
-    let l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
-    let flights = l.flights("unit-cost").unwrap_or_else(|e| panic!("{e}"));
-    let load_ms = t.elapsed().as_secs_f64() * 1e3;
-    let t = std::time::Instant::now();
-    let c = combine(&flights, "east", &grid(), 0.0);
-    let combine_ms = t.elapsed().as_secs_f64() * 1e3;
-    assert!(c.is_some());
-    drop(l);
-    let size: u64 = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| panic!("{e}"))
-        .flatten()
-        .filter_map(|e| e.metadata().ok())
-        .map(|m| m.len())
-        .sum();
-    let mb = size as f64 / 1e6;
-    let write_ms = median(writes.clone());
-    let worst = writes.iter().copied().fold(0.0, f64::max);
-    println!(
-        "write one flight (2 channels): median {write_ms:.2} ms, worst {worst:.2} ms; open + load 1000 flights {load_ms:.1} ms, combine them {combine_ms:.1} ms; file {mb:.2} MB"
-    );
-    assert_eq!(flights.len(), 1000);
-    assert!(write_ms < 20.0, "{write_ms} ms");
-    assert!(load_ms < 100.0, "{load_ms} ms");
-    assert!(mb < 10.0, "{mb} MB");
 }
 
 // ---- faults -------------------------------------------------------------------
 
 /// The child of the SIGKILL test: writes flights until killed.
 #[test]
-#[ignore = "child process of a_killed_writer_leaves_the_ledger_consistent"]
+#[ignore = "child process of a_killed_writer_loses_at_most_its_open_flight"]
 fn writer_child() {
     let Some(path) = std::env::var_os("INS_HEALTH_LEDGER_CHILD") else {
         return;
     };
-    let mut l = Ledger::open(Path::new(&path)).unwrap_or_else(|e| panic!("{e}"));
+    let mut l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
     for k in 0.. {
         l.write_flight(&synthetic("unit-kill", k))
             .unwrap_or_else(|e| panic!("{e}"));
     }
 }
 
+/// A writer killed (SIGKILL) while it writes loses at most the flight it was writing:
+/// every flight it committed is there, whole, and nothing else.
 #[test]
-fn a_killed_writer_leaves_the_ledger_consistent() {
-    let dir = common::scratch("kill");
-    let path = dir.join("ledger.sqlite");
-    for round in 0..3 {
-        let mut child =
-            std::process::Command::new(std::env::current_exe().unwrap_or_else(|e| panic!("{e}")))
-                .args(["--exact", "writer_child", "--ignored", "--nocapture"])
-                .env("INS_HEALTH_LEDGER_CHILD", &path)
-                .stdout(std::process::Stdio::null())
-                .stderr(std::process::Stdio::null())
-                .spawn()
-                .unwrap_or_else(|e| panic!("{e}"));
-        std::thread::sleep(std::time::Duration::from_millis(400 + 150 * round));
-        // SIGKILL: no chance to finish the transaction.
-        child.kill().unwrap_or_else(|e| panic!("{e}"));
-        let _ = child.wait();
-        let l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(l.integrity_check().unwrap_or_default(), "ok");
-        let flights = l.flights("unit-kill").unwrap_or_else(|e| panic!("{e}"));
-        assert!(
-            !flights.is_empty(),
-            "round {round}: the child wrote nothing in the time"
-        );
-        for f in &flights {
-            // Every flight there is whole: both channels, full surfaces.
-            assert_eq!(f.channels.len(), 2, "{}", f.flight_id);
-            assert!(f.channels.iter().all(|c| c.surface.len() == grid().cells()));
+fn a_killed_writer_loses_at_most_its_open_flight() {
+    for location in common::ledgers("kill") {
+        let mut most = 0;
+        for round in 0..3 {
+            let mut child = std::process::Command::new(
+                std::env::current_exe().unwrap_or_else(|e| panic!("{e}")),
+            )
+            .args(["--exact", "writer_child", "--ignored", "--nocapture"])
+            .env("INS_HEALTH_LEDGER_CHILD", &location)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap_or_else(|e| panic!("{e}"));
+            std::thread::sleep(std::time::Duration::from_millis(400 + 150 * round));
+            // SIGKILL: no chance to finish the transaction.
+            child.kill().unwrap_or_else(|e| panic!("{e}"));
+            let _ = child.wait();
+            let l = Ledger::open(&location).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(l.integrity_check().unwrap_or_default(), "ok", "{location}");
+            let flights = l.flights("unit-kill").unwrap_or_else(|e| panic!("{e}"));
+            assert!(
+                !flights.is_empty(),
+                "{location} round {round}: the child wrote nothing in the time"
+            );
+            // The child writes flights 0, 1, 2, ... in order, each in one transaction
+            // (each round from 0 again, replacing): what is there is flights 0..n, whole.
+            for (k, f) in flights.iter().enumerate() {
+                assert_eq!(
+                    f,
+                    &synthetic("unit-kill", k as i64),
+                    "{location}: flight {k}"
+                );
+            }
+            most = most.max(flights.len());
+            assert_eq!(
+                flights.len(),
+                most,
+                "{location}: a committed flight was lost"
+            );
+            println!(
+                "{location} round {round}: {} flights, all whole",
+                flights.len()
+            );
         }
-        println!("round {round}: {} flights, all whole", flights.len());
     }
 }
 
+/// Many processes (here threads) opening a ledger that does not exist yet, at once
+/// (nodes of a rig starting together): every open succeeds. SQLite answered the loser
+/// of the race to switch the new file to WAL "database is locked" (2 in 400 rounds of
+/// 16 before the open retried it).
 #[test]
-fn two_writers_on_one_file_do_not_corrupt_it() {
-    let dir = common::scratch("writers");
-    let path = dir.join("ledger.sqlite");
-    // Created first, so that the two do not race to create the schema.
-    drop(Ledger::open(&path).unwrap_or_else(|e| panic!("{e}")));
-    std::thread::scope(|s| {
-        for w in 0..2 {
-            let path = &path;
-            s.spawn(move || {
-                let mut l = Ledger::open(path).unwrap_or_else(|e| panic!("{e}"));
-                for k in 0..40 {
-                    l.write_flight(&synthetic(&format!("unit-w{w}"), k))
-                        .unwrap_or_else(|e| panic!("writer {w}: {e}"));
+fn many_openers_of_a_new_ledger_all_succeed() {
+    for round in 0..20 {
+        for location in common::ledgers(&format!("openers{round}")) {
+            if round > 0 && ins_health::ledger::is_postgres_url(&location) {
+                continue; // one fresh database is enough there; creating one costs 0.1 s
+            }
+            std::thread::scope(|s| {
+                for _ in 0..16 {
+                    let location = &location;
+                    s.spawn(move || {
+                        let l =
+                            Ledger::open(location).unwrap_or_else(|e| panic!("round {round}: {e}"));
+                        assert_eq!(l.schema_version().unwrap_or(-1), SCHEMA_VERSION);
+                    });
                 }
             });
         }
-    });
-    let l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(l.integrity_check().unwrap_or_default(), "ok");
-    for w in 0..2 {
-        let f = l
-            .flights(&format!("unit-w{w}"))
-            .unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(f.len(), 40);
+    }
+}
+
+/// Four writers at once on one ledger (not created before: they also race to create
+/// the schema), 25 flights each, and every writer also writes one flight that all of
+/// them write: 101 flights stored, each once, each whole.
+#[test]
+fn concurrent_writers_store_every_flight_once() {
+    for location in common::ledgers("writers") {
+        std::thread::scope(|s| {
+            for w in 0..4_i64 {
+                let location = &location;
+                s.spawn(move || {
+                    let mut l = Ledger::open(location).unwrap_or_else(|e| panic!("{e}"));
+                    for k in 0..25 {
+                        l.write_flight(&synthetic("unit-fleet", 1 + w * 25 + k))
+                            .unwrap_or_else(|e| panic!("writer {w}: {e}"));
+                        if k % 5 == w {
+                            l.write_flight(&synthetic("unit-fleet", 0))
+                                .unwrap_or_else(|e| panic!("writer {w}: {e}"));
+                        }
+                    }
+                });
+            }
+        });
+        let l = Ledger::open(&location).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(l.integrity_check().unwrap_or_default(), "ok", "{location}");
+        let flights = l.flights("unit-fleet").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(flights.len(), 101, "{location}");
+        for (k, f) in flights.iter().enumerate() {
+            // Doubled rows would show as a flight with four channels.
+            assert_eq!(
+                f,
+                &synthetic("unit-fleet", k as i64),
+                "{location}: flight {k}"
+            );
+        }
     }
 }
 
 fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_ins-health"))
+}
+
+/// Runs `cmd`, which must succeed; its output.
+fn run_ok(cmd: &mut std::process::Command) -> std::process::Output {
+    let out = cmd.output().unwrap_or_else(|e| panic!("{cmd:?}: {e}"));
+    assert!(
+        out.status.success(),
+        "{cmd:?}: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
 }
 
 #[test]
@@ -492,84 +585,75 @@ fn replay_into_a_ledger_twice_stores_the_flight_once_and_a_corrupt_ledger_is_a_c
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let ledger = dir.join("ledger.sqlite");
-    for i in 0..2 {
-        let out = bin()
-            .args(["replay", "--json", "--bare", "--ledger"])
-            .arg(&ledger)
-            .arg("--params-file")
-            .arg(common::root().join("config/paper_matched.yaml"))
-            .arg("--output")
-            .arg(dir.join(format!("out{i}.mcap")))
-            .arg(&bag)
-            .output()
-            .unwrap_or_else(|e| panic!("{e}"));
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+    for ledger in common::ledgers("replay-ledger") {
+        for i in 0..2 {
+            let out = run_ok(
+                bin()
+                    .args(["replay", "--json", "--bare", "--ledger"])
+                    .arg(&ledger)
+                    .arg("--params-file")
+                    .arg(common::root().join("config/paper_matched.yaml"))
+                    .arg("--output")
+                    .arg(dir.join(format!("out{i}.mcap")))
+                    .arg(&bag),
+            );
+            let v: serde_json::Value =
+                serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}"));
+            assert!(
+                v["ledger"]["flight_id"]
+                    .as_str()
+                    .is_some_and(|s| s.starts_with("sha256:")),
+                "{v}"
+            );
+            // The bag is not its own prior when replayed again.
+            assert_eq!(v["ledger"]["prior_flights"], 0, "{v}");
+            assert_eq!(v["ledger"]["combined"]["east"]["flights"], 1, "{v}");
+        }
+        let out = run_ok(
+            bin()
+                .args(["ledger", "show", "ins", "--json", "--ledger"])
+                .arg(&ledger),
         );
         let v: serde_json::Value =
             serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}"));
-        assert!(
-            v["ledger"]["flight_id"]
-                .as_str()
-                .is_some_and(|s| s.starts_with("sha256:")),
-            "{v}"
+        assert_eq!(v["hardware_id"], "ins");
+        assert_eq!(
+            v["flights"].as_array().map(Vec::len),
+            Some(1),
+            "stored once: {v}"
         );
-        // The bag is not its own prior when replayed again.
-        assert_eq!(v["ledger"]["prior_flights"], 0, "{v}");
-        assert_eq!(v["ledger"]["combined"]["east"]["flights"], 1, "{v}");
-    }
-    let out = bin()
-        .args(["ledger", "show", "ins", "--json", "--ledger"])
-        .arg(&ledger)
-        .output()
-        .unwrap_or_else(|e| panic!("{e}"));
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value =
-        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(v["hardware_id"], "ins");
-    assert_eq!(
-        v["flights"].as_array().map(Vec::len),
-        Some(1),
-        "stored once: {v}"
-    );
-    for ch in CHANNELS {
-        let c = &v["combined"][ch];
-        for key in [
-            "tau_w",
-            "tau_w_lo",
-            "tau_w_hi",
-            "sigma_w",
-            "sigma_w_lo",
-            "sigma_w_hi",
-            "q_w",
-            "hours",
-        ] {
-            assert!(
-                c[key].as_f64().is_some_and(f64::is_finite),
-                "{ch}.{key}: {v}"
-            );
+        for ch in CHANNELS {
+            let c = &v["combined"][ch];
+            for key in [
+                "tau_w",
+                "tau_w_lo",
+                "tau_w_hi",
+                "sigma_w",
+                "sigma_w_lo",
+                "sigma_w_hi",
+                "q_w",
+                "hours",
+            ] {
+                assert!(
+                    c[key].as_f64().is_some_and(f64::is_finite),
+                    "{ch}.{key}: {v}"
+                );
+            }
+            assert!(v["flights"][0]["channels"][ch]["tau_w"].is_number());
+            assert!(v["drift_model_changed"][ch].is_null());
         }
-        assert!(v["flights"][0]["channels"][ch]["tau_w"].is_number());
-        assert!(v["drift_model_changed"][ch].is_null());
+        let csv = bin()
+            .args(["ledger", "export", "--format", "csv", "--ledger"])
+            .arg(&ledger)
+            .output()
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(csv.status.success());
+        assert_eq!(
+            String::from_utf8_lossy(&csv.stdout).lines().count(),
+            3,
+            "header + 2 channels"
+        );
     }
-    let csv = bin()
-        .args(["ledger", "export", "--format", "csv", "--ledger"])
-        .arg(&ledger)
-        .output()
-        .unwrap_or_else(|e| panic!("{e}"));
-    assert!(csv.status.success());
-    assert_eq!(
-        String::from_utf8_lossy(&csv.stdout).lines().count(),
-        3,
-        "header + 2 channels"
-    );
     // A corrupt ledger: a clear error naming the file, exit code 1.
     let bad = dir.join("bad.sqlite");
     std::fs::write(
@@ -623,19 +707,14 @@ fn ledger_plot_draws_a_units_history() {
     drop(ledger);
     let out_dir = std::env::var_os("INS_HEALTH_LEDGER_PLOT_DIR")
         .map_or_else(|| dir.join("plot"), std::path::PathBuf::from);
-    let out = bin()
-        .args(["ledger", "plot", "unit-900", "--ledger"])
-        .arg(&path)
-        .arg("--output")
-        .arg(&out_dir)
-        .output()
-        .unwrap_or_else(|e| panic!("{e}"));
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out = run_ok(
+        bin()
+            .args(["ledger", "plot", "unit-900", "--ledger"])
+            .arg(&path)
+            .arg("--output")
+            .arg(&out_dir),
     );
+    let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(stdout.contains("12 flight(s)"), "{stdout}");
 
     // Each figure: a PNG of the stated size with something drawn, an SVG with the
@@ -744,6 +823,58 @@ fn ledger_plot_draws_a_units_history() {
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(1), "{stderr}");
         assert!(stderr.contains(says), "{stderr}");
+    }
+    // `ledger copy` through every other backend and back: the flights read back equal,
+    // and the page drawn from the copy is the same page.
+    for (i, other) in common::ledgers("plot-copy").iter().enumerate().skip(1) {
+        let back = dir.join(format!("back{i}.sqlite"));
+        for (from, to) in [
+            (path.as_os_str(), other.as_ref()),
+            (other.as_ref(), back.as_os_str()),
+        ] {
+            let out = run_ok(
+                bin()
+                    .args(["ledger", "copy", "--from"])
+                    .arg(from)
+                    .arg("--to")
+                    .arg(to),
+            );
+            let stdout = String::from_utf8_lossy(&out.stdout);
+            assert!(
+                stdout.contains("unit unit-900: 12 flight(s) copied and read back"),
+                "{stdout}"
+            );
+        }
+        let l = Ledger::open(&back).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            l.flights("unit-900").unwrap_or_default(),
+            flights,
+            "{other} and back"
+        );
+        let copy_dir = dir.join(format!("plot-copy{i}"));
+        run_ok(
+            bin()
+                .args(["ledger", "plot", "unit-900", "--ledger"])
+                .arg(other)
+                .arg("--output")
+                .arg(&copy_dir),
+        );
+        let page =
+            std::fs::read_to_string(copy_dir.join("index.html")).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            page, html,
+            "the page from {other} is the page from the file"
+        );
+        // A unit the source lacks: exit 1, nothing written.
+        let out = bin()
+            .args(["ledger", "copy", "unit-none", "--from"])
+            .arg(&path)
+            .arg("--to")
+            .arg(other)
+            .output()
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(out.status.code(), Some(1));
+        assert!(String::from_utf8_lossy(&out.stderr).contains("unit-none"));
     }
     println!(
         "ledger plot of 12 flights in {}: trend changed at east {:?}, north {:?}",

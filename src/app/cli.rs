@@ -97,9 +97,11 @@ enum Command {
     ///
     /// Example: ins-health serve out/replayed
     Serve(ServeArgs),
-    /// The unit ledger: a unit's flights, its combined identification and the trend
-    /// between flights (`show`; as figures and a page: `plot`), every flight as CSV or
-    /// JSON (`export`), bags replayed into it (`import`).
+    /// The unit ledger (a SQLite file, or a postgresql://user@host:port/db URL for a
+    /// fleet): a unit's flights, its combined identification and the trend between
+    /// flights (`show`; as figures and a page: `plot`), every flight as CSV or JSON
+    /// (`export`), bags replayed into it (`import`), histories moved between ledgers
+    /// (`copy`).
     ///
     /// Exit codes: 0 ok, 1 unreadable ledger or bag, no such unit, or an output that
     /// cannot be written, 2 usage.

@@ -1,6 +1,7 @@
-//! `ledger`: a unit's flights from its ledger file (`show`, `export`, `plot`), bags
-//! replayed into it (`import`), and `replay --ledger` (the [`LedgerSession`] of one
-//! flight).
+//! `ledger`: a unit's flights from its ledger (`show`, `export`, `plot`), bags
+//! replayed into it (`import`), a fleet's histories moved between ledgers (`copy`),
+//! and `replay --ledger` (the [`LedgerSession`] of one flight). A ledger is a SQLite
+//! file or a `postgresql://` URL ([`Ledger::open`]).
 
 mod plot;
 
@@ -29,14 +30,26 @@ pub enum LedgerCmdError {
     #[error(transparent)]
     Replay(#[from] ReplayError),
     /// The unit has no flights.
-    #[error("ledger {path}: no flights of hardware_id {hardware_id:?} (units in it: {units})")]
+    #[error("ledger {location}: no flights of hardware_id {hardware_id:?} (units in it: {units})")]
     NoSuchUnit {
-        /// The file.
-        path: PathBuf,
+        /// The file or server.
+        location: String,
         /// The unit asked for.
         hardware_id: String,
         /// The units there.
         units: String,
+    },
+    /// `ledger copy`: the destination did not give back what was written.
+    #[error(
+        "ledger {to}: {missing} flight(s) of {hardware_id:?} read back differ from the source after the copy"
+    )]
+    CopyMismatch {
+        /// The destination.
+        to: String,
+        /// The unit.
+        hardware_id: String,
+        /// Flights not given back as written.
+        missing: usize,
     },
     /// Reading a bag for its digest, or writing an output.
     #[error("{what} {path}: {source}")]
@@ -244,7 +257,7 @@ impl UnitHistory {
         let flights = l.flights(hardware_id)?;
         if flights.is_empty() {
             return Err(LedgerCmdError::NoSuchUnit {
-                path: path.to_path_buf(),
+                location: l.location(),
                 hardware_id: hardware_id.to_owned(),
                 units: l.units()?.join(", "),
             });
@@ -482,4 +495,64 @@ pub fn export_json(
         units.push(v);
     }
     Ok(json!({ "units": units }))
+}
+
+/// What `ledger copy` did.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct CopySummary {
+    /// Per unit copied: its hardware id and flights.
+    pub units: Vec<(String, usize)>,
+    /// The source, as shown (password hidden).
+    pub from: String,
+    /// The destination, as shown.
+    pub to: String,
+}
+
+/// `ledger copy`: every flight of `units` (every unit when empty) from the ledger
+/// `from` into `to` (each flight in one transaction; a flight already there is
+/// replaced, so a copy interrupted and run again completes it), then read back from
+/// `to` and compared with the source, field for field.
+///
+/// # Errors
+/// [`LedgerCmdError::NoSuchUnit`] for a unit named that `from` does not have (before
+/// anything is written); [`LedgerCmdError::Ledger`]; [`LedgerCmdError::CopyMismatch`]
+/// when the destination does not give back what was written.
+pub fn copy(from: &Path, to: &Path, units: &[String]) -> Result<CopySummary, LedgerCmdError> {
+    let src = Ledger::open(from)?;
+    let mut dst = Ledger::open(to)?;
+    let there = src.units()?;
+    let units: Vec<String> = if units.is_empty() {
+        there.clone()
+    } else {
+        units.to_vec()
+    };
+    if let Some(missing) = units.iter().find(|u| !there.contains(u)) {
+        return Err(LedgerCmdError::NoSuchUnit {
+            location: src.location(),
+            hardware_id: missing.clone(),
+            units: there.join(", "),
+        });
+    }
+    let mut out = CopySummary {
+        units: Vec::new(),
+        from: src.location(),
+        to: dst.location(),
+    };
+    for unit in &units {
+        let flights = src.flights(unit)?;
+        for f in &flights {
+            dst.write_flight(f)?;
+        }
+        let back = dst.flights(unit)?;
+        let missing = flights.iter().filter(|f| !back.contains(f)).count();
+        if missing > 0 {
+            return Err(LedgerCmdError::CopyMismatch {
+                to: dst.location(),
+                hardware_id: unit.clone(),
+                missing,
+            });
+        }
+        out.units.push((unit.clone(), flights.len()));
+    }
+    Ok(out)
 }

@@ -1,31 +1,22 @@
-//! The ledger's storage: an embedded SQLite file (the library compiled in, `rusqlite`
-//! with `bundled`), one row per flight and channel. `docs/ledger.md` documents the
-//! schema and its migrations.
+//! The ledger on an embedded SQLite file (the library compiled in, `rusqlite` with
+//! `bundled`), one row per flight and channel; [`super::store`] has what both backends
+//! guarantee.
 //!
-//! - **Write-ahead log** (`journal_mode=WAL`, `synchronous=NORMAL`): a flight is
-//!   written in one transaction, so a process killed during the write leaves the
-//!   flight either all there or not there at all; readers do not block the writer.
+//! - **Write-ahead log** (`journal_mode=WAL`, `synchronous=NORMAL`): readers do not
+//!   block the writer.
 //! - **Several writers** (two nodes on one file): each write takes the write lock at
-//!   its start (`BEGIN IMMEDIATE`) and waits for the other's up to [`BUSY_TIMEOUT`];
-//!   SQLite's locking keeps the file consistent.
-//! - **A flight written again** (the node writes every `ledger_period`, a bag replayed
-//!   twice) replaces its rows: the key is (hardware id, flight id, channel).
-//! - **Versions**: a `schema_version` table; an older file is migrated in one
-//!   transaction at open, a newer one refused ([`LedgerError::Newer`]).
+//!   its start (`BEGIN IMMEDIATE`) and waits for the other's up to [`BUSY_TIMEOUT`].
 
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use rusqlite::{Connection, OptionalExtension as _, TransactionBehavior, params};
 
-use super::{ChannelRecord, FlightRecord, GridDef};
-use crate::estimation::surface::Identification;
+use super::FlightRecord;
+use super::store::{COLUMNS, ColumnValue, Columns, LedgerError, Row, SCHEMA_VERSION, now_unix_s};
 
 /// How long a write waits for another writer's lock.
 pub const BUSY_TIMEOUT: Duration = Duration::from_secs(10);
-
-/// The schema this build writes.
-pub const SCHEMA_VERSION: i64 = 2;
 
 /// The migrations, in order: `MIGRATIONS[i]` takes a file from version `i` to `i + 1`.
 const MIGRATIONS: [&str; SCHEMA_VERSION as usize] = [
@@ -62,82 +53,42 @@ const MIGRATIONS: [&str; SCHEMA_VERSION as usize] = [
      CREATE INDEX flights_by_unit ON flights (hardware_id, start_ns);",
 ];
 
-/// What can go wrong with a ledger file.
-#[derive(Debug, thiserror::Error)]
-pub enum LedgerError {
-    /// SQLite failed (unreadable, not a database, locked for longer than the timeout).
-    #[error("ledger {path}: {source}")]
-    Sqlite {
-        /// The file.
-        path: PathBuf,
-        /// SQLite's error.
-        #[source]
-        source: rusqlite::Error,
-    },
-    /// The file was written by a newer ins-health.
-    #[error(
-        "ledger {path}: schema version {found} is newer than this ins-health supports ({supported}); use a newer ins-health or another ledger file"
-    )]
-    Newer {
-        /// The file.
-        path: PathBuf,
-        /// Its version.
-        found: i64,
-        /// Ours.
-        supported: i64,
-    },
-    /// A row that cannot be a flight (a surface of the wrong length, bad JSON).
-    #[error("ledger {path}: flight {flight_id} ({channel}): {detail}")]
-    BadRow {
-        /// The file.
-        path: PathBuf,
-        /// The flight.
-        flight_id: String,
-        /// The channel.
-        channel: String,
-        /// What is wrong.
-        detail: String,
-    },
-}
-
-/// An open ledger file.
+/// An open SQLite ledger file.
 #[derive(Debug)]
-pub struct Ledger {
+pub(super) struct SqliteStore {
     conn: Connection,
     path: PathBuf,
 }
 
-impl Ledger {
-    /// Opens (or creates) the ledger at `path` and migrates it to [`SCHEMA_VERSION`].
+impl SqliteStore {
+    /// Opens (or creates) the file and migrates it to `version`.
     ///
-    /// # Errors
-    /// [`LedgerError::Sqlite`] for a file that cannot be opened or is not a database,
-    /// [`LedgerError::Newer`] for a newer schema.
-    pub fn open(path: &Path) -> Result<Self, LedgerError> {
-        let conn = Connection::open(path).map_err(|e| sql(path, e))?;
-        let mut ledger = Self {
-            conn,
-            path: path.to_path_buf(),
-        };
-        ledger.configure()?;
-        ledger.migrate(SCHEMA_VERSION)?;
-        Ok(ledger)
+    /// Several processes opening a new file at once race to switch it to WAL, and
+    /// SQLite answers the loser "database is locked" at once (its busy handler is not
+    /// called for that switch): the open is retried until [`BUSY_TIMEOUT`].
+    pub(super) fn open(path: &Path, version: i64) -> Result<Self, LedgerError> {
+        let deadline = std::time::Instant::now() + BUSY_TIMEOUT;
+        loop {
+            match Self::try_open(path, version) {
+                Err(LedgerError::Sqlite { source, .. })
+                    if is_busy(&source) && std::time::Instant::now() < deadline =>
+                {
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+                other => return other,
+            }
+        }
     }
 
-    /// Opens the ledger and migrates it to `version` only (tests of the migrations).
-    ///
-    /// # Errors
-    /// As [`Ledger::open`].
-    #[doc(hidden)]
-    pub fn open_at_version(path: &Path, version: i64) -> Result<Self, LedgerError> {
+    fn try_open(path: &Path, version: i64) -> Result<Self, LedgerError> {
         let conn = Connection::open(path).map_err(|e| sql(path, e))?;
-        let mut ledger = Self {
+        let mut store = Self {
             conn,
             path: path.to_path_buf(),
         };
-        ledger.configure()?;
-        ledger.migrate(version.clamp(0, SCHEMA_VERSION))?;
-        Ok(ledger)
+        store.configure()?;
+        store.migrate(version)?;
+        Ok(store)
     }
 
     fn configure(&mut self) -> Result<(), LedgerError> {
@@ -155,11 +106,7 @@ impl Ledger {
             .map_err(|e| sql(&p, e))
     }
 
-    /// The schema version of the file (0: empty).
-    ///
-    /// # Errors
-    /// [`LedgerError::Sqlite`].
-    pub fn schema_version(&self) -> Result<i64, LedgerError> {
+    pub(super) fn schema_version(&self) -> Result<i64, LedgerError> {
         version_of(&self.conn).map_err(|e| sql(&self.path, e))
     }
 
@@ -174,7 +121,7 @@ impl Ledger {
         let found = version_of(&tx).map_err(|e| sql(&p, e))?;
         if found > SCHEMA_VERSION {
             return Err(LedgerError::Newer {
-                path: p,
+                location: p.display().to_string(),
                 found,
                 supported: SCHEMA_VERSION,
             });
@@ -183,24 +130,18 @@ impl Ledger {
             tx.execute_batch(m).map_err(|e| sql(&p, e))?;
         }
         if target > found {
-            tx.execute("DELETE FROM schema_version", [])
-                .map_err(|e| sql(&p, e))?;
-            tx.execute("INSERT INTO schema_version (version) VALUES (?1)", [target])
-                .map_err(|e| sql(&p, e))?;
+            set_version(&tx, target).map_err(|e| sql(&p, e))?;
         }
         tx.commit().map_err(|e| sql(&p, e))
     }
 
-    /// Writes a flight, every channel, in one transaction; a flight already there
-    /// (same hardware id and flight id) is replaced.
-    ///
-    /// # Errors
-    /// [`LedgerError::Sqlite`] (the file is left as it was).
-    pub fn write_flight(&mut self, f: &FlightRecord) -> Result<(), LedgerError> {
+    pub(super) fn force_schema_version(&mut self, version: i64) -> Result<(), LedgerError> {
+        set_version(&self.conn, version).map_err(|e| sql(&self.path, e))
+    }
+
+    pub(super) fn write_flight(&mut self, f: &FlightRecord) -> Result<(), LedgerError> {
         let p = self.path.clone();
-        let written = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.as_secs() as i64);
+        let written = now_unix_s();
         let tx = self
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)
@@ -212,54 +153,46 @@ impl Ledger {
         .map_err(|e| sql(&p, e))?;
         {
             let mut stmt = tx
-                .prepare_cached(
-                    "INSERT INTO flights (hardware_id, flight_id, channel, start_ns, end_ns,
-                     aid_hours, tau_min, tau_max, tau_cells, sigma_min, sigma_max,
-                     sigma_cells, nominal_tau, nominal_sigma, interval_chi2, surface,
-                     tau, tau_lo, tau_hi, sigma, sigma_lo, sigma_hi, q, q_lo, q_hi,
-                     flags, alarms, counters, software_version, params_digest,
-                     written_unix_s)
+                .prepare_cached(&format!(
+                    "INSERT INTO flights ({COLUMNS}, written_unix_s)
                      VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14,
                      ?15, ?16, ?17, ?18, ?19, ?20, ?21, ?22, ?23, ?24, ?25, ?26, ?27,
-                     ?28, ?29, ?30, ?31)",
-                )
+                     ?28, ?29, ?30, ?31)"
+                ))
                 .map_err(|e| sql(&p, e))?;
-            let g = &f.grid;
-            let counters = f.counters.to_string();
-            for c in &f.channels {
-                let id = &c.identification;
-                let blob: Vec<u8> = c.surface.iter().flat_map(|v| v.to_le_bytes()).collect();
+            for r in Row::of_flight(f) {
+                let g = r.grid;
                 stmt.execute(params![
-                    f.hardware_id,
-                    f.flight_id,
-                    c.channel,
-                    f.start_ns,
-                    f.end_ns,
-                    f.aid_hours,
-                    g.tau_min,
-                    g.tau_max,
-                    g.tau_cells as i64,
-                    g.sigma_min,
-                    g.sigma_max,
-                    g.sigma_cells as i64,
-                    g.nominal_tau,
-                    g.nominal_sigma,
-                    g.interval_chi2,
-                    blob,
-                    id.tau,
-                    id.tau_lo,
-                    id.tau_hi,
-                    id.sigma,
-                    id.sigma_lo,
-                    id.sigma_hi,
-                    id.q,
-                    id.q_lo,
-                    id.q_hi,
-                    c.flags.to_string(),
-                    c.alarms.to_string(),
-                    counters,
-                    f.software_version,
-                    f.params_digest,
+                    r.hardware_id,
+                    r.flight_id,
+                    r.channel,
+                    r.start_ns,
+                    r.end_ns,
+                    r.aid_hours,
+                    g[0],
+                    g[1],
+                    g[2] as i64,
+                    g[3],
+                    g[4],
+                    g[5] as i64,
+                    g[6],
+                    g[7],
+                    g[8],
+                    r.surface,
+                    r.id[0],
+                    r.id[1],
+                    r.id[2],
+                    r.id[3],
+                    r.id[4],
+                    r.id[5],
+                    r.id[6],
+                    r.id[7],
+                    r.id[8],
+                    r.flags,
+                    r.alarms,
+                    r.counters,
+                    r.software_version,
+                    r.params_digest,
                     written,
                 ])
                 .map_err(|e| sql(&p, e))?;
@@ -268,11 +201,7 @@ impl Ledger {
         tx.commit().map_err(|e| sql(&p, e))
     }
 
-    /// The units in the ledger, sorted.
-    ///
-    /// # Errors
-    /// [`LedgerError::Sqlite`].
-    pub fn units(&self) -> Result<Vec<String>, LedgerError> {
+    pub(super) fn units(&self) -> Result<Vec<String>, LedgerError> {
         let p = &self.path;
         let mut stmt = self
             .conn
@@ -284,55 +213,49 @@ impl Ledger {
         rows.collect::<Result<_, _>>().map_err(|e| sql(p, e))
     }
 
-    /// The unit's flights in start order, each with its channels (east, north).
-    ///
-    /// # Errors
-    /// [`LedgerError::Sqlite`], [`LedgerError::BadRow`].
-    pub fn flights(&self, hardware_id: &str) -> Result<Vec<FlightRecord>, LedgerError> {
+    /// The unit's rows in start order (then flight id, channel).
+    pub(super) fn rows(&self, hardware_id: &str) -> Result<Vec<Row>, LedgerError> {
         let p = &self.path;
         let mut stmt = self
             .conn
-            .prepare_cached(
-                "SELECT hardware_id, flight_id, channel, start_ns, end_ns, aid_hours,
-                 tau_min, tau_max, tau_cells, sigma_min, sigma_max, sigma_cells,
-                 nominal_tau, nominal_sigma, interval_chi2, surface,
-                 tau, tau_lo, tau_hi, sigma, sigma_lo, sigma_hi, q, q_lo, q_hi,
-                 flags, alarms, counters, software_version, params_digest
-                 FROM flights WHERE hardware_id = ?1
-                 ORDER BY start_ns, flight_id, channel",
-            )
+            .prepare_cached(&format!(
+                "SELECT {COLUMNS} FROM flights WHERE hardware_id = ?1
+                 ORDER BY start_ns, flight_id, channel"
+            ))
             .map_err(|e| sql(p, e))?;
         let mut rows = stmt.query([hardware_id]).map_err(|e| sql(p, e))?;
-        let mut out: Vec<FlightRecord> = Vec::new();
+        let mut out = Vec::new();
         while let Some(r) = rows.next().map_err(|e| sql(p, e))? {
-            let row = Row::read(r).map_err(|e| sql(p, e))?;
-            let (flight, channel) = row.into_records(p)?;
-            match out.last_mut() {
-                Some(last) if last.flight_id == flight.flight_id => last.channels.push(channel),
-                _ => {
-                    let mut flight = flight;
-                    flight.channels.push(channel);
-                    out.push(flight);
-                }
-            }
+            out.push(Row::read(r).map_err(|e| sql(p, e))?);
         }
         Ok(out)
     }
 
-    /// The file.
-    pub fn path(&self) -> &Path {
+    pub(super) fn path(&self) -> &Path {
         &self.path
     }
 
-    /// SQLite's `PRAGMA integrity_check`: `"ok"` for a sound file.
-    ///
-    /// # Errors
-    /// [`LedgerError::Sqlite`].
-    pub fn integrity_check(&self) -> Result<String, LedgerError> {
+    pub(super) fn integrity_check(&self) -> Result<String, LedgerError> {
         self.conn
             .query_row("PRAGMA integrity_check", [], |r| r.get(0))
             .map_err(|e| sql(&self.path, e))
     }
+}
+
+fn is_busy(e: &rusqlite::Error) -> bool {
+    matches!(
+        e.sqlite_error_code(),
+        Some(rusqlite::ErrorCode::DatabaseBusy | rusqlite::ErrorCode::DatabaseLocked)
+    )
+}
+
+fn set_version(conn: &Connection, version: i64) -> rusqlite::Result<()> {
+    conn.execute("DELETE FROM schema_version", [])?;
+    conn.execute(
+        "INSERT INTO schema_version (version) VALUES (?1)",
+        [version],
+    )?;
+    Ok(())
 }
 
 fn version_of(conn: &Connection) -> rusqlite::Result<i64> {
@@ -362,136 +285,9 @@ fn sql(path: &Path, source: rusqlite::Error) -> LedgerError {
     }
 }
 
-/// One row, as read.
-struct Row {
-    hardware_id: String,
-    flight_id: String,
-    channel: String,
-    start_ns: i64,
-    end_ns: i64,
-    aid_hours: f64,
-    grid: [f64; 9],
-    surface: Vec<u8>,
-    id: [Option<f64>; 9],
-    flags: String,
-    alarms: String,
-    counters: String,
-    software_version: String,
-    params_digest: String,
-}
-
-impl Row {
-    fn read(r: &rusqlite::Row<'_>) -> rusqlite::Result<Self> {
-        let mut grid = [0.0; 9];
-        for (k, g) in grid.iter_mut().enumerate() {
-            *g = match k {
-                2 | 5 => r.get::<_, i64>(6 + k)? as f64,
-                _ => r.get(6 + k)?,
-            };
-        }
-        let mut id = [None; 9];
-        for (k, v) in id.iter_mut().enumerate() {
-            *v = r.get(16 + k)?;
-        }
-        Ok(Self {
-            hardware_id: r.get(0)?,
-            flight_id: r.get(1)?,
-            channel: r.get(2)?,
-            start_ns: r.get(3)?,
-            end_ns: r.get(4)?,
-            aid_hours: r.get(5)?,
-            grid,
-            surface: r.get(15)?,
-            id,
-            flags: r.get(25)?,
-            alarms: r.get(26)?,
-            counters: r.get(27)?,
-            software_version: r.get(28)?,
-            params_digest: r.get(29)?,
-        })
-    }
-
-    fn into_records(self, path: &Path) -> Result<(FlightRecord, ChannelRecord), LedgerError> {
-        let bad = |detail: String| LedgerError::BadRow {
-            path: path.to_path_buf(),
-            flight_id: self.flight_id.clone(),
-            channel: self.channel.clone(),
-            detail,
-        };
-        let g = self.grid;
-        let cells = |v: f64| {
-            (0.0..=1e6)
-                .contains(&v)
-                .then_some(v as usize)
-                .ok_or_else(|| bad(format!("cell count {v}")))
-        };
-        let grid = GridDef {
-            tau_min: g[0],
-            tau_max: g[1],
-            tau_cells: cells(g[2])?,
-            sigma_min: g[3],
-            sigma_max: g[4],
-            sigma_cells: cells(g[5])?,
-            nominal_tau: g[6],
-            nominal_sigma: g[7],
-            interval_chi2: g[8],
-        };
-        if self.surface.len() != grid.cells() * 8 {
-            return Err(bad(format!(
-                "surface of {} bytes, the grid has {} cells",
-                self.surface.len(),
-                grid.cells()
-            )));
-        }
-        let surface: Vec<f64> = self
-            .surface
-            .chunks_exact(8)
-            .map(|b| {
-                let mut a = [0u8; 8];
-                a.copy_from_slice(b);
-                f64::from_le_bytes(a)
-            })
-            .collect();
-        let json = |s: &str| -> Result<serde_json::Value, LedgerError> {
-            serde_json::from_str(s).map_err(|e| bad(format!("bad JSON: {e}")))
-        };
-        let v = self.id.map(|x| x.unwrap_or(f64::NAN));
-        let identification = Identification {
-            tau: v[0],
-            tau_lo: v[1],
-            tau_hi: v[2],
-            sigma: v[3],
-            sigma_lo: v[4],
-            sigma_hi: v[5],
-            q: v[6],
-            q_lo: v[7],
-            q_hi: v[8],
-            d_tau: v[0] - grid.nominal_tau,
-            d_sigma: v[3] - grid.nominal_sigma,
-            at_edge: false,
-            region_at_edge: false,
-        };
-        // The identification from the surface (the columns are for SQL readers).
-        let identification = grid.identify(&surface).unwrap_or(identification);
-        let channel = ChannelRecord {
-            channel: self.channel.clone(),
-            surface,
-            identification,
-            flags: json(&self.flags)?,
-            alarms: json(&self.alarms)?,
-        };
-        let flight = FlightRecord {
-            counters: json(&self.counters)?,
-            hardware_id: self.hardware_id,
-            flight_id: self.flight_id,
-            start_ns: self.start_ns,
-            end_ns: self.end_ns,
-            aid_hours: self.aid_hours,
-            grid,
-            channels: Vec::new(),
-            software_version: self.software_version,
-            params_digest: self.params_digest,
-        };
-        Ok((flight, channel))
+impl Columns for rusqlite::Row<'_> {
+    type Error = rusqlite::Error;
+    fn get<T: ColumnValue>(&self, i: usize) -> rusqlite::Result<T> {
+        rusqlite::Row::get(self, i)
     }
 }

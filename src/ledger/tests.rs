@@ -52,45 +52,84 @@ fn tmp(name: &str) -> std::path::PathBuf {
     dir.join("ledger.sqlite")
 }
 
-#[test]
-fn flights_round_trip_and_a_flight_written_twice_is_stored_once() {
-    let path = tmp("roundtrip");
-    let g = grid();
-    let mut l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
-    let a = flight("a", 10, surface(&g, 3600.0, 4.8e-6, 2.0));
-    let b = flight("b", 20, surface(&g, 1800.0, 4.8e-6, 2.0));
-    l.write_flight(&b).unwrap_or_else(|e| panic!("{e}"));
-    l.write_flight(&a).unwrap_or_else(|e| panic!("{e}"));
-    l.write_flight(&a).unwrap_or_else(|e| panic!("{e}"));
-    let got = l.flights("unit-1").unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(got.len(), 2);
-    assert_eq!(got[0], a, "in start order, field for field");
-    assert_eq!(got[1].flight_id, "b");
-    assert_eq!(l.units().unwrap_or_default(), vec!["unit-1".to_string()]);
-    assert!(l.flights("other").unwrap_or_default().is_empty());
-    assert_eq!(l.integrity_check().unwrap_or_default(), "ok");
+/// The test's ledgers: a SQLite file, and a PostgreSQL database when the tests have a
+/// server (`INS_HEALTH_TEST_POSTGRES`; required under `CI`).
+fn ledgers(name: &str) -> Vec<String> {
+    postgres::test_ledgers(&tmp(name), &format!("insh_unit_{name}"))
+        .unwrap_or_else(|e| panic!("{e}"))
 }
 
 #[test]
-fn an_older_file_is_migrated_and_a_newer_one_refused() {
-    let path = tmp("versions");
-    {
-        let l = Ledger::open_at_version(&path, 1).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(l.schema_version().unwrap_or(-1), 1);
+fn flights_round_trip_and_a_flight_written_twice_is_stored_once() {
+    for location in ledgers("roundtrip") {
+        let g = grid();
+        let mut l = Ledger::open(&location).unwrap_or_else(|e| panic!("{e}"));
+        let a = flight("a", 10, surface(&g, 3600.0, 4.8e-6, 2.0));
+        let b = flight("b", 20, surface(&g, 1800.0, 4.8e-6, 2.0));
+        l.write_flight(&b).unwrap_or_else(|e| panic!("{e}"));
+        l.write_flight(&a).unwrap_or_else(|e| panic!("{e}"));
+        l.write_flight(&a).unwrap_or_else(|e| panic!("{e}"));
+        let got = l.flights("unit-1").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(got.len(), 2, "{location}");
+        assert_eq!(got[0], a, "{location}: in start order, field for field");
+        assert_eq!(got[1].flight_id, "b");
+        assert_eq!(l.units().unwrap_or_default(), vec!["unit-1".to_string()]);
+        assert!(l.flights("other").unwrap_or_default().is_empty());
+        assert_eq!(l.integrity_check().unwrap_or_default(), "ok", "{location}");
     }
-    let mut l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(l.schema_version().unwrap_or(-1), sqlite::SCHEMA_VERSION);
-    let g = grid();
-    l.write_flight(&flight("a", 1, surface(&g, 3600.0, 4.8e-6, 1.0)))
+}
+
+#[test]
+fn an_older_ledger_is_migrated_and_a_newer_one_refused() {
+    for location in ledgers("versions") {
+        {
+            let l = Ledger::open_at_version(&location, 1).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(l.schema_version().unwrap_or(-1), 1, "{location}");
+        }
+        let mut l = Ledger::open(&location).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            l.schema_version().unwrap_or(-1),
+            SCHEMA_VERSION,
+            "{location}"
+        );
+        let g = grid();
+        let a = flight("a", 1, surface(&g, 3600.0, 4.8e-6, 1.0));
+        l.write_flight(&a).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(l.flights("unit-1").unwrap_or_default(), vec![a.clone()]);
+        l.force_schema_version(99).unwrap_or_else(|e| panic!("{e}"));
+        drop(l);
+        let err = Ledger::open(&location).map(|_| ()).unwrap_err();
+        assert!(matches!(err, LedgerError::Newer { found: 99, .. }), "{err}");
+        assert!(err.to_string().contains("newer"), "{err}");
+        // Refused without a change: a second open finds version 99 again.
+        let again = Ledger::open(&location).map(|_| ()).unwrap_err();
+        assert!(
+            matches!(again, LedgerError::Newer { found: 99, .. }),
+            "{again}"
+        );
+    }
+}
+
+/// The node runs its pipeline inside a Tokio runtime; the PostgreSQL client (which
+/// drives a runtime of its own) is on its own thread, so a ledger works there too.
+#[test]
+fn a_ledger_works_inside_an_async_runtime() {
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
         .unwrap_or_else(|e| panic!("{e}"));
-    drop(l);
-    let conn = rusqlite::Connection::open(&path).unwrap_or_else(|e| panic!("{e}"));
-    conn.execute("UPDATE schema_version SET version = 99", [])
-        .unwrap_or_else(|e| panic!("{e}"));
-    drop(conn);
-    let err = Ledger::open(&path).map(|_| ()).unwrap_err();
-    assert!(matches!(err, LedgerError::Newer { found: 99, .. }), "{err}");
-    assert!(err.to_string().contains("newer"), "{err}");
+    for location in ledgers("async") {
+        rt.block_on(async {
+            let mut l = Ledger::open(&location).unwrap_or_else(|e| panic!("{e}"));
+            let a = flight("a", 1, surface(&grid(), 3600.0, 4.8e-6, 1.0));
+            l.write_flight(&a).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(
+                l.flights("unit-1").unwrap_or_default(),
+                vec![a],
+                "{location}"
+            );
+        });
+    }
 }
 
 #[test]
@@ -103,6 +142,34 @@ fn a_corrupt_file_is_a_clear_error() {
         text.contains("ledger.sqlite") && text.contains("not a database"),
         "{text}"
     );
+}
+
+#[test]
+fn a_server_that_is_not_there_or_a_bad_url_is_a_clear_error() {
+    // Port 1 on loopback: refused at once (nothing listens there).
+    let err = Ledger::open("postgresql://ins:secret@127.0.0.1:1/fleet")
+        .map(|_| ())
+        .unwrap_err();
+    let text = err.to_string();
+    assert!(matches!(err, LedgerError::Postgres { .. }), "{text}");
+    assert!(text.contains("127.0.0.1:1"), "{text}");
+    assert!(
+        !text.contains("secret"),
+        "the password is not shown: {text}"
+    );
+    let err = Ledger::open("postgresql://ins@127.0.0.1:1/fleet?sslmode=require")
+        .map(|_| ())
+        .unwrap_err();
+    assert!(err.to_string().contains("TLS"), "{err}");
+    let err = Ledger::open("postgresql://ins@127.0.0.1:notaport/fleet")
+        .map(|_| ())
+        .unwrap_err();
+    assert!(err.to_string().contains("bad URL"), "{err}");
+    assert_eq!(
+        postgres::redact("postgresql://u:p@h:5432/db?x=1"),
+        "postgresql://u:***@h:5432/db?x=1"
+    );
+    assert_eq!(postgres::redact("postgres://u@h/db"), "postgres://u@h/db");
 }
 
 #[test]

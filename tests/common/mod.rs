@@ -59,3 +59,19 @@ pub fn poisson_quantile_99(mean: f64) -> u64 {
         p *= mean / n as f64;
     }
 }
+
+/// The ledgers a ledger test runs on: a SQLite file in the scratch directory `name`,
+/// and a fresh PostgreSQL database when the tests have a server
+/// (`INS_HEALTH_TEST_POSTGRES`, an admin URL from `tests/postgres/start.sh`; required
+/// under `CI`, so that the PostgreSQL half cannot be skipped there unseen).
+///
+/// # Panics
+/// When the server cannot create the database, or under `CI` without one.
+pub fn ledgers(name: &str) -> Vec<String> {
+    let file = scratch(name).join("ledger.sqlite");
+    ins_health::ledger::postgres::test_ledgers(
+        &file,
+        &format!("insh_{}_{name}", env!("CARGO_CRATE_NAME")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"))
+}

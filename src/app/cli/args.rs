@@ -23,7 +23,7 @@ pub(super) enum LedgerCommand {
     Show {
         /// The unit (its hardware_id).
         hardware_id: String,
-        /// Ledger file.
+        /// Ledger: a SQLite file or a postgresql://user@host:port/db URL.
         #[arg(long)]
         ledger: PathBuf,
         /// Print JSON.
@@ -36,7 +36,7 @@ pub(super) enum LedgerCommand {
     /// Every flight of every unit: CSV (one line per flight and channel) or JSON
     /// (with the surfaces, combinations and trends).
     Export {
-        /// Ledger file.
+        /// Ledger: a SQLite file or a postgresql://user@host:port/db URL.
         #[arg(long)]
         ledger: PathBuf,
         /// Format.
@@ -54,7 +54,7 @@ pub(super) enum LedgerCommand {
     Plot {
         /// The unit (its hardware_id).
         hardware_id: String,
-        /// Ledger file.
+        /// Ledger: a SQLite file or a postgresql://user@host:port/db URL.
         #[arg(long)]
         ledger: PathBuf,
         /// Output directory (created if missing).
@@ -70,12 +70,28 @@ pub(super) enum LedgerCommand {
         /// Bags (rosbag2 directories, `.mcap` files, or directories of them).
         #[arg(required = true, num_args = 1..)]
         bags: Vec<PathBuf>,
-        /// Ledger file (created if missing).
+        /// Ledger: a SQLite file (created if missing) or a postgresql:// URL.
         #[arg(long)]
         ledger: PathBuf,
         /// Parameters file (hardware_id, the estimator's).
         #[arg(long)]
         params_file: Option<PathBuf>,
+    },
+    /// Copies units' histories from one ledger to another (a SQLite file and a
+    /// PostgreSQL server, either way), each flight in one transaction, a flight already
+    /// there replaced; then reads them back from --to and compares.
+    ///
+    /// Example: ins-health ledger copy --from ledger.sqlite --to postgresql://ins@db:5432/fleet
+    Copy {
+        /// The units (hardware_id) to copy; every unit when none is given.
+        hardware_ids: Vec<String>,
+        /// Source ledger: a SQLite file or a postgresql:// URL.
+        #[arg(long)]
+        from: PathBuf,
+        /// Destination ledger (created if missing: a file, or the tables in the
+        /// server's database).
+        #[arg(long)]
+        to: PathBuf,
     },
 }
 

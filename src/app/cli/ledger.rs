@@ -86,6 +86,17 @@ pub(super) fn ledger_cmd(a: LedgerArgs) -> ExitCode {
                     ),
                 }
             }
+            LedgerCommand::Copy {
+                hardware_ids,
+                from,
+                to,
+            } => {
+                let c = lg::copy(&from, &to, &hardware_ids)?;
+                for (unit, n) in &c.units {
+                    println!("unit {unit}: {n} flight(s) copied and read back");
+                }
+                println!("{} unit(s) from {} to {}", c.units.len(), c.from, c.to);
+            }
             LedgerCommand::Import {
                 bags,
                 ledger,

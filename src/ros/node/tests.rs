@@ -145,34 +145,39 @@ fn the_node_writes_its_flight_and_a_corrupt_ledger_is_a_warning() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let mut params = Params::paper();
-    params.io.ledger_path = dir.join("ledger.sqlite").to_string_lossy().into_owned();
     params.io.ledger_period = 30.0;
-    let (mut live, out) = fly_live(&params, 120.0, 5);
-    let status = ledger_status(&out).unwrap();
-    assert_eq!(status.level, msgs::DiagnosticStatus::OK, "{status:?}");
-    // Written during the flight already (every 30 s of message time).
-    let l = crate::ledger::Ledger::open(std::path::Path::new(&params.io.ledger_path)).unwrap();
-    let during = l.flights("ins").unwrap();
-    assert_eq!(during.len(), 1);
-    assert!(during[0].aid_hours > 0.0 && during[0].aid_hours < 120.0 / 3600.0);
-    let end = live.on_shutdown(0);
-    assert!(ledger_status(&end).is_some());
-    let after = l.flights("ins").unwrap();
-    assert_eq!(after.len(), 1, "the same flight, rewritten");
-    assert!(after[0].aid_hours > during[0].aid_hours);
-    // The next flight: the first one is its prior, and the unit's values are out.
-    let (_, out) = fly_live(&params, 30.0, 6);
-    assert_eq!(ledger_status(&out).unwrap().values[0].value, "1");
-    let unit = out.iter().rev().find_map(|o| match o {
-        Output::Diagnostics(d) => d.status.iter().find_map(|s| {
-            s.values
-                .iter()
-                .find(|kv| kv.key == "unit_tau_w_s")
-                .map(|kv| kv.value.clone())
-        }),
-        _ => None,
-    });
-    assert!(unit.is_some_and(|v| v.parse::<f64>().is_ok_and(|t| t > 0.0)));
+    let ledgers =
+        crate::ledger::postgres::test_ledgers(&dir.join("ledger.sqlite"), "insh_unit_node")
+            .unwrap();
+    for location in ledgers {
+        params.io.ledger_path = location;
+        let (mut live, out) = fly_live(&params, 120.0, 5);
+        let status = ledger_status(&out).unwrap();
+        assert_eq!(status.level, msgs::DiagnosticStatus::OK, "{status:?}");
+        // Written during the flight already (every 30 s of message time).
+        let l = crate::ledger::Ledger::open(&params.io.ledger_path).unwrap();
+        let during = l.flights("ins").unwrap();
+        assert_eq!(during.len(), 1);
+        assert!(during[0].aid_hours > 0.0 && during[0].aid_hours < 120.0 / 3600.0);
+        let end = live.on_shutdown(0);
+        assert!(ledger_status(&end).is_some());
+        let after = l.flights("ins").unwrap();
+        assert_eq!(after.len(), 1, "the same flight, rewritten");
+        assert!(after[0].aid_hours > during[0].aid_hours);
+        // The next flight: the first one is its prior, and the unit's values are out.
+        let (_, out) = fly_live(&params, 30.0, 6);
+        assert_eq!(ledger_status(&out).unwrap().values[0].value, "1");
+        let unit = out.iter().rev().find_map(|o| match o {
+            Output::Diagnostics(d) => d.status.iter().find_map(|s| {
+                s.values
+                    .iter()
+                    .find(|kv| kv.key == "unit_tau_w_s")
+                    .map(|kv| kv.value.clone())
+            }),
+            _ => None,
+        });
+        assert!(unit.is_some_and(|v| v.parse::<f64>().is_ok_and(|t| t > 0.0)));
+    }
     // A corrupt file: WARN naming it, and the node still runs.
     let bad = dir.join("bad.sqlite");
     std::fs::write(&bad, [7u8; 4096]).unwrap();
@@ -183,6 +188,17 @@ fn the_node_writes_its_flight_and_a_corrupt_ledger_is_a_warning() {
     assert!(
         status.message.contains("bad.sqlite")
             && status.message.contains("without the unit's prior"),
+        "{}",
+        status.message
+    );
+    assert!(out.iter().any(|o| matches!(o, Output::State(_))));
+    // A database server that is not there (nothing listens on port 1): the same.
+    params.io.ledger_path = "postgresql://ins:secret@127.0.0.1:1/fleet".into();
+    let (_, out) = fly_live(&params, 30.0, 7);
+    let status = ledger_status(&out).unwrap();
+    assert_eq!(status.level, msgs::DiagnosticStatus::WARN);
+    assert!(
+        status.message.contains("127.0.0.1:1") && !status.message.contains("secret"),
         "{}",
         status.message
     );
