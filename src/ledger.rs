@@ -23,11 +23,13 @@
 
 pub mod combine;
 pub mod postgres;
+pub mod schema;
 pub mod sqlite;
 pub mod store;
 
 pub use combine::{Combined, Trend, TrendTest, combine, trend, trend_threshold};
-pub use store::{Ledger, LedgerError, SCHEMA_VERSION, is_postgres_url};
+pub use schema::{LedgerError, SCHEMA_VERSION};
+pub use store::{Ledger, is_postgres_url};
 
 use crate::estimation::bank::log_grid;
 use crate::estimation::estimator::{Estimator, Event, Update};

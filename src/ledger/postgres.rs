@@ -23,7 +23,7 @@ use std::time::Duration;
 use postgres::{Client, Config, NoTls};
 
 use super::FlightRecord;
-use super::store::{COLUMNS, ColumnValue, Columns, LedgerError, Row, SCHEMA_VERSION, now_unix_s};
+use super::schema::{COLUMNS, ColumnValue, Columns, LedgerError, Row, SCHEMA_VERSION, now_unix_s};
 
 /// How long opening waits for the server.
 pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
@@ -67,7 +67,10 @@ const MIGRATIONS: [&str; SCHEMA_VERSION as usize] = [
      CREATE INDEX flights_by_unit ON flights (hardware_id, start_ns);",
 ];
 
-type Job = Box<dyn FnOnce(&mut Client) + Send>;
+/// A call on the connection's thread: run on the client with `last` = whether it is
+/// the last try; `false` back means "the connection was lost, reconnect and run me
+/// again".
+type Job = Box<dyn FnMut(&mut Client, bool) -> bool + Send>;
 
 /// An open PostgreSQL ledger: the handle of the thread that owns the connection.
 #[derive(Debug)]
@@ -103,8 +106,21 @@ impl PgStore {
             .spawn(move || match config.connect(NoTls) {
                 Ok(mut client) => {
                     let _ = ready_tx.send(Ok(()));
-                    for job in rx {
-                        job(&mut client);
+                    // A server restarted or a connection cut: the next call reconnects
+                    // (once; if that fails, the call's error says why).
+                    let reconnect = |client: &mut Client| {
+                        if let Ok(c) = config.connect(NoTls) {
+                            *client = c;
+                        }
+                    };
+                    for mut job in rx {
+                        if client.is_closed() {
+                            reconnect(&mut client);
+                        }
+                        if !job(&mut client, false) {
+                            reconnect(&mut client);
+                            job(&mut client, true);
+                        }
                     }
                 }
                 Err(e) => {
@@ -133,18 +149,25 @@ impl PgStore {
         Ok(store)
     }
 
-    /// Runs `f` on the connection's thread and waits for its result.
+    /// Runs `f` on the connection's thread and waits for its result; a call that
+    /// failed because the connection was lost runs again on a new connection (every
+    /// call is a whole transaction, and a write replaces its flight, so a second run is
+    /// harmless).
     fn call<R: Send + 'static>(
         &self,
-        f: impl FnOnce(&mut Client) -> Result<R, postgres::Error> + Send + 'static,
+        mut f: impl FnMut(&mut Client) -> Result<R, postgres::Error> + Send + 'static,
     ) -> Result<R, LedgerError> {
         let lost = || LedgerError::Postgres {
             location: self.location.clone(),
             detail: "the connection's thread ended".into(),
         };
         let (tx, rx) = mpsc::sync_channel(1);
-        let job: Job = Box::new(move |c| {
-            let _ = tx.send(f(c));
+        let job: Job = Box::new(move |c, last| match f(c) {
+            Err(e) if !last && (c.is_closed() || connection_lost(&e)) => false,
+            r => {
+                let _ = tx.send(r);
+                true
+            }
         });
         self.jobs
             .as_ref()
@@ -345,6 +368,21 @@ impl Columns for postgres::Row {
     fn get<T: ColumnValue>(&self, i: usize) -> Result<T, postgres::Error> {
         self.try_get(i)
     }
+}
+
+/// Whether `e` says that the connection is gone (closed, or the server ended the
+/// session: a restart, `pg_terminate_backend`).
+fn connection_lost(e: &postgres::Error) -> bool {
+    use postgres::error::SqlState;
+    e.is_closed()
+        || e.code().is_some_and(|c| {
+            [
+                SqlState::ADMIN_SHUTDOWN,
+                SqlState::CRASH_SHUTDOWN,
+                SqlState::CONNECTION_FAILURE,
+            ]
+            .contains(c)
+        })
 }
 
 /// The error and its causes in one line (the server's message and detail when it sent

@@ -13,7 +13,7 @@ use std::time::Duration;
 use rusqlite::{Connection, OptionalExtension as _, TransactionBehavior, params};
 
 use super::FlightRecord;
-use super::store::{COLUMNS, ColumnValue, Columns, LedgerError, Row, SCHEMA_VERSION, now_unix_s};
+use super::schema::{COLUMNS, ColumnValue, Columns, LedgerError, Row, SCHEMA_VERSION, now_unix_s};
 
 /// How long a write waits for another writer's lock.
 pub const BUSY_TIMEOUT: Duration = Duration::from_secs(10);

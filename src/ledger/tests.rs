@@ -132,6 +132,39 @@ fn a_ledger_works_inside_an_async_runtime() {
     }
 }
 
+/// A fleet's server restarted, or the session cut (here `pg_terminate_backend` from
+/// another session): the next call reconnects and the ledger goes on.
+#[test]
+fn a_cut_connection_is_reconnected() {
+    for location in ledgers("reconnect")
+        .into_iter()
+        .filter(|l| is_postgres_url(l))
+    {
+        let g = grid();
+        let mut l = Ledger::open(&location).unwrap_or_else(|e| panic!("{e}"));
+        let a = flight("a", 1, surface(&g, 3600.0, 4.8e-6, 1.0));
+        l.write_flight(&a).unwrap_or_else(|e| panic!("{e}"));
+        let url = location.clone();
+        let cut = std::thread::spawn(move || -> Result<i64, ::postgres::Error> {
+            let mut c = ::postgres::Client::connect(&url, ::postgres::NoTls)?;
+            c.query_one(
+                "SELECT count(*) FROM (SELECT pg_terminate_backend(pid) FROM pg_stat_activity
+                 WHERE datname = current_database() AND pid <> pg_backend_pid()) t",
+                &[],
+            )?
+            .try_get(0)
+        })
+        .join()
+        .unwrap_or_else(|_| panic!("the cutting session panicked"))
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(cut, 1, "the ledger's session was cut");
+        let b = flight("b", 2, surface(&g, 1800.0, 4.8e-6, 1.0));
+        l.write_flight(&b)
+            .unwrap_or_else(|e| panic!("after the cut: {e}"));
+        assert_eq!(l.flights("unit-1").unwrap_or_default(), vec![a, b]);
+    }
+}
+
 #[test]
 fn a_corrupt_file_is_a_clear_error() {
     let path = tmp("corrupt");
