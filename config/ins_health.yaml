@@ -42,7 +42,7 @@
     sigma_w_min_deg_h: 0.001         # deg/h (SI key sigma_w_min, rad/s): Lower edge of the identification box for sigma_w.
     sigma_w_max_deg_h: 10.0          # deg/h (SI key sigma_w_max, rad/s): Upper edge of the identification box for sigma_w (> sigma_w_min).
     tau_w_cells: 13                  # count: Number of log-spaced tau_w cells (3..=200).
-    sigma_w_cells: 17                # count: Number of log-spaced sigma_w cells (3..=200).
+    sigma_w_cells: 33                # count: Number of log-spaced sigma_w cells (3..=200).
     forgetting_time: 3600.0          # s: Time constant of the forgetting log-likelihood that weights the mixture.
     identify_period: 10.0            # s: Period of the parameter identification (peak interpolation, interval).
     interval_chi2: 5.99              # -: Chi-square threshold of the identified interval (2 dof; 5.99 is 95%).

@@ -118,7 +118,13 @@ impl GridDef {
     /// the profiles instead. Each tau row's maximum over sigma and where it lies are
     /// interpolated (parabola through the row's best cell and its neighbours), the tau
     /// profile's peak likewise; sigma is the ridge's sigma at that tau (interpolated
-    /// between rows). The interval is the cells' (see the comment in the body).
+    /// between rows).
+    ///
+    /// The intervals on tau and sigma are where their profiles cross
+    /// `max L - interval_chi2 / 2` (the joint region's shadow on each axis), found
+    /// between cells (`profile_crossings`): continuous, so that they narrow as
+    /// `1/sqrt(hours)` past a cell's width, where the cells' padded box stops. The
+    /// interval on `q` stays the cells' (the ridge runs across both axes).
     pub fn identify(&self, surface: &[f64]) -> Option<Identification> {
         if surface.len() != self.cells() || self.tau_cells < 3 || self.sigma_cells < 3 {
             return None;
@@ -139,10 +145,7 @@ impl GridDef {
         let ln_sigma = interp(&lt, &rows.iter().map(|r| r.1).collect::<Vec<_>>(), ln_tau);
         let tau = ln_tau.exp();
         let sigma = ln_sigma.exp();
-        // The interval: the cells' (the bounding box of the cells within the
-        // threshold, padded by one cell), which keeps its coverage; the profile
-        // crossings between cells are too narrow on a sharp sum (the interpolated
-        // row maxima carry the cross-ridge discretisation error).
+        // q's interval, the edge flags: the cells'.
         let grid = crate::estimation::surface::Grid {
             taus: &taus,
             sigmas: &sigmas,
@@ -153,14 +156,21 @@ impl GridDef {
             interval_chi2: self.interval_chi2,
         };
         let cells = grid.identify(l);
+        // The sigma profile: each sigma column's maximum over tau, interpolated.
+        let columns: Vec<f64> = (0..ns).map(|j| peak_1d(&lt, |i| l(i, j)).0).collect();
+        let tau_profile: Vec<f64> = rows.iter().map(|r| r.0).collect();
+        let drop = 0.5 * self.interval_chi2;
+        let (tau_lo, tau_hi) = profile_crossings(&lt, &tau_profile, (peak, ln_tau), drop);
+        let sigma_peak = peak_1d(&ls, |j| columns[j]);
+        let (sigma_lo, sigma_hi) = profile_crossings(&ls, &columns, sigma_peak, drop);
         let q = 2.0 * sigma * sigma / tau;
         Some(Identification {
             tau,
-            tau_lo: cells.tau_lo.min(tau),
-            tau_hi: cells.tau_hi.max(tau),
+            tau_lo: tau_lo.exp().min(tau),
+            tau_hi: tau_hi.exp().max(tau),
             sigma,
-            sigma_lo: cells.sigma_lo.min(sigma),
-            sigma_hi: cells.sigma_hi.max(sigma),
+            sigma_lo: sigma_lo.exp().min(sigma),
+            sigma_hi: sigma_hi.exp().max(sigma),
             q,
             q_lo: cells.q_lo.min(q),
             q_hi: cells.q_hi.max(q),
@@ -214,6 +224,42 @@ fn peak_1d(x: &[f64], f: impl Fn(usize) -> f64) -> (f64, f64) {
         x[k + 1] - x[k]
     };
     (best + 0.5 * (c - a) * u + 0.5 * curv * u * u, x[k] + u * h)
+}
+
+/// The interval around the peak of the profile `p` over the increasing `x` where
+/// `p >= top - drop` (`(top, at)`: the profile's interpolated maximum and where it
+/// lies): each end between the last point above (or the peak) and the first below,
+/// going out from the peak, where `sqrt(top - p)` reaches `sqrt(drop)` on the straight
+/// line between them (exact for a parabolic profile, whose `sqrt(top - p)` is linear in
+/// `x` on each side of its peak); the grid's end when the profile stays above to it.
+fn profile_crossings(x: &[f64], p: &[f64], (top, at): (f64, f64), drop: f64) -> (f64, f64) {
+    let level = top - drop;
+    let target = drop.max(0.0).sqrt();
+    let depth = |v: f64| (top - v).max(0.0).sqrt();
+    let end = |points: &mut dyn Iterator<Item = usize>, grid_end: f64| {
+        let (mut x0, mut d0) = (at, 0.0);
+        for i in points {
+            // A NaN cell is no evidence either way: outside.
+            if p[i] >= level {
+                (x0, d0) = (x[i], depth(p[i]));
+                continue;
+            }
+            let d1 = if p[i].is_finite() {
+                depth(p[i])
+            } else {
+                f64::INFINITY
+            };
+            if !d1.is_finite() || d1 <= d0 {
+                return x[i];
+            }
+            return x0 + ((target - d0) / (d1 - d0)).clamp(0.0, 1.0) * (x[i] - x0);
+        }
+        grid_end
+    };
+    let n = x.len();
+    let lo = end(&mut (0..n).rev().filter(|&i| x[i] < at), x[0]);
+    let hi = end(&mut (0..n).filter(|&i| x[i] > at), x[n - 1]);
+    (lo, hi)
 }
 
 /// `y(x0)` by linear interpolation over the increasing `x` (held at the ends).

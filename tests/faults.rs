@@ -618,7 +618,7 @@ fn a_frozen_aid_on_a_straight_leg_goes_stale_when_the_vehicle_manoeuvres() {
         ]
     );
     // It stays STALE: no sample from 746.2 s on passes the gate on both channels (each
-    // counted once as an outlier); the east one passes once, at 1150.5 s, by then with
+    // counted once as an outlier); the east one passes once, at 1151.0 s, by then with
     // the identification pulled to an edge of its grid by the frozen aid (WARN).
     assert_eq!(r.counters.aid.outlier, 7539);
     assert_eq!(r.counters.aid.accepted, 7462);
@@ -626,8 +626,8 @@ fn a_frozen_aid_on_a_straight_leg_goes_stale_when_the_vehicle_manoeuvres() {
     assert_eq!(
         changes[2..],
         [
-            (1150.5, 0, Level::Stale, Level::Warn),
-            (1152.9, 0, Level::Warn, Level::Stale)
+            (1151.0, 0, Level::Stale, Level::Warn),
+            (1153.4, 0, Level::Warn, Level::Stale)
         ]
     );
     assert_eq!(r.level, Level::Stale);

@@ -5,7 +5,7 @@
 //! The long scenarios drive the sans-I/O estimator directly (no bags) and are
 //! `#[ignore]`d: `cargo test --release --test ledger -- --ignored --nocapture`
 //! (`.ci/run` does, with fewer units). `INS_HEALTH_FULL=1` runs the README's figures:
-//! 20 units x 8 flights x 6 h for the identification, 25 units (200 flights) for the
+//! 20 units x 8 flights x 6 h for the identification, 100 units (800 flights) for the
 //! false trend flags, 10 units for the trend.
 
 mod common;
@@ -106,11 +106,11 @@ fn fly_units(
 }
 
 #[test]
-#[ignore = "long: 48-1200 flight hours; run in release"]
+#[ignore = "long: 288-4800 flight hours; run in release"]
 fn identification_across_flights_and_no_false_trend_over_stable_flights() {
     let t0 = std::time::Instant::now();
-    // Identification: 20 units (CI 6); false trends: 25 units, 200 flights (CI 6).
-    let (units, trend_units) = if full() { (20, 25) } else { (6, 6) };
+    // Identification: 20 units (CI 6); false trends: 100 units, 800 flights (CI 6).
+    let (units, trend_units) = if full() { (20, 100) } else { (6, 6) };
     let all = fly_units(units.max(trend_units), 8, |_| TRUTH);
     let flown = t0.elapsed().as_secs_f64();
     // Through every ledger (SQLite, and PostgreSQL when the tests have a server) and
@@ -159,6 +159,7 @@ fn identification_across_flights_and_no_false_trend_over_stable_flights() {
     );
     println!("|---|---|---|---|---|---|---|---|");
     let mut last_row = (0.0, 0.0, 0usize, 0usize);
+    let mut widths = vec![];
     for n in [1usize, 2, 4, 8] {
         let (mut et, mut es, mut wt, mut ws) = (vec![], vec![], vec![], vec![]);
         let (mut holds, mut within, mut total) = (0, 0, 0);
@@ -184,15 +185,27 @@ fn identification_across_flights_and_no_false_trend_over_stable_flights() {
             }
         }
         let row = (median(et.clone()), median(es.clone()), holds, within);
+        let (width_tau, width_sigma) = (median(wt), median(ws));
         println!(
-            "| {n} | {} | {:.3} | {:.3} | {:.2} | {:.2} | {holds}/{total} | {within}/{total} |",
+            "| {n} | {} | {:.3} | {:.3} | {width_tau:.2} | {width_sigma:.2} | {holds}/{total} | {within}/{total} |",
             n as f64 * FLIGHT_HOURS,
             row.0,
             row.1,
-            median(wt),
-            median(ws),
         );
+        widths.push((n, width_tau, width_sigma));
         last_row = row;
+    }
+    // The intervals narrow with the evidence, about as 1/sqrt(hours): from 1 to 8
+    // flights the median widths shrink to at most 1.5 / sqrt(8) of the first flight's.
+    let (first, last) = (widths[0], widths[widths.len() - 1]);
+    let most = 1.5 / ((last.0 / first.0) as f64).sqrt();
+    for (name, a, b) in [("tau", first.1, last.1), ("sigma", first.2, last.2)] {
+        assert!(
+            b <= most * a,
+            "median ln({name}_hi/{name}_lo) {b:.2} after {} flights > {most:.2} x {a:.2} after {}",
+            last.0,
+            first.0
+        );
     }
     // The bars, over channel-units (each channel of a unit is its own unit of the
     // physics: its own drift and noise). 20 units = 40 channel-units; 18 of 20 is 90 %.
@@ -215,36 +228,52 @@ fn identification_across_flights_and_no_false_trend_over_stable_flights() {
     );
 
     // No false trend over stable flights: every flight tested against the ones
-    // before it, each channel; the count against the budget's 99 % Poisson quantile.
+    // before it, each channel; the count against the budget's 99 % Poisson quantile,
+    // and the statistic's law against chi-square(2) where it has mass (5 % above 5.99),
+    // which tells a miscalibrated statistic from luck long before the flags do.
     let budget = EstimatorParams::paper().false_alarms_per_hour;
-    let (mut flags, mut expected, mut tests, mut largest) = (0u64, 0.0, 0, 0.0_f64);
+    let (mut flags, mut expected, mut largest) = (0u64, 0.0, 0.0_f64);
+    let mut statistics = vec![];
     for flown in all.iter().take(trend_units as usize) {
         for ch in CHANNELS {
             let t = trend(flown, ch, budget);
             for test in &t.tests {
-                tests += 1;
+                statistics.push(test.statistic);
                 expected += budget * FLIGHT_HOURS;
                 largest = largest.max(test.statistic - test.threshold);
                 flags += u64::from(test.statistic > test.threshold);
             }
         }
     }
+    let tests = statistics.len() as u64;
     let allowed = common::poisson_quantile_99(expected);
+    let above = |x: f64| statistics.iter().filter(|s| **s > x).count() as u64;
+    let mean = statistics.iter().sum::<f64>() / tests as f64;
+    println!(
+        "trend statistic over {tests} stable tests: mean {mean:.2} (chi-square(2): 2), above 4.61 / 5.99 / 10.2 / 13.8: {} / {} / {} / {} (expected {:.1} / {:.1} / {:.1} / {:.1})",
+        above(4.61),
+        above(5.99),
+        above(10.2),
+        above(13.8),
+        0.1 * tests as f64,
+        0.05 * tests as f64,
+        0.006 * tests as f64,
+        0.001 * tests as f64,
+    );
     println!(
         "false trend flags over {} stable flights: {flags} in {tests} tests (expected {expected:.2} at {budget}/h x {FLIGHT_HOURS} h, 99 % quantile {allowed}); threshold {:.2}; largest statistic - threshold {largest:.2}",
         trend_units * 8,
         trend_threshold(budget, FLIGHT_HOURS)
     );
-    // The goal, at most the 99 % quantile of the budget, is not met yet: the trend LR is
-    // heavier-tailed than chi-square(2) on this grid (the interpolated peak values carry
-    // the cross-ridge discretisation error); CI mode measured 4 false flags in 84 tests
-    // against a quantile of 3. Until the peak interpolation across the ridge is fixed
-    // the assertion is a regression bound: 6 false flags per 100 tests.
-    let bound = allowed.max((0.06 * tests as f64).ceil() as u64);
-    println!("false trend flags: {flags}, regression bound {bound}, goal {allowed}");
     assert!(
-        flags <= bound,
-        "{flags} false trend flags in {tests} tests > the regression bound {bound} (goal {allowed})"
+        flags <= allowed,
+        "{flags} false trend flags in {tests} tests > {allowed}, the 99 % Poisson quantile of the budget's {expected:.2}"
+    );
+    let tail = common::binomial_quantile_99(tests, 0.05);
+    assert!(
+        above(5.99) <= tail,
+        "{} of {tests} trend statistics above 5.99 > {tail}, the 99 % quantile of chi-square(2)'s 5 %",
+        above(5.99)
     );
     println!("total {:.1} s", t0.elapsed().as_secs_f64());
 }
@@ -348,11 +377,12 @@ fn a_known_unit_is_identified_from_the_first_minutes() {
     assert_eq!(good, units as usize);
 }
 
-/// A flight record of realistic size (221 cells per channel), for the cost figures.
+/// A flight record of realistic size (the default grid's cells per channel), for the
+/// cost figures.
 fn synthetic(unit: &str, k: i64) -> FlightRecord {
     let g = grid();
     let surface: Vec<f64> = (0..g.cells())
-        .map(|i| -((i as f64 - 110.0) / 30.0).powi(2) - k as f64 * 1e-3)
+        .map(|i| -((i as f64 - g.cells() as f64 / 2.0) / 30.0).powi(2) - k as f64 * 1e-3)
         .collect();
     let id = g.identify(&surface).unwrap_or_else(|| panic!("identify"));
     FlightRecord {
@@ -435,9 +465,15 @@ fn writer_child() {
         return;
     };
     let mut l = Ledger::open(&path).unwrap_or_else(|e| panic!("{e}"));
+    let ready = std::env::var_os("INS_HEALTH_LEDGER_CHILD_READY");
     for k in 0.. {
         l.write_flight(&synthetic("unit-kill", k))
             .unwrap_or_else(|e| panic!("{e}"));
+        if k == 0
+            && let Some(r) = &ready
+        {
+            std::fs::write(r, b"").unwrap_or_else(|e| panic!("{e}"));
+        }
     }
 }
 
@@ -447,17 +483,32 @@ fn writer_child() {
 fn a_killed_writer_loses_at_most_its_open_flight() {
     for location in common::ledgers("kill") {
         let mut most = 0;
+        let ready = common::scratch("kill-ready").join("child-ready");
         for round in 0..3 {
+            let _ = std::fs::remove_file(&ready);
             let mut child = std::process::Command::new(
                 std::env::current_exe().unwrap_or_else(|e| panic!("{e}")),
             )
             .args(["--exact", "writer_child", "--ignored", "--nocapture"])
             .env("INS_HEALTH_LEDGER_CHILD", &location)
+            .env("INS_HEALTH_LEDGER_CHILD_READY", &ready)
             .stdout(std::process::Stdio::null())
             .stderr(std::process::Stdio::null())
             .spawn()
             .unwrap_or_else(|e| panic!("{e}"));
-            std::thread::sleep(std::time::Duration::from_millis(400 + 150 * round));
+            // Killed while it writes, some writes after its first (however slowly the
+            // machine starts it): at most 60 s of waiting for the first.
+            for _ in 0..600 {
+                if ready.exists() {
+                    break;
+                }
+                std::thread::sleep(std::time::Duration::from_millis(100));
+            }
+            assert!(
+                ready.exists(),
+                "{location}: the child wrote nothing in 60 s"
+            );
+            std::thread::sleep(std::time::Duration::from_millis(100 + 150 * round));
             // SIGKILL: no chance to finish the transaction.
             child.kill().unwrap_or_else(|e| panic!("{e}"));
             let _ = child.wait();

@@ -215,7 +215,7 @@ declare_params! {
         tau_w_cells: usize = 13;
         unit "count", check count(3, 200);
         /// Number of log-spaced sigma_w cells (3..=200).
-        sigma_w_cells: usize = 17;
+        sigma_w_cells: usize = 33;
         unit "count", check count(3, 200);
         /// Time constant of the forgetting log-likelihood that weights the mixture.
         forgetting_time: f64 = 3600.0;

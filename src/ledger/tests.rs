@@ -237,6 +237,36 @@ fn the_combination_is_the_sum_and_another_grid_is_skipped() {
     assert!(combine(&[], "east", &g, 0.0).is_none());
 }
 
+/// On a parabolic surface the interval is the exact profile crossing, between cells:
+/// `+-sqrt(chi2 / k)` in ln, so it narrows as `1/sqrt(k)` (k: the hours of evidence)
+/// below a cell's width, where the cells' padded box would stop.
+#[test]
+fn the_combined_interval_is_continuous_and_narrows_as_one_over_root_hours() {
+    let g = grid();
+    let (tau, sigma) = (3000.0, 5.3e-6);
+    let mut widths = vec![];
+    for k in [4.0, 16.0, 64.0, 256.0] {
+        let id = g
+            .identify(&surface(&g, tau, sigma, k))
+            .unwrap_or_else(|| panic!("identify"));
+        let half = (g.interval_chi2 / k).sqrt();
+        for (lo, hi, truth, name) in [
+            (id.tau_lo, id.tau_hi, tau, "tau"),
+            (id.sigma_lo, id.sigma_hi, sigma, "sigma"),
+        ] {
+            let (l, h) = ((lo / truth).ln(), (hi / truth).ln());
+            assert!(
+                (l + half).abs() < 0.02 * half && (h - half).abs() < 0.02 * half,
+                "k {k}: {name} interval ln [{l:.4}, {h:.4}] against +-{half:.4}"
+            );
+        }
+        widths.push((id.tau_hi / id.tau_lo).ln());
+    }
+    for w in widths.windows(2) {
+        assert!((w[1] / w[0] - 0.5).abs() < 0.02, "{widths:?}");
+    }
+}
+
 #[test]
 fn the_trend_test_flags_the_flight_that_changed() {
     let g = grid();

@@ -60,6 +60,14 @@ pub fn poisson_quantile_99(mean: f64) -> u64 {
     }
 }
 
+/// The 99 % quantile of the number of successes in `n` trials of probability `p`.
+pub fn binomial_quantile_99(n: u64, p: f64) -> u64 {
+    use statrs::distribution::{Binomial, DiscreteCDF};
+    Binomial::new(p, n)
+        .unwrap_or_else(|e| panic!("binomial({n}, {p}): {e}"))
+        .inverse_cdf(0.99)
+}
+
 /// The ledgers a ledger test runs on: a SQLite file in the scratch directory `name`,
 /// and a fresh PostgreSQL database when the tests have a server
 /// (`INS_HEALTH_TEST_POSTGRES`, an admin URL from `tests/postgres/start.sh`; required

@@ -3,7 +3,7 @@
 //!
 //! Why shared: the gyros of one IMU are usually of one type and their drift models are
 //! alike, and a bank per axis would need the product of three grids (10^7 cells at
-//! 13 x 17 each); the data of a flight do not separate three drift models anyway, since
+//! 13 x 33 each); the data of a flight do not separate three drift models anyway, since
 //! the vertical gyro shows only through the azimuth in manoeuvres. Each cell is one
 //! 13-state filter of both horizontal channels, so its likelihood is the joint one of
 //! both channels' innovations; the GLR, the mixture and the identification are the
