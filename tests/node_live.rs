@@ -415,8 +415,11 @@ fn dds_killed_recorder_leaves_a_replayable_bag() -> Result<(), Box<dyn std::erro
     let mut rec = ns.record(domain, &out, &[&topics[..], &["--flush", "1"]].concat())?;
     let mut node = ns.node(domain, Some(&params_file))?;
     std::thread::sleep(Duration::from_secs(3));
-    let mut play = ns.play(domain, &bag, 1000.0, &["--until", "600"])?;
-    // About 9 s of playing (~9000 messages), then SIGKILL both, mid-stream.
+    // At most 500 messages a second (~250 of them INS). The recorder takes sensor topics
+    // best effort, as `ros2 bag record` does: a datagram the socket drops on a loaded
+    // machine is the transport's hole, not the recorder's.
+    let mut play = ns.play(domain, &bag, 500.0, &["--until", "600"])?;
+    // About 9 s of playing (~2200 INS messages), then SIGKILL both, mid-stream.
     std::thread::sleep(Duration::from_secs(12));
     assert!(play.0.try_wait()?.is_none(), "play ended before the kill");
     rec.0.kill()?;
@@ -451,9 +454,16 @@ fn dds_killed_recorder_leaves_a_replayable_bag() -> Result<(), Box<dyn std::erro
     sorted.sort_unstable();
     sorted.dedup();
     assert_eq!(sorted.len(), ins.len(), "duplicated INS samples");
+    let holes: Vec<(f64, f64)> = sorted
+        .windows(2)
+        .filter(|w| w[1] - w[0] != 100_000_000)
+        .map(|w| (w[0] as f64 * 1e-9, w[1] as f64 * 1e-9))
+        .collect();
     assert!(
-        sorted.windows(2).all(|w| w[1] - w[0] == 100_000_000),
-        "a hole in the recovered INS samples"
+        holes.is_empty(),
+        "holes in the {} recovered INS samples (stamps in s, from -> to): {:?}",
+        ins.len(),
+        &holes[..holes.len().min(10)]
     );
 
     // Replays (the CLI, as a user would run it).

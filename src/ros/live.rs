@@ -411,7 +411,10 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
         let qos = if sensor {
             QosProfile::subscription_default()
                 .reliability(Reliability::BestEffort)
-                .history(History::KeepLast { depth: 100 })
+                // Deep enough for the loop's longest pause (a chunk compressed and
+                // written at a flush on a slow disk): 5000 samples are 5 s of a 1 kHz
+                // topic, ~1 MB of TwistStamped.
+                .history(History::KeepLast { depth: 5000 })
         } else {
             QosProfile::subscription_default()
                 .reliability(Reliability::Reliable {

@@ -16,7 +16,7 @@ rm -rf "$out"
 mkdir -p "$out"
 
 # 1. Sample bags of every message type (bare and directory).
-cargo run --quiet --example write_sample_bags -- "$out/sample"
+cargo run --quiet --release --example write_sample_bags -- "$out/sample"
 $py tests/python/check_bags.py "$out/sample"
 
 # 2. Replay outputs (bare and directory) of a simulated 10-minute flight.
