@@ -116,6 +116,20 @@ fn health(i: i64, t: i64) -> InsHealth {
         edge_statistic: vec![0.5, 1.5],
         edge_threshold: 12.0,
         drift_below_box: vec![false, true],
+        unit_flights: vec![7, 6],
+        unit_hours: vec![42.5, 36.5],
+        unit_tau_w: vec![3000.0, 4000.0],
+        unit_tau_w_lo: vec![2000.0, 2500.0],
+        unit_tau_w_hi: vec![5000.0, 6000.0],
+        unit_sigma_w: vec![4.8e-6, 5.0e-6],
+        unit_sigma_w_lo: vec![4.0e-6, 4.1e-6],
+        unit_sigma_w_hi: vec![5.5e-6, 6.0e-6],
+        unit_q_w: vec![1.5e-14, 1.25e-14],
+        unit_q_w_lo: vec![1e-14, 1e-14],
+        unit_q_w_hi: vec![2e-14, 2e-14],
+        trend_statistic: vec![1.5, 12.5 + i as f64],
+        trend_threshold: vec![10.2, 10.2],
+        drift_model_changed: vec![false, true],
     }
 }
 

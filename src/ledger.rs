@@ -27,7 +27,7 @@ pub mod schema;
 pub mod sqlite;
 pub mod store;
 
-pub use combine::{Combined, Trend, TrendTest, combine, trend, trend_threshold};
+pub use combine::{Combined, History, Trend, TrendTest, UnitNow, combine, trend, trend_threshold};
 pub use schema::{LedgerError, SCHEMA_VERSION};
 pub use store::{Ledger, is_postgres_url};
 
@@ -431,14 +431,15 @@ impl FlightTracker {
 
 /// The unit's combined surfaces from the ledger, per channel, on the estimator's
 /// grid, the flight `exclude` left out (a flight replayed again must not be its own
-/// prior), loaded into the estimator as its prior. Returns the combinations (`None`
-/// for a channel without compatible flights).
+/// prior), loaded into the estimator as its prior. Returns the unit's history per
+/// channel (its [`History::combined`] `None` for a channel without compatible
+/// flights: no prior then), for [`History::with_flight`].
 pub fn load_prior(
     flights: &[FlightRecord],
     est: &mut Estimator,
     exclude: Option<&str>,
     half_life_h: f64,
-) -> [Option<Combined>; 2] {
+) -> [History; 2] {
     let grid = GridDef::from_params(est.params());
     let others: Vec<FlightRecord> = flights
         .iter()
@@ -446,9 +447,12 @@ pub fn load_prior(
         .cloned()
         .collect();
     std::array::from_fn(|k| {
-        let c = combine(&others, CHANNELS[k], &grid, half_life_h)?;
-        est.set_prior(k, &c.surface).ok()?;
-        Some(c)
+        let h = History::of(&others, CHANNELS[k], &grid, half_life_h);
+        if let Some(c) = h.combined() {
+            // On the estimator's own grid by construction: the length always fits.
+            let _ = est.set_prior(k, &c.surface);
+        }
+        h
     })
 }
 

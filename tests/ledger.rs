@@ -66,7 +66,10 @@ fn unit_estimator(prior: &[FlightRecord]) -> Estimator {
     let mut est = Estimator::new(&EstimatorParams::paper());
     if !prior.is_empty() {
         let loaded = ins_health::ledger::load_prior(prior, &mut est, None, 0.0);
-        assert!(loaded.iter().all(Option::is_some), "prior not loaded");
+        assert!(
+            loaded.iter().all(|h| h.combined().is_some()),
+            "prior not loaded"
+        );
     }
     est
 }
@@ -608,6 +611,19 @@ fn bin() -> std::process::Command {
     std::process::Command::new(env!("CARGO_BIN_EXE_ins-health"))
 }
 
+/// The last `/ins_health/state` of the bag at `path`.
+fn last_state(path: &Path) -> ins_health::msgs::InsHealth {
+    let reader = ins_health::bag::BagReader::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let m = reader
+        .messages()
+        .iter()
+        .rev()
+        .find(|m| &*m.topic == "/ins_health/state")
+        .unwrap_or_else(|| panic!("{}: no state", path.display()));
+    ins_health::msgs::InsHealth::from_cdr(&m.data).unwrap_or_else(|e| panic!("{e}"))
+}
+
 /// Runs `cmd`, which must succeed; its output.
 fn run_ok(cmd: &mut std::process::Command) -> std::process::Output {
     let out = cmd.output().unwrap_or_else(|e| panic!("{cmd:?}: {e}"));
@@ -660,6 +676,11 @@ fn replay_into_a_ledger_twice_stores_the_flight_once_and_a_corrupt_ledger_is_a_c
             assert_eq!(v["ledger"]["prior_flights"], 0, "{v}");
             assert_eq!(v["ledger"]["combined"]["east"]["flights"], 1, "{v}");
         }
+        // The states carry the unit: no other flight, so this flight alone, no trend.
+        let last = last_state(&dir.join("out1.mcap"));
+        assert_eq!(last.unit_flights, vec![0, 0], "{last:?}");
+        assert_eq!(last.trend_statistic, vec![0.0, 0.0]);
+        assert_eq!(last.drift_model_changed, vec![false, false]);
         let out = run_ok(
             bin()
                 .args(["ledger", "show", "ins", "--json", "--ledger"])
@@ -673,8 +694,20 @@ fn replay_into_a_ledger_twice_stores_the_flight_once_and_a_corrupt_ledger_is_a_c
             Some(1),
             "stored once: {v}"
         );
-        for ch in CHANNELS {
+        for (k, ch) in CHANNELS.iter().enumerate() {
             let c = &v["combined"][ch];
+            // The last refresh of the unit in the states is the ledger's combination
+            // of this flight, short of its last diagnostics period (1 s of 180).
+            let tau = c["tau_w"].as_f64().unwrap_or(f64::NAN);
+            assert!(
+                (last.unit_tau_w[k] / tau - 1.0).abs() < 0.05
+                    && last.unit_tau_w_lo[k] <= tau
+                    && tau <= last.unit_tau_w_hi[k],
+                "{ch}: state {} [{}, {}], ledger {tau}",
+                last.unit_tau_w[k],
+                last.unit_tau_w_lo[k],
+                last.unit_tau_w_hi[k]
+            );
             for key in [
                 "tau_w",
                 "tau_w_lo",

@@ -60,3 +60,31 @@ float64[] edge_statistic
 float64 edge_threshold
 # The drift is smaller than the box's smallest sigma_w: information, level OK.
 bool[] drift_below_box
+
+# The unit (parameter ledger_path; empty arrays without a ledger), one entry per channel
+# as in channels: its gyro-drift model from its other flights in the ledger and this
+# flight so far, combined as `ins-health ledger show` combines them (M6 on the sum of
+# the flights' log-likelihood surfaces, the half-life ledger_half_life), refreshed once
+# a diagnostics_period. SI.
+# Flights combined besides this one, and the aid hours of all of them with this one (h).
+uint32[] unit_flights
+float64[] unit_hours
+# Correlation time (s), standard deviation (rad/s) and q = 2 sigma^2 / tau (rad^2/s^3),
+# each with its 95 % interval.
+float64[] unit_tau_w
+float64[] unit_tau_w_lo
+float64[] unit_tau_w_hi
+float64[] unit_sigma_w
+float64[] unit_sigma_w_lo
+float64[] unit_sigma_w_hi
+float64[] unit_q_w
+float64[] unit_q_w_lo
+float64[] unit_q_w_hi
+# Trend test of this flight against the unit's other flights: the likelihood ratio
+# 2 [max L_flight + max L_others - max (L_flight + L_others)], chi-square(2) while the
+# drift model stays the same, and its threshold at false_alarms_per_hour for this
+# flight's aid hours so far; drift_model_changed when above (information: the level is
+# the in-flight tests'). The ledger's verdict is the test of the whole flight.
+float64[] trend_statistic
+float64[] trend_threshold
+bool[] drift_model_changed

@@ -23,7 +23,7 @@ pub(crate) use decode::{decode_velocity, frame_contradicts, header_frame_id};
 pub(crate) use diagnostics::{ChannelStatus, DIAGNOSTIC_PREFIX, OptionalInput, diagnostics_msg};
 pub use encode::encode_velocity;
 pub(crate) use encode::{fix_msg, header, imu_msg, strapdown_truth_msg, truth_msg};
-pub(crate) use health::health_msg;
+pub(crate) use health::{health_msg, unit_fields};
 
 /// The 95 % interval half-width in standard deviations.
 const Z95: f64 = 1.959_963_984_540_054;

@@ -185,6 +185,13 @@ pub fn encode_cdr<T: Serialize>(value: &T) -> Result<Vec<u8>, CdrError> {
 /// # Errors
 /// [`CdrError::TooShort`], [`CdrError::UnsupportedEncapsulation`] or [`CdrError::Decode`].
 pub fn decode_cdr<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, CdrError> {
+    decode_cdr_counted(bytes).map(|(value, _)| value)
+}
+
+/// [`decode_cdr`], with the bytes of the body (after the 4-byte header) it read.
+pub(crate) fn decode_cdr_counted<T: DeserializeOwned>(
+    bytes: &[u8],
+) -> Result<(T, usize), CdrError> {
     let (head, body) = bytes
         .split_at_checked(4)
         .ok_or(CdrError::TooShort { len: bytes.len() })?;
@@ -194,13 +201,11 @@ pub fn decode_cdr<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, CdrError> {
         0x0000 => cdr_encoding::from_bytes::<T, byteorder::BigEndian>(body),
         _ => return Err(CdrError::UnsupportedEncapsulation { id }),
     };
-    decoded
-        .map(|(value, _consumed)| value)
-        .map_err(|source| CdrError::Decode {
-            type_name: ::std::any::type_name::<T>(),
-            len: body.len(),
-            source,
-        })
+    decoded.map_err(|source| CdrError::Decode {
+        type_name: ::std::any::type_name::<T>(),
+        len: body.len(),
+        source,
+    })
 }
 
 /// The header stamp of a serialized message that starts with a `std_msgs/Header` (every

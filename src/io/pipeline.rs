@@ -16,6 +16,13 @@
 //! since the previous one (the time given to [`Pipeline::on_message`] or
 //! [`Pipeline::on_time`]) and whenever a channel's level changes.
 //!
+//! # The unit
+//! With a unit ledger ([`Pipeline::load_prior`]), every state carries the unit's drift
+//! model, its other flights and this one combined as `ledger show` combines them, and
+//! the trend test of this flight against them (`InsHealth.unit_*`, `trend_*`), both
+//! refreshed once a `diagnostics_period` of message time (M6 over the grid costs more
+//! than a step).
+//!
 //! # Optional inputs
 //! With the coupled model, the IMU (`imu_topic`) and the INS position
 //! (`position_topic`) are watched: one that no update has used for more than
@@ -32,7 +39,7 @@ use crate::estimation::units::{ns_to_s, s_to_ns};
 use crate::io::convert::{self, ChannelStatus};
 use crate::io::msgs::{DiagnosticArray, InsHealth};
 use crate::io::topics::resolve_in_root;
-use crate::ledger::{self, Combined, FlightRecord, FlightTracker};
+use crate::ledger::{self, Combined, FlightRecord, FlightTracker, History, UnitNow};
 use crate::params::{ErrorModel, ParamError, Params, VelocityMsgType};
 
 /// An optional input (IMU, position) that no update has used for longer than this
@@ -105,6 +112,17 @@ pub struct Pipeline {
     /// Message time of the first message or tick, ns: an optional input never used is
     /// unused since then.
     start_ns: Option<i64>,
+    /// The unit, when a ledger gave its other flights.
+    unit: Option<Box<UnitLive>>,
+}
+
+/// The unit's other flights per channel and its values with this flight so far.
+#[derive(Debug, Clone)]
+struct UnitLive {
+    history: [History; 2],
+    now: [Option<UnitNow>; 2],
+    /// Message time of the next refresh, ns.
+    next_ns: Option<i64>,
 }
 
 impl Pipeline {
@@ -146,6 +164,7 @@ impl Pipeline {
             flight: FlightTracker::new(),
             watch: Default::default(),
             start_ns: None,
+            unit: None,
         })
     }
 
@@ -199,14 +218,43 @@ impl Pipeline {
 
     /// Loads the unit's prior from its ledger flights (see [`ledger::load_prior`]):
     /// the combination of `flights` on this estimator's grid, the flight `exclude`
-    /// left out, `half_life_h` flight hours of half-life (0: all count).
+    /// left out, `half_life_h` flight hours of half-life (0: all count). From then on
+    /// the states carry the unit's values (an empty `flights`: this flight alone).
     pub fn load_prior(
         &mut self,
         flights: &[FlightRecord],
         exclude: Option<&str>,
         half_life_h: f64,
     ) -> [Option<Combined>; 2] {
-        ledger::load_prior(flights, &mut self.estimator, exclude, half_life_h)
+        let history = ledger::load_prior(flights, &mut self.estimator, exclude, half_life_h);
+        let combined = [0, 1].map(|k| history[k].combined().cloned());
+        self.unit = Some(Box::new(UnitLive {
+            history,
+            now: [None; 2],
+            next_ns: None,
+        }));
+        combined
+    }
+
+    /// The unit's values with this flight so far, per channel (`None` without a
+    /// ledger or before the first aid update).
+    pub fn unit_now(&self) -> [Option<UnitNow>; 2] {
+        self.unit.as_ref().map_or([None; 2], |u| u.now)
+    }
+
+    /// Recomputes the unit's values when a refresh is due at `time_ns`.
+    fn refresh_unit(&mut self, time_ns: i64) {
+        let Some(unit) = self.unit.as_deref_mut() else {
+            return;
+        };
+        if unit.next_ns.is_some_and(|t| time_ns < t) {
+            return;
+        }
+        unit.next_ns = Some(time_ns.saturating_add(self.diag_period_ns));
+        let hours = self.flight.aid_hours();
+        for (k, h) in unit.history.iter().enumerate() {
+            unit.now[k] = h.with_flight(&self.estimator.surface(k), hours, self.thresholds.budget);
+        }
     }
 
     /// This flight as the unit ledger stores it (`flight_id` `None`: the first
@@ -361,8 +409,12 @@ impl Pipeline {
                             }
                         }
                     }
+                    self.refresh_unit(time_ns);
                     let mut h = convert::health_msg(&u, &self.thresholds, &self.reasons);
                     h.header.frame_id.clone_from(&self.params.io.frame_id);
+                    if let Some(unit) = &self.unit {
+                        convert::unit_fields(&mut h, &unit.now);
+                    }
                     out.push(Output::State(Box::new(h)));
                     if let Some(k) = &mut self.kept {
                         k.push(*u);
@@ -411,11 +463,13 @@ impl Pipeline {
     pub(crate) fn diagnostics(&self, time_ns: i64) -> DiagnosticArray {
         let output =
             |k: usize| -> Option<&ChannelOutput> { self.last.as_deref().map(|u| &u.channels[k]) };
+        let unit = self.unit.as_deref();
         let channels = [0, 1].map(|k| ChannelStatus {
             level: self.levels[k],
             reason: &self.reasons[k],
             output: output(k),
             thresholds: &self.thresholds,
+            unit: unit.and_then(|u| u.now[k].as_ref()),
         });
         let optional = [0, 1].map(|k| convert::OptionalInput {
             configured: [&self.imu_topic, &self.position_topic][k].is_some(),

@@ -196,3 +196,123 @@ pub fn trend(flights: &[FlightRecord], channel: &str, false_alarms_per_hour: f64
     }
     out
 }
+
+/// A unit's other flights on one channel, kept so that the flight in progress can be
+/// combined with them at any moment (the node's and replay's live unit values): the
+/// half-life-weighted combination it starts from, and the plain sum the trend test
+/// compares the flight against. Built once when the ledger is read; each
+/// [`History::with_flight`] is then two additions over the cells and M6. A unit with
+/// no other flight has an empty history: the unit is then this flight alone.
+#[derive(Debug, Clone, PartialEq)]
+pub struct History {
+    /// The other flights combined with the half-life (weighed as if no flight followed
+    /// them: [`History::with_flight`] ages them by the flight in progress); `None`
+    /// when none is on the grid.
+    combined: Option<Combined>,
+    grid: GridDef,
+    /// The other flights' surfaces, each normalised to maximum 0, summed unweighted
+    /// (zeros without any).
+    plain: Vec<f64>,
+    half_life_h: f64,
+}
+
+/// The unit now: its other flights and the flight in progress, on one channel.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct UnitNow {
+    /// M6 on the combination of the other flights and this one (what `ledger show`
+    /// gives once this flight is written).
+    pub identification: Identification,
+    /// The other flights in it.
+    pub flights: usize,
+    /// Aid hours in it, this flight's included, h.
+    pub hours: f64,
+    /// The trend test of this flight against the other flights:
+    /// `2 [max L_flight + max L_others - max (L_flight + L_others)]` (0 without any).
+    pub trend_statistic: f64,
+    /// Its threshold at this flight's aid hours so far ([`trend_threshold`]).
+    pub trend_threshold: f64,
+}
+
+impl UnitNow {
+    /// The flight's drift model differs from the unit's other flights.
+    pub fn drift_model_changed(&self) -> bool {
+        self.trend_statistic > self.trend_threshold
+    }
+}
+
+impl History {
+    /// `channel` of `flights` (the unit's flights other than the one in progress) on
+    /// `grid`, with a half-life of `half_life_h` flight hours (0: every flight counts
+    /// fully).
+    pub fn of(flights: &[FlightRecord], channel: &str, grid: &GridDef, half_life_h: f64) -> Self {
+        let combined = combine(flights, channel, grid, half_life_h);
+        let plain = match &combined {
+            Some(c) if half_life_h <= 0.0 => Some(c.surface.clone()),
+            Some(_) => combine(flights, channel, grid, 0.0).map(|c| c.surface),
+            None => None,
+        }
+        .unwrap_or_else(|| vec![0.0; grid.cells()]);
+        History {
+            combined,
+            grid: *grid,
+            plain,
+            half_life_h,
+        }
+    }
+
+    /// The other flights' combination (`None`: no flight on the grid).
+    pub fn combined(&self) -> Option<&Combined> {
+        self.combined.as_ref()
+    }
+
+    /// The unit with the flight in progress: its surface `own` on the history's grid
+    /// after `own_hours` aid hours, the trend test at `false_alarms_per_hour`. The
+    /// other flights age by `own_hours` of the half-life, as [`combine`] weighs them
+    /// once this flight is in the ledger, so the values equal `ledger show`'s then (up
+    /// to rounding). `None` when `own` is not on the grid or has no finite cell.
+    pub fn with_flight(
+        &self,
+        own: &[f64],
+        own_hours: f64,
+        false_alarms_per_hour: f64,
+    ) -> Option<UnitNow> {
+        let grid = &self.grid;
+        if own.len() != grid.cells() || !own.iter().any(|v| v.is_finite()) {
+            return None;
+        }
+        let own_hours = own_hours.max(0.0);
+        let mut mine = vec![0.0; grid.cells()];
+        add_normalised(&mut mine, own, 1.0);
+        let mut sum = match &self.combined {
+            Some(c) => {
+                let age = if self.half_life_h > 0.0 {
+                    0.5_f64.powf(own_hours / self.half_life_h)
+                } else {
+                    1.0
+                };
+                c.surface
+                    .iter()
+                    .zip(&mine)
+                    .map(|(h, m)| age * h + m)
+                    .collect()
+            }
+            None => mine.clone(),
+        };
+        normalise(&mut sum);
+        let identification = grid.identify(&sum)?;
+        let trend_statistic = if self.combined.is_some() {
+            let both: Vec<f64> = mine.iter().zip(&self.plain).map(|(a, b)| a + b).collect();
+            2.0 * (grid.peak_value(&mine) + grid.peak_value(&self.plain) - grid.peak_value(&both))
+                .max(0.0)
+        } else {
+            0.0
+        };
+        Some(UnitNow {
+            identification,
+            flights: self.combined.as_ref().map_or(0, |c| c.flights),
+            hours: self.combined.as_ref().map_or(0.0, |c| c.hours) + own_hours,
+            trend_statistic,
+            trend_threshold: trend_threshold(false_alarms_per_hour, own_hours),
+        })
+    }
+}

@@ -287,6 +287,67 @@ fn the_trend_test_flags_the_flight_that_changed() {
     assert!((trend_threshold(1e-3, 6.0) - 10.23).abs() < 0.01);
 }
 
+/// The live unit (the other flights' history with the flight in progress) is what the
+/// ledger gives once the flight is written: the combination of all of them, aged by
+/// the half-life, and the trend test of the last flight; with no other flight, the
+/// flight alone and no trend.
+#[test]
+fn the_live_unit_equals_the_ledger_with_the_flight_written() {
+    let g = grid();
+    let k = 60.0;
+    let mut flights: Vec<FlightRecord> = (0..4)
+        .map(|i| flight(&format!("f{i}"), i, surface(&g, 3600.0, 4.8e-6, k)))
+        .collect();
+    let now = flight("f4", 4, surface(&g, 1800.0, 9.6e-6, k));
+    for half_life in [0.0, 10.0] {
+        let h = History::of(&flights, "east", &g, half_life);
+        let live = h
+            .with_flight(&now.channels[0].surface, now.aid_hours, 1e-3)
+            .unwrap_or_else(|| panic!("no unit"));
+        let mut all = flights.clone();
+        all.push(now.clone());
+        let c = combine(&all, "east", &g, half_life).unwrap_or_else(|| panic!("combine"));
+        let t = trend(&all, "east", 1e-3);
+        let last = t.tests.last().unwrap_or_else(|| panic!("no test"));
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * a.abs().max(b.abs()).max(1e-300);
+        let (a, b) = (live.identification, c.identification);
+        for (x, y, name) in [
+            (a.tau, b.tau, "tau"),
+            (a.tau_lo, b.tau_lo, "tau_lo"),
+            (a.sigma_hi, b.sigma_hi, "sigma_hi"),
+            (a.q, b.q, "q"),
+            (live.trend_statistic, last.statistic, "trend"),
+            (live.trend_threshold, last.threshold, "threshold"),
+            (live.hours, c.hours, "hours"),
+        ] {
+            assert!(
+                close(x, y),
+                "half-life {half_life}: {name} {x} live, {y} ledger"
+            );
+        }
+        assert_eq!(live.flights, 4);
+        assert!(live.drift_model_changed(), "{live:?}");
+    }
+    // No other flight: the flight alone.
+    let none = History::of(&[], "east", &g, 0.0);
+    assert!(none.combined().is_none());
+    let alone = none
+        .with_flight(&now.channels[0].surface, 6.0, 1e-3)
+        .unwrap_or_else(|| panic!("no unit"));
+    assert_eq!(
+        alone.identification,
+        g.identify(&now.channels[0].surface)
+            .unwrap_or_else(|| panic!("identify"))
+    );
+    assert_eq!((alone.flights, alone.trend_statistic), (0, 0.0));
+    assert!(!alone.drift_model_changed());
+    // Not on the grid, or no evidence: nothing.
+    assert_eq!(none.with_flight(&[0.0; 3], 1.0, 1e-3), None);
+    flights.truncate(1);
+    let h = History::of(&flights, "east", &g, 0.0);
+    assert_eq!(h.with_flight(&vec![f64::NAN; g.cells()], 1.0, 1e-3), None);
+}
+
 /// `load_prior` puts the unit into the estimator's mixture as well as its
 /// identification, for both error models (the coupled model's one bank takes it too).
 #[test]
@@ -304,7 +365,7 @@ fn a_loaded_prior_starts_the_mixture() {
         assert_eq!(est.mixture_prior_weight(0), 0.0);
         let loaded = load_prior(&flights, &mut est, None, 0.0);
         assert!(
-            loaded.iter().all(Option::is_some),
+            loaded.iter().all(|h| h.combined().is_some()),
             "{:?}",
             params.error_model
         );

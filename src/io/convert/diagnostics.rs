@@ -6,6 +6,7 @@ use crate::estimation::estimator::{ChannelOutput, CoupledOutput, InputCounters, 
 use crate::estimation::health::Level;
 use crate::estimation::units::DEG_PER_HOUR;
 use crate::io::msgs::{DiagnosticArray, DiagnosticStatus, Header, KeyValue, Time};
+use crate::ledger::UnitNow;
 
 /// Name prefix of every diagnostic status by default: the node's name. As
 /// diagnostic_updater does, a node renamed with `__node` names its statuses after its
@@ -31,6 +32,8 @@ pub(crate) struct ChannelStatus<'a> {
     pub output: Option<&'a ChannelOutput>,
     /// The thresholds in force.
     pub thresholds: &'a Thresholds,
+    /// The unit with this flight (a unit ledger is on).
+    pub unit: Option<&'a UnitNow>,
 }
 
 /// A diagnostics key from words: lower case, spaces and dashes to underscores.
@@ -96,19 +99,25 @@ fn channel_status(
             kv("alarms_param_at_edge", o.alarms.edge),
             kv("false_alarms_per_hour", format!("{}", s.thresholds.budget)),
         ]);
-        // The unit's combined identification (this flight plus the ledger's prior),
-        // plain numbers: present only with a unit ledger.
-        if let Some(u) = &o.unit {
-            values.extend([
-                kv("unit_tau_w_s", format!("{:.1}", u.tau)),
-                kv("unit_tau_w_lo_s", format!("{:.1}", u.tau_lo)),
-                kv("unit_tau_w_hi_s", format!("{:.1}", u.tau_hi)),
-                kv("unit_sigma_w_deg_h", format!("{:.5}", dh(u.sigma))),
-                kv("unit_sigma_w_lo_deg_h", format!("{:.5}", dh(u.sigma_lo))),
-                kv("unit_sigma_w_hi_deg_h", format!("{:.5}", dh(u.sigma_hi))),
-                kv("unit_q_w_rad2_s3", format!("{:e}", u.q)),
-            ]);
-        }
+    }
+    // The unit's combined identification (its other flights in the ledger and this
+    // one) and the trend test: present only with a unit ledger.
+    if let Some(u) = s.unit {
+        let (id, dh) = (&u.identification, |x: f64| x / DEG_PER_HOUR);
+        values.extend([
+            kv("unit_flights", u.flights),
+            kv("unit_hours", format!("{:.3}", u.hours)),
+            kv("unit_tau_w_s", format!("{:.1}", id.tau)),
+            kv("unit_tau_w_lo_s", format!("{:.1}", id.tau_lo)),
+            kv("unit_tau_w_hi_s", format!("{:.1}", id.tau_hi)),
+            kv("unit_sigma_w_deg_h", format!("{:.5}", dh(id.sigma))),
+            kv("unit_sigma_w_lo_deg_h", format!("{:.5}", dh(id.sigma_lo))),
+            kv("unit_sigma_w_hi_deg_h", format!("{:.5}", dh(id.sigma_hi))),
+            kv("unit_q_w_rad2_s3", format!("{:e}", id.q)),
+            kv("trend_statistic", format!("{:.3}", u.trend_statistic)),
+            kv("trend_threshold", format!("{:.3}", u.trend_threshold)),
+            kv("drift_model_changed", u.drift_model_changed()),
+        ]);
     }
     DiagnosticStatus {
         level: s.level.as_u8(),

@@ -5,6 +5,7 @@ use super::Z95;
 use crate::estimation::coupled::model::published;
 use crate::estimation::estimator::{ChannelOutput, CoupledOutput, Thresholds, Update};
 use crate::io::msgs::{self, ChannelHealth, Header, Time};
+use crate::ledger::UnitNow;
 
 /// `frame_id` of the `InsHealth` header by default (parameter `frame_id`): the
 /// navigation frame the channels are in.
@@ -118,4 +119,35 @@ fn coupled_fields(c: Option<&CoupledOutput>) -> msgs::InsHealth {
         coupled_sigma: published(&c.sigma).to_vec(),
         ..msgs::InsHealth::default()
     }
+}
+
+/// The unit's fields of an `InsHealth` (a unit ledger is on): one entry per channel,
+/// zeros for a channel without a value yet.
+pub(crate) fn unit_fields(h: &mut msgs::InsHealth, unit: &[Option<UnitNow>; 2]) {
+    let each = |f: &dyn Fn(&UnitNow) -> f64| -> Vec<f64> {
+        unit.iter().map(|u| u.as_ref().map_or(0.0, f)).collect()
+    };
+    h.unit_flights = unit
+        .iter()
+        .map(|u| {
+            u.as_ref()
+                .map_or(0, |u| u32::try_from(u.flights).unwrap_or(u32::MAX))
+        })
+        .collect();
+    h.unit_hours = each(&|u| u.hours);
+    h.unit_tau_w = each(&|u| u.identification.tau);
+    h.unit_tau_w_lo = each(&|u| u.identification.tau_lo);
+    h.unit_tau_w_hi = each(&|u| u.identification.tau_hi);
+    h.unit_sigma_w = each(&|u| u.identification.sigma);
+    h.unit_sigma_w_lo = each(&|u| u.identification.sigma_lo);
+    h.unit_sigma_w_hi = each(&|u| u.identification.sigma_hi);
+    h.unit_q_w = each(&|u| u.identification.q);
+    h.unit_q_w_lo = each(&|u| u.identification.q_lo);
+    h.unit_q_w_hi = each(&|u| u.identification.q_hi);
+    h.trend_statistic = each(&|u| u.trend_statistic);
+    h.trend_threshold = each(&|u| u.trend_threshold);
+    h.drift_model_changed = unit
+        .iter()
+        .map(|u| u.as_ref().is_some_and(UnitNow::drift_model_changed))
+        .collect();
 }

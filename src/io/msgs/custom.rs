@@ -5,7 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::std::Header;
-use super::{CdrError, RosMsg, decode_cdr, fixed_array};
+use super::{CdrError, RosMsg, decode_cdr, decode_cdr_counted, fixed_array};
 
 /// `ins_health_msgs/msg/InsHealth` definition (`msg/msg/InsHealth.msg`).
 pub(crate) const INS_HEALTH_MSG: &str = include_str!("../../../msg/msg/InsHealth.msg");
@@ -70,19 +70,77 @@ pub struct InsHealth {
     pub edge_threshold: f64,
     /// Drift below the box per channel (information).
     pub drift_below_box: Vec<bool>,
+    /// The unit's other flights combined, per channel (empty without a ledger).
+    pub unit_flights: Vec<u32>,
+    /// Aid hours of the unit's combination, this flight's included, h.
+    pub unit_hours: Vec<f64>,
+    /// The unit's tau_w, s.
+    pub unit_tau_w: Vec<f64>,
+    /// Its 95 % interval, s.
+    pub unit_tau_w_lo: Vec<f64>,
+    /// Its 95 % interval, s.
+    pub unit_tau_w_hi: Vec<f64>,
+    /// The unit's sigma_w, rad/s.
+    pub unit_sigma_w: Vec<f64>,
+    /// Its 95 % interval, rad/s.
+    pub unit_sigma_w_lo: Vec<f64>,
+    /// Its 95 % interval, rad/s.
+    pub unit_sigma_w_hi: Vec<f64>,
+    /// The unit's q_w, rad^2/s^3.
+    pub unit_q_w: Vec<f64>,
+    /// Its 95 % interval, rad^2/s^3.
+    pub unit_q_w_lo: Vec<f64>,
+    /// Its 95 % interval, rad^2/s^3.
+    pub unit_q_w_hi: Vec<f64>,
+    /// Trend statistic of this flight against the unit's other flights.
+    pub trend_statistic: Vec<f64>,
+    /// Its threshold.
+    pub trend_threshold: Vec<f64>,
+    /// Above it: the unit's drift model changed.
+    pub drift_model_changed: Vec<bool>,
 }
+
+/// Zero bytes appended to a message of an older `InsHealth` layout so that it decodes
+/// as the current one: every field appended since is a sequence, and a zero length
+/// (4 bytes, after at most 3 of alignment) reads as empty.
+const APPENDED_SEQUENCES_PAD: usize = 7 * 14;
 ros_msg!(InsHealth, "ins_health_msgs/msg/InsHealth", INS_HEALTH_MSG);
 
 impl InsHealth {
-    /// Decodes either layout this type has had: the current one, or the one of
-    /// ins-health 0.1 (up to `inputs`, before the coupled model's fields were
-    /// appended), whose new fields then take their defaults. Use it for bags of any age.
+    /// Decodes any layout this type has had: the current one, the one before the
+    /// unit's fields, or the one of ins-health 0.1 (up to `inputs`, before the coupled
+    /// model's fields were appended); fields a layout lacks take their defaults. Use it
+    /// for bags of any age.
     ///
     /// # Errors
     /// [`CdrError`] when the bytes are neither.
     pub fn from_cdr(bytes: &[u8]) -> Result<Self, CdrError> {
         decode_cdr::<Self>(bytes).or_else(|e| {
-            let v1: legacy::InsHealthV1 = decode_cdr(bytes).map_err(|_| e)?;
+            // The layout of ins-health 0.2-0.3 (before the unit's fields): it ends where
+            // they begin, so each reads as empty. A message cut inside them is not
+            // that layout and stays an error.
+            let mut padded = Vec::with_capacity(bytes.len() + APPENDED_SEQUENCES_PAD);
+            padded.extend_from_slice(bytes);
+            padded.resize(bytes.len() + APPENDED_SEQUENCES_PAD, 0);
+            // (0.1's bytes, shorter still, would read zeros as its later fields: an
+            // error model it names tells the two apart.)
+            if let Ok(m) = decode_cdr::<Self>(&padded)
+                && m.unit_flights.is_empty()
+                && m.drift_model_changed.is_empty()
+                && matches!(m.error_model.as_str(), "paper" | "coupled")
+            {
+                return Ok(m);
+            }
+            // 0.1's layout ends at inputs.gaps: a longer message (a current one cut
+            // short) is not it.
+            // (A writer may pad the end to 4 bytes.)
+            let counted: Result<(legacy::InsHealthV1, usize), _> = decode_cdr_counted(bytes);
+            let Ok((v1, read)) = counted else {
+                return Err(e);
+            };
+            if bytes.len().saturating_sub(read + 4) > 3 {
+                return Err(e);
+            }
             Ok(Self {
                 header: v1.header,
                 level: v1.level,

@@ -161,6 +161,28 @@ fn sample_health() -> InsHealth {
         edge_statistic: vec![0.5, 1.5],
         edge_threshold: 12.0,
         drift_below_box: vec![false, true],
+        ..InsHealth::default()
+    }
+}
+
+/// [`sample_health`] with the unit's fields (a unit ledger on).
+fn sample_health_with_unit() -> InsHealth {
+    InsHealth {
+        unit_flights: vec![7, 6],
+        unit_hours: vec![42.5, 36.5],
+        unit_tau_w: vec![3000.0, 4000.0],
+        unit_tau_w_lo: vec![2000.0, 2500.0],
+        unit_tau_w_hi: vec![5000.0, 6000.0],
+        unit_sigma_w: vec![4.8e-6, 5.0e-6],
+        unit_sigma_w_lo: vec![4.0e-6, 4.1e-6],
+        unit_sigma_w_hi: vec![5.5e-6, 6.0e-6],
+        unit_q_w: vec![1.5e-14, 1.25e-14],
+        unit_q_w_lo: vec![1e-14, 1e-14],
+        unit_q_w_hi: vec![2e-14, 2e-14],
+        trend_statistic: vec![1.5, 12.5],
+        trend_threshold: vec![10.2, 10.2],
+        drift_model_changed: vec![false, true],
+        ..sample_health()
     }
 }
 
@@ -238,7 +260,7 @@ fn every_type_matches_its_msg_and_round_trips() {
         header: h.clone(),
         status: vec![status],
     });
-    let health = sample_health();
+    let health = sample_health_with_unit();
     check(&health.channels[0]);
     check(&health.inputs.ins);
     check(&health.inputs);
@@ -664,4 +686,30 @@ fn older_layouts_still_decode() {
     assert!(decode_cdr::<InsHealth>(v1).is_err());
     assert_eq!(InsHealth::from_cdr(v1).expect("0.1 layout"), old);
     assert!(InsHealth::from_cdr(&v1[..v1.len() - 1]).is_err());
+
+    // The layout before the unit's fields: the current one without its 14 sequences
+    // (empty: 4 zero bytes each) and their alignment, i.e. up to drift_below_box's last
+    // element (true, a 1).
+    let bytes = encode_cdr(&now).expect("encode");
+    let end = bytes
+        .iter()
+        .rposition(|&b| b != 0)
+        .expect("a non-zero byte")
+        + 1;
+    assert!(bytes.len() - end >= 14 * 4);
+    let v2 = &bytes[..end];
+    assert!(decode_cdr::<InsHealth>(v2).is_err());
+    assert_eq!(InsHealth::from_cdr(v2).expect("0.3 layout"), now);
+    // A message cut inside the unit's fields is not that layout.
+    let with_unit = encode_cdr(&sample_health_with_unit()).expect("encode");
+    assert_eq!(
+        InsHealth::from_cdr(&with_unit).expect("current"),
+        sample_health_with_unit()
+    );
+    for cut in [end + 4, end + 12, with_unit.len() - 1] {
+        assert!(
+            InsHealth::from_cdr(&with_unit[..cut]).is_err(),
+            "cut at {cut}"
+        );
+    }
 }

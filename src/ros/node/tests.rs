@@ -177,7 +177,38 @@ fn the_node_writes_its_flight_and_a_corrupt_ledger_is_a_warning() {
             _ => None,
         });
         assert!(unit.is_some_and(|v| v.parse::<f64>().is_ok_and(|t| t > 0.0)));
+        // And in the states: the unit (the first flight and this one) and the trend.
+        let state = out
+            .iter()
+            .rev()
+            .find_map(|o| match o {
+                Output::State(h) => Some(h),
+                _ => None,
+            })
+            .unwrap();
+        assert_eq!(state.unit_flights, vec![1, 1]);
+        for k in 0..2 {
+            assert!(
+                state.unit_tau_w_lo[k] <= state.unit_tau_w[k]
+                    && state.unit_tau_w[k] <= state.unit_tau_w_hi[k]
+                    && state.unit_sigma_w_lo[k] < state.unit_sigma_w_hi[k]
+                    && state.unit_hours[k] > after[0].aid_hours,
+                "{state:?}"
+            );
+            assert!(state.trend_statistic[k] >= 0.0 && state.trend_threshold[k] > 0.0);
+            assert_eq!(
+                state.drift_model_changed[k],
+                state.trend_statistic[k] > state.trend_threshold[k]
+            );
+        }
     }
+    // Without a ledger the unit's fields are empty.
+    params.io.ledger_path = String::new();
+    let (_, out) = fly_live(&params, 30.0, 6);
+    assert!(out.iter().all(|o| match o {
+        Output::State(h) => h.unit_flights.is_empty() && h.trend_statistic.is_empty(),
+        _ => true,
+    }));
     // A corrupt file: WARN naming it, and the node still runs.
     let bad = dir.join("bad.sqlite");
     std::fs::write(&bad, [7u8; 4096]).unwrap();
