@@ -236,12 +236,6 @@ impl Pipeline {
         combined
     }
 
-    /// The unit's values with this flight so far, per channel (`None` without a
-    /// ledger or before the first aid update).
-    pub fn unit_now(&self) -> [Option<UnitNow>; 2] {
-        self.unit.as_ref().map_or([None; 2], |u| u.now)
-    }
-
     /// Recomputes the unit's values when a refresh is due at `time_ns`.
     fn refresh_unit(&mut self, time_ns: i64) {
         let Some(unit) = self.unit.as_deref_mut() else {

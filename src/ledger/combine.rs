@@ -135,6 +135,11 @@ pub fn trend_threshold(false_alarms_per_hour: f64, hours: f64) -> f64 {
     -2.0 * alpha.ln()
 }
 
+/// `2 [max L_own + max L_hist - max L_both]` (`both` = `own + hist`), at least 0.
+fn trend_statistic(grid: &GridDef, own: &[f64], hist: &[f64], both: &[f64]) -> f64 {
+    2.0 * (grid.peak_value(own) + grid.peak_value(hist) - grid.peak_value(both)).max(0.0)
+}
+
 /// The trend test of one flight against the flights before it.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct TrendTest {
@@ -177,8 +182,7 @@ pub fn trend(flights: &[FlightRecord], channel: &str, false_alarms_per_hour: f64
             for ((b, &x), &y) in both.iter_mut().zip(&own).zip(h) {
                 *b = x + y;
             }
-            let statistic = 2.0
-                * (grid.peak_value(&own) + grid.peak_value(h) - grid.peak_value(&both)).max(0.0);
+            let statistic = trend_statistic(&grid, &own, h, &both);
             let threshold = trend_threshold(false_alarms_per_hour, f.aid_hours);
             if statistic > threshold && out.changed_at.is_none() {
                 out.changed_at = Some(f.flight_id.clone());
@@ -302,8 +306,7 @@ impl History {
         let identification = grid.identify(&sum)?;
         let trend_statistic = if self.combined.is_some() {
             let both: Vec<f64> = mine.iter().zip(&self.plain).map(|(a, b)| a + b).collect();
-            2.0 * (grid.peak_value(&mine) + grid.peak_value(&self.plain) - grid.peak_value(&both))
-                .max(0.0)
+            trend_statistic(grid, &mine, &self.plain, &both)
         } else {
             0.0
         };
