@@ -21,14 +21,14 @@ meta = json.loads(
         text=True,
     ).stdout
 )
-ours = next(p for p in meta["packages"] if p["name"] == "ins-health")
+ours = next(p for p in meta["packages"] if p["name"] == "ins_health")
 declared = ours.get("rust_version")
 if not declared:
     sys.exit("Cargo.toml has no rust-version")
 deps = [
     (version(p["rust_version"]), p["name"], p["version"])
     for p in meta["packages"]
-    if p["name"] != "ins-health" and p.get("rust_version")
+    if p["name"] != "ins_health" and p.get("rust_version")
 ]
 floor = max(deps)
 print(f"declared rust-version {declared}; highest dependency floor {floor[1]} {floor[2]} needs {'.'.join(map(str, floor[0][:2]))}")

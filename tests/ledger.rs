@@ -888,14 +888,16 @@ fn ledger_plot_draws_a_units_history() {
             "{ch}: the page's verdict is the trend test's"
         );
     }
-    // Failures are clear and exit 1: a unit the ledger lacks, an output that is a file.
-    for (unit, output, says) in [
+    // Failures are clear: a unit the ledger lacks exits 1, an output directory that
+    // cannot be created (it is a file) 3.
+    for (unit, output, says, code) in [
         (
             "unit-none",
             out_dir.clone(),
             "no flights of hardware_id \"unit-none\"",
+            1,
         ),
-        ("unit-900", path.clone(), "creating"),
+        ("unit-900", path.clone(), "creating", 3),
     ] {
         let out = bin()
             .args(["ledger", "plot", unit, "--ledger"])
@@ -905,7 +907,7 @@ fn ledger_plot_draws_a_units_history() {
             .output()
             .unwrap_or_else(|e| panic!("{e}"));
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(1), "{stderr}");
+        assert_eq!(out.status.code(), Some(code), "{stderr}");
         assert!(stderr.contains(says), "{stderr}");
     }
     // `ledger copy` through every other backend and back: the flights read back equal,

@@ -645,7 +645,21 @@ fn dds_soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
         last.inputs.aid.accepted,
         expected.last().map_or(0, |h| h.inputs.aid.accepted),
     );
-    assert_eq!(live, expected.len(), "states lost");
+    // The states are reliable: every state the node published is in the bag, and the
+    // node publishes one per aid sample it accepts (as the replay does).
+    assert_eq!(
+        live, last.inputs.aid.accepted as usize,
+        "states lost between the node and the recorder"
+    );
+    // The sensor inputs are best effort (as a GNSS driver offers them): played at ~10x
+    // real time on a loaded 2-core machine, UDP may drop a sample. Goal: none lost;
+    // asserted: at most 1 in 10 000 of the aid (CI lost 1 of 36 001 once).
+    let aid_lost = expected.len().saturating_sub(live);
+    assert!(
+        aid_lost * 10_000 <= expected.len(),
+        "{aid_lost} of {} aid samples (and so states) lost in transport",
+        expected.len()
+    );
     assert!(
         rss_end <= early + 4096,
         "RSS grew from {early} kB to {rss_end} kB"

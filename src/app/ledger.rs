@@ -65,10 +65,12 @@ pub enum LedgerCmdError {
 }
 
 impl LedgerCmdError {
-    /// Process exit code: 2 for usage and parameter errors, 1 for the rest.
+    /// Process exit code ([`crate::app::cli::exit`]): 2 for usage and parameter errors,
+    /// 3 when an output cannot be written, 1 for the rest.
     pub fn exit_code(&self) -> u8 {
         match self {
             LedgerCmdError::Replay(e) => e.exit_code(),
+            LedgerCmdError::Io { what, .. } if matches!(*what, "creating" | "writing") => 3,
             _ => 1,
         }
     }

@@ -57,11 +57,14 @@ pub enum ReplayError {
 }
 
 impl ReplayError {
-    /// Process exit code: 2 for parameter and usage errors, 1 for the rest.
+    /// Process exit code ([`crate::app::cli::exit`]): 2 for parameter and usage errors
+    /// (an output that exists already is one), 3 when the output cannot be written, 1
+    /// for the rest.
     pub fn exit_code(&self) -> u8 {
         match self {
             ReplayError::Params(_) | ReplayError::Usage(_) => 2,
             ReplayError::Write(BagError::Exists { .. }) => 2,
+            ReplayError::Write(_) => 3,
             _ => 1,
         }
     }

@@ -371,6 +371,12 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
     if opts.topics.is_empty() {
         return Err(LiveError::Usage("no topic to record".into()));
     }
+    // Before joining DDS: a recorder that cannot write is said so at once.
+    if opts.output.exists() {
+        return Err(LiveError::Bag(BagError::Exists {
+            path: opts.output.clone(),
+        }));
+    }
     let mut session = open_session("ins_health_record")?;
     let mut typed = Vec::new();
     let mut unknown = Vec::new();

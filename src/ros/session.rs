@@ -149,6 +149,9 @@ pub(crate) fn ros_name(absolute: &str) -> Result<Name, SessionError> {
 }
 
 /// Sensor inputs: keep the last 5 (a late sample is worth less than a fresh one).
+/// Not deeper: with 100 the node drained one topic's burst (10 s of a 10 Hz INS) before
+/// another's, the IMU fell more than `align::MAX_OPTIONAL_WAIT_NS` behind and a pair no
+/// longer waited for it (live and replay then differ in the last bits).
 pub(crate) fn sensor_qos() -> QosProfile {
     QosProfile::subscription_default().history(History::KeepLast { depth: 5 })
 }

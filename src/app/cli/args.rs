@@ -117,6 +117,10 @@ pub(super) struct ServeArgs {
     /// Start playing at once (else paused at the start until the viewer plays).
     #[arg(long)]
     pub(super) play: bool,
+    /// Log level (debug, info, warn, error, fatal; as `--ros-args --log-level`);
+    /// RUST_LOG, when set, wins.
+    #[arg(long, value_name = "LEVEL")]
+    pub(super) log_level: Option<String>,
 }
 
 #[derive(Debug, Args)]
@@ -147,6 +151,10 @@ pub(super) struct PlayArgs {
     /// Seconds between start and the first message (for discovery).
     #[arg(long, default_value_t = 2.0)]
     pub(super) delay: f64,
+    /// Log level (debug, info, warn, error, fatal; as `--ros-args --log-level`);
+    /// RUST_LOG, when set, wins.
+    #[arg(long, value_name = "LEVEL")]
+    pub(super) log_level: Option<String>,
 }
 
 #[derive(Debug, Args)]
@@ -170,6 +178,10 @@ pub(super) struct RecordArgs {
     /// Stop by itself after this many seconds.
     #[arg(long)]
     pub(super) duration: Option<f64>,
+    /// Log level (debug, info, warn, error, fatal; as `--ros-args --log-level`);
+    /// RUST_LOG, when set, wins.
+    #[arg(long, value_name = "LEVEL")]
+    pub(super) log_level: Option<String>,
 }
 
 #[derive(Debug, Args)]

@@ -3,6 +3,7 @@
 
 use std::process::ExitCode;
 
+use super::UsageError;
 use super::args::{EvaluateArgs, ScenarioName};
 use crate::app::evaluate::{self, Scenario};
 use crate::estimation::units::DEG_PER_HOUR;
@@ -10,10 +11,14 @@ use crate::params::Params;
 
 pub(super) fn evaluate_cmd(a: EvaluateArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
     if !(a.hours > 0.0 && a.hours.is_finite()) {
-        return Err(format!("--hours must be a positive number, got {}", a.hours).into());
+        return Err(UsageError(format!(
+            "--hours must be a positive number, got {}",
+            a.hours
+        ))
+        .into());
     }
     if a.runs == 0 {
-        return Err("--runs must be at least 1".into());
+        return Err(UsageError("--runs must be at least 1".into()).into());
     }
     let base = match &a.params_file {
         Some(f) => Some(Params::from_yaml_file(f, "ins_health")?.estimator),

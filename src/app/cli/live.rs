@@ -3,10 +3,14 @@
 
 use std::process::ExitCode;
 
+use super::UsageError;
 use super::args::{NodeArgs, PlayArgs, RecordArgs, ServeArgs};
 
 pub(super) fn serve_cmd(a: &ServeArgs) -> ExitCode {
-    live_logging();
+    if let Err(e) = live_logging(a.log_level.as_deref()) {
+        eprintln!("error: {e}");
+        return ExitCode::from(super::exit::USAGE);
+    }
     let opts = crate::app::serve::ServeOptions {
         address: a.address.clone(),
         port: a.port,
@@ -43,14 +47,20 @@ pub(super) fn serve_cmd(a: &ServeArgs) -> ExitCode {
     }
 }
 
-fn live_logging() {
-    let ros = crate::ros::args::RosArgs::default();
+/// `tracing` as the node sets it up: RUST_LOG, else `--log-level`, else info.
+fn live_logging(level: Option<&str>) -> Result<(), UsageError> {
+    let ros = match level {
+        Some(l) => crate::ros::args::RosArgs::parse(&["--log-level", l], "ins_health")
+            .map_err(|e| UsageError(format!("--log-level: {e}")))?,
+        None => crate::ros::args::RosArgs::default(),
+    };
     crate::ros::node::init_logging(&ros);
+    Ok(())
 }
 
 pub(super) fn play_cmd(a: PlayArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
     use crate::ros::live::{PlayOptions, play};
-    live_logging();
+    live_logging(a.log_level.as_deref())?;
     let opts = PlayOptions {
         rate: if a.fast { 0.0 } else { a.rate },
         max_rate: a.max_rate,
@@ -76,11 +86,11 @@ pub(super) fn play_cmd(a: PlayArgs) -> Result<ExitCode, Box<dyn std::error::Erro
 
 pub(super) fn record_cmd(a: RecordArgs) -> Result<ExitCode, Box<dyn std::error::Error>> {
     use crate::ros::live::{RecordOptions, record};
-    live_logging();
+    live_logging(a.log_level.as_deref())?;
     let mut types = Vec::new();
     for t in &a.types {
         let Some((topic, ty)) = t.split_once('=') else {
-            return Err(format!("--type {t}: expected TOPIC=pkg/msg/Type").into());
+            return Err(UsageError(format!("--type {t}: expected TOPIC=pkg/msg/Type")).into());
         };
         types.push((topic.to_string(), ty.to_string()));
     }
@@ -104,9 +114,10 @@ pub(super) fn node_cmd(a: NodeArgs) -> Result<ExitCode, Box<dyn std::error::Erro
     use crate::ros::node::{self, LivePipeline, NodeSetup};
     let (own, ros) = split_ros_args(a.args);
     if let Some(first) = own.first() {
-        return Err(
-            format!("unexpected argument '{first}' (ROS arguments go after --ros-args)").into(),
-        );
+        return Err(UsageError(format!(
+            "unexpected argument '{first}' (ROS arguments go after --ros-args)"
+        ))
+        .into());
     }
     let ros_args = RosArgs::parse(&ros, crate::ros::node::NODE_NAME)?;
     node::init_logging(&ros_args);
