@@ -123,14 +123,55 @@ fn dds<E: std::fmt::Display>(what: &str) -> impl FnOnce(E) -> NodeError + '_ {
     move |e| NodeError::Dds(format!("{what}: {e}"))
 }
 
+/// With `use_sim_time`, `/clock` silent for this long (wall time) is logged as a WARN:
+/// the node's time stands still, so no aid goes STALE and no periodic diagnostics
+/// come until it moves again.
+pub const CLOCK_SILENT: Duration = Duration::from_secs(3);
+
 /// The node's notion of time: the system clock, or the latest `/clock` value.
 #[derive(Debug, Clone, Copy)]
 struct NodeClock {
     sim: bool,
     sim_now_ns: i64,
+    /// Wall time of the last `/clock` message (or of the start, before the first).
+    heard: std::time::Instant,
+    /// A WARN about a silent `/clock` was logged and not yet answered.
+    silent: bool,
 }
 
 impl NodeClock {
+    fn new(sim: bool) -> NodeClock {
+        NodeClock {
+            sim,
+            sim_now_ns: 0,
+            heard: std::time::Instant::now(),
+            silent: false,
+        }
+    }
+
+    /// A `/clock` message: the node's time.
+    fn set(&mut self, ns: i64) {
+        if self.silent {
+            tracing::info!("/clock resumed at {:.3} s", ns as f64 * 1e-9);
+            self.silent = false;
+        }
+        self.sim_now_ns = ns;
+        self.heard = std::time::Instant::now();
+    }
+
+    /// At each tick: says once when `/clock` has been silent for [`CLOCK_SILENT`].
+    fn watch(&mut self) {
+        if self.sim && !self.silent && self.heard.elapsed() >= CLOCK_SILENT {
+            self.silent = true;
+            tracing::warn!(
+                "use_sim_time: no /clock for {} s (the node's time stands at {:.3} s): no \
+                 periodic diagnostics and no STALE until it moves",
+                CLOCK_SILENT.as_secs(),
+                self.sim_now_ns as f64 * 1e-9
+            );
+        }
+    }
+
     fn now_ns(&self) -> i64 {
         if self.sim {
             self.sim_now_ns
@@ -260,10 +301,7 @@ where
     });
 
     let mut pipeline = make_pipeline(&params);
-    let mut clock = NodeClock {
-        sim: params.io.use_sim_time,
-        sim_now_ns: 0,
-    };
+    let mut clock = NodeClock::new(params.io.use_sim_time);
     let mut streams: SelectAll<LocalBoxStream<'_, Wake>> = SelectAll::new();
     for (i, (_, s)) in inputs.iter().enumerate() {
         streams.push(s.cdr_stream().map(move |b| Wake::Input(i, b)).boxed_local());
@@ -304,7 +342,7 @@ where
             Wake::Stop(name) => break name,
             Wake::Clock(bytes) => {
                 match msgs::decode_cdr::<Clock>(&bytes) {
-                    Ok(c) => clock.sim_now_ns = c.clock.as_nanos(),
+                    Ok(c) => clock.set(c.clock.as_nanos()),
                     Err(e) => tracing::debug!("bad /clock message: {e}"),
                 }
                 continue;
@@ -318,7 +356,10 @@ where
                 }
                 pipeline.on_message(topic, clock.now_ns(), &bytes)
             }
-            Wake::Tick => pipeline.on_time(clock.now_ns()),
+            Wake::Tick => {
+                clock.watch();
+                pipeline.on_time(clock.now_ns())
+            }
         };
         if let Some(v) = &view {
             v.annotate(&mut out);

@@ -23,3 +23,7 @@ ip netns exec "$ns" ip link set lo up
 timeout 300 ip netns exec "$ns" .venv/bin/python tests/python/cyclone_interop.py \
     target/release/ins-health bags/paper_mismatch_1h config/paper_mismatch.yaml "$out" \
     "${INTEROP_SECONDS:-120}" "${INTEROP_SPEEDUP:-10}"
+# Sim time from a real /clock publisher: the node's /diagnostics stamped from Cyclone's
+# rosgraph_msgs/msg/Clock; /clock stopping is one WARN and the node runs on (~17 s).
+timeout 120 ip netns exec "$ns" .venv/bin/python tests/python/cyclone_clock.py \
+    target/release/ins-health config/paper_mismatch.yaml
