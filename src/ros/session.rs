@@ -47,10 +47,13 @@ fn dds<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> SessionError
 
 /// A participant, its ros2-client context and one node on it.
 pub(crate) struct Session {
+    /// The node every topic is created on. Declared first: dropped first, its writers
+    /// (`/rosout`, the parameter services) leave the participant while it still runs (the
+    /// other order logged RustDDS's "Cannot remove Writer ... Disconnected" ERROR at
+    /// every shutdown).
+    pub(crate) node: Node,
     /// The context (graph queries, the participant).
     pub(crate) context: Context,
-    /// The node every topic is created on.
-    pub(crate) node: Node,
 }
 
 impl Session {
