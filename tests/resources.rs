@@ -106,12 +106,32 @@ fn replay_memory_is_flat_from_1_h_to_24_h() {
         "24 h replay peak RSS {:.1} MB",
         mb(rss_24h)
     );
+    // Flat but for the bags' indexes: an MCAP summary (written at the end, read at the
+    // start) lists every chunk, so the writer keeps one index per output chunk and the
+    // reader one per input chunk. Measured 2.5-4.3 MB more for the 24 h replay's
+    // 2981 more chunks (0.8-1.4 KB each); asserted: at most 2 KB per chunk more,
+    // nothing that grows with the messages themselves (864 001 states, 6 M read).
+    let extra_chunks = (chunk_count(&long) + chunk_count(&dir.join("out_24h.mcap")))
+        .saturating_sub(chunk_count(&short) + chunk_count(&dir.join("out_1h.mcap")));
+    let allowed = rss_1h + 2048 * extra_chunks as u64;
+    println!(
+        "the 24 h bags have {extra_chunks} more chunks: allowed {:.1} MB",
+        mb(allowed)
+    );
     assert!(
-        rss_24h as f64 <= 1.2 * rss_1h as f64,
-        "memory grows with the flight: {:.1} MB (24 h) against {:.1} MB (1 h)",
+        rss_24h <= allowed,
+        "memory grows with the flight: {:.1} MB (24 h) against {:.1} MB (1 h) + 2 KB x {extra_chunks} chunk indexes",
         mb(rss_24h),
         mb(rss_1h)
     );
+}
+
+/// Chunks in an MCAP file's summary.
+fn chunk_count(path: &Path) -> usize {
+    let data = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    mcap::Summary::read(&data)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .map_or(0, |s| s.chunk_indexes.len())
 }
 
 /// 20 bags of 30 min: one after the other (each replay alone, its own reader and
