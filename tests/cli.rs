@@ -193,41 +193,24 @@ fn offline_exit_codes() {
         2,
         "no/such/file.yaml",
     );
+    let simulate = |out: &Path| {
+        run(
+            TOOL,
+            &[
+                "simulate",
+                "--scenario",
+                "paper",
+                "--hours",
+                "0.01",
+                "--output",
+                path(out),
+            ],
+        )
+    };
     // An output that cannot be written (its parent is a file): 3.
     let file = d.join("a_file");
     std::fs::write(&file, b"x").unwrap_or_else(|e| panic!("{e}"));
-    let out = file.join("bag");
-    fails(
-        &run(
-            TOOL,
-            &[
-                "simulate",
-                "--scenario",
-                "paper",
-                "--hours",
-                "0.01",
-                "--output",
-                path(&out),
-            ],
-        ),
-        3,
-        "a_file",
-    );
+    fails(&simulate(&file.join("bag")), 3, "a_file");
     // An output that exists: 2.
-    fails(
-        &run(
-            TOOL,
-            &[
-                "simulate",
-                "--scenario",
-                "paper",
-                "--hours",
-                "0.01",
-                "--output",
-                path(&d),
-            ],
-        ),
-        2,
-        "exists",
-    );
+    fails(&simulate(&d), 2, "exists");
 }

@@ -165,13 +165,16 @@ fn exit_code_of(e: &(dyn std::error::Error + 'static)) -> u8 {
 
 /// Runs the command: prints a failure as `error: ...` and returns its exit code.
 pub fn run(cli: Cli) -> ExitCode {
-    match dispatch(cli) {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(exit_code_of(e.as_ref()))
-        }
-    }
+    finish(dispatch(cli))
+}
+
+/// A subcommand's result as the process ends: its code, or the failure printed and
+/// its code.
+fn finish(r: Result<ExitCode, Box<dyn std::error::Error>>) -> ExitCode {
+    r.unwrap_or_else(|e| {
+        eprintln!("error: {e}");
+        ExitCode::from(exit_code_of(e.as_ref()))
+    })
 }
 
 /// `ins_health`, the node's own executable (`ros2 run ins_health ins_health`, the launch
@@ -189,13 +192,7 @@ pub fn node_main(args: impl IntoIterator<Item = std::ffi::OsString>) -> ExitCode
         node: NodeArgs,
     }
     let cli = NodeCli::parse_from(std::iter::once("ins_health".into()).chain(args));
-    match node_cmd(cli.node) {
-        Ok(code) => code,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(exit_code_of(e.as_ref()))
-        }
-    }
+    finish(node_cmd(cli.node))
 }
 
 /// `node`'s long help, shared by `ins-health node --help` and `ins_health --help`.

@@ -17,11 +17,8 @@ import time
 from dataclasses import dataclass, field
 
 DOMAIN = 48
-os.environ["CYCLONEDDS_URI"] = """<CycloneDDS><Domain id="any"><General>
-<Interfaces><NetworkInterface address="127.0.0.1"/></Interfaces>
-<AllowMulticast>false</AllowMulticast></General>
-<Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>20</MaxAutoParticipantIndex>
-<Peers><Peer address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>"""
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from harness import check, node_env, result  # noqa: E402  (before cyclonedds)
 
 from cyclonedds.domain import DomainParticipant  # noqa: E402
 from cyclonedds.idl import IdlStruct  # noqa: E402
@@ -70,15 +67,6 @@ class DiagnosticArray(IdlStruct, typename="diagnostic_msgs::msg::dds_::Diagnosti
     status: t.sequence[DiagnosticStatus] = field(default_factory=list)
 
 
-failures: list[str] = []
-
-
-def check(ok: bool, what: str) -> None:
-    print(("ok   " if ok else "FAIL ") + what, flush=True)
-    if not ok:
-        failures.append(what)
-
-
 # Sim time: from 1000 s, 10x faster than the wall clock (a bag played at rate 10).
 SIM_START_NS = 1_000_000_000_000
 SPEED = 10.0
@@ -87,8 +75,7 @@ PERIOD_S = 0.01
 
 def main() -> int:
     bin_, params = sys.argv[1], sys.argv[2]
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    env.pop("CYCLONEDDS_URI")
+    env = node_env(DOMAIN)
     node = subprocess.Popen(
         [bin_, "node", "--ros-args", "--params-file", params, "-p", "use_sim_time:=true"],
         env=env,
@@ -175,8 +162,7 @@ def main() -> int:
     check(rc == 0, f"SIGTERM: exit 0 (exit {rc})")
     others = [line for line in log if (" WARN " in line or " ERROR " in line) and "/clock" not in line]
     check(not others, f"no other WARN or ERROR ({others[:3]})")
-    print(f"{len(failures)} failure(s)")
-    return 1 if failures else 0
+    return result()
 
 
 if __name__ == "__main__":

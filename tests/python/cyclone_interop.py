@@ -23,7 +23,6 @@ Exit status 0 when every check passed.
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -39,11 +38,8 @@ DOMAIN = 47
 HARDWARE_ID = "cyclone-rig"
 VELOCITY_TOPICS = ("/ins/velocity", "/aid/velocity")
 
-os.environ["CYCLONEDDS_URI"] = """<CycloneDDS><Domain id="any"><General>
-<Interfaces><NetworkInterface address="127.0.0.1"/></Interfaces>
-<AllowMulticast>false</AllowMulticast></General>
-<Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>20</MaxAutoParticipantIndex>
-<Peers><Peer address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>"""
+sys.path.insert(0, str(Path(__file__).parent))
+from harness import check, failures, node_env  # noqa: E402  (before cyclonedds)
 
 from cyclonedds.domain import DomainParticipant  # noqa: E402
 from cyclonedds.pub import DataWriter  # noqa: E402
@@ -51,18 +47,8 @@ from cyclonedds.qos import Policy, Qos  # noqa: E402
 from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).parent))
 from rosmsg_idl import MsgTypes  # noqa: E402
 from param_services import check_parameters, check_rosout, rosout_reader  # noqa: E402
-
-failures: list[str] = []
-
-
-def check(ok: bool, what: str) -> None:
-    print(("ok   " if ok else "FAIL ") + what, flush=True)
-    if not ok:
-        failures.append(what)
-
 
 def mcap_files(bag: Path) -> list[Path]:
     return [bag] if bag.is_file() else sorted(bag.glob("*.mcap"))
@@ -146,8 +132,7 @@ def main() -> int:
     Twist = "geometry_msgs/TwistStamped"
     State = "ins_health_msgs/InsHealth"
     Diag = "diagnostic_msgs/DiagnosticArray"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    env.pop("CYCLONEDDS_URI")
+    env = node_env(DOMAIN)
     node = subprocess.Popen(
         [bin_, "node", "--ros-args", "--params-file", params, "-p", f"hardware_id:={HARDWARE_ID}"],
         env=env,

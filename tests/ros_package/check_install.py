@@ -28,14 +28,10 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "python"))
+from harness import check, result  # noqa: E402
+
 PKG = "ins_health"
-failures: list[str] = []
-
-
-def check(ok: bool, what: str) -> None:
-    print(("ok   " if ok else "FAIL ") + what, flush=True)
-    if not ok:
-        failures.append(what)
 
 
 def exec_depends(package_xml: Path) -> set[str]:
@@ -167,6 +163,8 @@ def main() -> int:
         installed = install / PKG / "share" / PKG / "launch" / x.name
         check(installed.is_file() and installed.read_bytes() == x.read_bytes(), f"{x.name} installed as it is")
         want = xml_launch(installed, install, deps)
+        required = {"params_file", "namespace", "node_name", "use_sim_time", "log_level"}
+        check(required <= {a[0] for a in want["args"]}, f"{x.name}: declares {sorted(required)}")
         py = x.with_name(x.name.replace(".launch.xml", ".launch.py"))
         check(py.is_file(), f"{x.name}: its Python twin {py.name}")
         if not py.is_file():
@@ -185,12 +183,7 @@ def main() -> int:
         check(same, f"{py.name}: nodes equal the XML's {want['nodes']}" + ("" if same else f"\n  py  {got['nodes']}"))
         for a in want["args"]:
             check(bool(a[2]), f"{x.name}: argument {a[0]} has a description")
-    required = {"params_file", "namespace", "node_name", "use_sim_time", "log_level"}
-    for x in xmls:
-        names = {a[0] for a in xml_launch(x, install, deps)["args"]}
-        check(required <= names, f"{x.name}: declares {sorted(required)}")
-    print(f"{len(failures)} failure(s)")
-    return 1 if failures else 0
+    return result()
 
 
 if __name__ == "__main__":

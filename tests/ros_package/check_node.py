@@ -9,7 +9,6 @@ Exit status 0 when every check passed.
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
@@ -17,32 +16,18 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 DOMAIN = 53
-os.environ["CYCLONEDDS_URI"] = """<CycloneDDS><Domain id="any"><General>
-<Interfaces><NetworkInterface address="127.0.0.1"/></Interfaces>
-<AllowMulticast>false</AllowMulticast></General>
-<Discovery><ParticipantIndex>auto</ParticipantIndex><MaxAutoParticipantIndex>20</MaxAutoParticipantIndex>
-<Peers><Peer address="127.0.0.1"/></Peers></Discovery></Domain></CycloneDDS>"""
-
-from cyclonedds.domain import DomainParticipant  # noqa: E402
 
 sys.path.insert(0, str(ROOT / "tests" / "python"))
+from harness import check, node_env, result  # noqa: E402  (before cyclonedds)
+
+from cyclonedds.domain import DomainParticipant  # noqa: E402
 from param_services import ParamClient, config_entries  # noqa: E402
-
-failures: list[str] = []
-
-
-def check(ok: bool, what: str) -> None:
-    print(("ok   " if ok else "FAIL ") + what, flush=True)
-    if not ok:
-        failures.append(what)
-
 
 def main() -> int:
     install = Path(sys.argv[1]).resolve()
     exe = install / "ins_health" / "lib" / "ins_health" / "ins_health"
     config = install / "ins_health" / "share" / "ins_health" / "config" / "ins_health.yaml"
-    env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    env.pop("CYCLONEDDS_URI")
+    env = node_env(DOMAIN)
     # The installed default file names no latitude: the coupled model refuses to guess.
     r = subprocess.run([exe, "--ros-args", "--params-file", config], env=env, capture_output=True, text=True, timeout=60)
     check(r.returncode == 2 and "latitude" in r.stderr,
@@ -73,8 +58,7 @@ def main() -> int:
     check(node.returncode == 0, f"SIGTERM: exit 0 (exit {node.returncode})")
     bad = [line for line in err.splitlines() if " WARN " in line or " ERROR " in line]
     check(not bad, f"no WARN or ERROR in the node's log ({bad[:3]})")
-    print(f"{len(failures)} failure(s)")
-    return 1 if failures else 0
+    return result()
 
 
 if __name__ == "__main__":
