@@ -20,7 +20,26 @@ pub use reader::{BagMessage, BagReader, NoteKind, ReadNote, TopicSummary};
 pub use stream::{BagStream, MessageRef};
 pub use writer::{BagWriter, Compression, Layout, Options, Summary, TopicId};
 
-/// ROS distribution written into bags (`ros_distro`, `ROS_DISTRO`).
-pub const DEFAULT_ROS_DISTRO: &str = "jazzy";
-/// `metadata.yaml` version written (rosbag2 Jazzy).
-pub const METADATA_VERSION: u32 = 9;
+/// ROS distribution written into bags (`ros_distro`, `ROS_DISTRO`): the one whose wire
+/// conventions the build speaks (`--features humble` or the default Jazzy).
+pub const DEFAULT_ROS_DISTRO: &str = if cfg!(feature = "humble") && !cfg!(feature = "jazzy") {
+    "humble"
+} else {
+    "jazzy"
+};
+/// `metadata.yaml` version written by default (rosbag2 Jazzy 9, Humble 5).
+pub const METADATA_VERSION: u32 = metadata_version(DEFAULT_ROS_DISTRO);
+
+/// The `metadata.yaml` version rosbag2 of `ros_distro` writes, and so the newest its
+/// reader takes: Humble 5 (`offered_qos_profiles` a YAML string with numeric policies;
+/// no `custom_data`, `type_description_hash` or `ros_distro`; Humble's reader fails on
+/// version 9's QoS list with "bad conversion"), Iron 8, Jazzy and later 9.
+#[must_use]
+pub const fn metadata_version(ros_distro: &str) -> u32 {
+    match ros_distro.as_bytes() {
+        b"foxy" => 4,
+        b"galactic" | b"humble" => 5,
+        b"iron" => 8,
+        _ => 9,
+    }
+}

@@ -17,7 +17,11 @@ discovery to 127.0.0.1), the node uses ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, 
 caller runs this inside a network namespace of its own with only `lo` up
 (tests/python/run_interop.sh does all of it).
 
-Usage: cyclone_interop.py INS_HEALTH_BIN BAG PARAMS_FILE OUT_DIR [SECONDS [SPEEDUP]]
+The node's endpoints are read from Cyclone's discovery data: under `--distro jazzy`
+(the default build) each announces its type hash in USER_DATA, under `--distro humble`
+none does (type_hashes.py).
+
+Usage: cyclone_interop.py INS_HEALTH_BIN BAG PARAMS_FILE OUT_DIR [SECONDS [SPEEDUP]] [--distro jazzy|humble]
 Exit status 0 when every check passed.
 """
 
@@ -49,6 +53,7 @@ from cyclonedds.topic import Topic  # noqa: E402
 
 from rosmsg_idl import MsgTypes  # noqa: E402
 from param_services import check_parameters, check_rosout, rosout_reader  # noqa: E402
+from type_hashes import check_type_hashes  # noqa: E402
 
 def mcap_files(bag: Path) -> list[Path]:
     return [bag] if bag.is_file() else sorted(bag.glob("*.mcap"))
@@ -107,13 +112,25 @@ def stamp_of(m) -> int:
     return m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
 
 
+def dds_type(ros_type: str) -> str:
+    """`pkg/msg/Name` -> `pkg::msg::dds_::Name_`."""
+    pkg, kind, name = ros_type.split("/")
+    return f"{pkg}::{kind}::dds_::{name}_"
+
+
 def main() -> int:
-    if len(sys.argv) < 5:
+    argv = sys.argv[1:]
+    distro = "jazzy"
+    if "--distro" in argv:
+        i = argv.index("--distro")
+        distro = argv[i + 1]
+        del argv[i:i + 2]
+    if len(argv) < 4 or distro not in ("jazzy", "humble"):
         print(__doc__)
         return 2
-    bin_, bag, params, out = sys.argv[1], Path(sys.argv[2]), sys.argv[3], Path(sys.argv[4])
-    seconds = float(sys.argv[5]) if len(sys.argv) > 5 else 120.0
-    speedup = float(sys.argv[6]) if len(sys.argv) > 6 else 10.0
+    bin_, bag, params, out = argv[0], Path(argv[1]), argv[2], Path(argv[3])
+    seconds = float(argv[4]) if len(argv) > 4 else 120.0
+    speedup = float(argv[5]) if len(argv) > 5 else 10.0
     out.mkdir(parents=True, exist_ok=True)
 
     schemas, sent = read_bag(bag, seconds)
@@ -125,9 +142,16 @@ def main() -> int:
     # writer from the same definitions ROS ships).
     write_sent(out / "sent.mcap", schemas, sent)
     expected = replay_states(bin_, out / "sent.mcap", params, out / "replayed.mcap")
+    own_hashes = {}
     with open(out / "replayed.mcap", "rb") as fh:
-        for s in make_reader(fh).get_summary().schemas.values():
+        summary = make_reader(fh).get_summary()
+        for s in summary.schemas.values():
             types.add_schema(s.name, s.data.decode())
+        for c in summary.channels.values():
+            if c.metadata.get("topic_type_hash"):
+                own_hashes[dds_type(summary.schemas[c.schema_id].name)] = c.metadata["topic_type_hash"]
+    check((distro == "humble") == (not own_hashes),
+          f"{distro}: the replay's bag carries type hashes {'never' if distro == 'humble' else 'for ' + str(sorted(own_hashes))}")
 
     Twist = "geometry_msgs/TwistStamped"
     State = "ins_health_msgs/InsHealth"
@@ -173,6 +197,9 @@ def main() -> int:
             "use_sim_time": False,
             "ins_frame": "enu",
         })
+
+        # Type hashes in the endpoints' discovery data (USER_DATA).
+        check_type_hashes(dp, check, distro, own_hashes)
 
         t_start, s_start = time.monotonic(), sent[0][2]
         for topic, _, stamp, _, m in sent:

@@ -1,5 +1,5 @@
-//! rosbag2's `metadata.yaml` (`rosbag2_bagfile_information`): writing version 9 and reading
-//! versions 4 to 9 leniently.
+//! rosbag2's `metadata.yaml` (`rosbag2_bagfile_information`): writing version 9 (Jazzy)
+//! or 5 (Humble, whose reader takes no newer) and reading versions 4 to 9 leniently.
 
 use std::fmt::Write as _;
 
@@ -62,6 +62,11 @@ pub struct BagMetadata {
     pub ros_distro: String,
 }
 
+/// A YAML double-quoted scalar (JSON's escapes are YAML's).
+fn quoted(s: &str) -> String {
+    serde_json::Value::String(s.to_string()).to_string()
+}
+
 /// A YAML scalar: plain when safe, otherwise double-quoted with escapes.
 fn scalar(s: &str) -> String {
     let safe = !s.is_empty()
@@ -73,11 +78,7 @@ fn scalar(s: &str) -> String {
             "true" | "false" | "yes" | "no" | "on" | "off" | "null" | "~"
         )
         && s.parse::<f64>().is_err();
-    if safe {
-        s.to_string()
-    } else {
-        serde_json::Value::String(s.to_string()).to_string()
-    }
+    if safe { s.to_string() } else { quoted(s) }
 }
 
 impl BagMetadata {
@@ -115,7 +116,17 @@ impl BagMetadata {
                 scalar(&t.serialization_format)
             );
             let text = t.offered_qos_text.trim_end();
-            if t.offered_qos_profiles.is_empty() && !text.is_empty() && text != "[]" {
+            if self.version < 9 {
+                // Before version 9 the profiles are one YAML string holding a document.
+                let doc = if !t.offered_qos_profiles.is_empty() {
+                    qos_yaml(&t.offered_qos_profiles, "", self.version)
+                } else if text == "[]" {
+                    String::new()
+                } else {
+                    text.to_string()
+                };
+                let _ = writeln!(o, "{i}      offered_qos_profiles: {}", quoted(&doc));
+            } else if t.offered_qos_profiles.is_empty() && !text.is_empty() && text != "[]" {
                 // Copied from another bag: its YAML block, re-indented.
                 let _ = writeln!(o, "{i}      offered_qos_profiles:");
                 for line in text.lines() {
@@ -128,15 +139,17 @@ impl BagMetadata {
                 let _ = writeln!(
                     o,
                     "{}",
-                    qos_yaml(&t.offered_qos_profiles, &format!("{i}        "))
+                    qos_yaml(
+                        &t.offered_qos_profiles,
+                        &format!("{i}        "),
+                        self.version
+                    )
                 );
             }
-            let hash = if t.type_description_hash.is_empty() {
-                "\"\"".to_string()
-            } else {
-                scalar(&t.type_description_hash)
-            };
-            let _ = writeln!(o, "{i}      type_description_hash: {hash}");
+            if self.version >= 7 {
+                let hash = scalar(&t.type_description_hash);
+                let _ = writeln!(o, "{i}      type_description_hash: {hash}");
+            }
             let _ = writeln!(o, "{i}    message_count: {}", t.message_count);
         }
         let _ = writeln!(o, "{i}compression_format: \"\"");
@@ -160,13 +173,13 @@ impl BagMetadata {
             );
             let _ = writeln!(o, "{i}    message_count: {}", f.message_count);
         }
-        let _ = writeln!(o, "{i}custom_data: ~");
-        let ros_distro = if self.ros_distro.is_empty() {
-            "\"\"".to_string()
-        } else {
-            scalar(&self.ros_distro)
-        };
-        let _ = write!(o, "{i}ros_distro: {ros_distro}");
+        if self.version >= 6 {
+            let _ = writeln!(o, "{i}custom_data: ~");
+        }
+        if self.version >= 8 {
+            let _ = writeln!(o, "{i}ros_distro: {}", scalar(&self.ros_distro));
+        }
+        o.truncate(o.trim_end_matches('\n').len());
         o
     }
 

@@ -134,6 +134,16 @@ impl Qos {
 }
 
 impl History {
+    /// The `rmw_qos_*_policy_t` value, as metadata before version 9 writes it.
+    fn as_int(self) -> u8 {
+        match self {
+            Self::SystemDefault => 0,
+            Self::KeepLast => 1,
+            Self::KeepAll => 2,
+            Self::Unknown => 3,
+        }
+    }
+
     fn as_str(self) -> &'static str {
         match self {
             Self::SystemDefault => "system_default",
@@ -145,6 +155,17 @@ impl History {
 }
 
 impl Reliability {
+    /// The `rmw_qos_*_policy_t` value, as metadata before version 9 writes it.
+    fn as_int(self) -> u8 {
+        match self {
+            Self::SystemDefault => 0,
+            Self::Reliable => 1,
+            Self::BestEffort => 2,
+            Self::Unknown => 3,
+            Self::BestAvailable => 4,
+        }
+    }
+
     fn as_str(self) -> &'static str {
         match self {
             Self::SystemDefault => "system_default",
@@ -157,6 +178,17 @@ impl Reliability {
 }
 
 impl Durability {
+    /// The `rmw_qos_*_policy_t` value, as metadata before version 9 writes it.
+    fn as_int(self) -> u8 {
+        match self {
+            Self::SystemDefault => 0,
+            Self::TransientLocal => 1,
+            Self::Volatile => 2,
+            Self::Unknown => 3,
+            Self::BestAvailable => 4,
+        }
+    }
+
     fn as_str(self) -> &'static str {
         match self {
             Self::SystemDefault => "system_default",
@@ -169,6 +201,17 @@ impl Durability {
 }
 
 impl Liveliness {
+    /// The `rmw_qos_*_policy_t` value, as metadata before version 9 writes it.
+    fn as_int(self) -> u8 {
+        match self {
+            Self::SystemDefault => 0,
+            Self::Automatic => 1,
+            Self::ManualByTopic => 3,
+            Self::Unknown => 4,
+            Self::BestAvailable => 5,
+        }
+    }
+
     fn as_str(self) -> &'static str {
         match self {
             Self::SystemDefault => "system_default",
@@ -181,10 +224,11 @@ impl Liveliness {
 }
 
 /// Writes `profiles` as a YAML block sequence, each line prefixed by `indent`, in the
-/// format of rosbag2 (metadata version 9: policy names as lowercase strings). No newline
+/// format of rosbag2's metadata `version`: from 9 (Jazzy) policy names as lowercase
+/// strings, before it (Humble writes 5) the `rmw_qos_*_policy_t` numbers. No newline
 /// after the last line.
 #[must_use]
-pub fn qos_yaml(profiles: &[Qos], indent: &str) -> String {
+pub fn qos_yaml(profiles: &[Qos], indent: &str, version: u32) -> String {
     if profiles.is_empty() {
         return format!("{indent}[]");
     }
@@ -200,18 +244,24 @@ pub fn qos_yaml(profiles: &[Qos], indent: &str) -> String {
                 t.sec, t.nsec
             );
         };
+        let names = version >= 9;
+        let policy = |s: &'static str, n: u8| if names { s.to_string() } else { n.to_string() };
         let _ = write!(
             out,
             "{indent}- history: {}\n{indent}  depth: {}\n{indent}  reliability: {}\n\
              {indent}  durability: {}",
-            q.history.as_str(),
+            policy(q.history.as_str(), q.history.as_int()),
             q.depth,
-            q.reliability.as_str(),
-            q.durability.as_str()
+            policy(q.reliability.as_str(), q.reliability.as_int()),
+            policy(q.durability.as_str(), q.durability.as_int())
         );
         time(&mut out, "deadline", q.deadline);
         time(&mut out, "lifespan", q.lifespan);
-        let _ = write!(out, "\n{indent}  liveliness: {}", q.liveliness.as_str());
+        let _ = write!(
+            out,
+            "\n{indent}  liveliness: {}",
+            policy(q.liveliness.as_str(), q.liveliness.as_int())
+        );
         time(
             &mut out,
             "liveliness_lease_duration",
@@ -226,8 +276,9 @@ pub fn qos_yaml(profiles: &[Qos], indent: &str) -> String {
     out
 }
 
-/// The `offered_qos_profiles` channel metadata text, as rosbag2's MCAP storage writes it.
+/// The `offered_qos_profiles` channel metadata text, as rosbag2's MCAP storage of the
+/// metadata `version` writes it.
 #[must_use]
-pub fn qos_channel_metadata(profiles: &[Qos]) -> String {
-    qos_yaml(profiles, "")
+pub fn qos_channel_metadata(profiles: &[Qos], version: u32) -> String {
+    qos_yaml(profiles, "", version)
 }

@@ -50,13 +50,23 @@ const T0: u64 = 1_700_000_000_000_000_000;
 
 /// Writes 200 TwistStamped on /ins/velocity and 20 InsHealth on /ins_health.
 fn write_sample(path: &Path, compression: Compression, layout: Layout) -> Summary {
+    write_sample_for(path, compression, layout, "jazzy")
+}
+
+/// The sample bag as rosbag2 of `ros_distro` writes it.
+fn write_sample_for(
+    path: &Path,
+    compression: Compression,
+    layout: Layout,
+    ros_distro: &str,
+) -> Summary {
     let mut w = BagWriter::create(
         path,
         Options {
             compression,
             layout,
             chunk_size: Some(4096),
-            ..Options::default()
+            ros_distro: ros_distro.to_string(),
         },
     )
     .expect("create");
@@ -113,7 +123,7 @@ fn write_and_read_every_compression_and_layout() {
             );
             assert_eq!(
                 vel.offered_qos_profiles,
-                qos::qos_channel_metadata(&[Qos::default()])
+                qos::qos_channel_metadata(&[Qos::default()], 9)
             );
             assert_eq!(reader.topic("/ins_health").expect("t").message_count, 20);
             let msgs = reader.messages();
@@ -201,13 +211,61 @@ fn metadata_yaml_format() {
     );
     assert_eq!(summary.metadata.starting_time_ns, T0);
     // channel metadata QoS text: rosbag2's YAML dump, no trailing newline
-    let q = qos::qos_channel_metadata(&[Qos::default()]);
+    let q = qos::qos_channel_metadata(&[Qos::default()], 9);
     assert_eq!(
         q,
         "- history: keep_last\n  depth: 10\n  reliability: reliable\n  durability: volatile\n  \
          deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    \
          nsec: 854775807\n  liveliness: automatic\n  liveliness_lease_duration:\n    sec: \
          9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false"
+    );
+}
+
+/// Humble's reader takes metadata up to version 5 and fails on version 9's QoS list
+/// ("bad conversion"): a Humble bag has the QoS profiles as one YAML string with the
+/// numeric policies, and none of the later fields (type hashes, custom data, distro).
+#[test]
+fn humble_bags_carry_version_5_metadata() {
+    let path = tmp("meta_humble");
+    let summary = write_sample_for(&path, Compression::Zstd, Layout::Rosbag2Dir, "humble");
+    assert_eq!(summary.metadata.version, 5);
+    let text = std::fs::read_to_string(path.join("metadata.yaml")).expect("read");
+    assert!(text.starts_with("rosbag2_bagfile_information:\n  version: 5\n"));
+    let numeric = "- history: 1\n  depth: 10\n  reliability: 1\n  durability: 2\n  deadline:\n    \
+                   sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    \
+                   nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: \
+                   9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false";
+    assert_eq!(qos::qos_channel_metadata(&[Qos::default()], 5), numeric);
+    let as_string = format!(
+        "        offered_qos_profiles: {}\n      message_count: 200\n",
+        serde_json::Value::String(numeric.to_string())
+    );
+    assert!(text.contains(&as_string), "{as_string:?} not in\n{text}");
+    for absent in ["type_description_hash", "custom_data", "ros_distro"] {
+        assert!(
+            !text.contains(absent),
+            "{absent} in a version 5 file:\n{text}"
+        );
+    }
+    assert!(text.ends_with("message_count: 220\n"), "{text}");
+    // Read back, by us as by any reader of version 5.
+    let parsed = BagMetadata::parse(&text).expect("parse");
+    assert_eq!(parsed.version, 5);
+    assert_eq!(parsed.topics[0].offered_qos_text, numeric);
+    assert_eq!(parsed.files.len(), 1);
+    let reader = BagReader::open(&path).expect("open");
+    assert!(reader.notes().is_empty(), "{:?}", reader.notes());
+    let vel = reader.topic("/ins/velocity").expect("topic");
+    assert_eq!(vel.offered_qos_profiles, numeric);
+    assert_eq!(
+        vel.type_hash, "",
+        "no topic_type_hash channel metadata before Iron"
+    );
+    assert_eq!(reader.messages().len(), 220);
+    // The default follows the build's wire format.
+    assert_eq!(
+        super::METADATA_VERSION,
+        if cfg!(feature = "jazzy") { 9 } else { 5 }
     );
 }
 

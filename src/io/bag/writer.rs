@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use super::error::BagError;
 use super::metadata::{BagMetadata, FileInfo, TopicInfo};
 use super::qos::{Qos, qos_channel_metadata};
-use super::{DEFAULT_ROS_DISTRO, METADATA_VERSION};
+use super::{DEFAULT_ROS_DISTRO, metadata_version};
 use crate::io::msgs::{self, RosMsg};
 
 /// Chunk compression.
@@ -265,12 +265,17 @@ impl BagWriter {
                 source: e,
             })?;
         let mut metadata = BTreeMap::new();
+        let version = metadata_version(&self.options.ros_distro);
         let (profiles, qos_text) = match qos {
-            QosSpec::Profiles(q) => (q.to_vec(), qos_channel_metadata(q)),
+            QosSpec::Profiles(q) => (q.to_vec(), qos_channel_metadata(q, version)),
             QosSpec::Text(t) => (Vec::new(), t.to_string()),
         };
         metadata.insert("offered_qos_profiles".to_string(), qos_text.clone());
-        metadata.insert("topic_type_hash".to_string(), type_hash.to_string());
+        // Type hashes arrived with Iron (metadata version 7): Humble's storage writes none.
+        let type_hash = if version >= 7 { type_hash } else { "" };
+        if version >= 7 {
+            metadata.insert("topic_type_hash".to_string(), type_hash.to_string());
+        }
         let channel_id = writer
             .add_channel(schema_id, name, "cdr", &metadata)
             .map_err(|e| BagError::Write {
@@ -386,7 +391,7 @@ impl BagWriter {
             None => (i64::MAX.unsigned_abs(), 0),
         };
         BagMetadata {
-            version: METADATA_VERSION,
+            version: metadata_version(&self.options.ros_distro),
             storage_identifier: "mcap".to_string(),
             duration_ns: duration,
             starting_time_ns: start,
