@@ -229,6 +229,15 @@ fn identification_across_flights_and_no_false_trend_over_stable_flights() {
         holds * 10 >= channel_units * 9,
         "the interval holds the truth in {holds}/{channel_units} < 90 %"
     );
+    // And narrow enough to act on: the 95 % interval of tau within a factor e (the
+    // issue's bar 1.0; 0.99 over 20 units, 0.87 over CI's 6; the cells' padded box
+    // stopped at 2.13).
+    assert!(
+        last.1 <= 1.0,
+        "median ln(tau_hi/tau_lo) {:.2} after {} flights > 1.0",
+        last.1,
+        last.0
+    );
 
     // No false trend over stable flights: every flight tested against the ones
     // before it, each channel; the count against the budget's 99 % Poisson quantile,
