@@ -30,6 +30,18 @@ pub const DEFAULT_ROS_DISTRO: &str = if cfg!(feature = "humble") && !cfg!(featur
 /// `metadata.yaml` version written by default (rosbag2 Jazzy 9, Humble 5).
 pub const METADATA_VERSION: u32 = metadata_version(DEFAULT_ROS_DISTRO);
 
+/// The `metadata.yaml` versions that brought the fields a writer leaves out of older ones.
+pub(crate) mod since {
+    /// `custom_data` (Iron).
+    pub(crate) const CUSTOM_DATA: u32 = 6;
+    /// `type_description_hash`, and the `topic_type_hash` channel metadata (Iron).
+    pub(crate) const TYPE_HASH: u32 = 7;
+    /// `ros_distro` (Iron).
+    pub(crate) const ROS_DISTRO: u32 = 8;
+    /// `offered_qos_profiles` as a YAML list with named policies, not a string (Jazzy).
+    pub(crate) const QOS_LIST: u32 = 9;
+}
+
 /// The `metadata.yaml` version rosbag2 of `ros_distro` writes, and so the newest its
 /// reader takes: Humble 5 (`offered_qos_profiles` a YAML string with numeric policies;
 /// no `custom_data`, `type_description_hash` or `ros_distro`; Humble's reader fails on

@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 use serde::Deserialize;
 
 use super::qos::{Qos, qos_yaml};
+use super::since;
 
 /// One topic of a bag's metadata.
 #[derive(Debug, Clone, PartialEq)]
@@ -116,7 +117,7 @@ impl BagMetadata {
                 scalar(&t.serialization_format)
             );
             let text = t.offered_qos_text.trim_end();
-            if self.version < 9 {
+            if self.version < since::QOS_LIST {
                 // Before version 9 the profiles are one YAML string holding a document.
                 let doc = if !t.offered_qos_profiles.is_empty() {
                     qos_yaml(&t.offered_qos_profiles, "", self.version)
@@ -146,7 +147,7 @@ impl BagMetadata {
                     )
                 );
             }
-            if self.version >= 7 {
+            if self.version >= since::TYPE_HASH {
                 let hash = scalar(&t.type_description_hash);
                 let _ = writeln!(o, "{i}      type_description_hash: {hash}");
             }
@@ -173,10 +174,10 @@ impl BagMetadata {
             );
             let _ = writeln!(o, "{i}    message_count: {}", f.message_count);
         }
-        if self.version >= 6 {
+        if self.version >= since::CUSTOM_DATA {
             let _ = writeln!(o, "{i}custom_data: ~");
         }
-        if self.version >= 8 {
+        if self.version >= since::ROS_DISTRO {
             let _ = writeln!(o, "{i}ros_distro: {}", scalar(&self.ros_distro));
         }
         o.truncate(o.trim_end_matches('\n').len());

@@ -3,65 +3,69 @@
 use std::fmt::Write as _;
 
 /// History policy.
+#[repr(u8)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum History {
     /// RMW default.
-    SystemDefault,
+    SystemDefault = 0,
     /// Keep the last `depth` samples.
     #[default]
-    KeepLast,
+    KeepLast = 1,
     /// Keep all samples.
-    KeepAll,
+    KeepAll = 2,
     /// Unknown.
-    Unknown,
+    Unknown = 3,
 }
 
 /// Reliability policy.
+#[repr(u8)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Reliability {
     /// RMW default.
-    SystemDefault,
+    SystemDefault = 0,
     /// Reliable.
     #[default]
-    Reliable,
+    Reliable = 1,
     /// Best effort.
-    BestEffort,
+    BestEffort = 2,
     /// Unknown.
-    Unknown,
+    Unknown = 3,
     /// Best available.
-    BestAvailable,
+    BestAvailable = 4,
 }
 
 /// Durability policy.
+#[repr(u8)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Durability {
     /// RMW default.
-    SystemDefault,
+    SystemDefault = 0,
     /// Late joiners get the last samples.
-    TransientLocal,
+    TransientLocal = 1,
     /// No history for late joiners.
     #[default]
-    Volatile,
+    Volatile = 2,
     /// Unknown.
-    Unknown,
+    Unknown = 3,
     /// Best available.
-    BestAvailable,
+    BestAvailable = 4,
 }
 
 /// Liveliness policy.
+#[repr(u8)]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Liveliness {
     /// RMW default.
-    SystemDefault,
+    SystemDefault = 0,
     /// Automatic.
     #[default]
-    Automatic,
+    Automatic = 1,
     /// Manual by topic.
-    ManualByTopic,
+    ManualByTopic = 3,
     /// Unknown.
-    Unknown,
+    Unknown = 4,
     /// Best available.
-    BestAvailable,
+    BestAvailable = 5,
 }
 
 /// A QoS duration (`rmw_time_t`).
@@ -134,16 +138,6 @@ impl Qos {
 }
 
 impl History {
-    /// The `rmw_qos_*_policy_t` value, as metadata before version 9 writes it.
-    fn as_int(self) -> u8 {
-        match self {
-            Self::SystemDefault => 0,
-            Self::KeepLast => 1,
-            Self::KeepAll => 2,
-            Self::Unknown => 3,
-        }
-    }
-
     fn as_str(self) -> &'static str {
         match self {
             Self::SystemDefault => "system_default",
@@ -155,17 +149,6 @@ impl History {
 }
 
 impl Reliability {
-    /// The `rmw_qos_*_policy_t` value, as metadata before version 9 writes it.
-    fn as_int(self) -> u8 {
-        match self {
-            Self::SystemDefault => 0,
-            Self::Reliable => 1,
-            Self::BestEffort => 2,
-            Self::Unknown => 3,
-            Self::BestAvailable => 4,
-        }
-    }
-
     fn as_str(self) -> &'static str {
         match self {
             Self::SystemDefault => "system_default",
@@ -178,17 +161,6 @@ impl Reliability {
 }
 
 impl Durability {
-    /// The `rmw_qos_*_policy_t` value, as metadata before version 9 writes it.
-    fn as_int(self) -> u8 {
-        match self {
-            Self::SystemDefault => 0,
-            Self::TransientLocal => 1,
-            Self::Volatile => 2,
-            Self::Unknown => 3,
-            Self::BestAvailable => 4,
-        }
-    }
-
     fn as_str(self) -> &'static str {
         match self {
             Self::SystemDefault => "system_default",
@@ -201,17 +173,6 @@ impl Durability {
 }
 
 impl Liveliness {
-    /// The `rmw_qos_*_policy_t` value, as metadata before version 9 writes it.
-    fn as_int(self) -> u8 {
-        match self {
-            Self::SystemDefault => 0,
-            Self::Automatic => 1,
-            Self::ManualByTopic => 3,
-            Self::Unknown => 4,
-            Self::BestAvailable => 5,
-        }
-    }
-
     fn as_str(self) -> &'static str {
         match self {
             Self::SystemDefault => "system_default",
@@ -244,23 +205,24 @@ pub fn qos_yaml(profiles: &[Qos], indent: &str, version: u32) -> String {
                 t.sec, t.nsec
             );
         };
-        let names = version >= 9;
+        let names = version >= super::since::QOS_LIST;
+        // The discriminants are the `rmw_qos_*_policy_t` values.
         let policy = |s: &'static str, n: u8| if names { s.to_string() } else { n.to_string() };
         let _ = write!(
             out,
             "{indent}- history: {}\n{indent}  depth: {}\n{indent}  reliability: {}\n\
              {indent}  durability: {}",
-            policy(q.history.as_str(), q.history.as_int()),
+            policy(q.history.as_str(), q.history as u8),
             q.depth,
-            policy(q.reliability.as_str(), q.reliability.as_int()),
-            policy(q.durability.as_str(), q.durability.as_int())
+            policy(q.reliability.as_str(), q.reliability as u8),
+            policy(q.durability.as_str(), q.durability as u8)
         );
         time(&mut out, "deadline", q.deadline);
         time(&mut out, "lifespan", q.lifespan);
         let _ = write!(
             out,
             "\n{indent}  liveliness: {}",
-            policy(q.liveliness.as_str(), q.liveliness.as_int())
+            policy(q.liveliness.as_str(), q.liveliness as u8)
         );
         time(
             &mut out,

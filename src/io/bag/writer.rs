@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use super::error::BagError;
 use super::metadata::{BagMetadata, FileInfo, TopicInfo};
 use super::qos::{Qos, qos_channel_metadata};
-use super::{DEFAULT_ROS_DISTRO, metadata_version};
+use super::{DEFAULT_ROS_DISTRO, metadata_version, since};
 use crate::io::msgs::{self, RosMsg};
 
 /// Chunk compression.
@@ -271,11 +271,13 @@ impl BagWriter {
             QosSpec::Text(t) => (Vec::new(), t.to_string()),
         };
         metadata.insert("offered_qos_profiles".to_string(), qos_text.clone());
-        // Type hashes arrived with Iron (metadata version 7): Humble's storage writes none.
-        let type_hash = if version >= 7 { type_hash } else { "" };
-        if version >= 7 {
+        // Type hashes arrived with Iron: Humble's storage writes none.
+        let type_hash = if version >= since::TYPE_HASH {
             metadata.insert("topic_type_hash".to_string(), type_hash.to_string());
-        }
+            type_hash
+        } else {
+            ""
+        };
         let channel_id = writer
             .add_channel(schema_id, name, "cdr", &metadata)
             .map_err(|e| BagError::Write {
