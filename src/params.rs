@@ -140,6 +140,38 @@ impl Choice for OdomTwistFrame {
 }
 choice_param_type!(OdomTwistFrame);
 
+/// QoS reliability of the node's input subscriptions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub enum InputReliability {
+    /// Sensor data QoS: matches every publisher; a datagram lost on the way is lost.
+    #[default]
+    BestEffort,
+    /// Lost datagrams are repaired; matches only reliable publishers (DDS's
+    /// request-offered rule).
+    Reliable,
+}
+
+impl Choice for InputReliability {
+    fn as_str(&self) -> &'static str {
+        match self {
+            InputReliability::BestEffort => "best_effort",
+            InputReliability::Reliable => "reliable",
+        }
+    }
+    fn set_str(&mut self, text: &str) -> bool {
+        match text {
+            "best_effort" => *self = InputReliability::BestEffort,
+            "reliable" => *self = InputReliability::Reliable,
+            _ => return false,
+        }
+        true
+    }
+    fn choices(&self) -> Vec<&'static str> {
+        vec!["best_effort", "reliable"]
+    }
+}
+choice_param_type!(InputReliability);
+
 use Check::Any;
 
 declare_params! {
@@ -174,6 +206,9 @@ declare_params! {
         /// ROS standard: take time from /clock.
         use_sim_time: bool = false;
         unit "bool", check Any;
+        /// QoS reliability of every input subscription: best_effort (sensor data QoS, matches every publisher; a lost datagram is lost) or reliable (lost datagrams repaired; matches reliable publishers only).
+        input_reliability: InputReliability = InputReliability::BestEffort;
+        unit "best_effort|reliable", check Any;
 
         section "inputs of the coupled model (optional)";
         /// The INS's sensor_msgs/msg/Imu with orientation (attitude and specific force); empty: none (the attitude and specific force then come from the INS velocity).

@@ -91,7 +91,9 @@ fn dds_foxglove_viewer_sees_replays_states() -> Result<(), Box<dyn std::error::E
     node.arg("node")
         .args(["--ros-args", "--params-file"])
         .arg(&params_file)
-        .args(["-p", &format!("foxglove_port:={PORT}")]);
+        .args(["-p", &format!("foxglove_port:={PORT}")])
+        // Every state of the played span is counted: the inputs must not lose one.
+        .args(["-p", "input_reliability:=reliable"]);
     let node_log = common::scratch("node").join("stderr.txt");
     node.stderr(std::fs::File::create(&node_log)?);
     let mut node = Reap(node.spawn()?);
@@ -112,8 +114,10 @@ fn dds_foxglove_viewer_sees_replays_states() -> Result<(), Box<dyn std::error::E
     let mut play = ns.cmd(BIN);
     play.arg("play")
         .arg(root().join("bags/paper_mismatch_1h"))
-        .args(["--fast", "--max-rate", "1000", "--delay", "3"])
-        .args(["--until", &SECONDS.to_string()]);
+        .args(["--fast", "--max-rate", "1000", "--delay", "0.5"])
+        .args(["--wait-for-subscribers", "1", "--reliable"])
+        .args(["--until", &SECONDS.to_string()])
+        .args(["--topics", "/ins/velocity", "/aid/velocity"]);
     let mut play = Reap(play.spawn()?);
     wait(&mut play, Duration::from_secs(180)).map_err(|e| format!("play: {e}"))?;
     wait(&mut reader, Duration::from_secs(30)).map_err(|e| format!("viewer: {e}"))?;

@@ -52,20 +52,41 @@ impl Netns {
 
     /// `ins-health node`, with a parameters file if given.
     fn node(&self, domain: u16, params_file: Option<&Path>) -> std::io::Result<Reap> {
+        self.node_with(domain, params_file, &[])
+    }
+
+    /// `ins-health node --ros-args [--params-file F] ROS_ARGS...`.
+    fn node_with(
+        &self,
+        domain: u16,
+        params_file: Option<&Path>,
+        ros_args: &[&str],
+    ) -> std::io::Result<Reap> {
         let mut c = self.cmd(domain);
-        c.arg("node");
+        c.arg("node").arg("--ros-args");
         if let Some(f) = params_file {
-            c.args(["--ros-args", "--params-file"]).arg(f);
+            c.arg("--params-file").arg(f);
         }
+        c.args(ros_args);
         c.spawn().map(Reap)
     }
 
-    /// `ins-health play BAG --fast --max-rate RATE --delay 3 EXTRA...`.
-    fn play(&self, domain: u16, bag: &Path, rate: f64, extra: &[&str]) -> std::io::Result<Reap> {
+    /// `ins-health play BAG --fast --max-rate RATE --wait-for-subscribers N --delay 0.5
+    /// EXTRA...`: nothing is published before every played topic has `subscribers`
+    /// matched (a sample written before its reader matched never reaches it; a fixed
+    /// delay of 3 s lost the first samples on a loaded CI machine).
+    fn play(
+        &self,
+        domain: u16,
+        bag: &Path,
+        (rate, subscribers): (f64, usize),
+        extra: &[&str],
+    ) -> std::io::Result<Reap> {
         let mut c = self.cmd(domain);
         c.arg("play")
             .arg(bag)
-            .args(["--fast", "--max-rate", &rate.to_string(), "--delay", "3"])
+            .args(["--fast", "--max-rate", &rate.to_string(), "--delay", "0.5"])
+            .args(["--wait-for-subscribers", &subscribers.to_string()])
             .args(extra);
         c.spawn().map(Reap)
     }
@@ -165,9 +186,25 @@ fn live_equals_replay(
     let mut topics = inputs.to_vec();
     topics.extend(["/ins_health/state", "/diagnostics"]);
     let mut rec = ns.record(domain, &out, &topics)?;
-    let mut node = ns.node(domain, Some(&params_file))?;
+    // Reliable from the player to the node: no input may be lost for the states to be
+    // replay's (best effort lost a few samples in 6000 on a loaded 2-core machine). The
+    // recorder takes them best effort, as `ros2 bag record` takes sensor topics.
+    let mut node = ns.node_with(
+        domain,
+        Some(&params_file),
+        &["-p", "input_reliability:=reliable"],
+    )?;
+    // The recorder must have matched the node's state writer before the first state
+    // (play waits for its own readers only).
     std::thread::sleep(Duration::from_secs(3));
-    let mut play = ns.play(domain, &bag, 1000.0, &["--until", &seconds.to_string()])?;
+    // The node and the recorder subscribe to every input.
+    let until = seconds.to_string();
+    let mut play = ns.play(
+        domain,
+        &bag,
+        (1000.0, 2),
+        &[&["--reliable", "--until", &until, "--topics"], inputs].concat(),
+    )?;
     let budget = Duration::from_secs_f64(60.0 + seconds * 30.0 / 1000.0 * 2.0);
     wait(&mut play, budget).map_err(|e| format!("play: {e}"))?;
     std::thread::sleep(Duration::from_secs(2));
@@ -345,7 +382,7 @@ fn dds_bad_input_on_the_wire() -> Result<(), Box<dyn std::error::Error>> {
     // The paper's model (a state per aid sample: the burst's count below), pinned.
     let mut node = ns.node(domain, Some(&root().join("config/paper_matched.yaml")))?;
     std::thread::sleep(Duration::from_secs(3));
-    let mut play = ns.play(domain, &input, 20000.0, &[])?;
+    let mut play = ns.play(domain, &input, (20000.0, 1), &[])?;
     wait(&mut play, Duration::from_secs(60)).map_err(|e| format!("play: {e}"))?;
     // Everything stopped: wall time carries the node's clock past aid_timeout.
     std::thread::sleep(Duration::from_secs(4));
@@ -418,7 +455,12 @@ fn dds_killed_recorder_leaves_a_replayable_bag() -> Result<(), Box<dyn std::erro
     // At most 500 messages a second (~250 of them INS). The recorder takes sensor topics
     // best effort, as `ros2 bag record` does: a datagram the socket drops on a loaded
     // machine is the transport's hole, not the recorder's.
-    let mut play = ns.play(domain, &bag, 500.0, &["--until", "600"])?;
+    let mut play = ns.play(
+        domain,
+        &bag,
+        (500.0, 2),
+        &["--until", "600", "--topics", topics[0], topics[1]],
+    )?;
     // About 9 s of playing (~2200 INS messages), then SIGKILL both, mid-stream.
     std::thread::sleep(Duration::from_secs(12));
     assert!(play.0.try_wait()?.is_none(), "play ended before the kill");
@@ -580,7 +622,12 @@ fn dds_soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
     assert!(ok.success(), "simulate: {ok}");
     let params = Params::paper();
     let expected = replay_states(&bag, &params, f64::INFINITY);
-    let played = BagReader::open(&bag)?.messages().len();
+    // What is played: the INS and the aid (the simulator's /sim/truth stays in the bag).
+    let played = BagReader::open(&bag)?
+        .messages()
+        .iter()
+        .filter(|m| matches!(&*m.topic, "/ins/velocity" | "/aid/velocity"))
+        .count();
 
     let ns = Netns::new(&format!("insh-soak-{}", std::process::id()))?;
     let domain = 140 + u16::try_from(std::process::id() % 10)?;
@@ -590,7 +637,12 @@ fn dds_soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
     let mut node = ns.node(domain, Some(&root().join("config/paper_matched.yaml")))?;
     let pid = node.0.id();
     std::thread::sleep(Duration::from_secs(3));
-    let mut play = ns.play(domain, &bag, rate, &[])?;
+    let mut play = ns.play(
+        domain,
+        &bag,
+        (rate, 1),
+        &["--topics", "/ins/velocity", "/aid/velocity"],
+    )?;
     let start = Instant::now();
     let (cpu0, _, _) = proc_usage(pid).ok_or("no /proc for the node")?;
     let mut rss = Vec::new();
@@ -699,7 +751,7 @@ fn dds_record_takes_unknown_types_from_the_graph() -> Result<(), Box<dyn std::er
     let out = tmp.join("recorded");
     let mut rec = ns.record(domain, &out, &["/rig/gnss_velocity"])?;
     std::thread::sleep(Duration::from_secs(1));
-    let mut play = ns.play(domain, &input, 200.0, &[])?;
+    let mut play = ns.play(domain, &input, (200.0, 1), &[])?;
     wait(&mut play, Duration::from_secs(60)).map_err(|e| format!("play: {e}"))?;
     std::thread::sleep(Duration::from_secs(1));
     assert!(

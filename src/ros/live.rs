@@ -52,6 +52,19 @@ pub(crate) enum LiveError {
     /// Bad discovery environment.
     #[error(transparent)]
     Discovery(#[from] crate::ros::discovery::DiscoveryError),
+    /// `--wait-for-subscribers`: not enough subscriptions matched in time.
+    #[error(
+        "no {wanted} matched subscription(s) within {timeout_s} s on: {}",
+        short.join(", ")
+    )]
+    NoSubscribers {
+        /// Subscriptions asked for, per topic.
+        wanted: usize,
+        /// The wait, s.
+        timeout_s: f64,
+        /// `topic (n matched)` for each topic short of `wanted`.
+        short: Vec<String>,
+    },
 }
 
 fn now_ns() -> u64 {
@@ -78,9 +91,25 @@ pub(crate) struct PlayOptions {
     pub repeat: bool,
     /// Play only messages with a log time within this many seconds of the first.
     pub until_s: Option<f64>,
-    /// Seconds between creating the publishers and the first message (discovery).
+    /// Seconds between creating the publishers (or, with `wait_subscribers`, their
+    /// matching) and the first message.
     pub delay_s: f64,
+    /// Before the first message, wait until every played topic has at least this many
+    /// matched subscriptions (0: do not wait; as `ros2 topic pub -w N`).
+    pub wait_subscribers: usize,
+    /// How long to wait for them at most, s; then `play` fails naming the topics short
+    /// of subscribers.
+    pub wait_timeout_s: f64,
+    /// Play only these topics (empty: all).
+    pub topics: Vec<String>,
+    /// Publish every topic reliable with a history of [`RELIABLE_DEPTH`], whatever
+    /// the recorded QoS (for reliable subscribers: they match only reliable writers).
+    pub reliable: bool,
 }
+
+/// `--reliable`'s keep-last depth: a lost sample can be repaired while it is among the
+/// last this many (2 s of a 500 Hz topic).
+pub(crate) const RELIABLE_DEPTH: usize = 1000;
 
 impl Default for PlayOptions {
     fn default() -> Self {
@@ -92,6 +121,10 @@ impl Default for PlayOptions {
             repeat: false,
             until_s: None,
             delay_s: 2.0,
+            wait_subscribers: 0,
+            wait_timeout_s: 30.0,
+            topics: Vec::new(),
+            reliable: false,
         }
     }
 }
@@ -129,9 +162,22 @@ pub(crate) fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveEr
     summary
         .notes
         .extend(reader.damage().iter().map(ToString::to_string));
+    if let Some(missing) = opts
+        .topics
+        .iter()
+        .find(|w| !reader.topics().iter().any(|t| &t.name == *w))
+    {
+        return Err(LiveError::Usage(format!(
+            "--topics: {missing} is not in {}",
+            bag.display()
+        )));
+    }
     let mut session = open_session("ins_health_play")?;
     let mut pubs: BTreeMap<String, Publisher<RawCdr>> = BTreeMap::new();
     for t in reader.topics() {
+        if !opts.topics.is_empty() && !opts.topics.contains(&t.name) {
+            continue;
+        }
         if t.type_name.split('/').count() != 3 {
             summary.notes.push(format!(
                 "{}: type '{}' is not pkg/msg/Type: skipped",
@@ -139,7 +185,16 @@ pub(crate) fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveEr
             ));
             continue;
         }
-        let qos = qos_from_recorded(&t.offered_qos_profiles);
+        let mut qos = qos_from_recorded(&t.offered_qos_profiles);
+        if opts.reliable {
+            qos = qos
+                .reliability(Reliability::Reliable {
+                    when_full: WhenFull::DEFAULT,
+                })
+                .history(History::KeepLast {
+                    depth: RELIABLE_DEPTH,
+                });
+        }
         let name = ros_name(&crate::io::topics::resolve_in_root(&t.name))?;
         pubs.insert(t.name.clone(), session.writer(&name, &t.type_name, &qos)?);
     }
@@ -150,8 +205,22 @@ pub(crate) fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveEr
         None
     };
 
-    // Let discovery match the endpoints first (ros2-client's graph queries need a
-    // spinner; a fixed, bounded delay is enough on loopback).
+    // Samples written before a reader matched are not delivered to it (volatile
+    // durability): wait for the subscriptions when asked to, then the fixed delay (a
+    // reader matches the writer a moment after the writer matched the reader; reliable
+    // writers repair that gap, best-effort ones do not).
+    let spinner = if opts.wait_subscribers > 0 {
+        let spinner = start_spinner(&mut session)?;
+        if let Err(e) = wait_for_subscribers(&session, &pubs, opts) {
+            drop(pubs);
+            drop(clock_pub);
+            close(session, Some(spinner));
+            return Err(e);
+        }
+        Some(spinner)
+    } else {
+        None
+    };
     std::thread::sleep(Duration::from_secs_f64(opts.delay_s.clamp(0.0, 600.0)));
 
     let messages = reader.messages();
@@ -226,8 +295,103 @@ pub(crate) fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveEr
     std::thread::sleep(Duration::from_millis(300));
     drop(pubs);
     drop(clock_pub);
-    drop(session);
+    close(session, spinner);
     Ok(summary)
+}
+
+/// Ends `session` as the node does at shutdown: dropping the node tells the spinner to
+/// stop, which removes its entities while the participant still runs (dropped with the
+/// context first, RustDDS logs an ERROR for each).
+fn close(session: Session, spinner: Option<std::thread::JoinHandle<()>>) {
+    let Session { context, node } = session;
+    drop(node);
+    if let Some(h) = spinner
+        && h.join().is_err()
+    {
+        tracing::warn!("ros2-client spinner panicked");
+    }
+    drop(context);
+}
+
+/// The node's spinner on a thread of its own (ros2-client's match table and graph are
+/// kept by it); it stops when the node is dropped.
+///
+/// # Errors
+/// [`LiveError::Runtime`], [`LiveError::Session`] if the runtime or the spinner cannot
+/// be made.
+fn start_spinner(session: &mut Session) -> Result<std::thread::JoinHandle<()>, LiveError> {
+    let spinner = session.node.spinner().map_err(|e| SessionError::Dds {
+        what: "spinner",
+        detail: format!("{e:?}"),
+    })?;
+    let spin_rt = tokio::runtime::Builder::new_current_thread()
+        .enable_time()
+        .build()?;
+    Ok(std::thread::spawn(move || {
+        if let Err(e) = spin_rt.block_on(spinner.spin()) {
+            tracing::warn!("ros2-client spinner stopped: {e}");
+        }
+    }))
+}
+
+/// Blocks until every publisher in `pubs` has matched `opts.wait_subscribers`
+/// subscriptions (ros2-client's match table: the spinner must run).
+///
+/// # Errors
+/// [`LiveError::NoSubscribers`] after `opts.wait_timeout_s`; [`LiveError::Runtime`] if
+/// the runtime cannot be made.
+fn wait_for_subscribers(
+    session: &Session,
+    pubs: &BTreeMap<String, Publisher<RawCdr>>,
+    opts: &PlayOptions,
+) -> Result<(), LiveError> {
+    let timeout = Duration::from_secs_f64(opts.wait_timeout_s.clamp(0.0, 3600.0));
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_time()
+        .build()?;
+    let node = &session.node;
+    let short: Vec<String> = rt.block_on(async {
+        let deadline = tokio::time::Instant::now() + timeout;
+        // The first match first (asking the count of a writer nothing matched yet
+        // logs an ERROR in ros2-client), then the count.
+        let mut unmatched = Vec::new();
+        for (topic, p) in pubs {
+            if tokio::time::timeout_at(deadline, p.wait_for_subscription(node))
+                .await
+                .is_err()
+            {
+                unmatched.push(format!("{topic} (0 matched)"));
+            }
+        }
+        if !unmatched.is_empty() {
+            return unmatched;
+        }
+        loop {
+            let short: Vec<String> = pubs
+                .iter()
+                .map(|(topic, p)| (topic, p.get_subscription_count(node)))
+                .filter(|(_, n)| *n < opts.wait_subscribers)
+                .map(|(topic, n)| format!("{topic} ({n} matched)"))
+                .collect();
+            if short.is_empty() || tokio::time::Instant::now() >= deadline {
+                return short;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    });
+    if !short.is_empty() {
+        return Err(LiveError::NoSubscribers {
+            wanted: opts.wait_subscribers,
+            timeout_s: timeout.as_secs_f64(),
+            short,
+        });
+    }
+    tracing::info!(
+        "{} matched subscription(s) on each of {} topic(s)",
+        opts.wait_subscribers,
+        pubs.len()
+    );
+    Ok(())
 }
 
 // ---------------------------------------------------------------------------------------

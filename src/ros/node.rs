@@ -39,7 +39,7 @@ use crate::params::{ParamError, Params};
 use crate::ros::Clock;
 use crate::ros::args::RosArgsError;
 use crate::ros::discovery::DiscoveryError;
-use crate::ros::session::{Session, SessionError, ros_name, sensor_qos, state_qos};
+use crate::ros::session::{Session, SessionError, input_qos, ros_name, state_qos};
 
 mod ledger;
 mod pipeline;
@@ -230,6 +230,7 @@ where
     let state_name = resolve(topics::STATE)?;
     let diag_name = resolve(topics::DIAGNOSTICS)?;
 
+    let input_qos = input_qos(params.io.input_reliability);
     let mut inputs: Vec<(String, Box<dyn CdrSource>)> = vec![
         (
             params.io.ins_topic.clone(),
@@ -237,7 +238,7 @@ where
                 &mut session,
                 &ins_name,
                 params.io.ins_type.ros_name(),
-                &sensor_qos(),
+                &input_qos,
             )?,
         ),
         (
@@ -246,7 +247,7 @@ where
                 &mut session,
                 &aid_name,
                 params.io.aid_type.ros_name(),
-                &sensor_qos(),
+                &input_qos,
             )?,
         ),
     ];
@@ -255,14 +256,14 @@ where
         let name = resolve(&params.io.imu_topic)?;
         inputs.push((
             params.io.imu_topic.clone(),
-            subscribe(&mut session, &name, Imu::TYPE_NAME, &sensor_qos())?,
+            subscribe(&mut session, &name, Imu::TYPE_NAME, &input_qos)?,
         ));
     }
     if !params.io.position_topic.is_empty() {
         let name = resolve(&params.io.position_topic)?;
         inputs.push((
             params.io.position_topic.clone(),
-            subscribe(&mut session, &name, NavSatFix::TYPE_NAME, &sensor_qos())?,
+            subscribe(&mut session, &name, NavSatFix::TYPE_NAME, &input_qos)?,
         ));
     }
     let clock_sub: Option<Box<dyn CdrSource>> = if params.io.use_sim_time {

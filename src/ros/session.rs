@@ -159,6 +159,18 @@ pub(crate) fn sensor_qos() -> QosProfile {
     QosProfile::subscription_default().history(History::KeepLast { depth: 5 })
 }
 
+/// The node's input subscriptions: [`sensor_qos`], made reliable when asked.
+pub(crate) fn input_qos(reliability: crate::params::InputReliability) -> QosProfile {
+    match reliability {
+        crate::params::InputReliability::BestEffort => sensor_qos(),
+        crate::params::InputReliability::Reliable => {
+            sensor_qos().reliability(Reliability::Reliable {
+                when_full: WhenFull::DEFAULT,
+            })
+        }
+    }
+}
+
 /// The node's states and diagnostics: reliable, keep the last 10.
 pub(crate) fn state_qos() -> QosProfile {
     QosProfile::publisher_default()

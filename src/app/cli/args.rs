@@ -148,9 +148,25 @@ pub(super) struct PlayArgs {
     /// Play only the first SECONDS of the bag (log time).
     #[arg(long, value_name = "SECONDS")]
     pub(super) until: Option<f64>,
-    /// Seconds between start and the first message (for discovery).
+    /// Seconds between start (or, with --wait-for-subscribers, the subscriptions'
+    /// matching) and the first message.
     #[arg(long, default_value_t = 2.0)]
     pub(super) delay: f64,
+    /// Wait until every played topic has at least N matched subscriptions before the
+    /// first message (samples written before a subscription matched never reach it).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    pub(super) wait_for_subscribers: usize,
+    /// Give up waiting for subscribers after SECONDS (exit code 1).
+    #[arg(long, value_name = "SECONDS", default_value_t = 30.0)]
+    pub(super) wait_timeout: f64,
+    /// Play only these topics (default: every topic of the bag).
+    #[arg(long, value_name = "TOPIC", num_args = 1..)]
+    pub(super) topics: Vec<String>,
+    /// Publish every topic reliable (keep last 1000) whatever QoS was recorded: for
+    /// reliable subscribers (`-p input_reliability:=reliable`), which match only
+    /// reliable publishers and get lost datagrams repaired.
+    #[arg(long)]
+    pub(super) reliable: bool,
     /// Log level (debug, info, warn, error, fatal; as `--ros-args --log-level`);
     /// RUST_LOG, when set, wins.
     #[arg(long, value_name = "LEVEL")]

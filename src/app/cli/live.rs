@@ -69,6 +69,10 @@ pub(super) fn play_cmd(a: PlayArgs) -> Result<ExitCode, Box<dyn std::error::Erro
         repeat: a.repeat,
         until_s: a.until,
         delay_s: a.delay,
+        wait_subscribers: a.wait_for_subscribers,
+        wait_timeout_s: a.wait_timeout,
+        topics: a.topics,
+        reliable: a.reliable,
     };
     let s = play(&a.bag, &opts)?;
     for n in &s.notes {
