@@ -79,6 +79,7 @@
     hardware_id: "ins"               # string: hardware_id written into every diagnostic status.
     diagnostics_period: 1.0          # s: Period of /diagnostics in message time (also sent at every level change).
     use_sim_time: false              # bool: ROS standard: take time from /clock.
+    input_reliability: best_effort   # best_effort|reliable: QoS reliability of every input subscription: best_effort (sensor data QoS, matches every publisher; a lost datagram is lost) or reliable (lost datagrams repaired; matches reliable publishers only).
 
     # --- inputs of the coupled model (optional) ---
     imu_topic: ""                    # topic: The INS's sensor_msgs/msg/Imu with orientation (attitude and specific force); empty: none (the attitude and specific force then come from the INS velocity).

@@ -57,7 +57,7 @@ pub fn parameter_markdown() -> String {
             out,
             "| `{}` | {} | `{}` | {} | {} |",
             p.key,
-            unit,
+            unit.replace('|', "\\|"),
             p.default,
             alt,
             p.doc.replace('|', "\\|")

@@ -102,8 +102,15 @@ impl Session {
         type_name: &str,
         qos: &QosProfile,
     ) -> Result<Topic, SessionError> {
+        let ros_type = message_type_name(type_name);
+        // The endpoints announce the type hash in their USER_DATA (Jazzy's rmw does;
+        // ros2-client leaves it out for Humble). A type without a known definition
+        // (a bag's foreign topic played back) goes without one, as from a Humble peer.
+        if let Ok(hash) = crate::io::msgs::type_hash(type_name) {
+            self.context.register_type_hash(&ros_type, &hash);
+        }
         self.node
-            .create_topic(name, message_type_name(type_name), qos)
+            .create_topic(name, ros_type, qos)
             .map_err(dds("create topic"))
     }
 

@@ -17,7 +17,9 @@ discovery to 127.0.0.1), the node uses ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, 
 caller runs this inside a network namespace of its own with only `lo` up
 (tests/python/run_interop.sh does all of it).
 
-`--distro humble` for the Humble build: its bags carry no type hashes.
+The node's endpoints are read from Cyclone's discovery data: under `--distro jazzy`
+(the default build) each announces its type hash in USER_DATA, under `--distro humble`
+none does (type_hashes.py).
 
 Usage: cyclone_interop.py INS_HEALTH_BIN BAG PARAMS_FILE OUT_DIR [SECONDS [SPEEDUP]] [--distro jazzy|humble]
 Exit status 0 when every check passed.
@@ -51,6 +53,7 @@ from cyclonedds.topic import Topic  # noqa: E402
 
 from rosmsg_idl import MsgTypes  # noqa: E402
 from param_services import check_parameters, check_rosout, rosout_reader  # noqa: E402
+from type_hashes import check_type_hashes  # noqa: E402
 
 def mcap_files(bag: Path) -> list[Path]:
     return [bag] if bag.is_file() else sorted(bag.glob("*.mcap"))
@@ -194,6 +197,9 @@ def main() -> int:
             "use_sim_time": False,
             "ins_frame": "enu",
         })
+
+        # Type hashes in the endpoints' discovery data (USER_DATA).
+        check_type_hashes(dp, check, distro, own_hashes)
 
         t_start, s_start = time.monotonic(), sent[0][2]
         for topic, _, stamp, _, m in sent:
