@@ -16,13 +16,15 @@ use std::time::{Duration, Instant};
 use futures::stream::{LocalBoxStream, SelectAll, StreamExt};
 use ros2_client::{
     Context, NodeOptions, Publisher, QosProfile,
-    qos::{History, Reliability, WhenFull},
+    qos::{History, Reliability},
 };
 
 use crate::io::bag::{BagError, BagReader, BagWriter, Compression, Layout, Options, Qos};
 use crate::io::msgs::{self, RosMsg};
 use crate::ros::discovery::DiscoveryConfig;
-use crate::ros::session::{RawCdr, RawSeed, Session, SessionError, qos_from_recorded, ros_name};
+use crate::ros::session::{
+    RELIABLE, RawCdr, RawSeed, Session, SessionError, dds, qos_from_recorded, ros_name,
+};
 
 /// A session of its own for `play` or `record`, node `name` in the root namespace.
 fn open_session(name: &str) -> Result<Session, LiveError> {
@@ -187,13 +189,9 @@ pub(crate) fn play(bag: &Path, opts: &PlayOptions) -> Result<PlaySummary, LiveEr
         }
         let mut qos = qos_from_recorded(&t.offered_qos_profiles);
         if opts.reliable {
-            qos = qos
-                .reliability(Reliability::Reliable {
-                    when_full: WhenFull::DEFAULT,
-                })
-                .history(History::KeepLast {
-                    depth: RELIABLE_DEPTH,
-                });
+            qos = qos.reliability(RELIABLE).history(History::KeepLast {
+                depth: RELIABLE_DEPTH,
+            });
         }
         let name = ros_name(&crate::io::topics::resolve_in_root(&t.name))?;
         pubs.insert(t.name.clone(), session.writer(&name, &t.type_name, &qos)?);
@@ -320,10 +318,7 @@ fn close(session: Session, spinner: Option<std::thread::JoinHandle<()>>) {
 /// [`LiveError::Runtime`], [`LiveError::Session`] if the runtime or the spinner cannot
 /// be made.
 fn start_spinner(session: &mut Session) -> Result<std::thread::JoinHandle<()>, LiveError> {
-    let spinner = session.node.spinner().map_err(|e| SessionError::Dds {
-        what: "spinner",
-        detail: format!("{e:?}"),
-    })?;
+    let spinner = session.node.spinner().map_err(dds("spinner"))?;
     let spin_rt = tokio::runtime::Builder::new_current_thread()
         .enable_time()
         .build()?;
@@ -587,9 +582,7 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
                 .history(History::KeepLast { depth: 5000 })
         } else {
             QosProfile::subscription_default()
-                .reliability(Reliability::Reliable {
-                    when_full: WhenFull::DEFAULT,
-                })
+                .reliability(RELIABLE)
                 .history(History::KeepLast { depth: 1000 })
         };
         let sub = session.raw_reader(&ros_name(name)?, ty, &qos)?;

@@ -38,7 +38,7 @@ pub(crate) enum SessionError {
     },
 }
 
-fn dds<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> SessionError {
+pub(crate) fn dds<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> SessionError {
     move |e| SessionError::Dds {
         what,
         detail: format!("{e:?}"),
@@ -158,6 +158,11 @@ pub(crate) fn ros_name(absolute: &str) -> Result<Name, SessionError> {
     })
 }
 
+/// Reliable, waiting ros2-client's default 100 ms when the send window is full.
+pub(crate) const RELIABLE: Reliability = Reliability::Reliable {
+    when_full: WhenFull::DEFAULT,
+};
+
 /// Sensor inputs: keep the last 5 (a late sample is worth less than a fresh one).
 /// Not deeper: with 100 the node drained one topic's burst (10 s of a 10 Hz INS) before
 /// another's, the IMU fell more than `align::MAX_OPTIONAL_WAIT_NS` behind and a pair no
@@ -170,20 +175,14 @@ pub(crate) fn sensor_qos() -> QosProfile {
 pub(crate) fn input_qos(reliability: crate::params::InputReliability) -> QosProfile {
     match reliability {
         crate::params::InputReliability::BestEffort => sensor_qos(),
-        crate::params::InputReliability::Reliable => {
-            sensor_qos().reliability(Reliability::Reliable {
-                when_full: WhenFull::DEFAULT,
-            })
-        }
+        crate::params::InputReliability::Reliable => sensor_qos().reliability(RELIABLE),
     }
 }
 
 /// The node's states and diagnostics: reliable, keep the last 10.
 pub(crate) fn state_qos() -> QosProfile {
     QosProfile::publisher_default()
-        .reliability(Reliability::Reliable {
-            when_full: WhenFull::DEFAULT,
-        })
+        .reliability(RELIABLE)
         .history(History::KeepLast { depth: 10 })
 }
 
@@ -203,13 +202,11 @@ pub(crate) fn qos_from_recorded(offered: &str) -> QosProfile {
             .unwrap_or(10);
     }
     let q = QosProfile::publisher_default().history(History::KeepLast { depth });
-    if best_effort {
-        q.reliability(Reliability::BestEffort)
+    q.reliability(if best_effort {
+        Reliability::BestEffort
     } else {
-        q.reliability(Reliability::Reliable {
-            when_full: WhenFull::DEFAULT,
-        })
-    }
+        RELIABLE
+    })
 }
 
 /// A serialized message body (CDR, without the 4-byte encapsulation header), sent and
