@@ -21,14 +21,13 @@ use std::time::Duration;
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use ins_health::estimation::bank::log_grid;
 use ins_health::estimation::coupled::bank::{CoupledBank, CoupledConfig, InitialSigmas};
-use ins_health::estimation::coupled::kinematics::{
-    FlightStep, Kinematics, NavSample, enu_from_ned,
-};
+use ins_health::estimation::coupled::kinematics::FlightStep;
 use ins_health::estimation::coupled::model::{CoupledModel, Terms};
 use ins_health::estimation::model::GyroModel;
 use ins_health::estimation::surface::GridConfig;
 use ins_health::evaluate::strapdown::StrapdownScenario;
-use ins_health::sim::strapdown::{Event, SimConfig, Simulator};
+use ins_health::sim::coupled_feed::CoupledFeed;
+use ins_health::sim::strapdown::Simulator;
 use ins_health::units::{DEG_PER_HOUR, MILLI_G};
 use ins_health::{Estimator, Input};
 
@@ -67,38 +66,7 @@ fn config() -> CoupledConfig {
 
 /// The reference flight's aid steps and observations (m/s), `seconds` long.
 fn flight(seconds: f64) -> Vec<(FlightStep, [f64; 2])> {
-    let mut cfg = SimConfig::reference();
-    cfg.duration_s = seconds;
-    let mut kin = Kinematics::new(
-        Terms::default(),
-        (Some(cfg.profile.lat_rad), cfg.profile.altitude_m),
-    );
-    let ned = enu_from_ned();
-    let mut ins = None;
-    let mut out = Vec::new();
-    for ev in Simulator::new(cfg).expect("valid config") {
-        match ev {
-            Event::Ins(s) => ins = Some(s),
-            Event::Gnss(g) => {
-                let Some(s) = ins.as_ref().filter(|s| s.stamp_ns == g.stamp_ns) else {
-                    continue;
-                };
-                let (v, va) = (ned * s.velocity_ned, ned * g.velocity_ned);
-                let fs = kin
-                    .step(&NavSample {
-                        t_ns: g.stamp_ns,
-                        velocity: v,
-                        attitude: None,
-                        specific_force: None,
-                        position: Some((s.lat_rad, s.height_m)),
-                    })
-                    .expect("the position is given");
-                out.push((fs, [v.x - va.x, v.y - va.y]));
-            }
-            Event::Truth(_) => {}
-        }
-    }
-    out
+    CoupledFeed::reference_steps(seconds).expect("valid config")
 }
 
 fn run(bank: &mut CoupledBank, steps: &[(FlightStep, [f64; 2])]) {

@@ -7,11 +7,12 @@ use std::time::Instant;
 
 use ins_health::estimation::bank::log_grid;
 use ins_health::estimation::coupled::bank::{CoupledBank, CoupledConfig, InitialSigmas};
-use ins_health::estimation::coupled::kinematics::{Kinematics, NavSample, enu_from_ned};
+use ins_health::estimation::coupled::kinematics::enu_from_ned;
 use ins_health::estimation::coupled::model::{CoupledModel, PE, PN, PU, Terms, VE, VN};
 use ins_health::estimation::model::GyroModel;
 use ins_health::estimation::surface::GridConfig;
-use ins_health::sim::strapdown::{Event, SimConfig, Simulator};
+use ins_health::sim::coupled_feed::{CoupledFeed, Fed};
+use ins_health::sim::strapdown::SimConfig;
 use ins_health::units::{DEG_PER_HOUR, MILLI_G};
 
 fn arg(i: usize, default: f64) -> f64 {
@@ -61,38 +62,17 @@ fn main() {
         },
     };
     let mut bank = CoupledBank::new(bank_cfg);
-    let mut kin = Kinematics::new(
-        Terms::default(),
-        (Some(cfg.profile.lat_rad), cfg.profile.altitude_m),
-    );
     let ned = enu_from_ned();
     let start = cfg.start_ns;
-    let mut ins = None;
     let (mut inside, mut n) = ([0u64; 5], 0u64);
     let mut gated = 0u64;
     let mut steps = 0u64;
     let mut bank_time = 0.0;
     let mut sq_tilt = 0.0;
     let mut n_tilt = 0u64;
-    for ev in Simulator::new(cfg.clone()).expect("valid config") {
-        match ev {
-            Event::Ins(s) => ins = Some(s),
-            Event::Gnss(g) => {
-                let Some(s) = ins.as_ref().filter(|s| s.stamp_ns == g.stamp_ns) else {
-                    continue;
-                };
-                let v = ned * s.velocity_ned;
-                let va = ned * g.velocity_ned;
-                let fs = kin
-                    .step(&NavSample {
-                        t_ns: g.stamp_ns,
-                        velocity: v,
-                        attitude: None,
-                        specific_force: None,
-                        position: Some((s.lat_rad, s.height_m)),
-                    })
-                    .expect("the position is given");
-                let z = [v.x - va.x, v.y - va.y];
+    for fed in CoupledFeed::new(cfg).expect("valid config") {
+        match fed {
+            Fed::Step(fs, z) => {
                 let t0 = Instant::now();
                 let r = bank.step(&fs, z, [0.01; 2], 6.0).expect("finite input");
                 bank_time += t0.elapsed().as_secs_f64();
@@ -102,7 +82,7 @@ fn main() {
                     bank.renormalise();
                 }
             }
-            Event::Truth(t) => {
+            Fed::Truth(t) => {
                 let ts = (t.stamp_ns - start) as f64 * 1e-9;
                 if ts < 600.0 {
                     continue;

@@ -29,7 +29,7 @@
 //! key under the node's own name is an error, see `load`).
 
 use crate::estimation::params::{
-    Alt, Check, Choice, FieldMut, FieldRef, Spec, choice_param_type, declare_params,
+    Alt, Check, Choice, FieldMut, FieldRef, Spec, choice_names, choice_param_type, declare_params,
     validate_fields,
 };
 pub use crate::estimation::params::{ErrorModel, EstimatorParams, Frame, InvalidParam};
@@ -119,26 +119,7 @@ pub enum OdomTwistFrame {
     Header,
 }
 
-impl Choice for OdomTwistFrame {
-    fn as_str(&self) -> &'static str {
-        match self {
-            OdomTwistFrame::Child => "child",
-            OdomTwistFrame::Header => "header",
-        }
-    }
-    fn set_str(&mut self, text: &str) -> bool {
-        match text {
-            "child" => *self = OdomTwistFrame::Child,
-            "header" => *self = OdomTwistFrame::Header,
-            _ => return false,
-        }
-        true
-    }
-    fn choices(&self) -> Vec<&'static str> {
-        vec!["child", "header"]
-    }
-}
-choice_param_type!(OdomTwistFrame);
+choice_names!(OdomTwistFrame { Child => "child", Header => "header" });
 
 /// QoS reliability of the node's input subscriptions.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
@@ -151,26 +132,7 @@ pub enum InputReliability {
     Reliable,
 }
 
-impl Choice for InputReliability {
-    fn as_str(&self) -> &'static str {
-        match self {
-            InputReliability::BestEffort => "best_effort",
-            InputReliability::Reliable => "reliable",
-        }
-    }
-    fn set_str(&mut self, text: &str) -> bool {
-        match text {
-            "best_effort" => *self = InputReliability::BestEffort,
-            "reliable" => *self = InputReliability::Reliable,
-            _ => return false,
-        }
-        true
-    }
-    fn choices(&self) -> Vec<&'static str> {
-        vec!["best_effort", "reliable"]
-    }
-}
-choice_param_type!(InputReliability);
+choice_names!(InputReliability { BestEffort => "best_effort", Reliable => "reliable" });
 
 use Check::Any;
 

@@ -7,6 +7,7 @@
 //!   navigation equations and shares no code with the estimator's error models, which
 //!   are linearisations of them: that is what makes it a test of them.
 
+pub mod coupled_feed;
 pub mod paper;
 pub mod strapdown;
 

@@ -161,6 +161,12 @@ fn play_record_serve_exit_codes() {
         2,
         "loud",
     );
+    // A topic the bag lacks: 2, said before joining DDS.
+    fails(
+        &run(TOOL, &["play", path(&bag), "--topics", "/nope"]),
+        2,
+        "/nope",
+    );
     fails(
         &run(
             TOOL,

@@ -780,3 +780,31 @@ fn dds_record_takes_unknown_types_from_the_graph() -> Result<(), Box<dyn std::er
     let _ = std::fs::remove_dir_all(&tmp);
     Ok(())
 }
+
+/// `play --wait-for-subscribers` with nobody listening gives up after `--wait-timeout`
+/// with exit code 1 (a runtime failure), naming each topic and its matched count, and
+/// publishes nothing.
+#[test]
+#[ignore = "needs root: creates a network namespace and runs DDS inside it"]
+fn dds_play_without_subscribers_times_out() -> Result<(), Box<dyn std::error::Error>> {
+    if !is_root() {
+        eprintln!("SKIPPED play_without_subscribers_times_out: not root");
+        return Ok(());
+    }
+    let ns = Netns::new(&format!("insh-wait-{}", std::process::id()))?;
+    let domain = 80 + u16::try_from(std::process::id() % 20)?;
+    let out = ns
+        .cmd(domain)
+        .arg("play")
+        .arg(root().join("bags/paper_mismatch_1h"))
+        .args(["--topics", "/aid/velocity", "--wait-for-subscribers", "1"])
+        .args(["--wait-timeout", "1"])
+        .output()?;
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("within 1 s on: /aid/velocity (0 matched)"),
+        "{stderr}"
+    );
+    Ok(())
+}

@@ -25,7 +25,7 @@ pub use declare::{
     validate_fields,
 };
 pub(crate) use declare::{
-    DEG, DEG_H, DEG_SQRT_H, M_S_SQRT_H, MG, MRAD, choice_param_type, declare_params,
+    DEG, DEG_H, DEG_SQRT_H, M_S_SQRT_H, MG, MRAD, choice_names, choice_param_type, declare_params,
 };
 
 /// Frame convention of the incoming velocity vectors.
@@ -39,37 +39,7 @@ pub enum Frame {
     Ned,
 }
 
-impl Frame {
-    /// The parameter-file spelling: `"enu"` or `"ned"`.
-    pub(crate) fn as_str(self) -> &'static str {
-        match self {
-            Frame::Enu => "enu",
-            Frame::Ned => "ned",
-        }
-    }
-
-    /// Parses `"enu"` / `"ned"` (case-insensitive).
-    pub(crate) fn parse(text: &str) -> Option<Self> {
-        match text.to_ascii_lowercase().as_str() {
-            "enu" => Some(Frame::Enu),
-            "ned" => Some(Frame::Ned),
-            _ => None,
-        }
-    }
-}
-
-impl Choice for Frame {
-    fn as_str(&self) -> &'static str {
-        Frame::as_str(*self)
-    }
-    fn set_str(&mut self, text: &str) -> bool {
-        Frame::parse(text).map(|f| *self = f).is_some()
-    }
-    fn choices(&self) -> Vec<&'static str> {
-        vec!["enu", "ned"]
-    }
-}
-choice_param_type!(Frame);
+choice_names!(Frame { Enu => "enu", Ned => "ned" });
 
 /// Which error model the estimator runs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
@@ -85,33 +55,7 @@ pub enum ErrorModel {
     Coupled,
 }
 
-impl ErrorModel {
-    /// The parameter-file spelling.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ErrorModel::Paper => "paper",
-            ErrorModel::Coupled => "coupled",
-        }
-    }
-}
-
-impl Choice for ErrorModel {
-    fn as_str(&self) -> &'static str {
-        ErrorModel::as_str(*self)
-    }
-    fn set_str(&mut self, text: &str) -> bool {
-        match text {
-            "paper" => *self = ErrorModel::Paper,
-            "coupled" => *self = ErrorModel::Coupled,
-            _ => return false,
-        }
-        true
-    }
-    fn choices(&self) -> Vec<&'static str> {
-        vec!["paper", "coupled"]
-    }
-}
-choice_param_type!(ErrorModel);
+choice_names!(ErrorModel { Paper => "paper", Coupled => "coupled" });
 
 use Check::{NonNegative, OpenUnit, Positive};
 

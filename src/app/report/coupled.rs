@@ -14,7 +14,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use super::data::{COUPLED_LEN, CoupledTruth, Data};
-use super::figures::line;
+use super::figures::{line, log_identified};
 use super::plot::{
     BLUE, Band, DrawResult, GREEN_, GREY, ORANGE, PURPLE, Panel, RED_, band, draw_level_rows,
     draw_panel, scaled,
@@ -235,14 +235,8 @@ impl<'a> Ctx<'a> {
 
     fn panel(&self, title: &str, y_label: &str) -> Panel {
         Panel {
-            title: title.to_string(),
-            x_label: self.x_label.to_string(),
-            y_label: y_label.to_string(),
-            log_y: false,
-            lines: Vec::new(),
-            bands: Vec::new(),
-            note: None,
             snap_zero: true,
+            ..Panel::new(title.to_string(), self.x_label, y_label)
         }
     }
 

@@ -92,6 +92,20 @@ pub(super) fn line(label: &str, color: RGBColor, t: &[f64], y: &[f64], width: u3
     }
 }
 
+/// `p` on a log axis with an identified parameter `v` (estimate, low, high) as a line
+/// named `label` inside its 95 % band.
+pub(super) fn log_identified(mut p: Panel, t: &[f64], v: [&[f64]; 3], label: &str) -> Panel {
+    let log = |v: &[f64]| v.iter().map(|x| x.log10()).collect::<Vec<f64>>();
+    p.log_y = true;
+    p.bands.push(Band {
+        label: "95 % interval".into(),
+        color: BLUE,
+        polygon: band(t, &log(v[1]), &log(v[2]), COLUMNS),
+    });
+    p.lines.push(line(label, BLUE, t, &log(v[0]), 2));
+    p
+}
+
 impl<'a> Ctx<'a> {
     fn new(d: &'a Data, k: usize) -> Self {
         let (x_label, ts) = d.time_unit();
@@ -105,16 +119,7 @@ impl<'a> Ctx<'a> {
     }
 
     fn panel(&self, title: String, y_label: &str) -> Panel {
-        Panel {
-            title,
-            x_label: self.x_label.to_string(),
-            y_label: y_label.to_string(),
-            log_y: false,
-            lines: Vec::new(),
-            bands: Vec::new(),
-            note: None,
-            snap_zero: false,
-        }
+        Panel::new(title, self.x_label, y_label)
     }
 
     fn title(&self, what: &str) -> String {
@@ -232,16 +237,13 @@ impl<'a> Ctx<'a> {
         nominal: f64,
         truth: Option<f64>,
     ) -> Panel {
-        let log = |v: &[f64]| v.iter().map(|x| x.log10()).collect::<Vec<f64>>();
         let (t, n) = (&self.t, self.t.len());
-        let mut p = self.panel(title, unit);
-        p.log_y = true;
-        p.bands.push(Band {
-            label: "95 % interval".into(),
-            color: BLUE,
-            polygon: band(t, &log(&v[1]), &log(&v[2]), COLUMNS),
-        });
-        p.lines.push(line("identified", BLUE, t, &log(&v[0]), 2));
+        let mut p = log_identified(
+            self.panel(title, unit),
+            t,
+            [&v[0], &v[1], &v[2]],
+            "identified",
+        );
         p.lines
             .push(line("nominal", ORANGE, t, &vec![nominal.log10(); n], 2));
         if let Some(tv) = truth {

@@ -118,17 +118,6 @@ pub(super) fn index_html(d: &Data, title: &str) -> String {
         <th>flags</th><th>message</th></tr>\n");
     for c in &d.last.channels {
         let dh = |v: f64| v / DEG_PER_HOUR;
-        let mut flags = Vec::new();
-        for (on, name) in [
-            (c.model_mismatch, "model mismatch"),
-            (c.output_inconsistent, "output inconsistent"),
-            (c.param_at_edge, "parameter at edge"),
-            (c.stale, "stale"),
-        ] {
-            if on {
-                flags.push(name);
-            }
-        }
         let _ = writeln!(
             h,
             "<tr data-axis=\"{}\"><td>{}</td><td data-key=\"level\" data-value=\"{}\">{}</td>{}<td>{} .. {}</td>{}<td>{} .. {}</td>{}{}{}{}<td>{}</td><td style=\"text-align:left\">{}</td></tr>",
@@ -166,7 +155,7 @@ pub(super) fn index_html(d: &Data, title: &str) -> String {
             ),
             cell("glr", c.glr, &format!("{:.1}", c.glr)),
             cell("nis_block", c.nis_block, &format!("{:.2}", c.nis_block)),
-            esc(&flags.join(", ")),
+            esc(&c.flag_names().join(", ")),
             esc(&c.message),
         );
     }

@@ -103,6 +103,7 @@ pub(super) fn index_html(d: &Data, r: &CoupledReport, title: &str) -> String {
         );
     }
     h.push_str("</table>\n");
+    let ms = |v: f64| format!("{:.2}", v * 1e3);
     let _ = writeln!(
         h,
         "<table id=\"latency\">\n<tr><th>aid latency</th><th>compensated (ms)</th>\
@@ -110,23 +111,11 @@ pub(super) fn index_html(d: &Data, r: &CoupledReport, title: &str) -> String {
         cell(
             "aid_latency_compensated_s",
             l.aid_latency_compensated,
-            &format!("{:.2}", l.aid_latency_compensated * 1e3)
+            &ms(l.aid_latency_compensated)
         ),
-        cell(
-            "aid_latency_s",
-            l.aid_latency,
-            &format!("{:.2}", l.aid_latency * 1e3)
-        ),
-        span(
-            "aid_latency_lo_s",
-            l.aid_latency_lo,
-            &format!("{:.2}", l.aid_latency_lo * 1e3)
-        ),
-        span(
-            "aid_latency_hi_s",
-            l.aid_latency_hi,
-            &format!("{:.2}", l.aid_latency_hi * 1e3)
-        ),
+        cell("aid_latency_s", l.aid_latency, &ms(l.aid_latency)),
+        span("aid_latency_lo_s", l.aid_latency_lo, &ms(l.aid_latency_lo)),
+        span("aid_latency_hi_s", l.aid_latency_hi, &ms(l.aid_latency_hi)),
     );
 
     // The drift model (one per channel in the message; the coupled bank shares it).
@@ -180,17 +169,6 @@ pub(super) fn index_html(d: &Data, r: &CoupledReport, title: &str) -> String {
          <th>flags</th><th>message</th></tr>\n",
     );
     for (k, c) in l.channels.iter().enumerate() {
-        let mut flags = Vec::new();
-        for (on, name) in [
-            (c.model_mismatch, "model mismatch"),
-            (c.output_inconsistent, "output inconsistent"),
-            (c.param_at_edge, "parameter at edge"),
-            (c.stale, "stale"),
-        ] {
-            if on {
-                flags.push(name);
-            }
-        }
         let edge = l.edge_statistic.get(k).copied().unwrap_or(f64::NAN);
         let _ = writeln!(
             h,
@@ -217,7 +195,7 @@ pub(super) fn index_html(d: &Data, r: &CoupledReport, title: &str) -> String {
                 l.edge_threshold,
                 &format!("{:.2}", l.edge_threshold)
             ),
-            esc(&flags.join(", ")),
+            esc(&c.flag_names().join(", ")),
             esc(&c.message),
         );
     }

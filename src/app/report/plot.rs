@@ -2,6 +2,7 @@
 //! level strip.
 
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 
@@ -122,6 +123,22 @@ pub(crate) struct Panel {
     /// Show a tick within 1e-9 of the axis span of zero as "0" (a tick at zero comes
     /// out as e.g. -5.6e-17). Off in the paper's figures, which stay as they were.
     pub(crate) snap_zero: bool,
+}
+
+impl Panel {
+    /// An empty linear panel.
+    pub(crate) fn new(title: String, x_label: &str, y_label: &str) -> Self {
+        Panel {
+            title,
+            x_label: x_label.to_string(),
+            y_label: y_label.to_string(),
+            log_y: false,
+            lines: Vec::new(),
+            bands: Vec::new(),
+            note: None,
+            snap_zero: false,
+        }
+    }
 }
 
 pub(crate) const BLUE: RGBColor = RGBColor(31, 119, 180);
@@ -257,44 +274,10 @@ pub(super) fn draw_levels<DB: DrawingBackend>(
     x_max: f64,
     x_label: &str,
 ) -> DrawResult<DB> {
-    let mut chart = ChartBuilder::on(area)
-        .caption("health level", (FONT, 18))
-        .margin(10)
-        .x_label_area_size(45)
-        .y_label_area_size(80)
-        .build_cartesian_2d(0.0..x_max.max(1e-9), 0.0..1.0)?;
-    chart
-        .configure_mesh()
-        .disable_y_mesh()
-        .y_labels(0)
-        .x_desc(x_label)
-        .label_style((FONT, 14))
-        .axis_desc_style((FONT, 15))
-        .x_label_formatter(&|v| fmt_tick(*v))
-        .draw()?;
-    let colour = |l: u8| match l {
-        0 => RGBColor(60, 170, 60),
-        1 => RGBColor(240, 200, 40),
-        2 => RGBColor(214, 39, 40),
-        _ => RGBColor(150, 150, 150),
-    };
-    let mut runs = Vec::new();
-    let mut i = 0;
-    while i < t.len().min(level.len()) {
-        let l = level[i];
-        let start = t[i];
-        while i < t.len() && level[i] == l {
-            i += 1;
-        }
-        let end = t.get(i).copied().unwrap_or(x_max);
-        runs.push(Rectangle::new(
-            [(start, 0.0), (end, 1.0)],
-            colour(l).filled(),
-        ));
-    }
-    chart.draw_series(runs)?;
+    let mut chart = level_chart(area, "health level", x_max, 1.0, x_label)?;
+    chart.draw_series(level_runs(t, level, x_max, (0.0, 1.0)))?;
     for level in Level::ALL {
-        let c = colour(level.as_u8());
+        let c = level_colour(level.as_u8());
         chart
             .draw_series(std::iter::empty::<Rectangle<(f64, f64)>>())?
             .label(level.name())
@@ -313,6 +296,54 @@ pub(super) fn draw_levels<DB: DrawingBackend>(
 /// `t / s` elementwise (seconds to the plot's time unit).
 pub(super) fn scaled(t: &[f64], s: f64) -> Vec<f64> {
     t.iter().map(|v| v / s).collect()
+}
+
+/// A chart for health levels: time on x (0..x_max), rows 0..y_max without a y axis.
+fn level_chart<'a, DB: DrawingBackend>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    x_max: f64,
+    y_max: f64,
+    x_label: &str,
+) -> Result<LevelChart<'a, DB>, DrawingAreaErrorKind<DB::ErrorType>> {
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT, 18))
+        .margin(10)
+        .x_label_area_size(45)
+        .y_label_area_size(80)
+        .build_cartesian_2d(0.0..x_max.max(1e-9), 0.0..y_max)?;
+    chart
+        .configure_mesh()
+        .disable_y_mesh()
+        .y_labels(0)
+        .x_desc(x_label)
+        .label_style((FONT, 14))
+        .axis_desc_style((FONT, 15))
+        .x_label_formatter(&|v| fmt_tick(*v))
+        .draw()?;
+    Ok(chart)
+}
+
+type LevelChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// One rectangle per run of equal level between heights `y.0` and `y.1`, the last run
+/// to `x_max`.
+fn level_runs(t: &[f64], level: &[u8], x_max: f64, y: (f64, f64)) -> Vec<Rectangle<(f64, f64)>> {
+    let n = t.len().min(level.len());
+    let mut runs = Vec::new();
+    let mut i = 0;
+    while i < n {
+        let (l, start) = (level[i], t[i]);
+        while i < n && level[i] == l {
+            i += 1;
+        }
+        let end = t.get(i).copied().unwrap_or(x_max);
+        runs.push(Rectangle::new(
+            [(start, y.0), (end, y.1)],
+            level_colour(l).filled(),
+        ));
+    }
+    runs
 }
 
 /// Colour of a health level (OK green, WARN yellow, ERROR red, STALE grey).
@@ -336,42 +367,17 @@ pub(super) fn draw_level_rows<DB: DrawingBackend>(
     x_label: &str,
 ) -> DrawResult<DB> {
     let n = rows.len();
-    let mut chart = ChartBuilder::on(area)
-        .caption(
-            "health level (OK green, WARN yellow, ERROR red, STALE grey)",
-            (FONT, 18),
-        )
-        .margin(10)
-        .x_label_area_size(45)
-        .y_label_area_size(80)
-        .build_cartesian_2d(0.0..x_max.max(1e-9), 0.0..n as f64)?;
-    chart
-        .configure_mesh()
-        .disable_y_mesh()
-        .y_labels(0)
-        .x_desc(x_label)
-        .label_style((FONT, 14))
-        .axis_desc_style((FONT, 15))
-        .x_label_formatter(&|v| fmt_tick(*v))
-        .draw()?;
+    let mut chart = level_chart(
+        area,
+        "health level (OK green, WARN yellow, ERROR red, STALE grey)",
+        x_max,
+        n as f64,
+        x_label,
+    )?;
     for (r, (name, level)) in rows.iter().enumerate() {
         // Row 0 on top; a thin gap between the bands.
         let (y0, y1) = ((n - 1 - r) as f64 + 0.08, (n - r) as f64 - 0.08);
-        let mut runs = Vec::new();
-        let mut i = 0;
-        while i < t.len().min(level.len()) {
-            let l = level[i];
-            let start = t[i];
-            while i < t.len().min(level.len()) && level[i] == l {
-                i += 1;
-            }
-            let end = t.get(i).copied().unwrap_or(x_max);
-            runs.push(Rectangle::new(
-                [(start, y0), (end, y1)],
-                level_colour(l).filled(),
-            ));
-        }
-        chart.draw_series(runs)?;
+        chart.draw_series(level_runs(t, level, x_max, (y0, y1)))?;
         chart.draw_series(std::iter::once(Text::new(
             name.clone(),
             (x_max * 0.01, (y0 + y1) / 2.0),

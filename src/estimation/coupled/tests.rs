@@ -5,12 +5,13 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::bank::{CoupledBank, CoupledConfig, InitialSigmas, channel_map};
-use super::kinematics::{Kinematics, NavSample, enu_from_ned};
+use super::kinematics::enu_from_ned;
 use super::model::*;
 use crate::estimation::model::{GyroModel, LoopModel};
 use crate::estimation::surface::GridConfig;
 use crate::estimation::units::{DEG_PER_HOUR, MILLI_G};
-use crate::sim::strapdown::{self, Event};
+use crate::sim::coupled_feed::{CoupledFeed, Fed};
+use crate::sim::strapdown;
 
 fn model() -> CoupledModel {
     CoupledModel {
@@ -272,42 +273,16 @@ fn bank_config(nominal: GyroModel, taus: Vec<f64>, sigmas: Vec<f64>) -> CoupledC
 /// Fraction of samples after `settle_s` with |error| <= 3 sigma, per quantity
 /// (dV_E, dV_N, phi_E, phi_N, phi_U).
 fn consistency(cfg: strapdown::SimConfig, bank: CoupledConfig, settle_s: f64) -> [f64; 5] {
-    let sim = strapdown::Simulator::new(cfg.clone()).unwrap();
+    let start_ns = cfg.start_ns;
     let mut bank = CoupledBank::new(bank);
-    let mut kin = Kinematics::new(
-        Terms::default(),
-        (Some(cfg.profile.lat_rad), cfg.profile.altitude_m),
-    );
-    let ned = enu_from_ned();
-    let mut ins = None;
-    let mut pending = None;
     let (mut inside, mut n) = ([0u32; 5], 0u32);
-    for ev in sim {
-        match ev {
-            Event::Ins(s) => ins = Some(s),
-            Event::Gnss(g) => {
-                let Some(s) = ins.as_ref().filter(|s| s.stamp_ns == g.stamp_ns) else {
-                    continue;
-                };
-                let v = ned * s.velocity_ned;
-                let va = ned * g.velocity_ned;
-                let fs = kin
-                    .step(&NavSample {
-                        t_ns: g.stamp_ns,
-                        velocity: v,
-                        attitude: None,
-                        specific_force: None,
-                        position: Some((s.lat_rad, s.height_m)),
-                    })
-                    .expect("the position is given");
-                let z = [v.x - va.x, v.y - va.y];
+    for fed in CoupledFeed::new(cfg).unwrap() {
+        match fed {
+            Fed::Step(fs, z) => {
                 bank.step(&fs, z, [0.01; 2], 1e9).unwrap();
-                pending = Some(g.stamp_ns);
             }
-            Event::Truth(t) => {
-                if pending != Some(t.stamp_ns)
-                    || ((t.stamp_ns - cfg.start_ns) as f64) < settle_s * 1e9
-                {
+            Fed::Truth(t) => {
+                if ((t.stamp_ns - start_ns) as f64) < settle_s * 1e9 {
                     continue;
                 }
                 let tr = truth_enu(&t);

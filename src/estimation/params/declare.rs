@@ -164,6 +164,43 @@ macro_rules! choice_param_type {
 }
 pub(crate) use choice_param_type;
 
+/// A [`Choice`] parameter from one table of its variants and their spellings: `as_str`,
+/// `parse` (exact spelling) and the `Choice` impl, so that a name is written once.
+macro_rules! choice_names {
+    ($ty:ident { $($variant:ident => $name:literal),+ $(,)? }) => {
+        impl $ty {
+            /// The parameter-file spelling.
+            pub const fn as_str(self) -> &'static str {
+                match self {
+                    $($ty::$variant => $name,)+
+                }
+            }
+
+            /// The variant spelled `text` (ASCII case aside: `ENU` is `enu`), if any.
+            pub fn parse(text: &str) -> Option<Self> {
+                [$($ty::$variant),+]
+                    .into_iter()
+                    .find(|v| v.as_str().eq_ignore_ascii_case(text))
+            }
+        }
+
+        impl $crate::estimation::params::Choice for $ty {
+            fn as_str(&self) -> &'static str {
+                $ty::as_str(*self)
+            }
+            fn set_str(&mut self, text: &str) -> bool {
+                $ty::parse(text).map(|v| *self = v).is_some()
+            }
+            fn choices(&self) -> Vec<&'static str> {
+                vec![$($name),+]
+            }
+        }
+
+        $crate::estimation::params::choice_param_type!($ty);
+    };
+}
+pub(crate) use choice_names;
+
 /// One parameter of a group `G`: what the file layer needs to read, check, document
 /// and write it.
 pub struct Spec<G: 'static> {

@@ -237,6 +237,21 @@ ros_msg!(
     CHANNEL_HEALTH_MSG
 );
 
+impl ChannelHealth {
+    /// The names of the flags that are set, in the message's order.
+    pub fn flag_names(&self) -> Vec<&'static str> {
+        [
+            (self.model_mismatch, "model mismatch"),
+            (self.output_inconsistent, "output inconsistent"),
+            (self.param_at_edge, "parameter at edge"),
+            (self.stale, "stale"),
+        ]
+        .into_iter()
+        .filter_map(|(on, name)| on.then_some(name))
+        .collect()
+    }
+}
+
 /// `ins_health_msgs/msg/InputCounters` and `InputCount` are the estimator's own
 /// counters ([`crate::estimation::estimator::InputCounters`]): the message layout is
 /// theirs, field for field (a test checks it against the `.msg` files).

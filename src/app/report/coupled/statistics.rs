@@ -17,20 +17,14 @@ impl Ctx<'_> {
             return None;
         }
         let (t, n) = (&self.t, self.t.len());
-        let mut p = self.panel(title, unit);
-        p.log_y = true;
-        p.bands.push(Band {
-            label: "95 % interval".into(),
-            color: BLUE,
-            polygon: band(t, &log(&v[0][1]), &log(&v[0][2]), COLUMNS),
-        });
         let shared = same(&v[0][0], &v[1][0]);
         let label = if shared {
             "identified"
         } else {
             "identified, east"
         };
-        p.lines.push(line(label, BLUE, t, &log(&v[0][0]), 2));
+        let [e, lo, hi] = v[0];
+        let mut p = log_identified(self.panel(title, unit), t, [e, lo, hi], label);
         if !shared {
             p.lines
                 .push(line("identified, north", PURPLE, t, &log(&v[1][0]), 2));

@@ -2,6 +2,7 @@
 //! cell per grid cell), bit for bit, on every layout this machine runs.
 
 use super::*;
+use crate::estimation::coupled::kinematics::FlightStep;
 
 fn layouts() -> Vec<crate::estimation::coupled::lanes::Layout> {
     use crate::estimation::coupled::lanes::{Isa, Layout};
@@ -41,42 +42,8 @@ fn rel(a: f64, b: f64) -> f64 {
 
 /// The first `seconds` of the strapdown simulator's reference flight as flight steps and
 /// observations (the first step has `dt = 0`).
-fn strapdown_steps(
-    seconds: f64,
-) -> Vec<(crate::estimation::coupled::kinematics::FlightStep, [f64; 2])> {
-    let mut cfg = strapdown::SimConfig::reference();
-    cfg.duration_s = seconds;
-    let mut kin = Kinematics::new(
-        Terms::default(),
-        (Some(cfg.profile.lat_rad), cfg.profile.altitude_m),
-    );
-    let ned = enu_from_ned();
-    let mut ins = None;
-    let mut out = Vec::new();
-    for ev in strapdown::Simulator::new(cfg).unwrap() {
-        match ev {
-            Event::Ins(s) => ins = Some(s),
-            Event::Gnss(g) => {
-                let Some(s) = ins.as_ref().filter(|s| s.stamp_ns == g.stamp_ns) else {
-                    continue;
-                };
-                let v = ned * s.velocity_ned;
-                let va = ned * g.velocity_ned;
-                let fs = kin
-                    .step(&NavSample {
-                        t_ns: g.stamp_ns,
-                        velocity: v,
-                        attitude: None,
-                        specific_force: None,
-                        position: Some((s.lat_rad, s.height_m)),
-                    })
-                    .expect("the position is given");
-                out.push((fs, [v.x - va.x, v.y - va.y]));
-            }
-            Event::Truth(_) => {}
-        }
-    }
-    out
+fn strapdown_steps(seconds: f64) -> Vec<(FlightStep, [f64; 2])> {
+    CoupledFeed::reference_steps(seconds).unwrap()
 }
 
 /// The drift part computed sparsely is the dense `for_tau`'s, to the bit, for steps of
@@ -117,7 +84,6 @@ fn drift_part_is_for_tau_to_the_bit() {
 /// identification and the edge test equal those of the old likelihoods.
 #[test]
 fn blocked_bank_equals_the_scalar_cells() {
-    use crate::estimation::coupled::kinematics::FlightStep;
     use crate::estimation::coupled::reference::ReferenceBank;
     let cfg = grid_config();
     let mut steps: Vec<(FlightStep, [f64; 2], f64)> = strapdown_steps(450.0)
