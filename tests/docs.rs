@@ -86,3 +86,53 @@ fn readme_shows_the_two_commands_and_ci_runs_the_main_one() {
         assert!(ci.contains(&want), ".ci/run does not run `{want}`");
     }
 }
+
+/// The README stays a newcomer's page: at most 250 lines (validation tables and
+/// measurement history live in docs/).
+#[test]
+fn readme_is_a_newcomers_page() {
+    let n = read("README.md").lines().count();
+    assert!(n <= 250, "README.md has {n} lines; move detail to docs/");
+}
+
+/// The product names no issues of the team's tracker ("issue 16", "issue #16"): a
+/// reader of the code, the docs or a parameters file has no tracker to look them up in.
+#[test]
+fn the_product_names_no_issues() {
+    let mut found = Vec::new();
+    let mut stack: Vec<std::path::PathBuf> = [
+        "README.md",
+        "ARCHITECTURE.md",
+        "RELIABILITY.md",
+        "docs",
+        "config",
+        "src",
+        "msg",
+        "launch",
+    ]
+    .iter()
+    .map(|p| Path::new(env!("CARGO_MANIFEST_DIR")).join(p))
+    .collect();
+    while let Some(p) = stack.pop() {
+        if p.is_dir() {
+            for e in std::fs::read_dir(&p).expect("readable directory") {
+                stack.push(e.expect("directory entry").path());
+            }
+            continue;
+        }
+        let Ok(text) = std::fs::read_to_string(&p) else {
+            continue; // not text (figures)
+        };
+        let lower = text.to_ascii_lowercase();
+        let words: Vec<&str> = lower.split_whitespace().collect();
+        for w in words.windows(2) {
+            let number = w[1].trim_start_matches('#');
+            if w[0].trim_start_matches('(') == "issue"
+                && number.starts_with(|c: char| c.is_ascii_digit())
+            {
+                found.push(format!("{}: {} {}", p.display(), w[0], w[1]));
+            }
+        }
+    }
+    assert!(found.is_empty(), "issue numbers in the product: {found:#?}");
+}
