@@ -22,7 +22,7 @@ use common::netns::{Netns, Reap, is_root, replay_states};
 use common::root;
 
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use ins_health::params::Params;
 
@@ -48,19 +48,6 @@ impl Netns {
             .args(["--topic", "/ins_health/state"])
             .args(extra);
         c.spawn().map(Reap)
-    }
-}
-
-fn wait(child: &mut Reap, within: Duration) -> Result<(), String> {
-    let t = Instant::now();
-    loop {
-        match child.0.try_wait() {
-            Ok(Some(s)) if s.success() => return Ok(()),
-            Ok(Some(s)) => return Err(format!("exited with {s}")),
-            Ok(None) if t.elapsed() > within => return Err("timed out".into()),
-            Ok(None) => std::thread::sleep(Duration::from_millis(50)),
-            Err(e) => return Err(e.to_string()),
-        }
     }
 }
 
@@ -119,14 +106,18 @@ fn dds_foxglove_viewer_sees_replays_states() -> Result<(), Box<dyn std::error::E
         .args(["--until", &SECONDS.to_string()])
         .args(["--topics", "/ins/velocity", "/aid/velocity"]);
     let mut play = Reap(play.spawn()?);
-    wait(&mut play, Duration::from_secs(180)).map_err(|e| format!("play: {e}"))?;
-    wait(&mut reader, Duration::from_secs(30)).map_err(|e| format!("viewer: {e}"))?;
+    play.wait(Duration::from_secs(180))
+        .map_err(|e| format!("play: {e}"))?;
+    reader
+        .wait(Duration::from_secs(30))
+        .map_err(|e| format!("viewer: {e}"))?;
     let out = std::fs::read_to_string(&seen_file)?;
     // The node's own latency figures, logged at SIGTERM.
     let _ = Command::new("kill")
         .args(["-TERM", &node.0.id().to_string()])
         .status();
-    wait(&mut node, Duration::from_secs(5)).map_err(|e| format!("node: {e}"))?;
+    node.wait(Duration::from_secs(5))
+        .map_err(|e| format!("node: {e}"))?;
     let log = std::fs::read_to_string(&node_log)?;
     let latency = log
         .lines()

@@ -96,34 +96,6 @@ impl Netns {
 /// one second of the played bag's 10 Hz INS (DDS keeps no order across topics).
 const INS_AHEAD_MAX: u64 = 10;
 
-fn term(child: &mut Reap, within: Duration) -> Result<(), String> {
-    let pid = child.0.id().to_string();
-    let _ = Command::new("kill").args(["-TERM", &pid]).status();
-    let t = Instant::now();
-    loop {
-        match child.0.try_wait() {
-            Ok(Some(s)) if s.success() => return Ok(()),
-            Ok(Some(s)) => return Err(format!("exited with {s}")),
-            Ok(None) if t.elapsed() > within => return Err("did not stop".into()),
-            Ok(None) => std::thread::sleep(Duration::from_millis(20)),
-            Err(e) => return Err(e.to_string()),
-        }
-    }
-}
-
-fn wait(child: &mut Reap, within: Duration) -> Result<(), String> {
-    let t = Instant::now();
-    loop {
-        match child.0.try_wait() {
-            Ok(Some(s)) if s.success() => return Ok(()),
-            Ok(Some(s)) => return Err(format!("exited with {s}")),
-            Ok(None) if t.elapsed() > within => return Err("timed out".into()),
-            Ok(None) => std::thread::sleep(Duration::from_millis(50)),
-            Err(e) => return Err(e.to_string()),
-        }
-    }
-}
-
 #[test]
 #[ignore = "needs root: creates a network namespace and runs DDS inside it"]
 fn dds_live_equals_replay() -> Result<(), Box<dyn std::error::Error>> {
@@ -206,10 +178,12 @@ fn live_equals_replay(
         &[&["--reliable", "--until", &until, "--topics"], inputs].concat(),
     )?;
     let budget = Duration::from_secs_f64(60.0 + seconds * 30.0 / 1000.0 * 2.0);
-    wait(&mut play, budget).map_err(|e| format!("play: {e}"))?;
+    play.wait(budget).map_err(|e| format!("play: {e}"))?;
     std::thread::sleep(Duration::from_secs(2));
-    term(&mut node, Duration::from_secs(2)).map_err(|e| format!("node: {e}"))?;
-    term(&mut rec, Duration::from_secs(5)).map_err(|e| format!("record: {e}"))?;
+    node.term(Duration::from_secs(2))
+        .map_err(|e| format!("node: {e}"))?;
+    rec.term(Duration::from_secs(5))
+        .map_err(|e| format!("record: {e}"))?;
 
     let params = Params::from_yaml_file(&params_file, "ins_health")?;
     let expected = replay_states(&bag, &params, seconds);
@@ -383,12 +357,15 @@ fn dds_bad_input_on_the_wire() -> Result<(), Box<dyn std::error::Error>> {
     let mut node = ns.node(domain, Some(&root().join("config/paper_matched.yaml")))?;
     std::thread::sleep(Duration::from_secs(3));
     let mut play = ns.play(domain, &input, (20000.0, 1), &[])?;
-    wait(&mut play, Duration::from_secs(60)).map_err(|e| format!("play: {e}"))?;
+    play.wait(Duration::from_secs(60))
+        .map_err(|e| format!("play: {e}"))?;
     // Everything stopped: wall time carries the node's clock past aid_timeout.
     std::thread::sleep(Duration::from_secs(4));
     assert!(node.0.try_wait()?.is_none(), "node died");
-    term(&mut node, Duration::from_secs(2)).map_err(|e| format!("node: {e}"))?;
-    term(&mut rec, Duration::from_secs(5)).map_err(|e| format!("record: {e}"))?;
+    node.term(Duration::from_secs(2))
+        .map_err(|e| format!("node: {e}"))?;
+    rec.term(Duration::from_secs(5))
+        .map_err(|e| format!("record: {e}"))?;
 
     let reader = BagReader::open(&out)?;
     let states: Vec<InsHealth> = reader
@@ -660,14 +637,17 @@ fn dds_soak_200hz_one_hour() -> Result<(), Box<dyn std::error::Error>> {
             break;
         }
     }
-    wait(&mut play, Duration::from_secs(5)).map_err(|e| format!("play: {e}"))?;
+    play.wait(Duration::from_secs(5))
+        .map_err(|e| format!("play: {e}"))?;
     std::thread::sleep(Duration::from_secs(2));
     let wall = start.elapsed().as_secs_f64();
     let (cpu1, rss_end, hwm) = proc_usage(pid).ok_or("no /proc for the node")?;
     let hz = 100.0; // USER_HZ on Linux
     let cpu = (cpu1 - cpu0) as f64 / hz / wall * 100.0;
-    term(&mut node, Duration::from_secs(2)).map_err(|e| format!("node: {e}"))?;
-    term(&mut rec, Duration::from_secs(10)).map_err(|e| format!("record: {e}"))?;
+    node.term(Duration::from_secs(2))
+        .map_err(|e| format!("node: {e}"))?;
+    rec.term(Duration::from_secs(10))
+        .map_err(|e| format!("record: {e}"))?;
 
     let reader = BagReader::open(&out)?;
     let live = reader
@@ -752,13 +732,15 @@ fn dds_record_takes_unknown_types_from_the_graph() -> Result<(), Box<dyn std::er
     let mut rec = ns.record(domain, &out, &["/rig/gnss_velocity"])?;
     std::thread::sleep(Duration::from_secs(1));
     let mut play = ns.play(domain, &input, (200.0, 1), &[])?;
-    wait(&mut play, Duration::from_secs(60)).map_err(|e| format!("play: {e}"))?;
+    play.wait(Duration::from_secs(60))
+        .map_err(|e| format!("play: {e}"))?;
     std::thread::sleep(Duration::from_secs(1));
     assert!(
         rec.0.try_wait()?.is_none(),
         "record gave up: the type was not found in the graph"
     );
-    term(&mut rec, Duration::from_secs(5)).map_err(|e| format!("record: {e}"))?;
+    rec.term(Duration::from_secs(5))
+        .map_err(|e| format!("record: {e}"))?;
     let reader = BagReader::open(&out)?;
     let t = reader
         .topic("/rig/gnss_velocity")

@@ -85,6 +85,21 @@ fn run(args: &[&str]) -> Output {
     Command::new(BIN).args(args).output().unwrap()
 }
 
+/// `replay --params-file PAPER_PARAMS INPUT --output OUTPUT --bare`: its output and text.
+fn replay_paper_bare(input: &Path, output: &Path) -> (Output, String) {
+    let o = run(&[
+        "replay",
+        "--params-file",
+        PAPER_PARAMS,
+        input.to_str().unwrap(),
+        "--output",
+        output.to_str().unwrap(),
+        "--bare",
+    ]);
+    let t = text(&o);
+    (o, t)
+}
+
 fn text(o: &Output) -> String {
     format!(
         "{}{}",
@@ -293,16 +308,7 @@ fn truncated_bag_keeps_what_is_valid() {
     let bytes = std::fs::read(&bag).unwrap();
     let cut = dir.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-    let o = run(&[
-        "replay",
-        "--params-file",
-        PAPER_PARAMS,
-        cut.to_str().unwrap(),
-        "--output",
-        dir.join("out.mcap").to_str().unwrap(),
-        "--bare",
-    ]);
-    let t = text(&o);
+    let (o, t) = replay_paper_bare(&cut, &dir.join("out.mcap"));
     assert!(o.status.success(), "{t}");
     assert!(
         t.contains("cut.mcap") && t.contains("truncated") && t.contains("offset"),
@@ -400,16 +406,7 @@ fn undecodable_messages_are_reported_and_skipped() {
     damage_messages(&bag, &bad, |t, i| {
         t == "/aid/velocity" && (i == 7 || i == 300)
     });
-    let o = run(&[
-        "replay",
-        "--params-file",
-        PAPER_PARAMS,
-        bad.to_str().unwrap(),
-        "--output",
-        dir.join("out.mcap").to_str().unwrap(),
-        "--bare",
-    ]);
-    let t = text(&o);
+    let (o, t) = replay_paper_bare(&bad, &dir.join("out.mcap"));
     assert!(o.status.success(), "{t}");
     assert!(
         t.contains("bad.mcap: topic /aid/velocity: message #7 of the topic at log time 1760000000700000000 ns"),
@@ -420,16 +417,7 @@ fn undecodable_messages_are_reported_and_skipped() {
 
     let all = dir.join("all.mcap");
     damage_messages(&bag, &all, |t, _| t == "/aid/velocity");
-    let o = run(&[
-        "replay",
-        "--params-file",
-        PAPER_PARAMS,
-        all.to_str().unwrap(),
-        "--output",
-        dir.join("out2.mcap").to_str().unwrap(),
-        "--bare",
-    ]);
-    let t = text(&o);
+    let (o, t) = replay_paper_bare(&all, &dir.join("out2.mcap"));
     assert_eq!(o.status.code(), Some(1), "{t}");
     assert!(
         t.contains("no aid update") && t.contains("undecodable 1201"),

@@ -2,6 +2,7 @@
 //! of their own (nothing but `lo`: no traffic can leave the machine).
 
 use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
 
 /// A network namespace with only `lo` up, deleted on drop.
 pub struct Netns(String);
@@ -45,6 +46,35 @@ impl Drop for Netns {
 
 /// A child process killed and reaped on drop (a failing test leaves no process behind).
 pub struct Reap(pub Child);
+
+impl Reap {
+    /// Waits for a successful exit, at most `within`.
+    ///
+    /// # Errors
+    /// The exit status when it is not success, or a time-out.
+    pub fn wait(&mut self, within: Duration) -> Result<(), String> {
+        let t = Instant::now();
+        loop {
+            match self.0.try_wait() {
+                Ok(Some(s)) if s.success() => return Ok(()),
+                Ok(Some(s)) => return Err(format!("exited with {s}")),
+                Ok(None) if t.elapsed() > within => return Err("timed out".into()),
+                Ok(None) => std::thread::sleep(Duration::from_millis(20)),
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+    }
+
+    /// SIGTERM, then [`Reap::wait`]: the child must stop cleanly within `within`.
+    ///
+    /// # Errors
+    /// As [`Reap::wait`].
+    pub fn term(&mut self, within: Duration) -> Result<(), String> {
+        let pid = self.0.id().to_string();
+        let _ = Command::new("kill").args(["-TERM", &pid]).status();
+        self.wait(within)
+    }
+}
 
 impl Drop for Reap {
     fn drop(&mut self) {
