@@ -333,13 +333,17 @@ impl BagWriter {
         publish_time_ns: u64,
         cdr: &[u8],
     ) -> Result<(), BagError> {
-        let path = self.mcap_path.clone();
+        // The path is cloned only for an error: this runs once per message.
+        let path = &self.mcap_path;
         let Some(t) = self.topics.get_mut(usize::from(topic.0)) else {
-            return Err(BagError::UnknownTopic { path, id: topic.0 });
+            return Err(BagError::UnknownTopic {
+                path: path.clone(),
+                id: topic.0,
+            });
         };
         let Some(writer) = self.writer.as_mut() else {
             return Err(BagError::Write {
-                path,
+                path: path.clone(),
                 source: mcap::McapError::AttemptedWriteAfterFailure,
             });
         };
@@ -351,7 +355,10 @@ impl BagWriter {
         };
         writer
             .write_to_known_channel(&header, cdr)
-            .map_err(|source| BagError::Write { path, source })?;
+            .map_err(|source| BagError::Write {
+                path: path.clone(),
+                source,
+            })?;
         t.sequence = t.sequence.wrapping_add(1);
         t.info.message_count += 1;
         self.count += 1;
