@@ -541,3 +541,25 @@ fn the_coupled_model_needs_a_latitude() {
     let p = load(&block("site_latitude: 0.5")).unwrap();
     assert_eq!(p.estimator.site_latitude, Some(0.5));
 }
+
+/// A choice parameter's spellings come from its one table: each variant's spelling
+/// parses back to it (ASCII case aside), `choices` lists them in order, anything else is
+/// refused and leaves the value as it was.
+#[test]
+fn choice_parameters_spell_and_parse_from_one_table() {
+    assert_eq!(
+        InputReliability::parse("RELIABLE"),
+        Some(InputReliability::Reliable)
+    );
+    assert_eq!(Frame::parse("Ned"), Some(Frame::Ned));
+    assert_eq!(ErrorModel::Paper.as_str(), "paper");
+    let mut r = InputReliability::BestEffort;
+    assert_eq!(Choice::choices(&r), ["best_effort", "reliable"]);
+    assert!(!r.set_str("best-effort"));
+    assert_eq!(r, InputReliability::BestEffort);
+    assert!(r.set_str("reliable"));
+    assert_eq!(r, InputReliability::Reliable);
+    for o in [OdomTwistFrame::Child, OdomTwistFrame::Header] {
+        assert_eq!(OdomTwistFrame::parse(o.as_str()), Some(o));
+    }
+}

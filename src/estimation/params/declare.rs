@@ -165,7 +165,7 @@ macro_rules! choice_param_type {
 pub(crate) use choice_param_type;
 
 /// A [`Choice`] parameter from one table of its variants and their spellings: `as_str`,
-/// `parse` (exact spelling) and the `Choice` impl, so that a name is written once.
+/// `parse` (ASCII case aside) and the `Choice` impl, so that a name is written once.
 macro_rules! choice_names {
     ($ty:ident { $($variant:ident => $name:literal),+ $(,)? }) => {
         impl $ty {
