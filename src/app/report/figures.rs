@@ -94,15 +94,15 @@ pub(super) fn line(label: &str, color: RGBColor, t: &[f64], y: &[f64], width: u3
 
 /// `p` on a log axis with an identified parameter `v` (estimate, low, high) as a line
 /// named `label` inside its 95 % band.
-pub(super) fn log_identified(mut p: Panel, t: &[f64], v: [&[f64]; 3], label: &str) -> Panel {
+pub(super) fn log_identified(mut p: Panel, t: &[f64], v: &[Vec<f64>; 3], label: &str) -> Panel {
     let log = |v: &[f64]| v.iter().map(|x| x.log10()).collect::<Vec<f64>>();
     p.log_y = true;
     p.bands.push(Band {
         label: "95 % interval".into(),
         color: BLUE,
-        polygon: band(t, &log(v[1]), &log(v[2]), COLUMNS),
+        polygon: band(t, &log(&v[1]), &log(&v[2]), COLUMNS),
     });
-    p.lines.push(line(label, BLUE, t, &log(v[0]), 2));
+    p.lines.push(line(label, BLUE, t, &log(&v[0]), 2));
     p
 }
 
@@ -238,12 +238,7 @@ impl<'a> Ctx<'a> {
         truth: Option<f64>,
     ) -> Panel {
         let (t, n) = (&self.t, self.t.len());
-        let mut p = log_identified(
-            self.panel(title, unit),
-            t,
-            [&v[0], &v[1], &v[2]],
-            "identified",
-        );
+        let mut p = log_identified(self.panel(title, unit), t, v, "identified");
         p.lines
             .push(line("nominal", ORANGE, t, &vec![nominal.log10(); n], 2));
         if let Some(tv) = truth {

@@ -20,15 +20,6 @@ fn kv(key: &str, value: impl std::fmt::Display) -> KeyValue {
     }
 }
 
-/// [`kv`] of a value formatted already: the string moved in, not copied (a
-/// diagnostics array has some 60 of them).
-fn kvs(key: &str, value: String) -> KeyValue {
-    KeyValue {
-        key: key.to_string(),
-        value,
-    }
-}
-
 /// What the diagnostics report of one channel: its current level and reason (they can
 /// change without an update, e.g. STALE) and its latest update, if any.
 #[derive(Debug, Clone, Copy)]
@@ -69,35 +60,38 @@ fn channel_status(
         // One plain number (or true/false) per key, the unit in the key's suffix, so
         // that dashboards (Foxglove, PlotJuggler, rqt_plot) plot them as they are.
         values.extend([
-            kvs("sigma_w_deg_h", format!("{:.6}", dh(id.sigma))),
-            kvs("sigma_w_lo_deg_h", format!("{:.6}", dh(id.sigma_lo))),
-            kvs("sigma_w_hi_deg_h", format!("{:.6}", dh(id.sigma_hi))),
-            kvs("tau_w_s", format!("{:.1}", id.tau)),
-            kvs("tau_w_lo_s", format!("{:.1}", id.tau_lo)),
-            kvs("tau_w_hi_s", format!("{:.1}", id.tau_hi)),
-            kvs(
+            kv("sigma_w_deg_h", format_args!("{:.6}", dh(id.sigma))),
+            kv("sigma_w_lo_deg_h", format_args!("{:.6}", dh(id.sigma_lo))),
+            kv("sigma_w_hi_deg_h", format_args!("{:.6}", dh(id.sigma_hi))),
+            kv("tau_w_s", format_args!("{:.1}", id.tau)),
+            kv("tau_w_lo_s", format_args!("{:.1}", id.tau_lo)),
+            kv("tau_w_hi_s", format_args!("{:.1}", id.tau_hi)),
+            kv(
                 "sigma_w_nominal_deg_h",
-                format!("{:.6}", dh(o.nominal_sigma)),
+                format_args!("{:.6}", dh(o.nominal_sigma)),
             ),
-            kvs("tau_w_nominal_s", format!("{:.1}", o.nominal_tau)),
-            kvs("glr", format!("{:.3}", o.glr)),
-            kvs("glr_threshold", format!("{:.3}", s.thresholds.glr)),
-            kvs("glr_since_start", format!("{:.3}", o.glr_since_start)),
-            kvs("block_nis", format!("{:.3}", o.nis_block)),
-            kvs(
+            kv("tau_w_nominal_s", format_args!("{:.1}", o.nominal_tau)),
+            kv("glr", format_args!("{:.3}", o.glr)),
+            kv("glr_threshold", format_args!("{:.3}", s.thresholds.glr)),
+            kv("glr_since_start", format_args!("{:.3}", o.glr_since_start)),
+            kv("block_nis", format_args!("{:.3}", o.nis_block)),
+            kv(
                 "block_nis_threshold",
-                format!("{:.3}", s.thresholds.nis_raise),
+                format_args!("{:.3}", s.thresholds.nis_raise),
             ),
-            kvs("edge_statistic", format!("{:.3}", o.edge_statistic)),
-            kvs("edge_threshold", format!("{:.3}", s.thresholds.edge)),
-            kvs("tilt_mrad", format!("{:.6}", o.state[1] * 1e3)),
-            kvs(
+            kv("edge_statistic", format_args!("{:.3}", o.edge_statistic)),
+            kv("edge_threshold", format_args!("{:.3}", s.thresholds.edge)),
+            kv("tilt_mrad", format_args!("{:.6}", o.state[1] * 1e3)),
+            kv(
                 "tilt_sigma_mrad",
-                format!("{:.6}", o.covariance[5].max(0.0).sqrt() * 1e3),
+                format_args!("{:.6}", o.covariance[5].max(0.0).sqrt() * 1e3),
             ),
-            kvs("gyro_drift_deg_h", format!("{:.6}", dh(o.state[3]))),
-            kvs("innovation_m_s", format!("{:.6}", o.innovation)),
-            kvs("innovation_sigma_m_s", format!("{:.6}", o.innovation_sigma)),
+            kv("gyro_drift_deg_h", format_args!("{:.6}", dh(o.state[3]))),
+            kv("innovation_m_s", format_args!("{:.6}", o.innovation)),
+            kv(
+                "innovation_sigma_m_s",
+                format_args!("{:.6}", o.innovation_sigma),
+            ),
             kv("model_mismatch", o.flags.model_mismatch),
             kv("output_inconsistent", o.flags.output_inconsistent),
             kv("param_at_edge", o.flags.param_at_edge),
@@ -106,7 +100,10 @@ fn channel_status(
             kv("alarms_model_mismatch", o.alarms.mismatch),
             kv("alarms_output_inconsistent", o.alarms.inconsistent),
             kv("alarms_param_at_edge", o.alarms.edge),
-            kvs("false_alarms_per_hour", format!("{}", s.thresholds.budget)),
+            kv(
+                "false_alarms_per_hour",
+                format_args!("{}", s.thresholds.budget),
+            ),
         ]);
     }
     // The unit's combined identification (its other flights in the ledger and this
@@ -115,16 +112,22 @@ fn channel_status(
         let (id, dh) = (&u.identification, |x: f64| x / DEG_PER_HOUR);
         values.extend([
             kv("unit_flights", u.flights),
-            kvs("unit_hours", format!("{:.3}", u.hours)),
-            kvs("unit_tau_w_s", format!("{:.1}", id.tau)),
-            kvs("unit_tau_w_lo_s", format!("{:.1}", id.tau_lo)),
-            kvs("unit_tau_w_hi_s", format!("{:.1}", id.tau_hi)),
-            kvs("unit_sigma_w_deg_h", format!("{:.5}", dh(id.sigma))),
-            kvs("unit_sigma_w_lo_deg_h", format!("{:.5}", dh(id.sigma_lo))),
-            kvs("unit_sigma_w_hi_deg_h", format!("{:.5}", dh(id.sigma_hi))),
-            kvs("unit_q_w_rad2_s3", format!("{:e}", id.q)),
-            kvs("trend_statistic", format!("{:.3}", u.trend_statistic)),
-            kvs("trend_threshold", format!("{:.3}", u.trend_threshold)),
+            kv("unit_hours", format_args!("{:.3}", u.hours)),
+            kv("unit_tau_w_s", format_args!("{:.1}", id.tau)),
+            kv("unit_tau_w_lo_s", format_args!("{:.1}", id.tau_lo)),
+            kv("unit_tau_w_hi_s", format_args!("{:.1}", id.tau_hi)),
+            kv("unit_sigma_w_deg_h", format_args!("{:.5}", dh(id.sigma))),
+            kv(
+                "unit_sigma_w_lo_deg_h",
+                format_args!("{:.5}", dh(id.sigma_lo)),
+            ),
+            kv(
+                "unit_sigma_w_hi_deg_h",
+                format_args!("{:.5}", dh(id.sigma_hi)),
+            ),
+            kv("unit_q_w_rad2_s3", format_args!("{:e}", id.q)),
+            kv("trend_statistic", format_args!("{:.3}", u.trend_statistic)),
+            kv("trend_threshold", format_args!("{:.3}", u.trend_threshold)),
             kv("drift_model_changed", u.drift_model_changed()),
         ]);
     }
@@ -172,7 +175,7 @@ fn inputs_status(
     values.push(kv("aid_gaps", c.gaps));
     for (name, o) in ["imu", "position"].iter().zip(optional) {
         if let Some(s) = o.unused_s {
-            values.push(kvs(&format!("{name}_unused_s"), format!("{s:.1}")));
+            values.push(kv(&format!("{name}_unused_s"), format_args!("{s:.1}")));
         }
     }
     let rejected = c.ins.rejected() + c.aid.rejected();
@@ -254,17 +257,20 @@ fn coupled_status(
         ),
         hardware_id: hardware_id.to_string(),
         values: vec![
-            kvs("azimuth_error_mrad", format!("{:.6}", c.state[pu] * 1e3)),
-            kvs(
-                "azimuth_error_sigma_mrad",
-                format!("{:.6}", c.sigma[pu] * 1e3),
+            kv(
+                "azimuth_error_mrad",
+                format_args!("{:.6}", c.state[pu] * 1e3),
             ),
-            kvs("aid_latency_s", format!("{:.6}", c.latency)),
-            kvs("aid_latency_lo_s", format!("{lo:.6}")),
-            kvs("aid_latency_hi_s", format!("{hi:.6}")),
-            kvs(
+            kv(
+                "azimuth_error_sigma_mrad",
+                format_args!("{:.6}", c.sigma[pu] * 1e3),
+            ),
+            kv("aid_latency_s", format_args!("{:.6}", c.latency)),
+            kv("aid_latency_lo_s", format_args!("{lo:.6}")),
+            kv("aid_latency_hi_s", format_args!("{hi:.6}")),
+            kv(
                 "aid_latency_compensated_s",
-                format!("{:.6}", c.latency_compensated),
+                format_args!("{:.6}", c.latency_compensated),
             ),
             kv("attitude_source", attitude),
             kv("position_source", position),

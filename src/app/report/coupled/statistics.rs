@@ -23,8 +23,7 @@ impl Ctx<'_> {
         } else {
             "identified, east"
         };
-        let [e, lo, hi] = v[0];
-        let mut p = log_identified(self.panel(title, unit), t, [e, lo, hi], label);
+        let mut p = log_identified(self.panel(title, unit), t, v[0], label);
         if !shared {
             p.lines
                 .push(line("identified, north", PURPLE, t, &log(&v[1][0]), 2));
