@@ -426,17 +426,33 @@ fn dds_killed_recorder_leaves_a_replayable_bag() -> Result<(), Box<dyn std::erro
     std::fs::create_dir_all(&tmp)?;
     let out = tmp.join("recorded");
     let topics = ["/ins/velocity", "/aid/velocity", "/ins_health/state"];
-    let mut rec = ns.record(domain, &out, &[&topics[..], &["--flush", "1"]].concat())?;
-    let mut node = ns.node(domain, Some(&params_file))?;
+    // Reliable end to end (play, record and the node's inputs): best effort, a datagram
+    // the socket drops on a loaded CI machine is a hole in the bag that is not the
+    // recorder's (seen once: 0.4 s of INS missing).
+    let mut rec = ns.record(
+        domain,
+        &out,
+        &[&topics[..], &["--flush", "1", "--reliable"]].concat(),
+    )?;
+    let mut node = ns.node_with(
+        domain,
+        Some(&params_file),
+        &["-p", "input_reliability:=reliable"],
+    )?;
     std::thread::sleep(Duration::from_secs(3));
-    // At most 500 messages a second (~250 of them INS). The recorder takes sensor topics
-    // best effort, as `ros2 bag record` does: a datagram the socket drops on a loaded
-    // machine is the transport's hole, not the recorder's.
+    // At most 500 messages a second (~250 of them INS).
     let mut play = ns.play(
         domain,
         &bag,
         (500.0, 2),
-        &["--until", "600", "--topics", topics[0], topics[1]],
+        &[
+            "--until",
+            "600",
+            "--reliable",
+            "--topics",
+            topics[0],
+            topics[1],
+        ],
     )?;
     // About 9 s of playing (~2200 INS messages), then SIGKILL both, mid-stream.
     std::thread::sleep(Duration::from_secs(12));

@@ -484,6 +484,9 @@ pub(crate) struct RecordOptions {
     pub flush_s: f64,
     /// Stop by itself after this long, s (else at SIGINT/SIGTERM).
     pub duration_s: Option<f64>,
+    /// Subscribe every topic reliable (sensor topics too): it matches only reliable
+    /// writers (`play --reliable`) and gets a datagram the socket dropped sent again.
+    pub reliable: bool,
 }
 
 /// What `record` wrote.
@@ -511,7 +514,8 @@ fn sensor_like(type_name: &str, topic: &str) -> bool {
 /// Records `opts.topics` into a rosbag2 directory (MCAP, zstd, chunks of
 /// `chunk_size` flushed at least every `flush_s`), log time = receive time, until
 /// SIGINT/SIGTERM (or `duration_s`). Velocity topics and `/clock` are subscribed best
-/// effort (they are published so), the others reliable with a deep history.
+/// effort (they are published so), the others reliable with a deep history; with
+/// `reliable`, every topic reliable.
 ///
 /// # Errors
 /// [`LiveError::Usage`] for a topic of unknown type, [`LiveError::Bag`] when the bag
@@ -572,7 +576,7 @@ async fn record_async(opts: &RecordOptions) -> Result<RecordSummary, LiveError> 
     let mut subs = Vec::new();
     let mut ids = Vec::new();
     for (name, ty) in &typed {
-        let sensor = sensor_like(ty, name);
+        let sensor = sensor_like(ty, name) && !opts.reliable;
         let qos = if sensor {
             QosProfile::subscription_default()
                 .reliability(Reliability::BestEffort)

@@ -194,6 +194,11 @@ pub(super) struct RecordArgs {
     /// Stop by itself after this many seconds.
     #[arg(long)]
     pub(super) duration: Option<f64>,
+    /// Subscribe every topic reliable, sensor topics too (they are best effort by
+    /// default, as `ros2 bag record` takes them): matches only reliable publishers
+    /// (`play --reliable`), and a datagram lost on a loaded machine is sent again.
+    #[arg(long)]
+    pub(super) reliable: bool,
     /// Log level (debug, info, warn, error, fatal; as `--ros-args --log-level`);
     /// RUST_LOG, when set, wins.
     #[arg(long, value_name = "LEVEL")]

@@ -105,6 +105,7 @@ pub(super) fn record_cmd(a: RecordArgs) -> Result<ExitCode, Box<dyn std::error::
         chunk_size: a.chunk_size,
         flush_s: a.flush,
         duration_s: a.duration,
+        reliable: a.reliable,
     })?;
     println!("wrote {}", s.mcap_path.display());
     for (t, n) in &s.messages {
