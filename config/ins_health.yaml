@@ -95,6 +95,8 @@
     ledger_half_life: 0.0            # h: Half-life of the ledger's flights in flight hours (older flights count 0.5^(h / half-life)); 0: every flight counts fully.
     ledger_period: 600.0             # s: Period of the node's ledger writes in message time (a power cut loses at most this); also written at shutdown.
 
-    # --- dashboards: Foxglove live view ---
+    # --- dashboards: Foxglove live view, Prometheus metrics ---
     foxglove_port: 0                 # port: TCP port of the Foxglove WebSocket live view (the node's inputs, ins_health/state and /diagnostics as ros2msg/CDR); 0: off.
     foxglove_address: "127.0.0.1"    # IP address: Address the Foxglove live view listens on (127.0.0.1: this machine only; 0.0.0.0: every interface).
+    metrics_port: 0                  # port: TCP port of the Prometheus endpoint GET /metrics (text format 0.0.4, OpenMetrics when asked; docs/metrics.md); 0: off.
+    metrics_address: "127.0.0.1"     # IP address: Address the metrics endpoint listens on (127.0.0.1: this machine only; 0.0.0.0: every interface).

@@ -203,12 +203,18 @@ declare_params! {
         ledger_period: f64 = 600.0;
         unit "s", check Check::Positive;
 
-        section "dashboards: Foxglove live view";
+        section "dashboards: Foxglove live view, Prometheus metrics";
         /// TCP port of the Foxglove WebSocket live view (the node's inputs, ins_health/state and /diagnostics as ros2msg/CDR); 0: off.
         foxglove_port: usize = 0;
         unit "port", check Check::Count { min: 0, max: 65535 };
         /// Address the Foxglove live view listens on (127.0.0.1: this machine only; 0.0.0.0: every interface).
         foxglove_address: String = "127.0.0.1".into();
+        unit "IP address", check Check::Name(names::check_ip_address);
+        /// TCP port of the Prometheus endpoint GET /metrics (text format 0.0.4, OpenMetrics when asked; docs/metrics.md); 0: off.
+        metrics_port: usize = 0;
+        unit "port", check Check::Count { min: 0, max: 65535 };
+        /// Address the metrics endpoint listens on (127.0.0.1: this machine only; 0.0.0.0: every interface).
+        metrics_address: String = "127.0.0.1".into();
         unit "IP address", check Check::Name(names::check_ip_address);
     }
 }

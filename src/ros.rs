@@ -16,6 +16,7 @@ pub mod args;
 pub mod discovery;
 pub(crate) mod foxglove;
 pub mod live;
+pub(crate) mod metrics;
 pub mod node;
 pub(crate) mod rosout;
 pub(crate) mod session;

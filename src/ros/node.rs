@@ -60,7 +60,7 @@ pub const SHUTDOWN_DEADLINE: Duration = Duration::from_millis(900);
 const FLUSH: Duration = Duration::from_millis(150);
 
 /// What the pipeline gives the node: the one output type of every sink (the DDS
-/// publishers, the Foxglove view); the node publishes the states and the diagnostics,
+/// publishers, the Foxglove view, the Prometheus endpoint); the node publishes the states and the diagnostics,
 /// and logs the events and the decode errors.
 pub use crate::io::pipeline::Output;
 
@@ -114,6 +114,9 @@ pub(crate) enum NodeError {
     /// The Foxglove live view could not start.
     #[error("{0}")]
     Foxglove(String),
+    /// The Prometheus endpoint could not start.
+    #[error("{0}")]
+    Metrics(String),
     /// The async runtime or the signal handlers could not be set up.
     #[error("runtime: {0}")]
     Runtime(#[from] std::io::Error),
@@ -294,6 +297,17 @@ where
         &diag_name.to_string(),
     )?;
 
+    // Fleet dashboards: the Prometheus endpoint, when metrics_port is set.
+    let metrics = crate::ros::metrics::Metrics::start(&params)
+        .map_err(|e| NodeError::Metrics(e.to_string()))?;
+    if let Some(m) = &metrics {
+        tracing::info!(
+            "Prometheus metrics on http://{}:{}/metrics",
+            params.io.metrics_address,
+            m.port()
+        );
+    }
+
     let spinner = session.node.spinner().map_err(dds("spinner"))?;
     let mut spin = tokio::task::spawn_local(async move {
         if let Err(e) = spinner.spin().await {
@@ -366,11 +380,20 @@ where
             v.annotate(&mut out);
             v.outputs(&out);
         }
+        if let Some(m) = &metrics {
+            m.observe(&out);
+        }
         let state = from_input && out.iter().any(|o| matches!(o, Output::State(_)));
         outputs.publish(out).await;
-        if let (true, Some(h)) = (state, processing.as_mut()) {
-            let us = u64::try_from(received.elapsed().as_micros()).unwrap_or(u64::MAX);
-            h.saturating_record(us.max(1));
+        if state {
+            let elapsed = received.elapsed();
+            if let Some(h) = processing.as_mut() {
+                let us = u64::try_from(elapsed.as_micros()).unwrap_or(u64::MAX);
+                h.saturating_record(us.max(1));
+            }
+            if let Some(m) = &metrics {
+                m.latency(elapsed.as_secs_f64());
+            }
         }
         if tick {
             rosout.publish();
@@ -399,6 +422,7 @@ where
     outputs.publish(out).await;
     rosout.publish();
     drop(view);
+    drop(metrics);
     tokio::time::sleep(FLUSH).await;
     drop(streams);
     drop(outputs);
