@@ -21,20 +21,34 @@
 //! - [`ros`]: the live node and `play`/`record` over DDS (ros2-client on RustDDS).
 //! - [`app`]: the command-line tool: `evaluate`, `simulate`, `replay`, `report`.
 //!
+//! The last two only with the `cli` feature (on by default, brought by `jazzy` and
+//! `humble`); `--no-default-features` builds the layers above them alone.
+//!
 //! The most used modules are re-exported at the root under their short names
 //! (`ins_health::bag`, `ins_health::estimator`, ...), and the main types too.
 
+// Without `cli`, the lower layers' `pub(crate)` items that only the CLI and the node use
+// look dead; the default build keeps both lints on them.
+#![cfg_attr(not(feature = "cli"), allow(dead_code, unused_imports))]
+
+#[cfg(all(feature = "cli", not(any(feature = "jazzy", feature = "humble"))))]
+compile_error!("feature `cli` needs a wire format: build with `--features jazzy` or `humble`");
+
+#[cfg(feature = "cli")]
 pub mod app;
 pub mod estimation;
 pub mod io;
 pub mod ledger;
 pub mod params;
+#[cfg(feature = "cli")]
 pub mod ros;
 pub mod sim;
 
+#[cfg(feature = "cli")]
 pub use app::{evaluate, replay, report, simulate};
 pub use estimation::{bank, estimator, health, kalman, model, units};
 pub use io::{bag, convert, msgs, pipeline, topics};
+#[cfg(feature = "cli")]
 pub use ros::{live, node};
 
 pub use estimation::estimator::{Estimator, Event, Input, Update, VelocitySample};

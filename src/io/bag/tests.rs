@@ -266,7 +266,11 @@ fn humble_bags_carry_version_5_metadata() {
     // The default follows the build's wire format.
     assert_eq!(
         super::METADATA_VERSION,
-        if cfg!(feature = "jazzy") { 9 } else { 5 }
+        if cfg!(feature = "humble") && !cfg!(feature = "jazzy") {
+            5
+        } else {
+            9
+        }
     );
 }
 
