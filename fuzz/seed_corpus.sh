@@ -4,5 +4,6 @@
 # The seeds are generated, not committed (fuzz/corpus is ignored).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
-cargo run --quiet --example fuzz_seeds -- bags/matched_1h fuzz/corpus
+# release: the build CI made in its test step (a debug build of its own cost ~2 min)
+cargo run --quiet --release --locked --example fuzz_seeds -- bags/matched_1h fuzz/corpus
 du -sh fuzz/corpus

@@ -207,13 +207,12 @@ fn dds_prometheus_scrapes_the_node() -> Result<(), Error> {
     // Prometheus answers once its rules loaded and the node is its target.
     let t0 = Instant::now();
     loop {
-        if let Ok(d) = api(&ns, "/api/v1/targets") {
-            if d["activeTargets"]
+        if let Ok(d) = api(&ns, "/api/v1/targets")
+            && d["activeTargets"]
                 .as_array()
                 .is_some_and(|a| a.iter().any(|t| t["health"] == "up"))
-            {
-                break;
-            }
+        {
+            break;
         }
         assert!(
             t0.elapsed() < Duration::from_secs(60),

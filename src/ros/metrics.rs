@@ -6,7 +6,9 @@
 //! mutex for the time of one `InsHealth` clone ([`Metrics::observe`]); a scrape clones
 //! that snapshot and formats it on the endpoint's own thread ([`prometheus_client`]'s
 //! encoders through a [`Collector`]). The metric set is fixed by the two channels and
-//! the four input sources, so a scrape's work is bounded.
+//! the four input sources, so a scrape's work is bounded; so is what a client can hold:
+//! at most [`MAX_CONNECTIONS`] at once, each for [`CONNECTION_LIFETIME`] (hyper, one
+//! task per connection, so a client that never reads its socket stalls only its own).
 //!
 //! References: <https://prometheus.io/docs/instrumenting/exposition_formats/>,
 //! <https://prometheus.io/docs/practices/naming/>, OpenMetrics 1.0
@@ -72,7 +74,7 @@ impl Shared {
 pub(crate) struct Metrics {
     shared: Arc<Shared>,
     latency: Histogram,
-    server: Arc<tiny_http::Server>,
+    stop: Option<tokio::sync::oneshot::Sender<()>>,
     thread: Option<std::thread::JoinHandle<()>>,
     port: u16,
 }
@@ -123,9 +125,12 @@ impl Metrics {
             .metrics_address
             .parse()
             .map_err(|e| error(format!("not an IP address: {e}")))?;
-        let server = tiny_http::Server::http((ip, port)).map_err(|e| error(e.to_string()))?;
-        let port = server.server_addr().to_ip().map_or(port, |a| a.port());
-        let server = Arc::new(server);
+        // Bound here, so that a port in use is the node's error at start.
+        let listener = std::net::TcpListener::bind((ip, port)).map_err(|e| error(e.to_string()))?;
+        listener
+            .set_nonblocking(true)
+            .map_err(|e| error(e.to_string()))?;
+        let port = listener.local_addr().map_or(port, |a| a.port());
 
         let shared = Arc::new(Shared::default());
         let latency = Histogram::new(LATENCY_BUCKETS_S);
@@ -151,17 +156,16 @@ impl Metrics {
         );
         registry.register_collector(Box::new(StateCollector(Arc::clone(&shared))));
 
-        let thread = {
-            let server = Arc::clone(&server);
-            std::thread::Builder::new()
-                .name("metrics".into())
-                .spawn(move || serve(&server, &registry))
-                .map_err(|e| error(format!("thread: {e}")))?
-        };
+        let (stop, stopped) = tokio::sync::oneshot::channel();
+        let registry = Arc::new(registry);
+        let thread = std::thread::Builder::new()
+            .name("metrics".into())
+            .spawn(move || serve(listener, &registry, stopped))
+            .map_err(|e| error(format!("thread: {e}")))?;
         Ok(Metrics {
             shared,
             latency,
-            server,
+            stop: Some(stop),
             thread: Some(thread),
             port,
         })
@@ -222,64 +226,157 @@ impl Metrics {
 
 impl Drop for Metrics {
     fn drop(&mut self) {
-        self.server.unblock();
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
         if let Some(t) = self.thread.take() {
             let _ = t.join();
         }
     }
 }
 
-/// Answers requests until [`tiny_http::Server::unblock`].
-fn serve(server: &tiny_http::Server, registry: &Registry) {
-    while let Ok(request) = server.recv() {
-        let path = request.url().split('?').next().unwrap_or_default();
-        let response = if path != "/metrics" {
-            text_response(
-                404,
-                "text/plain; charset=utf-8",
-                "not found: try /metrics\n",
-            )
-        } else if *request.method() != tiny_http::Method::Get
-            && *request.method() != tiny_http::Method::Head
-        {
-            text_response(405, "text/plain; charset=utf-8", "only GET\n")
-        } else {
-            let openmetrics = request.headers().iter().any(|h| {
-                h.field.equiv("Accept") && h.value.as_str().contains("application/openmetrics-text")
-            });
-            let mut body = String::with_capacity(16 * 1024);
-            let (encoded, content_type) = if openmetrics {
-                (
-                    prometheus_client::encoding::text::encode(&mut body, registry),
-                    "application/openmetrics-text; version=1.0.0; charset=utf-8",
-                )
-            } else {
-                (
-                    prometheus_client::encoding::prometheus_text::encode(&mut body, registry),
-                    prometheus_client::encoding::prometheus_text::CONTENT_TYPE,
-                )
-            };
-            match encoded {
-                Ok(()) => text_response(200, content_type, &body),
-                Err(_) => text_response(500, "text/plain; charset=utf-8", "encoding failed\n"),
+/// At most this many connections at once; one more is closed at once (a scraper
+/// retries at its next interval).
+const MAX_CONNECTIONS: usize = 16;
+/// A connection is closed after this long (gracefully: the response under way is
+/// finished first), so that a client that stops reading holds a slot for a bounded time.
+const CONNECTION_LIFETIME: std::time::Duration = std::time::Duration::from_secs(60);
+/// Time given to the response under way at that close, and to a request's head.
+const GRACE: std::time::Duration = std::time::Duration::from_secs(5);
+
+/// Serves HTTP/1.1 on `listener` until `stopped`: one current-thread runtime on the
+/// endpoint's thread, a task per connection (hyper), each bounded in time.
+fn serve(
+    listener: std::net::TcpListener,
+    registry: &Arc<Registry>,
+    stopped: tokio::sync::oneshot::Receiver<()>,
+) {
+    let rt = match tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+    {
+        Ok(rt) => rt,
+        Err(e) => {
+            tracing::error!("metrics endpoint: no runtime: {e}");
+            return;
+        }
+    };
+    rt.block_on(async move {
+        let listener = match tokio::net::TcpListener::from_std(listener) {
+            Ok(l) => l,
+            Err(e) => {
+                tracing::error!("metrics endpoint: {e}");
+                return;
             }
         };
-        // A scraper that went away is its own problem; the next request is served.
-        if let Err(e) = request.respond(response) {
-            tracing::debug!("metrics: response not sent: {e}");
+        let slots = Arc::new(tokio::sync::Semaphore::new(MAX_CONNECTIONS));
+        let mut stopped = std::pin::pin!(stopped);
+        loop {
+            let stream = tokio::select! {
+                _ = &mut stopped => break,
+                accepted = listener.accept() => match accepted {
+                    Ok((stream, _)) => stream,
+                    Err(e) => {
+                        tracing::debug!("metrics endpoint: accept: {e}");
+                        continue;
+                    }
+                },
+            };
+            let Ok(slot) = Arc::clone(&slots).try_acquire_owned() else {
+                tracing::debug!("metrics endpoint: {MAX_CONNECTIONS} connections open: one closed");
+                continue;
+            };
+            let registry = Arc::clone(registry);
+            tokio::spawn(async move {
+                connection(stream, registry).await;
+                drop(slot);
+            });
         }
+    });
+}
+
+/// One connection: requests answered until the client closes it, or
+/// [`CONNECTION_LIFETIME`] (then [`GRACE`] for the response under way).
+async fn connection(stream: tokio::net::TcpStream, registry: Arc<Registry>) {
+    use hyper_util::rt::{TokioIo, TokioTimer};
+    let service = hyper::service::service_fn(move |request| {
+        let response = respond(&request, &registry);
+        async move { Ok::<_, std::convert::Infallible>(response) }
+    });
+    let mut conn = std::pin::pin!(
+        hyper::server::conn::http1::Builder::new()
+            .timer(TokioTimer::new())
+            .header_read_timeout(GRACE)
+            .serve_connection(TokioIo::new(stream), service)
+    );
+    tokio::select! {
+        _ = conn.as_mut() => return,
+        () = tokio::time::sleep(CONNECTION_LIFETIME) => {}
+    }
+    conn.as_mut().graceful_shutdown();
+    let _ = tokio::time::timeout(GRACE, conn).await;
+}
+
+type Body = http_body_util::Full<hyper::body::Bytes>;
+
+/// The answer to one request: `/metrics` in the format the `Accept` header asks for.
+fn respond<B>(request: &hyper::Request<B>, registry: &Registry) -> hyper::Response<Body> {
+    use hyper::{Method, StatusCode};
+    if request.uri().path() != "/metrics" {
+        return text_response(
+            StatusCode::NOT_FOUND,
+            "text/plain; charset=utf-8",
+            "not found: try /metrics\n".into(),
+        );
+    }
+    if request.method() != Method::GET && request.method() != Method::HEAD {
+        return text_response(
+            StatusCode::METHOD_NOT_ALLOWED,
+            "text/plain; charset=utf-8",
+            "only GET\n".into(),
+        );
+    }
+    let openmetrics = request
+        .headers()
+        .get_all(hyper::header::ACCEPT)
+        .iter()
+        .any(|v| {
+            v.to_str()
+                .is_ok_and(|v| v.contains("application/openmetrics-text"))
+        });
+    let mut body = String::with_capacity(16 * 1024);
+    let (encoded, content_type) = if openmetrics {
+        (
+            prometheus_client::encoding::text::encode(&mut body, registry),
+            "application/openmetrics-text; version=1.0.0; charset=utf-8",
+        )
+    } else {
+        (
+            prometheus_client::encoding::prometheus_text::encode(&mut body, registry),
+            prometheus_client::encoding::prometheus_text::CONTENT_TYPE,
+        )
+    };
+    match encoded {
+        Ok(()) => text_response(StatusCode::OK, content_type, body),
+        Err(_) => text_response(
+            StatusCode::INTERNAL_SERVER_ERROR,
+            "text/plain; charset=utf-8",
+            "encoding failed\n".into(),
+        ),
     }
 }
 
 fn text_response(
-    status: u16,
-    content_type: &str,
-    body: &str,
-) -> tiny_http::Response<std::io::Cursor<Vec<u8>>> {
-    let mut r = tiny_http::Response::from_string(body).with_status_code(status);
-    if let Ok(h) = tiny_http::Header::from_bytes(&b"Content-Type"[..], content_type.as_bytes()) {
-        r.add_header(h);
-    }
+    status: hyper::StatusCode,
+    content_type: &'static str,
+    body: String,
+) -> hyper::Response<Body> {
+    let mut r = hyper::Response::new(Body::new(body.into()));
+    *r.status_mut() = status;
+    r.headers_mut().insert(
+        hyper::header::CONTENT_TYPE,
+        hyper::header::HeaderValue::from_static(content_type),
+    );
     r
 }
 

@@ -21,9 +21,11 @@ fn get(port: u16, path: &str, accept: Option<&str>) -> (String, String, String) 
     let status = head.lines().next().unwrap_or_default().to_string();
     let content_type = head
         .lines()
-        .find_map(|l| l.strip_prefix("Content-Type: "))
-        .unwrap_or_default()
-        .to_string();
+        .find_map(|l| {
+            let (k, v) = l.split_once(':')?;
+            k.eq_ignore_ascii_case("content-type").then(|| v.trim().to_string())
+        })
+        .unwrap_or_default();
     (status, content_type, body.to_string())
 }
 
@@ -202,4 +204,25 @@ fn off_by_default_and_a_bad_address_is_a_clear_error() {
     params.io.metrics_port = usize::from(port);
     let e = Metrics::start(&params).expect_err("port in use");
     assert!(e.to_string().contains(&port.to_string()), "{e}");
+}
+
+#[test]
+fn a_client_that_never_reads_stalls_only_itself() {
+    let m = started("ins");
+    m.observe(&[Output::State(Box::new(state(5)))]);
+    // Requests pipelined without reading a byte: the answers fill its socket.
+    let mut stuck = std::net::TcpStream::connect(("127.0.0.1", m.port())).expect("connect");
+    let request = b"GET /metrics HTTP/1.1\r\nHost: 127.0.0.1\r\n\r\n";
+    for _ in 0..200 {
+        if stuck.write_all(request).is_err() {
+            break;
+        }
+    }
+    // Another scraper is answered meanwhile, every time.
+    for _ in 0..20 {
+        let (status, _, body) = get(m.port(), "/metrics", None);
+        assert!(status.contains("200"), "{status}");
+        assert!(body.contains("ins_health_glr{"), "{body}");
+    }
+    drop(stuck);
 }

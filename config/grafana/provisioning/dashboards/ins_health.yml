@@ -2,8 +2,10 @@
 # provisioning files, so no path of one machine is written here: set
 # INS_HEALTH_GRAFANA_DASHBOARDS to the repository's config/grafana directory (absolute),
 # e.g. from the repository root:
-#   INS_HEALTH_GRAFANA_DASHBOARDS="$PWD/config/grafana" grafana-server \
-#     --homepath /usr/share/grafana cfg:paths.provisioning="$PWD/config/grafana/provisioning"
+#   GF_PATHS_PROVISIONING="$PWD/config/grafana/provisioning" \
+#   INS_HEALTH_GRAFANA_DASHBOARDS="$PWD/config/grafana" \
+#     grafana server --homepath /usr/share/grafana
+# (GF_PATHS_PROVISIONING is Grafana's own override of [paths] provisioning.)
 apiVersion: 1
 
 providers:
