@@ -26,14 +26,21 @@ import http.client, socket, sys, time
 stuck = socket.create_connection(("127.0.0.1", 9464))
 stuck.sendall(b"GET /metrics HTTP/1.1\r\nHost: x\r\n\r\n" * 50)
 c = http.client.HTTPConnection("127.0.0.1", 9464, timeout=5)
-end, n, t = time.time() + float(sys.argv[1]), 0, time.time()
+end, n, again, t = time.time() + float(sys.argv[1]), 0, 0, time.time()
 while time.time() < end:
-    c.request("GET", "/metrics", headers={"Accept": "application/openmetrics-text"})
-    c.getresponse().read()
-    n += 1
+    try:
+        c.request("GET", "/metrics", headers={"Accept": "application/openmetrics-text"})
+        c.getresponse().read()
+        n += 1
+    except (http.client.HTTPException, OSError):
+        # The endpoint closes a connection after a minute: connect again, as
+        # Prometheus does.
+        c.close()
+        c = http.client.HTTPConnection("127.0.0.1", 9464, timeout=5)
+        again += 1
     t += 0.01
     time.sleep(max(0.0, t - time.time()))
-print(f"  {n} scrapes", file=sys.stderr)
+print(f"  {n} scrapes, {again} reconnections", file=sys.stderr)
 EOF
 )
 
@@ -45,7 +52,8 @@ run() {
   local node=$!
   sleep 2
   if [ "$with_load" = yes ]; then
-    ip netns exec "$ns" python3 -c "$load_py" $((secs / 10 + 15)) &
+    # As long as the play (SECONDS / 10 at 10x); waited for, so it reports its count.
+    ip netns exec "$ns" python3 -c "$load_py" $((secs / 10)) &
     loader=$!
   fi
   ip netns exec "$ns" "$bin" play bags/paper_mismatch_1h --reliable --rate 10 \
@@ -53,7 +61,7 @@ run() {
   sleep 1
   kill -TERM "$node"
   wait "$node" || true
-  [ -n "$loader" ] && { kill "$loader" 2>/dev/null || true; wait "$loader" 2>/dev/null || true; }
+  if [ -n "$loader" ]; then wait "$loader" || true; fi
   printf '%-34s %s\n' "$label" "$(grep -o 'p50 .*' "$log" || echo 'no latency line')"
   rm -f "$log"
 }
