@@ -23,7 +23,8 @@ fn get(port: u16, path: &str, accept: Option<&str>) -> (String, String, String) 
         .lines()
         .find_map(|l| {
             let (k, v) = l.split_once(':')?;
-            k.eq_ignore_ascii_case("content-type").then(|| v.trim().to_string())
+            k.eq_ignore_ascii_case("content-type")
+                .then(|| v.trim().to_string())
         })
         .unwrap_or_default();
     (status, content_type, body.to_string())
