@@ -21,7 +21,7 @@ mod common;
 use common::netns::{Netns, Reap, is_root, replay_states};
 use common::root;
 
-use std::process::{Command, Stdio};
+use std::process::Command;
 use std::time::Duration;
 
 use ins_health::params::Params;
@@ -34,11 +34,7 @@ const SECONDS: f64 = 300.0;
 
 impl Netns {
     fn cmd(&self, program: &str) -> Command {
-        let mut c = self.exec(program);
-        c.env("ROS_DOMAIN_ID", "42")
-            .current_dir(root())
-            .stdin(Stdio::null());
-        c
+        self.ros(program, 42)
     }
 
     fn viewer(&self, extra: &[&str]) -> std::io::Result<Reap> {

@@ -33,19 +33,9 @@ use ins_health::params::Params;
 const BIN: &str = env!("CARGO_BIN_EXE_ins-health");
 
 impl Netns {
-    fn cmd(&self, domain: u16) -> Command {
-        let mut c = self.exec(BIN);
-        c.env("ROS_DOMAIN_ID", domain.to_string())
-            .current_dir(root())
-            .stdin(Stdio::null());
-        c
-    }
-}
-
-impl Netns {
     /// `ins-health record -o OUT ARGS...` in the namespace.
     fn record(&self, domain: u16, out: &Path, args: &[&str]) -> std::io::Result<Reap> {
-        let mut c = self.cmd(domain);
+        let mut c = self.ros(BIN, domain);
         c.arg("record").arg("-o").arg(out).args(args);
         c.spawn().map(Reap)
     }
@@ -62,7 +52,7 @@ impl Netns {
         params_file: Option<&Path>,
         ros_args: &[&str],
     ) -> std::io::Result<Reap> {
-        let mut c = self.cmd(domain);
+        let mut c = self.ros(BIN, domain);
         c.arg("node").arg("--ros-args");
         if let Some(f) = params_file {
             c.arg("--params-file").arg(f);
@@ -82,7 +72,7 @@ impl Netns {
         (rate, subscribers): (f64, usize),
         extra: &[&str],
     ) -> std::io::Result<Reap> {
-        let mut c = self.cmd(domain);
+        let mut c = self.ros(BIN, domain);
         c.arg("play")
             .arg(bag)
             .args(["--fast", "--max-rate", &rate.to_string(), "--delay", "0.5"])
@@ -792,7 +782,7 @@ fn dds_play_without_subscribers_times_out() -> Result<(), Box<dyn std::error::Er
     let ns = Netns::new(&format!("insh-wait-{}", std::process::id()))?;
     let domain = 80 + u16::try_from(std::process::id() % 20)?;
     let out = ns
-        .cmd(domain)
+        .ros(BIN, domain)
         .arg("play")
         .arg(root().join("bags/paper_mismatch_1h"))
         .args(["--topics", "/aid/velocity", "--wait-for-subscribers", "1"])

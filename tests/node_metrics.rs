@@ -193,10 +193,7 @@ fn dds_prometheus_scrapes_the_node() -> Result<(), Error> {
             .spawn()?,
     );
     let mut node = Reap(
-        ns.exec(BIN)
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .current_dir(root())
-            .stdin(Stdio::null())
+        ns.ros(BIN, domain)
             .args(["node", "--ros-args", "--params-file"])
             .arg(&params_file)
             .args(["-p", "metrics_port:=9464", "-p", "hardware_id:=unit-ci"])
@@ -225,10 +222,7 @@ fn dds_prometheus_scrapes_the_node() -> Result<(), Error> {
 
     let start = unix_now();
     let mut play = Reap(
-        ns.exec(BIN)
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .current_dir(root())
-            .stdin(Stdio::null())
+        ns.ros(BIN, domain)
             .stdout(Stdio::null())
             .arg("play")
             .arg(&bag)
@@ -260,16 +254,32 @@ fn dds_prometheus_scrapes_the_node() -> Result<(), Error> {
         );
         eprintln!("SKIPPED the Python checks (the parse and the PromQL expressions): no .venv");
     }
-    if let Some(python) = &python {
+    // A script of tests/python/ in the namespace (the node and Prometheus are there),
+    // which must succeed.
+    let check = |script: &str, args: &[&str]| -> Result<(), Error> {
+        let Some(python) = &python else {
+            return Ok(());
+        };
         let status = ns
             .exec(python)
             .current_dir(root())
-            .arg("tests/python/metrics_check.py")
-            .args(["--url", &format!("http://{NODE}/metrics")])
-            .args(["--contract", "docs/metrics.md", "--hardware-id", "unit-ci"])
+            .arg(format!("tests/python/{script}"))
+            .args(args)
             .status()?;
-        assert!(status.success(), "metrics_check.py: {status}");
-    }
+        assert!(status.success(), "{script}: {status}");
+        Ok(())
+    };
+    check(
+        "metrics_check.py",
+        &[
+            "--url",
+            &format!("http://{NODE}/metrics"),
+            "--contract",
+            "docs/metrics.md",
+            "--hardware-id",
+            "unit-ci",
+        ],
+    )?;
 
     // Every metric of the contract, with its type, from Prometheus's metadata.
     let metadata = api(&ns, "/api/v1/metadata")?;
@@ -401,16 +411,15 @@ fn dds_prometheus_scrapes_the_node() -> Result<(), Error> {
     assert!(stale > 0, "no channel went STALE after the bag ended");
 
     // Every PromQL expression of the dashboard and of the alert rules returns data.
-    if let Some(python) = &python {
-        let status = ns
-            .exec(python)
-            .current_dir(root())
-            .arg("tests/python/promql_check.py")
-            .args(["--prometheus", &format!("http://{PROMETHEUS}")])
-            .args(["--time", &format!("{end:.3}")])
-            .status()?;
-        assert!(status.success(), "promql_check.py: {status}");
-    }
+    check(
+        "promql_check.py",
+        &[
+            "--prometheus",
+            &format!("http://{PROMETHEUS}"),
+            "--time",
+            &format!("{end:.3}"),
+        ],
+    )?;
 
     node.term(Duration::from_secs(3))?;
     prometheus.term(Duration::from_secs(10))?;

@@ -38,9 +38,6 @@ pub(crate) const LATENCY_BUCKETS_S: [f64; 13] = [
     25e-6, 50e-6, 100e-6, 250e-6, 500e-6, 1e-3, 2.5e-3, 5e-3, 10e-3, 25e-3, 50e-3, 100e-3, 250e-3,
 ];
 
-/// The label value of each level (diagnostic_msgs's names).
-const LEVEL_NAMES: [&str; 4] = ["OK", "WARN", "ERROR", "STALE"];
-
 /// What a scrape shows: the latest state and what happened since the start.
 #[derive(Debug, Clone, Default)]
 struct Snapshot {
@@ -203,12 +200,12 @@ impl Metrics {
                 }
                 Output::Event(Event::LevelChanged { channel, to, .. }) => {
                     if let Some(level) = s.levels.get_mut(*channel) {
-                        *level = Some(*to as u8);
+                        *level = Some(to.as_u8());
                     }
                     if let Some(n) = s
                         .changes
                         .get_mut(*channel)
-                        .and_then(|c| c.get_mut(*to as usize))
+                        .and_then(|c| c.get_mut(usize::from(to.as_u8())))
                     {
                         *n += 1;
                     }
@@ -437,12 +434,8 @@ impl Family<'_, '_> {
         channels: &[ChannelHealth],
         value: impl Fn(&ChannelHealth) -> f64,
     ) -> Result<(), std::fmt::Error> {
-        let series: Vec<_> = AXES
-            .iter()
-            .zip(channels)
-            .map(|(axis, c)| (vec![("channel", *axis)], value(c)))
-            .collect();
-        self.gauge(name, help, &series)
+        let values: Vec<f64> = channels.iter().map(value).collect();
+        self.per_channel(name, help, &values)
     }
 
     /// A per-channel gauge of one of the state's per-channel arrays (empty: left out).
@@ -501,8 +494,8 @@ impl Collector for StateCollector {
         )?;
         let mut changes = Vec::new();
         for (axis, c) in AXES.iter().zip(&s.changes) {
-            for (to, n) in LEVEL_NAMES.iter().zip(c) {
-                changes.push((vec![("channel", *axis), ("to", *to)], *n));
+            for (to, n) in Level::ALL.iter().zip(c) {
+                changes.push((vec![("channel", *axis), ("to", to.name())], *n));
             }
         }
         f.counter(
@@ -518,19 +511,24 @@ impl Collector for StateCollector {
             "Header stamp of the latest state (message time)",
             &[(vec![], h.header.stamp.as_nanos() as f64 * 1e-9)],
         )?;
-        let unit_level = Level::combine(s.levels.iter().flatten().map(|&l| level_of(l)));
+        let unit_level = Level::combine(
+            s.levels
+                .iter()
+                .flatten()
+                .map(|&l| Level::from_u8(l).unwrap_or(Level::Error)),
+        );
         f.gauge(
             "ins_health_unit_level",
             "The unit's level: 0 OK, 1 WARN, 2 ERROR, 3 STALE",
-            &[(vec![], f64::from(unit_level as u8))],
+            &[(vec![], f64::from(unit_level.as_u8()))],
         )?;
         let mut flags = Vec::new();
-        for (axis, c) in AXES.iter().zip(&h.channels) {
+        for ((axis, c), level) in AXES.iter().zip(&h.channels).zip(s.levels) {
             for (flag, raised) in [
                 ("model_mismatch", c.model_mismatch),
                 ("output_inconsistent", c.output_inconsistent),
                 ("param_at_edge", c.param_at_edge),
-                ("stale", c.stale || stale(&s, axis)),
+                ("stale", c.stale || level == Some(Level::Stale.as_u8())),
             ] {
                 flags.push((
                     vec![("channel", *axis), ("flag", flag)],
@@ -709,20 +707,6 @@ impl Collector for StateCollector {
         }
         Ok(())
     }
-}
-
-/// The channel's level in the snapshot is STALE.
-fn stale(s: &Snapshot, axis: &str) -> bool {
-    AXES.iter()
-        .zip(s.levels)
-        .any(|(a, l)| *a == axis && l == Some(Level::Stale as u8))
-}
-
-fn level_of(l: u8) -> Level {
-    Level::ALL
-        .get(usize::from(l))
-        .copied()
-        .unwrap_or(Level::Error)
 }
 
 type ChannelValue = fn(&ChannelHealth) -> f64;

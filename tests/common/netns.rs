@@ -38,6 +38,18 @@ impl Netns {
     }
 }
 
+impl Netns {
+    /// [`Netns::exec`] of a ROS participant: on ROS domain `domain`, in the crate root,
+    /// with no stdin.
+    pub fn ros(&self, program: &str, domain: u16) -> Command {
+        let mut c = self.exec(program);
+        c.env("ROS_DOMAIN_ID", domain.to_string())
+            .current_dir(super::root())
+            .stdin(Stdio::null());
+        c
+    }
+}
+
 impl Drop for Netns {
     fn drop(&mut self) {
         let _ = Command::new("ip").args(["netns", "del", &self.0]).status();
